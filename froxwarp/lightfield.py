@@ -1,0 +1,214 @@
+"""The light field: colour and planar depth per camera (and per frame, for 5D light-field video).
+
+Array layout: colour ``(T, N, H, W, 3)`` and depth ``(T, N, H, W)``, with ``T`` frames (4D: T = 1),
+``N`` cameras of a :class:`~froxwarp.cameras.CameraArray`, images ``H × W``. A ray is identified by
+``(frame, camera, v, u)`` and its flat ray index ``((frame · N + camera) · H + v) · W + u``.
+
+* Colour is kept in its source dtype to stay compact: ``uint8`` (0–255), ``float16`` or ``float32``
+  (0–1 nominal, HDR values above 1 allowed). :meth:`LightField.color_float` reads it as 0–1 float32.
+* Depth is planar depth in metres, float32; ``+inf`` is background (a ray from infinitely far away).
+  NaN, ``-inf`` and values ``<= 0`` are **invalid rays**: counted, reported, never binned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .cameras import CameraArray
+
+__all__ = ["LightField", "COLOR_DTYPES"]
+
+#: Colour dtypes a light field may hold, with the value that maps to 1.0.
+COLOR_DTYPES = {np.dtype(np.uint8): 255.0, np.dtype(np.float16): 1.0, np.dtype(np.float32): 1.0}
+
+
+class LightField:
+    """Colour + planar depth of a planar camera array, for one frame (4D) or several (5D).
+
+    Args:
+        cameras: the capture array (its image size must match the arrays).
+        color: ``(T, N, H, W, 3)`` or, for 4D, ``(N, H, W, 3)``; uint8, float16 or float32.
+        depth: ``(T, N, H, W)`` or ``(N, H, W)``; planar depth in metres (float32), ``inf`` = background.
+        frame_rate: frames per second of a light-field video (``None`` for a still light field).
+        name: free-form label (scene name, source folder).
+        copy: copy the arrays (default: keep the caller's arrays when they already have the right
+            dtype and layout, so a light field needs no more memory than its input).
+
+    Raises:
+        ValueError: naming the field and the offending index or value when shapes, dtypes, colours or
+            the camera array do not fit together.
+    """
+
+    def __init__(
+        self,
+        cameras: CameraArray,
+        color: np.ndarray,
+        depth: np.ndarray,
+        *,
+        frame_rate: float | None = None,
+        name: str = "",
+        copy: bool = False,
+    ):
+        if not isinstance(cameras, CameraArray):
+            raise TypeError(f"cameras must be a CameraArray, got {type(cameras).__name__}")
+        color = np.asarray(color)
+        depth = np.asarray(depth)
+        if color.ndim == 4:
+            color = color[None]
+        if depth.ndim == 3:
+            depth = depth[None]
+        if color.ndim != 5 or color.shape[-1] != 3:
+            raise ValueError(f"color must have shape (T, N, H, W, 3) or (N, H, W, 3), got {color.shape}")
+        if depth.ndim != 4:
+            raise ValueError(f"depth must have shape (T, N, H, W) or (N, H, W), got {depth.shape}")
+        if color.shape[:4] != depth.shape:
+            raise ValueError(f"color shape {color.shape} and depth shape {depth.shape} disagree in (T, N, H, W)")
+        t, n, h, w = depth.shape
+        if n != len(cameras):
+            raise ValueError(f"light field has {n} views but the camera array has {len(cameras)} cameras")
+        if (w, h) != (cameras.width, cameras.height):
+            raise ValueError(
+                f"light field images are {w}x{h} but the camera array expects {cameras.width}x{cameras.height}"
+            )
+        if color.dtype not in COLOR_DTYPES:
+            if np.issubdtype(color.dtype, np.floating):
+                color = color.astype(np.float32)
+            else:
+                raise ValueError(
+                    f"color dtype {color.dtype} is not supported: use uint8 (0-255), float16 or float32 (0-1)"
+                )
+        if depth.dtype != np.float32:
+            if not np.issubdtype(depth.dtype, np.floating):
+                raise ValueError(f"depth must be floating point metres, got dtype {depth.dtype}")
+            depth = depth.astype(np.float32)
+        color = np.array(color, copy=True, order="C") if copy else np.ascontiguousarray(color)
+        depth = np.array(depth, copy=True, order="C") if copy else np.ascontiguousarray(depth)
+        if color.dtype != np.uint8:
+            for fi in range(t):
+                for ci in range(n):
+                    bad = ~np.isfinite(color[fi, ci])
+                    if bad.any():
+                        v, u, ch = (int(x) for x in np.argwhere(bad)[0])
+                        raise ValueError(
+                            f"color[frame={fi}, camera={ci}, v={v}, u={u}, channel={ch}] is not finite "
+                            f"({color[fi, ci, v, u, ch]}); colours must be finite"
+                        )
+                    if (color[fi, ci] < 0).any():
+                        v, u, ch = (int(x) for x in np.argwhere(color[fi, ci] < 0)[0])
+                        raise ValueError(
+                            f"color[frame={fi}, camera={ci}, v={v}, u={u}, channel={ch}] = "
+                            f"{color[fi, ci, v, u, ch]} is negative; colours must be >= 0"
+                        )
+        if frame_rate is not None and not (np.isfinite(frame_rate) and frame_rate > 0):
+            raise ValueError(f"frame_rate must be positive frames per second, got {frame_rate}")
+        self.cameras = cameras
+        self.color = color
+        self.depth = depth
+        self.frame_rate = None if frame_rate is None else float(frame_rate)
+        self.name = str(name)
+        self._invalid_counts: np.ndarray | None = None
+
+    # -- shape ------------------------------------------------------------------------------------
+    @property
+    def num_frames(self) -> int:
+        return self.depth.shape[0]
+
+    @property
+    def num_cameras(self) -> int:
+        return self.depth.shape[1]
+
+    @property
+    def height(self) -> int:
+        return self.depth.shape[2]
+
+    @property
+    def width(self) -> int:
+        return self.depth.shape[3]
+
+    @property
+    def num_rays(self) -> int:
+        """All rays (valid or not): T · N · H · W."""
+        return int(self.depth.size)
+
+    @property
+    def is_video(self) -> bool:
+        return self.num_frames > 1
+
+    @property
+    def color_scale(self) -> float:
+        """The stored colour value that means 1.0 (255 for uint8, 1 for float)."""
+        return COLOR_DTYPES[self.color.dtype]
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.color.nbytes + self.depth.nbytes)
+
+    # -- validity ---------------------------------------------------------------------------------
+    def invalid_counts(self) -> np.ndarray:
+        """Invalid rays (NaN, −inf or ≤ 0 depth) per (frame, camera), shape (T, N), int64."""
+        if self._invalid_counts is None:
+            counts = np.zeros(self.depth.shape[:2], dtype=np.int64)
+            for fi in range(self.num_frames):
+                for ci in range(self.num_cameras):
+                    d = self.depth[fi, ci]
+                    counts[fi, ci] = int(np.count_nonzero(~(d > 0)))  # NaN compares False
+            self._invalid_counts = counts
+        return self._invalid_counts
+
+    @property
+    def num_invalid_rays(self) -> int:
+        return int(self.invalid_counts().sum())
+
+    @property
+    def num_valid_rays(self) -> int:
+        return self.num_rays - self.num_invalid_rays
+
+    def validity_report(self) -> str:
+        """One line per (frame, camera) that has invalid rays; empty string when all rays are valid."""
+        lines = []
+        counts = self.invalid_counts()
+        for fi, ci in zip(*np.nonzero(counts)):
+            lines.append(
+                f"frame {fi} camera {ci}: {counts[fi, ci]} of {self.height * self.width} rays have invalid "
+                "depth (NaN or <= 0)"
+            )
+        return "\n".join(lines)
+
+    # -- access -----------------------------------------------------------------------------------
+    def color_float(self, frame: int = 0, camera: int | None = None) -> np.ndarray:
+        """Colour as 0–1 float32: ``(N, H, W, 3)`` for a frame, or ``(H, W, 3)`` for one camera."""
+        c = self.color[frame] if camera is None else self.color[frame, camera]
+        return c.astype(np.float32) / np.float32(self.color_scale)
+
+    def view(self, camera: int, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(colour (H, W, 3) in source dtype, depth (H, W) metres) of one camera and frame."""
+        return self.color[frame, camera], self.depth[frame, camera]
+
+    def frames(self, frames: Sequence[int] | slice) -> LightField:
+        """The light field restricted to some frames (views, no copy for a slice)."""
+        return LightField(self.cameras, self.color[frames], self.depth[frames], frame_rate=self.frame_rate, name=self.name)
+
+    def without_camera(self, camera: int) -> LightField:
+        """Leave-one-out: the light field without camera ``camera`` (copies the remaining views)."""
+        keep = [k for k in range(self.num_cameras) if k != camera]
+        if len(keep) == self.num_cameras:
+            raise IndexError(f"camera {camera} is not in this light field")
+        return self.select_cameras(keep)
+
+    def select_cameras(self, keep: Sequence[int]) -> LightField:
+        """A light field of the cameras ``keep`` (copies)."""
+        keep = list(keep)
+        return LightField(
+            self.cameras.subset(keep), self.color[:, keep], self.depth[:, keep],
+            frame_rate=self.frame_rate, name=self.name,
+        )
+
+    def __repr__(self) -> str:
+        kind = "5D" if self.is_video else "4D"
+        return (
+            f"LightField({kind}, {self.num_frames} frame(s), {self.cameras.rows}x{self.cameras.cols} cameras, "
+            f"{self.width}x{self.height} px, colour {self.color.dtype}, {self.num_rays} rays, "
+            f"{self.num_invalid_rays} invalid{', ' + self.name if self.name else ''})"
+        )
