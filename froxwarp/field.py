@@ -1,0 +1,212 @@
+"""FroxelField: the froxel-centred representation of a light field.
+
+A sparse set of froxels, sorted by key (canonical order: time, reference row, column, depth slice), with
+per-froxel statistics and the CSR lists of the rays each froxel holds.
+
+Per froxel ``f`` (length ``num_froxels``):
+  ``keys`` uint64 (see :mod:`froxwarp.kernels.keys`), ``counts`` rays, ``camera_counts`` distinct
+  cameras, ``mean_color`` and ``spread`` (per-channel population std) on the **0–1** colour scale,
+  ``centroid_ref`` mean (u_ref, v_ref, 1/z) of the rays' scene points in reference pixels and 1/metres,
+  ``depth_range`` (min z, max z) planar metres, and ``offsets`` (length ``num_froxels + 1``): the rays of
+  froxel f are CSR positions ``offsets[f] : offsets[f+1]``.
+
+Per ray ``q`` (length ``num_rays``), ordered by froxel, then (camera, v, u):
+  ``ray_color`` (q, 3) in the source dtype (uint8 0–255, or float 0–1; ``color_scale`` maps to 1.0),
+  ``ray_depth`` planar metres (inf = background), ``ray_camera`` capture camera (−1 for a synthetic ray
+  made by reduction), ``ray_pixel`` (u, v) pixel in that camera (−1, −1 for synthetic rays).
+
+Arrays are Warp arrays on :attr:`FroxelField.device`; :meth:`numpy` and the ``np_*`` helpers give copies
+(zero-copy views on the CPU device).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+from .cameras import CameraArray
+from .grid import FroxelGrid
+
+__all__ = ["FroxelField", "FIELD_ARRAYS", "RAY_ARRAYS", "FROXEL_ARRAYS", "InvariantError"]
+
+#: Per-froxel array names (``offsets`` has one more entry).
+FROXEL_ARRAYS = ("keys", "counts", "offsets", "camera_counts", "mean_color", "spread", "centroid_ref", "depth_range")
+#: Per-ray array names.
+RAY_ARRAYS = ("ray_color", "ray_depth", "ray_camera", "ray_pixel")
+FIELD_ARRAYS = FROXEL_ARRAYS + RAY_ARRAYS
+
+
+class InvariantError(RuntimeError):
+    """A froxel-field invariant does not hold (a bug, never bad input)."""
+
+
+@dataclasses.dataclass(eq=False)
+class FroxelField:
+    """The froxel-centred light field (see module docstring for the arrays and their units).
+
+    Attributes:
+        grid: the froxel raster.
+        cameras: the capture camera array (camera indices in ``ray_camera`` refer to it).
+        num_frames: frames of the source light field (1 for 4D).
+        frame_rate: frames per second of a light-field video, or None.
+        color_scale: stored ray colour value that means 1.0 (255 for uint8 sources).
+        input_rays: all rays of the source light field, valid or not.
+        invalid_rays: (T, N) int64, rays with invalid depth per frame and camera (not binned).
+        reduction: None for a full field, else the reduction mode that produced it.
+        info: diagnostics (hash capacity and growths, stage timings in seconds when requested).
+    """
+
+    grid: FroxelGrid
+    cameras: CameraArray
+    num_frames: int
+    frame_rate: float | None
+    color_scale: float
+    input_rays: int
+    invalid_rays: np.ndarray
+    keys: wp.array
+    counts: wp.array
+    offsets: wp.array
+    camera_counts: wp.array
+    mean_color: wp.array
+    spread: wp.array
+    centroid_ref: wp.array
+    depth_range: wp.array
+    ray_color: wp.array
+    ray_depth: wp.array
+    ray_camera: wp.array
+    ray_pixel: wp.array
+    reduction: str | None = None
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    # -- sizes ------------------------------------------------------------------------------------
+    @property
+    def device(self) -> wp.context.Device:
+        return self.keys.device
+
+    @property
+    def num_froxels(self) -> int:
+        return int(self.keys.shape[0])
+
+    @property
+    def num_rays(self) -> int:
+        """Rays stored (after reduction: the kept rays)."""
+        return int(self.ray_depth.shape[0])
+
+    @property
+    def num_invalid_rays(self) -> int:
+        return int(self.invalid_rays.sum())
+
+    @property
+    def valid_input_rays(self) -> int:
+        return self.input_rays - self.num_invalid_rays
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory held by the field's arrays, in bytes."""
+        return int(sum(getattr(self, name).capacity for name in FIELD_ARRAYS))
+
+    @property
+    def bytes_per_ray(self) -> float:
+        return self.nbytes / max(1, self.num_rays)
+
+    # -- numpy access -----------------------------------------------------------------------------
+    def numpy(self, name: str) -> np.ndarray:
+        """One array as numpy (zero-copy on CPU; a copy from CUDA). ``ray_pixel`` → (R, 2) int32, vectors → (n, d)."""
+        if name not in FIELD_ARRAYS:
+            raise KeyError(f"unknown field array {name!r}; choose from {FIELD_ARRAYS}")
+        return getattr(self, name).numpy()
+
+    def ijkt(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Cell indices (i, j, k, t) of every froxel (int64)."""
+        return self.grid.unpack(self.numpy("keys"))
+
+    def froxel_frame(self) -> np.ndarray:
+        """Source frame of every froxel (t // time_subdivisions)."""
+        return self.ijkt()[3] // self.grid.time_subdivisions
+
+    def centroid(self) -> np.ndarray:
+        """Mean scene point of every froxel in world metres, (F, 3); ±inf for background froxels."""
+        c = self.numpy("centroid_ref").astype(np.float64)
+        return self.grid.ref_to_world(c[:, 0], c[:, 1], c[:, 2])
+
+    def froxel_rays(self, f: int) -> dict[str, np.ndarray]:
+        """The rays of froxel ``f``: colour (0–1 float32), depth, camera, pixel."""
+        if not 0 <= f < self.num_froxels:
+            raise IndexError(f"froxel {f} out of range (field has {self.num_froxels})")
+        off = self.numpy("offsets")
+        sl = slice(int(off[f]), int(off[f + 1]))
+        return {
+            "color": self.numpy("ray_color")[sl].astype(np.float32) / np.float32(self.color_scale),
+            "depth": self.numpy("ray_depth")[sl],
+            "camera": self.numpy("ray_camera")[sl],
+            "pixel": self.numpy("ray_pixel")[sl],
+        }
+
+    def ray_froxel(self) -> np.ndarray:
+        """Froxel id of every stored ray (int32, length num_rays)."""
+        return np.repeat(np.arange(self.num_froxels, dtype=np.int32), self.numpy("counts"))
+
+    # -- invariants -------------------------------------------------------------------------------
+    def check_invariants(self, *, full: bool = True) -> None:
+        """Raise :class:`InvariantError` unless the field is consistent.
+
+        Always: Σ counts = stored rays = offsets[-1]; for a full (unreduced) field also = valid input
+        rays. With ``full``: keys strictly increasing (canonical, unique), offsets = scan of counts,
+        every froxel non-empty, camera counts within [1, count].
+        """
+        counts = self.numpy("counts")
+        total = int(counts.sum(dtype=np.int64))
+        off = self.numpy("offsets")
+        if total != self.num_rays or int(off[-1]) != self.num_rays:
+            raise InvariantError(f"ray count not conserved: Σ counts = {total}, offsets[-1] = {int(off[-1])}, "
+                                 f"stored rays = {self.num_rays}")
+        if self.reduction is None and total != self.valid_input_rays:
+            raise InvariantError(
+                f"every valid ray must land in exactly one froxel: Σ counts = {total} but the light field has "
+                f"{self.valid_input_rays} valid rays ({self.input_rays} rays, {self.num_invalid_rays} invalid)"
+            )
+        if not full:
+            return
+        keys = self.numpy("keys")
+        if keys.size > 1 and not np.all(keys[1:] > keys[:-1]):
+            raise InvariantError("froxel keys are not strictly increasing (canonical order broken or duplicates)")
+        if off[0] != 0 or not np.array_equal(np.diff(off), counts):
+            raise InvariantError("offsets are not the exclusive scan of counts")
+        if counts.size and counts.min() < 1:
+            raise InvariantError("an empty froxel is stored")
+        cams = self.numpy("camera_counts")
+        if np.any(cams < 1) or np.any(cams > counts):
+            raise InvariantError("camera_counts outside [1, counts]")
+
+    # -- conversion -------------------------------------------------------------------------------
+    def to(self, device: str | wp.context.Device) -> FroxelField:
+        """A copy of the field on another Warp device."""
+        arrays = {name: wp.clone(getattr(self, name), device=device) for name in FIELD_ARRAYS}
+        return dataclasses.replace(self, **arrays, info=dict(self.info))
+
+    def summary(self) -> dict[str, Any]:
+        """Sizes and conservation numbers as a JSON-serialisable dict."""
+        return {
+            "froxels": self.num_froxels,
+            "rays": self.num_rays,
+            "input_rays": self.input_rays,
+            "invalid_rays": self.num_invalid_rays,
+            "rays_per_froxel": self.num_rays / max(1, self.num_froxels),
+            "bytes": self.nbytes,
+            "bytes_per_ray": self.bytes_per_ray,
+            "device": str(self.device),
+            "reduction": self.reduction,
+            "grid": self.grid.to_dict(),
+            "frames": self.num_frames,
+        }
+
+    def __repr__(self) -> str:
+        red = f", reduced by {self.reduction}" if self.reduction else ""
+        return (
+            f"FroxelField({self.num_froxels} froxels, {self.num_rays} rays of {self.input_rays} "
+            f"({self.num_invalid_rays} invalid), {self.num_frames} frame(s), {self.nbytes / 2**20:.1f} MiB on "
+            f"{self.device}{red})"
+        )

@@ -1,0 +1,115 @@
+"""Froxel keys: ray back-projection into the froxel raster and uint64 key packing.
+
+Key layout (bit 63 is always 0, so keys order the same as uint64 and as int64)::
+
+    bits  0..15  k   disparity slice, 0 .. 2^16 - 2            (0 = farthest, contains depth = inf)
+    bits 16..34  i   reference-pixel column + 2^18, 0 .. 2^19 - 2
+    bits 35..53  j   reference-pixel row    + 2^18, 0 .. 2^19 - 2
+    bits 54..62  t   time slice (frame · subdivisions + sub-frame), 0 .. 2^9 - 2
+
+Sorting by key therefore orders froxels by (t, j, i, k): time-major, then reference-image rows,
+columns, then depth slices from far to near (k grows with inverse depth).
+
+The closed form uses inverse depth ``w = 1/z`` so that ``z = inf`` is exact (``w = 0``)::
+
+    u_ref = a_u[c] · u + b_u[c] + g_u[c] · w          (reference-camera column of the scene point)
+    i     = floor(u_ref / s_lat + 1/2)                 (cells centred on reference pixel centres)
+    k     = floor(f_ref · B · w / s_dep)               (one pixel of disparity across the baseline B)
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
+
+K_BITS = 16
+IJ_BITS = 19
+T_BITS = 9
+IJ_BIAS = 1 << (IJ_BITS - 1)
+K_LIMIT = (1 << K_BITS) - 1  # exclusive upper bound of valid values
+IJ_LIMIT = (1 << IJ_BITS) - 1
+T_LIMIT = (1 << T_BITS) - 1
+
+_K_SHIFT = wp.constant(wp.uint64(0))
+_I_SHIFT = wp.constant(wp.uint64(K_BITS))
+_J_SHIFT = wp.constant(wp.uint64(K_BITS + IJ_BITS))
+_T_SHIFT = wp.constant(wp.uint64(K_BITS + 2 * IJ_BITS))
+_IJ_BIAS = wp.constant(wp.float64(IJ_BIAS))
+_IJ_LIMIT = wp.constant(wp.float64(IJ_LIMIT))
+_K_LIMIT = wp.constant(wp.float64(K_LIMIT))
+
+
+@wp.func
+def pack_key(i_biased: wp.int64, j_biased: wp.int64, k: wp.int64, t: wp.int64) -> wp.uint64:
+    return (
+        (wp.uint64(t) << _T_SHIFT)
+        | (wp.uint64(j_biased) << _J_SHIFT)
+        | (wp.uint64(i_biased) << _I_SHIFT)
+        | (wp.uint64(k) << _K_SHIFT)
+    )
+
+
+@wp.struct
+class RasterParams:
+    """Per-frame raster parameters shared by every ray of one launch."""
+
+    width: wp.int32
+    height: wp.int32
+    inv_lateral_scale: wp.float64  # 1 / s_lat
+    disparity_per_w: wp.float64  # f_ref · B / s_dep  (slices per unit inverse depth)
+
+
+@wp.func
+def inverse_depth(z: wp.float32) -> wp.float64:
+    """1/z for planar depth z in metres (0 for +inf); caller guarantees z > 0."""
+    return wp.float64(1.0) / wp.float64(z)
+
+
+@wp.kernel
+def compute_ray_keys(
+    depth: wp.array(dtype=wp.float32),
+    params: RasterParams,
+    coef_u: wp.array(dtype=wp.vec3d),
+    coef_v: wp.array(dtype=wp.vec3d),
+    camera_time: wp.array(dtype=wp.int32),
+    keys: wp.array(dtype=wp.uint64),
+    diagnostics: wp.array(dtype=wp.int64),
+):
+    """One thread per ray of one frame (ray = (camera · H + v) · W + u).
+
+    ``coef_u[c] = (a_u, b_u, g_u)``, likewise ``coef_v``. Invalid depth (NaN, <= 0) gets ``EMPTY_KEY``
+    and is counted in ``diagnostics[0]``; a froxel index outside the key's bit fields is counted in
+    ``diagnostics[1]`` and the smallest such ray index is kept in ``diagnostics[2]`` (host raises).
+    """
+    r = wp.tid()
+    z = depth[r]
+    if not (z > wp.float32(0.0)):
+        keys[r] = EMPTY_KEY
+        wp.atomic_add(diagnostics, 0, wp.int64(1))
+        return
+    pix = params.width * params.height
+    c = r / pix
+    rem = r - c * pix
+    v = rem / params.width
+    u = rem - v * params.width
+    w = inverse_depth(z)
+    cu = coef_u[c]
+    cv = coef_v[c]
+    i_f = (cu[0] * wp.float64(u) + cu[1] + cu[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
+    j_f = (cv[0] * wp.float64(v) + cv[1] + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
+    k_f = params.disparity_per_w * w
+    t = camera_time[c]
+    ok = (
+        i_f >= wp.float64(0.0) and i_f < _IJ_LIMIT
+        and j_f >= wp.float64(0.0) and j_f < _IJ_LIMIT
+        and k_f < _K_LIMIT
+    )
+    if not ok:
+        keys[r] = EMPTY_KEY
+        wp.atomic_add(diagnostics, 1, wp.int64(1))
+        wp.atomic_min(diagnostics, 2, wp.int64(r))
+        return
+    keys[r] = pack_key(
+        wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(t)
+    )
