@@ -4,8 +4,11 @@ Data flow: :class:`LightField` → :func:`froxelize` → :class:`FroxelField` �
 """
 
 from .cameras import Camera, CameraArray
+from .field import FroxelField
+from .froxelize import froxelize
+from .grid import FroxelGrid
 from .lightfield import LightField
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "CameraArray", "LightField", "__version__"]
+__all__ = ["Camera", "CameraArray", "FroxelField", "FroxelGrid", "LightField", "froxelize", "__version__"]

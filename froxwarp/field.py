@@ -15,6 +15,13 @@ Per ray ``q`` (length ``num_rays``), ordered by froxel, then (camera, v, u):
   ``ray_depth`` planar metres (inf = background), ``ray_camera`` capture camera (−1 for a synthetic ray
   made by reduction), ``ray_pixel`` (u, v) pixel in that camera (−1, −1 for synthetic rays).
 
+Reduced fields (``reduction`` is not None) keep every froxel and its statistics (``camera_counts``,
+``mean_color``, ``spread``, ``centroid_ref``, ``depth_range`` describe the froxel *before* reduction),
+while ``counts`` / ``offsets`` / ``ray_*`` hold only the kept rays. A kept ray that summarises several
+(a mean or median) is *synthetic*: ``ray_camera = -1``, ``ray_pixel = (-1, -1)``, ``ray_depth`` = the
+froxel's median depth. ``classes`` (int32 per froxel, see :mod:`froxwarp.classify`) is set once a field
+has been classified; None before.
+
 Arrays are Warp arrays on :attr:`FroxelField.device`; :meth:`numpy` and the ``np_*`` helpers give copies
 (zero-copy views on the CPU device).
 """
@@ -79,6 +86,7 @@ class FroxelField:
     ray_camera: wp.array
     ray_pixel: wp.array
     reduction: str | None = None
+    classes: wp.array | None = None
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     # -- sizes ------------------------------------------------------------------------------------
@@ -178,14 +186,17 @@ class FroxelField:
         if counts.size and counts.min() < 1:
             raise InvariantError("an empty froxel is stored")
         cams = self.numpy("camera_counts")
-        if np.any(cams < 1) or np.any(cams > counts):
+        if np.any(cams < 1) or (self.reduction is None and np.any(cams > counts)):
             raise InvariantError("camera_counts outside [1, counts]")
+        if self.classes is not None and self.classes.shape[0] != self.num_froxels:
+            raise InvariantError("classes must have one entry per froxel")
 
     # -- conversion -------------------------------------------------------------------------------
     def to(self, device: str | wp.context.Device) -> FroxelField:
         """A copy of the field on another Warp device."""
         arrays = {name: wp.clone(getattr(self, name), device=device) for name in FIELD_ARRAYS}
-        return dataclasses.replace(self, **arrays, info=dict(self.info))
+        classes = None if self.classes is None else wp.clone(self.classes, device=device)
+        return dataclasses.replace(self, **arrays, classes=classes, info=dict(self.info))
 
     def summary(self) -> dict[str, Any]:
         """Sizes and conservation numbers as a JSON-serialisable dict."""

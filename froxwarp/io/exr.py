@@ -58,17 +58,22 @@ def _view_name(frame: int, camera: int) -> str:
     return f"frame{frame:04d}_cam{camera:03d}.exr"
 
 
-def _read_channels(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+def _read_exr(path: Path, *, header_only: bool = False) -> tuple[dict, dict[str, np.ndarray]]:
     """(header, {channel name: pixels}) of the first part of an EXR file, copied out of the file object."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such EXR file")
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
+        with OpenEXR.File(str(path), separate_channels=True, header_only=header_only) as f:
             header = dict(f.header())
-            channels = {name: np.array(ch.pixels, copy=True) for name, ch in f.channels().items()}
+            channels = {} if header_only else {name: np.array(ch.pixels) for name, ch in f.channels().items()}
     except (RuntimeError, ValueError) as exc:
         raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from None
     return header, channels
+
+
+def _natural_key(path: Path) -> list:
+    """Sort key comparing the digit runs of a file name as numbers (``cam2`` before ``cam10``)."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
 
 
 # -- froxwarp layout ------------------------------------------------------------------------------
@@ -152,7 +157,7 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
     if not found:
         raise FileNotFoundError(f"{folder}: no light-field views (frame0000_cam000.exr, ...) found")
     first_path = found[min(found)]
-    first, _ = _read_channels(first_path)
+    first, _ = _read_exr(first_path, header_only=True)
     meta_keys = ("froxwarp.cameras", "froxwarp.numFrames", "froxwarp.frameRate", "froxwarp.colorDtype", "froxwarp.name")
     missing = [key for key in meta_keys if key not in first]
     if missing:
@@ -183,7 +188,7 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
             path = found.get((t, k))
             if path is None:
                 raise FileNotFoundError(f"{folder / _view_name(t, k)}: missing view (frame {t}, camera {k})")
-            header, channels = _read_channels(path)
+            header, channels = _read_exr(path)
             for key in meta_keys:
                 if header.get(key) != first[key]:
                     raise FormatError(f"{path}: header {key} differs from {first_path.name}'s")
@@ -208,15 +213,13 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
 # -- Blender views --------------------------------------------------------------------------------
 
 
-def _pick(path: Path, channels: dict, kind: str, ranked: list[list]) -> object:
+def _pick(path: Path, channels: dict, kind: str, keyword: str, ranked: list[list]):
     """The single best candidate among ``ranked`` (best rank first); ambiguity or absence raises."""
     for candidates in ranked:
         if len(candidates) == 1:
             return candidates[0]
         if len(candidates) > 1:
-            raise FormatError(
-                f"{path}: ambiguous {kind} channels {candidates}; pass {kind}_channel{'s' if kind == 'color' else ''}="
-            )
+            raise FormatError(f"{path}: ambiguous {kind} channels {candidates}; choose one with {keyword}=")
     raise FormatError(f"{path}: no {kind} channel found; the file has channels {sorted(channels)}")
 
 
@@ -224,7 +227,7 @@ def _color_channels(path: Path, channels: dict) -> tuple[str, str, str]:
     prefixes = sorted({name[:-1] for name in channels if name.endswith("R")})
     prefixes = [p for p in prefixes if (p == "" or p.endswith(".")) and p + "G" in channels and p + "B" in channels]
     prefix = _pick(
-        path, channels, "color",
+        path, channels, "colour", "color_channels",
         [[p for p in prefixes if p == ""], [p for p in prefixes if p.endswith("Combined.")], prefixes],
     )
     return prefix + "R", prefix + "G", prefix + "B"
@@ -233,7 +236,7 @@ def _color_channels(path: Path, channels: dict) -> tuple[str, str, str]:
 def _depth_channel(path: Path, channels: dict) -> str:
     names = sorted(channels)
     return _pick(
-        path, channels, "depth",
+        path, channels, "depth", "depth_channel",
         [
             [n for n in names if n == "Z"],
             [n for n in names if n == "Depth.Z" or n.endswith(".Depth.Z")],
@@ -270,7 +273,7 @@ def read_exr_view(
             the file and the channels it has.
     """
     path = Path(path)
-    _, channels = _read_channels(path)
+    _, channels = _read_exr(path)
     names = tuple(color_channels) if color_channels is not None else _color_channels(path, channels)
     if len(names) != 3:
         raise ValueError(f"color_channels must name 3 channels (R, G, B), got {names}")
@@ -317,8 +320,7 @@ def lightfield_from_exr_views(
         folder = Path(views)
         if not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such folder of EXR views")
-        key = lambda p: [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", p.name)]  # noqa: E731
-        frames = [sorted((p for p in folder.iterdir() if p.suffix.lower() == ".exr"), key=key)]
+        frames = [sorted((p for p in folder.iterdir() if p.suffix.lower() == ".exr"), key=_natural_key)]
         if len(frames[0]) != n:
             raise FormatError(f"{folder}: holds {len(frames[0])} .exr files but the camera array has {n} cameras")
     elif len(views) > 0 and not isinstance(views[0], (str, os.PathLike)):
