@@ -15,6 +15,8 @@ checked after every transform.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import warp as wp
 
@@ -27,7 +29,7 @@ from .kernels import keys as key_kernels
 from .kernels import stats as stats_kernels
 from .lightfield import LightField
 
-__all__ = ["froxelize", "HashTableError"]
+__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError"]
 
 
 class HashTableError(RuntimeError):
@@ -46,8 +48,35 @@ def _default_capacity(valid_rays: int, num_cameras: int) -> int:
     return _next_pow2(max(1024, 2 * valid_rays // max(1, num_cameras // 2)))
 
 
+@dataclasses.dataclass(frozen=True)
+class DeviceLightField:
+    """A light field's colour and depth resident on a Warp device, one flat array pair per frame.
+
+    Made by :func:`upload`; lets repeated transforms (and GPU benchmarks) skip the host→device copy.
+    On the CPU device the arrays are zero-copy views of the LightField's numpy arrays.
+    """
+
+    lightfield: LightField
+    device: wp.context.Device
+    depth: tuple[wp.array, ...]  # per frame, (N·H·W,) float32 metres
+    color: tuple[wp.array, ...]  # per frame, (N·H·W, 3) source dtype
+
+
+def upload(lightfield: LightField, device: str | wp.context.Device | None = None) -> DeviceLightField:
+    """Copy a light field to a Warp device (no copy on the CPU)."""
+    device = resolve_device(device)
+    color_dtype = warp_color_dtype(lightfield.color.dtype)
+    return DeviceLightField(
+        lightfield=lightfield,
+        device=device,
+        depth=tuple(to_device(lightfield.depth[f].reshape(-1), wp.float32, device) for f in range(lightfield.num_frames)),
+        color=tuple(to_device(lightfield.color[f].reshape(-1, 3), color_dtype, device)
+                    for f in range(lightfield.num_frames)),
+    )
+
+
 def froxelize(
-    lightfield: LightField,
+    lightfield: LightField | DeviceLightField,
     grid: FroxelGrid | None = None,
     *,
     device: str | wp.context.Device | None = None,
@@ -58,7 +87,7 @@ def froxelize(
     """Transform a light field into its froxel-centred representation.
 
     Args:
-        lightfield: colour + planar depth of a planar camera array (4D or 5D).
+        lightfield: colour + planar depth of a planar camera array (4D or 5D), or its :func:`upload`.
         grid: the froxel raster; default: native raster of ``lightfield.cameras``.
         device: Warp device (``"cpu"``, ``"cuda:0"``); default CUDA when present, else CPU.
         hash_capacity: initial hash-table slots (rounded up to a power of two); the table grows by 4×
@@ -70,7 +99,14 @@ def froxelize(
         KeyRangeError: a ray's froxel does not fit the key (names the camera, pixel and depth).
         HashTableError: the table would exceed 2^31 slots.
     """
-    device = resolve_device(device)
+    if isinstance(lightfield, DeviceLightField):
+        if device is not None and resolve_device(device) != lightfield.device:
+            raise ValueError(f"light field was uploaded to {lightfield.device}, not {device}")
+        resident, lightfield = lightfield, lightfield.lightfield
+        device = resident.device
+    else:
+        device = resolve_device(device)
+        resident = None
     grid = grid or FroxelGrid.from_cameras(lightfield.cameras)
     cams = lightfield.cameras
     timer = StageTimer(device, time_stages)
@@ -104,8 +140,11 @@ def froxelize(
     ray_base = 0
     for frame in range(lightfield.num_frames):
         with timer.stage("upload"):
-            depth = to_device(lightfield.depth[frame].reshape(-1), wp.float32, device)
-            color = to_device(lightfield.color[frame].reshape(-1, 3), color_dtype, device)
+            if resident is not None:
+                depth, color = resident.depth[frame], resident.color[frame]
+            else:
+                depth = to_device(lightfield.depth[frame].reshape(-1), wp.float32, device)
+                color = to_device(lightfield.color[frame].reshape(-1, 3), color_dtype, device)
             camera_time = wp.array(grid.camera_time_slices(cams, frame), dtype=wp.int32, device=device)
 
         # 1. keys

@@ -109,7 +109,9 @@ def write_exr_lightfield(
     folder.mkdir(parents=True, exist_ok=True)
     existing = sorted(p for p in folder.iterdir() if _VIEW_NAME.fullmatch(p.name))
     if existing and not overwrite:
-        raise FileExistsError(f"{folder} already holds light-field views ({existing[0].name}, ...); pass overwrite=True")
+        raise FileExistsError(
+            f"{folder} already holds light-field views ({existing[0].name}, ...); pass overwrite=True"
+        )
     for p in existing:
         p.unlink()
     if precision == "auto":
@@ -201,7 +203,8 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
                 raise FormatError(f"{path}: missing channel(s) {', '.join(absent)}; it has {sorted(channels)}")
             for c in "RGBZ":
                 if channels[c].shape != (h, w):
-                    raise FormatError(f"{path}: channel {c} is {channels[c].shape[::-1]} px, expected {(w, h)}")
+                    ch, cw = channels[c].shape
+                    raise FormatError(f"{path}: channel {c} is {cw}x{ch} px but the cameras are {w}x{h}")
             rgb = np.stack([channels[c] for c in "RGB"], axis=-1)
             if color_dtype == np.uint8:
                 rgb = np.rint(np.clip(rgb.astype(np.float32) * np.float32(255.0), 0.0, 255.0))

@@ -46,7 +46,7 @@ def read_pfm(path: str | os.PathLike) -> np.ndarray:
     try:
         scale = float(scale_text)
     except ValueError:
-        raise FormatError(f"{path}: PFM scale {scale_text!r} is not a number") from None
+        raise FormatError(f"{path}: PFM scale {scale_text.decode('latin-1')!r} is not a number") from None
     if scale == 0.0 or not np.isfinite(scale):
         raise FormatError(f"{path}: PFM scale {scale} must be finite and non-zero (its sign gives the byte order)")
     channels = 3 if magic == b"PF" else 1

@@ -1,0 +1,1 @@
+"""froxwarp benchmarks: scripts that time and measure quality and record results in benchmarks/results/."""

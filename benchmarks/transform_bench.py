@@ -1,0 +1,163 @@
+"""Froxel-transform benchmark: rays/s, time per stage, peak memory and bytes per ray vs ray count.
+
+Each size runs in its own subprocess (so peak memory is per size). The input is the analytic
+slanted-plane light field (exact depth, lambertian texture, background rows), or, with ``--scene
+classroom``, the pyrender classroom. Times exclude the host→device upload (the light field is made
+resident first with :func:`froxwarp.froxelize.upload`); the upload is reported separately.
+
+    python -m benchmarks.transform_bench --device cpu
+    python -m benchmarks.transform_bench --device cuda --sizes 4x4x480x300,4x4x1920x1200,8x8x1920x1200
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+DEFAULT_SIZES = {
+    "cpu": "4x4x320x200,4x4x640x400,4x4x960x600,4x4x1920x1200,8x8x1920x1200",
+    "cuda": "4x4x320x200,4x4x640x400,4x4x960x600,4x4x1920x1200,8x8x960x600,8x8x1920x1200",
+}
+
+
+def _parse_size(text: str) -> tuple[int, int, int, int]:
+    rows, cols, w, h = (int(x) for x in text.lower().split("x"))
+    return rows, cols, w, h
+
+
+def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
+    """Time one size in this process (called in a subprocess by :func:`main`)."""
+    import warp as wp
+
+    wp.config.log_level = 30
+    import froxwarp as fw
+    from benchmarks.common import slanted_plane_lightfield
+    from froxwarp.froxelize import upload
+
+    rows, cols, w, h = _parse_size(size)
+    if scene == "classroom":
+        from froxwarp.scenes import render_classroom
+
+        lf = render_classroom(rows=rows, cols=cols, width=w, height=h).lightfield
+    else:
+        lf = slanted_plane_lightfield(rows, cols, w, h)
+    lf.invalid_counts()  # validation bookkeeping, cached on the light field
+    device = wp.get_device(device_name)
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    t0 = time.perf_counter()
+    resident = upload(lf, device)
+    wp.synchronize_device(device)
+    upload_s = time.perf_counter() - t0
+    field = fw.froxelize(resident)  # warm-up: compiles / loads kernels, touches memory
+    del field
+    totals = []
+    for _ in range(repeats):
+        if device.is_cuda:
+            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
+            wp.record_event(start)
+            field = fw.froxelize(resident)
+            wp.record_event(end)
+            wp.synchronize_event(end)
+            totals.append(wp.get_event_elapsed_time(start, end) / 1000.0)
+        else:
+            t0 = time.perf_counter()
+            field = fw.froxelize(resident)
+            totals.append(time.perf_counter() - t0)
+        del field
+    staged = fw.froxelize(resident, time_stages=True)
+    staged.check_invariants()
+    peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    out = {
+        "size": size, "rays": lf.num_rays, "input_bytes": lf.nbytes, "froxels": staged.num_froxels,
+        "rays_per_froxel": staged.num_rays / staged.num_froxels, "field_bytes": staged.nbytes,
+        "bytes_per_ray": staged.bytes_per_ray, "upload_s": upload_s,
+        "total_s_median": statistics.median(totals), "total_s_min": min(totals), "repeats": repeats,
+        "rays_per_s": lf.num_rays / statistics.median(totals),
+        "stages_s": staged.info["timings"], "hash_capacity": staged.info["hash_capacity"],
+    }
+    if device.is_cuda:
+        out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
+    else:
+        out["peak_rss_bytes"] = int(peak_rss)
+        out["rss_before_transform_bytes"] = int(rss_before)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    parser.add_argument("--sizes", default=None, help="comma list of ROWSxCOLSxWIDTHxHEIGHT")
+    parser.add_argument("--repeats", type=int, default=None, help="timed runs per size (default cpu 3, cuda 20)")
+    parser.add_argument("--scene", choices=("slanted-plane", "classroom"), default="slanted-plane")
+    parser.add_argument("--name", default=None, help="result file stem (default transform_<device>)")
+    parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    repeats = args.repeats or (20 if device != "cpu" else 3)
+    if args.one:
+        print(json.dumps(run_one(args.one, device, repeats, args.scene)))
+        return 0
+
+    from benchmarks.common import machine, write_result
+
+    sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
+    rows = []
+    for size in sizes:
+        proc = subprocess.run(
+            [sys.executable, "-m", "benchmarks.transform_bench", "--one", size, "--device", device,
+             "--repeats", str(repeats), "--scene", args.scene],
+            capture_output=True, text=True,
+        )
+        if proc.returncode != 0:
+            print(f"{size}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
+            rows.append({"size": size, "error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "failed"})
+            continue
+        row = json.loads(proc.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(f"{size:>16} {row['rays']/1e6:8.2f} M rays  {row['total_s_median']*1e3:10.2f} ms  "
+              f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
+    ok = [r for r in rows if "error" not in r]
+    fit = None
+    if len(ok) >= 2:
+        x = np.log([r["rays"] for r in ok])
+        y = np.log([r["total_s_median"] for r in ok])
+        fit = float(np.polyfit(x, y, 1)[0])
+    info = machine(device)
+    stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"}, key=lambda k: ["keys", "hash", "compact",
+                                                                                 "csr", "gather", "stats", "concat", "check"].index(k))
+    md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
+          f"Warp {info['warp']}, scene `{args.scene}`, median of {repeats} runs after a warm-up; input already "
+          "resident on the device (upload listed separately). Peak memory: "
+          + ("device mempool high-water mark." if device != "cpu" else "process max RSS (includes the input)."), "",
+          "| input | rays | froxels | rays/froxel | total ms | M rays/s | B/ray (field) | peak MiB | upload ms | "
+          + " | ".join(f"{s} ms" for s in stage_names) + " |",
+          "|" + "---|" * (9 + len(stage_names))]
+    for r in ok:
+        peak = r.get("peak_device_bytes", r.get("peak_rss_bytes", 0)) / 2**20
+        md.append(
+            f"| {r['size']} | {r['rays']/1e6:.2f} M | {r['froxels']/1e6:.3f} M | {r['rays_per_froxel']:.2f} | "
+            f"{r['total_s_median']*1e3:.2f} | {r['rays_per_s']/1e6:.1f} | {r['bytes_per_ray']:.1f} | {peak:.0f} | "
+            f"{r['upload_s']*1e3:.1f} | " + " | ".join(f"{r['stages_s'].get(s, 0)*1e3:.2f}" for s in stage_names) + " |"
+        )
+    for r in rows:
+        if "error" in r:
+            md.append(f"| {r['size']} | failed: {r['error']} |")
+    if fit is not None:
+        md += ["", f"Cost vs rays: time ∝ rays^{fit:.3f} (least-squares fit in log-log over all sizes)."]
+    md += ["", "Stage times come from a separate run that synchronises after each stage; totals do not."]
+    name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
+    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
+                                 "results": rows}, "\n".join(md))
+    print(f"wrote {jp} and {mp}")
+    return 0 if len(ok) == len(rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
