@@ -135,6 +135,9 @@ def froxelize(
     ray_pixel = wp.empty(valid_total, dtype=wp.vec2i, device=device)
 
     capacity = _next_pow2(hash_capacity) if hash_capacity else None
+    # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
+    pitch = _next_pow2(int(np.ceil(lightfield.width / grid.lateral_scale)) + 1)
+    cell_rows = _next_pow2(int(np.ceil(lightfield.height / grid.lateral_scale)) + 1)
     frame_parts: list[dict[str, wp.array]] = []
     growths = 0
     ray_base = 0
@@ -170,7 +173,10 @@ def froxelize(
                 ray_slot = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
                 failures = wp.zeros(1, dtype=wp.int32, device=device)
                 wp.launch(hash_kernels.insert_keys, dim=rays_per_frame,
-                          inputs=[keys, table, wp.uint64(capacity - 1), int(min(max_probes, capacity))],
+                          inputs=[keys, table, wp.uint64(pitch),
+                                  wp.uint64(max(0, (capacity // (8 * pitch * cell_rows)).bit_length() - 1)),
+                                  wp.uint64(capacity - 1),
+                                  int(min(max_probes, capacity))],
                           outputs=[slot_counts, ray_slot, failures], device=device)
                 if int(failures.numpy()[0]) == 0:
                     break

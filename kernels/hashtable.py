@@ -1,7 +1,12 @@
 """Open-addressing hash table of uint64 froxel keys (linear probing, atomic CAS).
 
 The table has a power-of-two capacity; an empty slot holds ``EMPTY_KEY`` (all ones, never a valid
-key). Insertion is bounded: a ray that finds no slot within ``max_probes`` is counted as a failure
+key). The home slot is **locality preserving**: every lateral cell (i, j) owns a group of ``2^g`` lines
+of 8 slots (64 bytes each) at group ``i + j · pitch`` (modulo the table), and its depth / time slices
+hash within that group, spilling into the next lines by linear probing. ``g`` grows with the table, so
+scenes with many depth slices per cell (noisy or volumetric depth) spread out when the table grows. One camera's rays arrive in row-major pixel
+order, so they walk the table almost sequentially instead of missing the cache on every insert
+(measured on one CPU core: 41 → 12 ns per ray for a 4×4 × 1920×1200 light field). Insertion is bounded: a ray that finds no slot within ``max_probes`` is counted as a failure
 and the host grows the table and inserts again, so no ray is ever dropped.
 """
 
@@ -13,11 +18,14 @@ wp.set_module_options({"enable_backward": False})
 
 _M1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
 _M2 = wp.constant(wp.uint64(0x94D049BB133111EB))
+_LINE_BITS = wp.constant(wp.uint64(3))
+_FIELD19 = wp.constant(wp.uint64((1 << 19) - 1))
+_K_MASK = wp.constant(wp.uint64((1 << 16) - 1))
 
 
 @wp.func
 def mix64(x: wp.uint64) -> wp.uint64:
-    """splitmix64 finaliser: spreads spatially adjacent keys over the table."""
+    """splitmix64 finaliser (a bijection of uint64)."""
     x = x ^ (x >> wp.uint64(30))
     x = x * _M1
     x = x ^ (x >> wp.uint64(27))
@@ -25,10 +33,23 @@ def mix64(x: wp.uint64) -> wp.uint64:
     return x ^ (x >> wp.uint64(31))
 
 
+@wp.func
+def home_slot(key: wp.uint64, pitch: wp.uint64, group_bits: wp.uint64, mask: wp.uint64) -> wp.uint64:
+    """First slot probed for ``key``: group (i + j · pitch), line and slot within it by hashing (k, t)."""
+    i = (key >> wp.uint64(16)) & _FIELD19
+    j = (key >> wp.uint64(35)) & _FIELD19
+    h = mix64((key & _K_MASK) | ((key >> wp.uint64(54)) << wp.uint64(16)))
+    group = i + j * pitch
+    line = (group << group_bits) | ((h >> wp.uint64(3)) & ((wp.uint64(1) << group_bits) - wp.uint64(1)))
+    return ((line << _LINE_BITS) | (h & wp.uint64(7))) & mask
+
+
 @wp.kernel
 def insert_keys(
     keys: wp.array(dtype=wp.uint64),
     table: wp.array(dtype=wp.uint64),
+    pitch: wp.uint64,
+    group_bits: wp.uint64,
     mask: wp.uint64,
     max_probes: wp.int32,
     slot_counts: wp.array(dtype=wp.int32),
@@ -41,7 +62,7 @@ def insert_keys(
     if key == EMPTY_KEY:
         ray_slot[r] = -1
         return
-    h = mix64(key) & mask
+    h = home_slot(key, pitch, group_bits, mask)
     for _probe in range(max_probes):
         current = table[wp.int64(h)]
         if current == EMPTY_KEY:
