@@ -55,14 +55,14 @@ def _fractal_noise(size: int, rng: np.random.Generator, *, base_cells: int = 4, 
     return (total - lo) / max(hi - lo, 1e-12)
 
 
-def _to_uint8(linear_rgb: np.ndarray) -> np.ndarray:
-    """Colours in [0, 1] (already sRGB-like display values) → uint8."""
-    return np.clip(np.round(linear_rgb * 255.0), 0, 255).astype(np.uint8)
+def _to_uint8(rgb: np.ndarray) -> np.ndarray:
+    """Display (sRGB-encoded) colours in [0, 1] → uint8."""
+    return np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
-def plaster(seed: int, *, size: int = 256, tint=(0.82, 0.80, 0.74), contrast: float = 0.12) -> np.ndarray:
+def plaster(seed: int, *, size: int = 256, tint=(0.82, 0.80, 0.74), contrast: float = 0.08) -> np.ndarray:
     """Painted plaster: a flat tint modulated by low-contrast fractal noise (±``contrast``)."""
-    n = _fractal_noise(size, _rng(seed, f"plaster{tint}"), base_cells=4, octaves=6)
+    n = _fractal_noise(size, _rng(seed, f"plaster{tint}"), base_cells=8, octaves=5)
     shade = 1.0 + contrast * (n - 0.5) * 2.0
     return _to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
 
