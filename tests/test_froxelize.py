@@ -291,3 +291,24 @@ def test_uploaded_light_field_gives_the_same_field(device):
     assert set(resident.info["timings"]) >= {"keys", "hash", "compact", "csr", "gather", "stats"}
     for name in INT_ARRAYS + FLOAT_ARRAYS:
         np.testing.assert_array_equal(direct.numpy(name), resident.numpy(name), err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def classroom():
+    from froxwarp.scenes import render_classroom
+
+    return render_classroom(rows=4, cols=4, width=96, height=60)
+
+
+@each_device
+def test_classroom_matches_oracle(device, classroom):
+    lf = classroom.lightfield
+    grid = FroxelGrid.from_cameras(lf.cameras)
+    field = froxelize(lf, grid, device=device)
+    field.check_invariants()
+    assert field.num_rays == lf.num_valid_rays
+    assert_field_equals_oracle(field, reference_field(lf, grid))
+    # the native raster: never two rays of one camera in a froxel, anywhere in a real scene
+    cams = field.numpy("ray_camera")
+    pairs = np.unique(field.ray_froxel().astype(np.int64) * 16 + cams)
+    assert pairs.size == field.num_rays
