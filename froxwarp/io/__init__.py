@@ -3,6 +3,8 @@
 * :mod:`froxwarp.io.pfm` — portable float maps (HCI depth and disparity).
 * :mod:`froxwarp.io.exr` — one OpenEXR file per camera and frame (lossless), Blender render layouts.
 * :mod:`froxwarp.io.hci` — the HCI 4D light-field benchmark folder layout (read and write).
+* :mod:`froxwarp.io.store` — froxwarp's own versioned ``.froxel`` / ``.lightfield`` files (lossless, atomic).
+* :mod:`froxwarp.io.ply` — froxels as a PLY point cloud (MeshLab, CloudCompare).
 
 Every reader raises :class:`FormatError` (a ``ValueError``) naming the file and what is wrong when its
 input is broken, and ``FileNotFoundError`` naming the missing file when one is absent.
@@ -17,6 +19,17 @@ class FormatError(ValueError):
 from .exr import lightfield_from_exr_views, read_exr_lightfield, read_exr_view, write_exr_lightfield  # noqa: E402
 from .hci import depth_to_disparity, disparity_to_depth, read_hci, write_hci  # noqa: E402
 from .pfm import background_to_inf, read_pfm, write_pfm  # noqa: E402
+from .ply import export_ply  # noqa: E402
+from .store import (  # noqa: E402
+    FIELD_FORMAT,
+    FORMAT_VERSION,
+    LIGHTFIELD_FORMAT,
+    atomic_write,
+    load_field,
+    load_lightfield,
+    save_field,
+    save_lightfield,
+)
 
 __all__ = [
     "FormatError",
@@ -31,4 +44,13 @@ __all__ = [
     "write_hci",
     "depth_to_disparity",
     "disparity_to_depth",
+    "save_field",
+    "load_field",
+    "save_lightfield",
+    "load_lightfield",
+    "atomic_write",
+    "FORMAT_VERSION",
+    "FIELD_FORMAT",
+    "LIGHTFIELD_FORMAT",
+    "export_ply",
 ]
