@@ -107,7 +107,7 @@ class Camera:
         if norm == 0.0:
             raise ValueError("look_at: eye and target coincide")
         z = forward / norm
-        x = np.cross(z, -np.asarray(up, dtype=np.float64))
+        x = np.cross(-np.asarray(up, dtype=np.float64), z)
         if np.linalg.norm(x) < 1e-9:
             raise ValueError("look_at: up is parallel to the viewing direction")
         x /= np.linalg.norm(x)

@@ -1,0 +1,302 @@
+"""Shared pieces of the issue-7 benchmark suites (trade-off, scaling, NeRF, gsplat, paper comparison).
+
+* :func:`device_of` / :func:`timed`: Warp device selection and timing (CUDA events after a warm-up on a
+  GPU, ``perf_counter`` on the CPU, where every Warp launch is synchronous and runs on one core).
+* :func:`load_scene`: the classroom (pyrender, cached on disk when small) or the analytic slanted plane.
+* :func:`image_quality`: SSIM and PSNR of a render against a reference view (``froxwarp.metrics`` when
+  it is installed, else scikit-image with the same conventions: 0–1 colour, SSIM over RGB).
+* :func:`fit_exponent`, :func:`md_table`, :func:`fmt`: result formatting.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+wp.config.log_level = 30  # warnings only: keep kernel-load chatter out of benchmark logs
+
+__all__ = [
+    "DEFAULT_CACHE_RAYS",
+    "FRAME_SIZES",
+    "FrameContext",
+    "device_of",
+    "fit_exponent",
+    "fmt",
+    "image_quality",
+    "load_scene",
+    "md_table",
+    "memory_high_water",
+    "parse_size",
+    "quality_backend",
+    "summarise_quality",
+    "timed",
+]
+
+#: Scenes with at most this many rays are read from / written to the fixture cache; larger ones are
+#: rendered afresh (compressing a 150 M-ray light field to disk costs more than rendering it on a GPU).
+DEFAULT_CACHE_RAYS = 40_000_000
+
+
+def device_of(name: str) -> wp.context.Device:
+    """``"cpu"`` or ``"cuda"``/``"cuda:N"`` → the Warp device (``cuda`` means ``cuda:0``)."""
+    wp.init()
+    if name.startswith("cuda"):
+        if wp.get_cuda_device_count() == 0:
+            raise SystemExit("--device cuda: Warp sees no CUDA device on this machine")
+        return wp.get_device("cuda:0" if name == "cuda" else name)
+    return wp.get_device("cpu")
+
+
+def parse_size(text: str) -> tuple[int, int, int, int]:
+    """``"4x4x1920x1200"`` → (rows, cols, width, height)."""
+    parts = [int(x) for x in text.lower().split("x")]
+    if len(parts) != 4 or min(parts) <= 0:
+        raise ValueError(f"size must be ROWSxCOLSxWIDTHxHEIGHT, got {text!r}")
+    return parts[0], parts[1], parts[2], parts[3]
+
+
+_SCENES: dict[tuple, Any] = {}
+
+
+def load_scene(scene: str, rows: int, cols: int, width: int, height: int, *, cache: bool | None = None,
+               memo: bool = True):
+    """The light field of ``scene`` (``classroom`` or ``slanted-plane``) for a rows×cols array of
+    width×height views, and the seconds it took (render or cache read).
+
+    ``cache``: use the on-disk fixture cache (default: for light fields up to :data:`DEFAULT_CACHE_RAYS`).
+    ``memo``: keep the last light field in this process, so suites run by one ``benchmarks.run`` call
+    share it (0 seconds on reuse).
+    """
+    key = (scene, rows, cols, width, height)
+    if memo and key in _SCENES:
+        return _SCENES[key], 0.0
+    t0 = time.perf_counter()
+    if scene == "classroom":
+        from froxwarp.scenes import render_classroom
+
+        rays = rows * cols * width * height
+        use_cache = rays <= DEFAULT_CACHE_RAYS if cache is None else cache
+        lf = render_classroom(rows=rows, cols=cols, width=width, height=height, cache=use_cache,
+                              progress=False).lightfield
+    elif scene == "slanted-plane":
+        from benchmarks.common import slanted_plane_lightfield
+
+        lf = slanted_plane_lightfield(rows, cols, width, height)
+    else:
+        raise ValueError(f"unknown scene {scene!r}; choose classroom or slanted-plane")
+    lf.invalid_counts()  # validation bookkeeping, cached on the light field
+    if memo:
+        _SCENES.clear()
+        _SCENES[key] = lf
+    return lf, time.perf_counter() - t0
+
+
+def timed(fn: Callable[[], Any], device: wp.context.Device, *, repeats: int = 5, warmup: int = 1
+          ) -> tuple[Any, dict[str, float]]:
+    """Run ``fn`` ``warmup`` times untimed, then ``repeats`` times timed; (last result, stats in seconds).
+
+    On CUDA each run is bracketed by CUDA events on the device's stream (host work inside ``fn`` that
+    blocks, such as a count read back, is part of the time, as it is for a user); on the CPU by
+    ``perf_counter`` (Warp's CPU launches are synchronous).
+    """
+    out = None
+    with wp.ScopedDevice(device):
+        for _ in range(max(0, warmup)):
+            out = fn()
+        wp.synchronize_device(device)
+        times = []
+        for _ in range(max(1, repeats)):
+            if device.is_cuda:
+                start, end = wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
+                wp.record_event(start)
+                out = fn()
+                wp.record_event(end)
+                wp.synchronize_event(end)
+                times.append(wp.get_event_elapsed_time(start, end) / 1000.0)
+            else:
+                t0 = time.perf_counter()
+                out = fn()
+                times.append(time.perf_counter() - t0)
+    return out, {"median_s": statistics.median(times), "min_s": min(times), "repeats": len(times)}
+
+
+def memory_high_water(device: wp.context.Device) -> int | None:
+    """CUDA mempool high-water mark of this process in bytes (None on the CPU)."""
+    if device.is_cuda:
+        try:
+            return int(wp.get_mempool_used_mem_high(device))
+        except (RuntimeError, ValueError):
+            return None
+    return None
+
+
+# -- image quality -------------------------------------------------------------------------------------
+
+def quality_backend() -> str:
+    """Which implementation :func:`image_quality` uses."""
+    try:
+        from froxwarp import metrics  # noqa: F401
+    except ImportError:
+        return "scikit-image"
+    return "froxwarp.metrics"
+
+
+def image_quality(rendered: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
+    """SSIM and PSNR (dB, inf when identical) of an (H, W, 3) render against the reference, both 0–1.
+
+    The render is clipped to [0, 1]; uncovered pixels count as rendered (black unless filled). ``mask``
+    (H, W) bool: reference pixels to score (``froxwarp.metrics`` only; scikit-image ignores it).
+    """
+    a = np.clip(np.asarray(rendered, dtype=np.float32), 0.0, 1.0)
+    b = np.clip(np.asarray(reference, dtype=np.float32), 0.0, 1.0)
+    try:
+        from froxwarp import metrics
+    except ImportError:
+        metrics = None
+    if metrics is not None:
+        return {"ssim": float(metrics.ssim(b, a, mask=mask)), "psnr": float(metrics.psnr(b, a, mask=mask))}
+    from skimage.metrics import structural_similarity
+
+    mse = float(np.mean((a.astype(np.float64) - b) ** 2))
+    psnr = float("inf") if mse == 0 else 10.0 * math.log10(1.0 / mse)
+    return {"ssim": float(structural_similarity(b, a, data_range=1.0, channel_axis=-1)), "psnr": psnr}
+
+
+def summarise_quality(rows: Sequence[dict[str, float]]) -> dict[str, float]:
+    """Mean / min SSIM and PSNR over views (PSNR mean over finite values)."""
+    if not rows:
+        return {"views": 0}
+    ssim = [r["ssim"] for r in rows]
+    psnr = [r["psnr"] for r in rows]
+    finite = [p for p in psnr if math.isfinite(p)]
+    return {
+        "views": len(rows),
+        "ssim_mean": float(np.mean(ssim)), "ssim_min": float(np.min(ssim)),
+        "psnr_mean": float(np.mean(finite)) if finite else float("inf"),
+        "psnr_min": float(np.min(psnr)),
+    }
+
+
+# -- formatting ----------------------------------------------------------------------------------------
+
+def fit_exponent(x: Sequence[float], y: Sequence[float]) -> float | None:
+    """Least-squares slope of log y against log x (the exponent b of y ∝ x^b); None with < 2 points."""
+    pts = [(a, b) for a, b in zip(x, y) if a and b and a > 0 and b > 0 and math.isfinite(a) and math.isfinite(b)]
+    if len({a for a, _ in pts}) < 2:
+        return None
+    xs, ys = np.log([a for a, _ in pts]), np.log([b for _, b in pts])
+    return float(np.polyfit(xs, ys, 1)[0])
+
+
+def fmt(value: Any, digits: int = 3) -> str:
+    """Compact number formatting for tables (None/NaN → '–')."""
+    if value is None:
+        return "–"
+    if isinstance(value, (int, np.integer)):
+        return f"{int(value):,}"
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    if math.isnan(v):
+        return "–"
+    if math.isinf(v):
+        return "∞"
+    return f"{v:.{digits}f}"
+
+
+def md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
+    """A markdown table as a list of lines."""
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return out
+
+
+# -- one frame, shared by the NeRF and gsplat comparisons ----------------------------------------------
+
+#: Default scene size of the frame comparisons: the paper's classroom capture on CUDA, a tiny one on CPU.
+FRAME_SIZES = {"cuda": "4x4x1920x1200", "cpu": "4x4x48x30"}
+
+
+class FrameContext:
+    """The classroom light field, its froxel fields and one target view, for the frame comparisons.
+
+    The target is the array's reference camera (centre of the array, mean intrinsics, same resolution as
+    the capture): for an even array it is a novel view, not one of the capture cameras. Fields: the full
+    native field, and its ``median-lambertian`` (paper τσ = 2, τz = 4) and ``mean-all`` reductions.
+    froxwarp's render times (:meth:`froxwarp_times`) are measured once per context, so NeRF and gsplat
+    ratios made in one process divide by the same numbers.
+    """
+
+    def __init__(self, device, lightfield, size: str, scene: str, timings: dict[str, Any]):
+        import froxwarp as fw
+        from froxwarp.classify import classify
+        from froxwarp.reduce import reduce
+
+        self.device = device
+        self.lightfield = lightfield
+        self.size = size
+        self.scene = scene
+        self.target = lightfield.cameras.reference
+        self.timings = dict(timings)
+        from froxwarp.froxelize import upload
+
+        t0 = time.perf_counter()
+        full = fw.froxelize(upload(lightfield, device))
+        wp.synchronize_device(device)
+        self.timings["upload_and_froxelize_s"] = time.perf_counter() - t0
+        cls = classify(full, assign=False)
+        self.fields = {
+            "full": full,
+            "median-lambertian": reduce(full, "median-lambertian", classification=cls),
+            "mean-all": reduce(full, "mean-all"),
+        }
+        self._froxwarp: dict[str, dict[str, Any]] | None = None
+
+    @classmethod
+    def create(cls, device_name: str, size: str | None = None, scene: str = "classroom") -> FrameContext:
+        device = device_of(device_name)
+        size = size or FRAME_SIZES["cuda" if device.is_cuda else "cpu"]
+        rows, cols, w, h = parse_size(size)
+        lf, scene_s = load_scene(scene, rows, cols, w, h, cache=None if device.is_cpu else False)
+        return cls(device, lf, size, scene, {"scene_s": scene_s})
+
+    def describe(self) -> dict[str, Any]:
+        t = self.target
+        return {
+            "scene": self.scene, "size": self.size, "width": t.width, "height": t.height,
+            "pixels": t.width * t.height,
+            "target": {"position": t.position.tolist(), "fx": t.fx, "fy": t.fy, "cx": t.cx, "cy": t.cy},
+            "describe": (f"{self.scene} {self.size}, target = the array's reference camera (centre, a novel view "
+                         f"for an even array) at {t.width}×{t.height}"),
+            "fields": {k: {"froxels": f.num_froxels, "rays": f.num_rays} for k, f in self.fields.items()},
+            "timings": self.timings,
+        }
+
+    def froxwarp_times(self, repeats: int | None = None) -> dict[str, dict[str, Any]]:
+        """Median render time of the target for each field (default options; for the full field also
+        ``mode="froxels"``, one splat per froxel), after a warm-up."""
+        if self._froxwarp is not None:
+            return self._froxwarp
+        from froxwarp.render import Renderer
+
+        repeats = repeats or (20 if self.device.is_cuda else 3)
+        out: dict[str, dict[str, Any]] = {}
+        variants = [(name, name, {}) for name in self.fields] + [("full, one splat per froxel", "full",
+                                                                   {"mode": "froxels"})]
+        for label, name, opts in variants:
+            field = self.fields[name]
+            renderer = Renderer(field)
+            res, stats = timed(lambda: renderer.render(self.target, **opts), self.device, repeats=repeats, warmup=2)
+            out[label] = {**stats, "froxels": field.num_froxels, "rays": field.num_rays, "options": opts,
+                          "coverage": res.coverage}
+            print(f"  froxwarp {label:>28}: {stats['median_s'] * 1e3:9.2f} ms ({field.num_froxels:,} froxels, "
+                  f"{field.num_rays:,} rays)", flush=True)
+        self._froxwarp = out
+        return out

@@ -1,0 +1,167 @@
+"""The baseline: depth-image-based rendering (DIBR) by forward-warping captured views.
+
+What a user without froxels would reach for: take the capture views nearest to the target, warp every
+pixel with its depth into the target (splatting its projected footprint, at least one pixel) through a
+packed (depth | source pixel) ``atomic_min`` z-buffer, and blend the views' colours on the front surface.
+Same output structure as :func:`froxwarp.render.render` (colour, depth, coverage mask), all in Warp kernels
+(:mod:`froxwarp.kernels.dibr`) on CPU or CUDA.
+
+View weights are unstructured-lumigraph weights of the camera-centre distances (the (K+1)-th nearest
+view sets the threshold); a target at a capture camera uses that view alone. With ``blend=False`` the
+front pixel's colour is taken as it is (nearest surface, ties to the nearest view).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ._device import resolve_device, warp_color_dtype
+from .cameras import Camera
+from .kernels import dibr as dibr_kernels
+from .lightfield import LightField
+from .render import RenderResult, _fill_holes, _Stages, homogeneous_projection
+
+__all__ = ["DibrRenderer", "dibr", "view_weights"]
+
+_FIXED_SCALE = float(1 << 20)
+
+
+def view_weights(distances: np.ndarray, k: int, *, eps: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """(indices, weights) of the ``k`` nearest views with unstructured-lumigraph weights
+    ``max(0, 1 − d_i/d_k)/d_i`` normalised (``d_k``: the (k+1)-th distance); an exact match (d ≤ eps)
+    gets weight 1 alone."""
+    d = np.asarray(distances, np.float64)
+    order = np.argsort(d, kind="stable")
+    if d[order[0]] <= eps:
+        return order[:1], np.ones(1)
+    sel = order[:k]
+    thr = d[order[k]] if len(order) > k else np.inf
+    w = np.maximum(0.0, 1.0 - d[sel] / thr) / d[sel]
+    if w.sum() <= 0:
+        w = (d[sel] <= d[sel[0]]).astype(np.float64)
+    keep = w > 0
+    return sel[keep], w[keep] / w[keep].sum()
+
+
+class DibrRenderer:
+    """Forward-warps views of one light field; uploads each (frame, camera) view once and keeps it."""
+
+    def __init__(self, lightfield: LightField, *, device=None):
+        if not isinstance(lightfield, LightField):
+            raise TypeError(f"DibrRenderer needs a LightField, got {type(lightfield).__name__}")
+        self.lightfield = lightfield
+        self.device = resolve_device(device)
+        self._color_dtype = warp_color_dtype(lightfield.color.dtype)
+        self._views: dict[tuple[int, tuple[int, ...]], tuple[wp.array, wp.array]] = {}
+
+    def _stack(self, frame: int, ids: tuple[int, ...]):
+        key = (frame, ids)
+        if key not in self._views:
+            lf = self.lightfield
+            color = np.ascontiguousarray(lf.color[frame, list(ids)])
+            depth = np.ascontiguousarray(lf.depth[frame, list(ids)])
+            self._views[key] = (
+                wp.array(color, dtype=self._color_dtype, device=self.device),
+                wp.array(depth, dtype=wp.float32, device=self.device),
+            )
+        return self._views[key]
+
+    def render(
+        self,
+        camera: Camera,
+        *,
+        frame: int = 0,
+        views: int = 4,
+        exclude=(),
+        blend: bool = True,
+        depth_tolerance: float = 0.0,
+        disparity_tolerance: float = 2.0,
+        fill_holes: bool = False,
+        hole_radius: int = 16,
+        hole_depth_tolerance: float = 0.05,
+        footprint_margin: float = 0.5,
+        filter_scale: float = 2.0,
+        max_splat_radius: float = 32.0,
+        near: float = 1e-3,
+        time_stages: bool = False,
+    ) -> RenderResult:
+        """Render ``camera`` from the ``views`` nearest capture views (not in ``exclude``) of ``frame``.
+
+        Args:
+            views: number of source views, 1–N (the baseline's usual setting: 1–4).
+            exclude: capture cameras not to use (leave-one-out: the target's own camera).
+            blend: blend the views on the front surface; else take the nearest surface only.
+            depth_tolerance: relative depth band of the blend (0.02: 2 % behind the front surface).
+            disparity_tolerance: additional band in pixels of disparity across the array baseline
+                (inverse depth ``disparity_tolerance / (f · B)``), the froxel raster's depth unit.
+            other options as :meth:`froxwarp.render.Renderer.render`.
+        """
+        lf, dev = self.lightfield, self.device
+        cams = lf.cameras
+        if not 0 <= frame < lf.num_frames:
+            raise IndexError(f"frame {frame} out of range (light field has {lf.num_frames})")
+        excluded = {int(e) for e in exclude}
+        candidates = np.array([k for k in range(len(cams)) if k not in excluded], dtype=np.int64)
+        if candidates.size == 0:
+            raise ValueError("DIBR needs at least one source view")
+        if not 1 <= views:
+            raise ValueError(f"views must be >= 1, got {views}")
+        dist = np.linalg.norm(cams.positions[candidates] - camera.position, axis=1)
+        sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline))
+        ids = tuple(int(candidates[i]) for i in sel)
+        stages = _Stages(dev, time_stages)
+
+        color_src, depth_src = self._stack(frame, ids)
+        sources = []
+        for k, wgt in zip(ids, weights):
+            cam = cams[k]
+            m = homogeneous_projection(cam.K, cam.rotation, cam.position, camera).astype(np.float32)
+            s = dibr_kernels.DibrSource()
+            s.m0, s.m1, s.m2 = (wp.vec4(*row) for row in m)
+            s.weight = float(wgt)
+            sources.append(s)
+        src = wp.array(sources, dtype=dibr_kernels.DibrSource, device=dev)
+        target = dibr_kernels.DibrTarget()
+        target.width, target.height = camera.width, camera.height
+        target.min_radius = 0.5
+        target.margin = float(footprint_margin)
+        target.max_radius = float(max_splat_radius)
+        target.max_inv_depth = 1.0 / float(near)
+        target.filter_scale = float(filter_scale)
+        stages.end("select")
+
+        h, w = camera.height, camera.width
+        zbuffer = wp.full((h, w), value=np.uint64(0xFFFFFFFFFFFFFFFF), dtype=wp.uint64, device=dev)
+        accum = wp.zeros((h, w, 4) if blend else (1, 1, 4), dtype=wp.int64, device=dev)
+        stages.end("clear")
+        dims = (len(ids), lf.height, lf.width)
+        wp.launch(dibr_kernels.warp_views, dim=dims, inputs=[src, target, depth_src], outputs=[zbuffer], device=dev)
+        stages.end("warp")
+        scale_inv = 1.0 / lf.color_scale
+        inv_delta = float(disparity_tolerance) / (float(cams.fx.mean()) * max(cams.baseline, 1e-12))
+        if blend:
+            wp.launch(dibr_kernels.blend_views, dim=dims,
+                      inputs=[src, target, depth_src, color_src, scale_inv, zbuffer,
+                              1.0 / (1.0 + float(depth_tolerance)), inv_delta, _FIXED_SCALE],
+                      outputs=[accum], device=dev)
+            stages.end("blend")
+        color = wp.empty((h, w), dtype=wp.vec3, device=dev)
+        depth = wp.empty((h, w), dtype=wp.float32, device=dev)
+        mask = wp.empty((h, w), dtype=wp.uint8, device=dev)
+        wp.launch(dibr_kernels.resolve_views, dim=(h, w),
+                  inputs=[zbuffer, accum, 1 if blend else 0, color_src, scale_inv],
+                  outputs=[color, depth, mask], device=dev)
+        stages.end("resolve")
+        if fill_holes:
+            color, depth, mask = _fill_holes(color, depth, mask, hole_radius, hole_depth_tolerance, dev)
+            stages.end("holes")
+        info = {"views": ids, "weights": weights.tolist(), "blend": blend, "depth_tolerance": depth_tolerance,
+                "fill_holes": fill_holes, "device": str(dev)}
+        return RenderResult(camera, color, depth, mask, timings=stages.seconds(), info=info)
+
+
+def dibr(lightfield: LightField, camera: Camera, *, device=None, **options) -> RenderResult:
+    """Render ``camera`` by forward-warping the nearest captured views; options as
+    :meth:`DibrRenderer.render` (``views``, ``exclude``, ``blend``, ``frame``, ...)."""
+    return DibrRenderer(lightfield, device=device).render(camera, **options)

@@ -1,0 +1,497 @@
+"""View synthesis from a :class:`~froxwarp.field.FroxelField` by splatting (paper section 2).
+
+A view is rendered by selecting the froxels of the requested time window, projecting their rays onto
+the target's sensor and resolving visibility with a deterministic z-buffer, all in Warp kernels
+(:mod:`froxwarp.kernels.splat`, :mod:`froxwarp.kernels.project`). Works for any pinhole target: the
+capture cameras themselves, novel positions in and outside the array plane, other orientations,
+intrinsics and resolutions. CPU and CUDA give the same images (integer atomics only).
+
+Stages (``RenderResult.timings`` when ``time_stages=True``):
+
+``select``   time window → contiguous froxel range (keys are sorted time-major; cached per window).
+``clear``    reset the z-buffer (and the soft-blend accumulator).
+``splat``    one thread per froxel: choose the rays to show, project them, ``atomic_min`` packed
+             (flags | depth | id) keys over each footprint.
+``soft``     soft depth test: the same kernel again; every splat within ``soft_depth`` depth slices of a
+             pixel's front surface adds its colour with a tent weight (int64 fixed point, deterministic).
+``resolve``  key → colour, planar depth, coverage mask.
+``holes``    optional background-biased disocclusion filling (mask value 2).
+
+Design decisions (see also the kernel docstrings):
+
+* **Two modes.** ``mode="rays"`` (default, quality): every ray of the chosen cameras is its own splat at
+  its exact scene point (recorded pixel and depth, back-projected), weighted by its camera's
+  unstructured-lumigraph weight for the target (the K = ``blend`` capture cameras nearest to where the
+  target ray crosses the array plane); with the soft depth test this is a proper reconstruction filter
+  (linear interpolation between samples). Froxels that none of these cameras sees (disocclusions) draw
+  their own nearest cameras' rays as a *fallback* layer that only shows where the weighted cameras leave
+  a hole — the froxels know what the nearest views miss. ``mode="froxels"`` (fast, the paper's scheme):
+  one splat per froxel at the weighted mean of its K nearest cameras' scene points with their weighted
+  mean colour (view-dependent), hard z-buffer by default.
+* **Geometry.** Points live in reference coordinates ``(u_ref, v_ref, w = 1/z)``; one 3×4 matrix maps
+  the homogeneous ``(u_ref, v_ref, 1, w)`` to the target's pixel, so background froxels (w = 0) project
+  as directions with no ``inf`` arithmetic.
+* **Half-pixel convention.** Pixel centres are integers; a splat of half-size r at c covers the pixels p
+  with c − r ≤ p < c + r. A real ray projected into its own camera lands exactly on its pixel centre. A
+  reduced froxel (synthetic rays only) sits at its ray centroid (``anchor="centroid"``, default) or its
+  lateral cell centre (``anchor="cell"``, reference pixel ``(i, j)·s_lat``; cells are centred on reference
+  pixel centres) at the centroid's inverse depth; with ``anchor="cell"`` a fronto-parallel surface at an
+  original camera shows, at every pixel, exactly the colour of that pixel's froxel.
+* **Footprint.** The projected lateral cell (froxel mode, synthetic rays) or capture pixel (ray mode),
+  never smaller than one target pixel: a closer or higher-resolution target gets larger splats, not holes.
+  A ``footprint_margin`` ring (default ½ pixel) around it fills sampling cracks at lower priority than
+  any footprint proper, so it never fattens silhouettes.
+* **Own rays.** When the target coincides with capture camera ``c`` (same pose, intrinsics and size),
+  ``c``'s recorded rays are written to their own pixels with priority over every splat (``own_rays``):
+  the camera's measurement of its pixel is the ground truth, so a full field's round trip (the
+  back-transform to the two-plane parameterisation, :func:`to_lightfield`) is exact.
+* **Time (5D).** ``time`` is in frames; the selected slice is ``t = floor(time · n_sub)``. With
+  ``hold=True`` (default) the window is the last ``n_sub`` slices ending at ``t`` (clamped to the
+  recording), i.e. every camera group's *latest* capture at or before ``time`` (before a group's first
+  trigger: its first capture) — sample-and-hold for the columns that did not trigger at that sub-frame.
+  ``hold=False`` renders slice ``t`` alone (only the cameras that triggered then).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+from .cameras import Camera
+from .field import FroxelField
+from .kernels import image as image_kernels
+from .kernels import splat as splat_kernels
+from .lightfield import LightField
+
+__all__ = [
+    "FILLED",
+    "HOLE",
+    "SPLATTED",
+    "RenderResult",
+    "Renderer",
+    "homogeneous_projection",
+    "render",
+    "render_views",
+    "to_lightfield",
+]
+
+#: Coverage mask values.
+HOLE, SPLATTED, FILLED = 0, 1, 2
+
+_FIXED_SCALE = float(1 << 30)  # soft-blend fixed point: weights ≤ 1 → 2^30 steps (colours up to ~10^6)
+#: Weight factor of rays drawn only where none of the target's nearest cameras sees a froxel.
+FALLBACK_WEIGHT = 1e-3
+
+
+def _global_ulr(positions_xy: np.ndarray, target_xy: np.ndarray, k: int) -> tuple[float, float, float]:
+    """(threshold, weight sum, nearest distance) of the k nearest cameras to ``target_xy``, exactly as
+    :func:`froxwarp.kernels.splat.ulr_threshold` computes them in float32 (for targets in the array plane)."""
+    d = np.sort(np.linalg.norm(positions_xy.astype(np.float32) - target_xy.astype(np.float32), axis=1)
+                .astype(np.float32))
+    d5 = np.full(5, 1e30, np.float32)
+    d5[: min(5, d.size)] = d[:5]
+    thr = d5[k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.maximum(np.float32(1) - d5[:k] / thr, 0) / np.maximum(d5[:k], np.float32(1e-30))
+    w = w[d5[:k] < 1e30]
+    wsum = float(w.sum())
+    if wsum <= 0:
+        wsum = -float(np.count_nonzero(d5 <= d5[0] * np.float32(1.0001) + np.float32(1e-7)))
+    return float(thr), wsum, float(d5[0])
+
+
+@dataclasses.dataclass(eq=False)
+class RenderResult:
+    """One rendered view. Arrays stay on the render device; the numpy properties copy once and cache.
+
+    Attributes:
+        camera: the target camera.
+        color_array: (H, W) ``wp.vec3`` colour on the 0–1 scale of the source (HDR may exceed 1).
+        depth_array: (H, W) float32 planar depth in metres along the target's axis; ``inf`` where
+            uncovered or background.
+        mask_array: (H, W) uint8 coverage: 0 hole, 1 splatted, 2 hole-filled.
+        timings: seconds per stage (``time_stages=True``) plus ``total``; None otherwise.
+        info: froxel range, time window, matched capture camera, options.
+    """
+
+    camera: Camera
+    color_array: wp.array
+    depth_array: wp.array
+    mask_array: wp.array
+    timings: dict[str, float] | None = None
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    _cache: dict[str, np.ndarray] = dataclasses.field(default_factory=dict, repr=False)
+
+    def _np(self, name: str) -> np.ndarray:
+        if name not in self._cache:
+            self._cache[name] = getattr(self, name + "_array").numpy()
+        return self._cache[name]
+
+    @property
+    def color(self) -> np.ndarray:
+        """(H, W, 3) float32."""
+        return self._np("color")
+
+    @property
+    def depth(self) -> np.ndarray:
+        """(H, W) float32 metres (inf: uncovered or background)."""
+        return self._np("depth")
+
+    @property
+    def mask(self) -> np.ndarray:
+        """(H, W) uint8: 0 hole, 1 splatted, 2 hole-filled."""
+        return self._np("mask")
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of pixels splatted or filled."""
+        return float(np.count_nonzero(self.mask)) / self.mask.size
+
+    @property
+    def num_holes(self) -> int:
+        return int(np.count_nonzero(self.mask == HOLE))
+
+    def color_uint8(self) -> np.ndarray:
+        """Colour as 8-bit (rounded, clipped to 0–255)."""
+        return np.clip(np.rint(self.color * 255.0), 0, 255).astype(np.uint8)
+
+
+def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarray, target: Camera) -> np.ndarray:
+    """3×4 matrix taking a source pinhole's homogeneous point ``(u, v, 1, 1/z)`` to the target's
+    homogeneous pixel ``p`` (``u_t = p0/p2``, ``v_t = p1/p2``, ``1/z_t = (1/z)/p2``); float64.
+
+    ``K_src, R_src, C_src``: source intrinsics, camera-to-world rotation and centre.
+    """
+    a = np.hstack([np.asarray(R_src, np.float64) @ np.linalg.inv(K_src),
+                   (np.asarray(C_src, np.float64) - target.position)[:, None]])
+    return target.K @ target.rotation.T @ a
+
+
+def _match_capture_camera(camera: Camera, cameras) -> int:
+    """Index of the capture camera the target coincides with (pose, intrinsics, size), else −1."""
+    if camera.width != cameras.width or camera.height != cameras.height:
+        return -1
+    if not np.allclose(camera.rotation, np.eye(3), rtol=0.0, atol=1e-12):
+        return -1
+    tol = 1e-9 * max(1.0, float(np.abs(cameras.positions).max(initial=0.0)))
+    d = np.abs(cameras.positions - camera.position).max(axis=1)
+    for k in np.flatnonzero(d <= tol):
+        intr = np.array([cameras.fx[k], cameras.fy[k], cameras.cx[k], cameras.cy[k]])
+        mine = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
+        if np.all(np.abs(intr - mine) <= 1e-9 * np.maximum(1.0, np.abs(intr))):
+            return int(k)
+    return -1
+
+
+class _Stages:
+    """Per-stage timing: CUDA events on GPUs, wall clock (launches are synchronous) on the CPU."""
+
+    def __init__(self, device: wp.context.Device, enabled: bool):
+        self.device = device
+        self.enabled = enabled
+        self.marks: list[tuple[str, Any]] = []
+        if enabled:
+            self._mark("start")
+
+    def _mark(self, name: str):
+        if self.device.is_cuda:
+            ev = wp.Event(self.device, enable_timing=True)
+            wp.record_event(ev)
+            self.marks.append((name, ev))
+        else:
+            self.marks.append((name, _time.perf_counter()))
+
+    def end(self, name: str):
+        if self.enabled:
+            self._mark(name)
+
+    def seconds(self) -> dict[str, float] | None:
+        if not self.enabled:
+            return None
+        out: dict[str, float] = {}
+        if self.device.is_cuda:
+            wp.synchronize_device(self.device)
+            for (_, a), (name, b) in zip(self.marks, self.marks[1:]):
+                out[name] = out.get(name, 0.0) + wp.get_event_elapsed_time(a, b) / 1000.0
+        else:
+            for (_, a), (name, b) in zip(self.marks, self.marks[1:]):
+                out[name] = out.get(name, 0.0) + (b - a)
+        out["total"] = sum(out.values())
+        return out
+
+
+class Renderer:
+    """Renders views of one field; keeps per-field constants and scratch buffers between calls.
+
+    Use :func:`render` for a single view; keep a ``Renderer`` to render many (benchmarks, video).
+    Renders run on ``field.device``.
+    """
+
+    def __init__(self, field: FroxelField):
+        if not isinstance(field, FroxelField):
+            raise TypeError(f"Renderer needs a FroxelField, got {type(field).__name__}")
+        self.field = field
+        self.device = field.device
+        grid, cams = field.grid, field.cameras
+        coef_u, coef_v = grid.camera_coefficients(cams)
+        self._coef_u = wp.array(coef_u.astype(np.float32), dtype=wp.vec3, device=self.device)
+        self._coef_v = wp.array(coef_v.astype(np.float32), dtype=wp.vec3, device=self.device)
+        self._camera_xy = wp.array(cams.positions[:, :2].astype(np.float32), dtype=wp.vec2, device=self.device)
+        self._ranges: dict[tuple[int, int], tuple[int, int]] = {}
+        self._zbuffer: wp.array | None = None
+        self._accum: wp.array | None = None
+        self._froxel_color: wp.array | None = None
+        self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
+        counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
+        self._has_single = bool(np.any(counts == 1))
+        self._has_multi = bool(np.any(counts > 1))
+
+    # -- time -------------------------------------------------------------------------------------
+    def time_window(self, time: float | None, hold: bool = True) -> tuple[int, int]:
+        """Inclusive time-slice window ``(t_lo, t_hi)`` rendered for ``time`` (frames); see module doc."""
+        n = self.field.grid.time_subdivisions
+        frames = self.field.num_frames
+        t_max = frames * n - 1
+        t = 0.0 if time is None else float(time)
+        if not math.isfinite(t):
+            raise ValueError(f"time must be a finite number of frames, got {time}")
+        t_sel = int(min(max(math.floor(t * n + 1e-6), 0), t_max))
+        if not hold:
+            return t_sel, t_sel
+        lo = min(max(t_sel - (n - 1), 0), (frames - 1) * n)
+        return lo, lo + n - 1
+
+    def froxel_range(self, window: tuple[int, int]) -> tuple[int, int]:
+        """Froxel ids ``[begin, end)`` of the time slices ``window`` (inclusive)."""
+        f = self.field
+        if window in self._ranges:
+            return self._ranges[window]
+        if f.num_frames == 1 and f.grid.time_subdivisions == 1:
+            rng = (0, f.num_froxels)
+        else:
+            out = wp.zeros(2, dtype=wp.int32, device=self.device)
+            wp.launch(splat_kernels.find_slice_range, dim=1, inputs=[f.keys, int(window[0]), int(window[1])],
+                      outputs=[out], device=self.device)
+            b, e = (int(x) for x in out.numpy())
+            rng = (b, e)
+        self._ranges[window] = rng
+        return rng
+
+    # -- scratch ----------------------------------------------------------------------------------
+    def _buffers(self, height: int, width: int, count: int, soft: bool):
+        dev = self.device
+        if self._zbuffer is None or self._zbuffer.shape != (height, width):
+            self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
+            self._accum = None
+        if soft and self._accum is None:
+            self._accum = wp.empty((height, width, 4), dtype=wp.int64, device=dev)
+        if self._froxel_color is None or self._froxel_color.shape[0] < max(1, count):
+            self._froxel_color = wp.empty(max(1, count), dtype=wp.vec3, device=dev)
+
+    # -- rendering --------------------------------------------------------------------------------
+    def render(
+        self,
+        camera: Camera,
+        *,
+        time: float | None = None,
+        hold: bool = True,
+        mode: str = "rays",
+        blend: int = 4,
+        own_rays: bool = True,
+        anchor: str = "centroid",
+        soft_depth: float | None = 2.0,
+        fill_holes: bool = False,
+        hole_radius: int = 16,
+        hole_depth_tolerance: float = 0.05,
+        footprint_margin: float = 0.5,
+        filter_scale: float = 2.0,
+        max_splat_radius: float = 32.0,
+        near: float = 1e-3,
+        time_stages: bool = False,
+    ) -> RenderResult:
+        """Render ``camera``'s view of the field.
+
+        Args:
+            camera: any pinhole :class:`Camera` (pose, intrinsics and resolution free).
+            time: frames (float) for light-field video; None = frame 0. See the module doc.
+            hold: sample-and-hold the latest capture of camera groups that did not trigger at ``time``.
+            blend: K, how many capture cameras (with rays in a froxel) are blended, 1–4.
+            own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
+            anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
+            soft_depth: tolerance of the soft depth test in depth slices of the field's raster (one slice =
+                one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer.
+            fill_holes: fill disocclusions (mask 2) from the farthest surrounding surface.
+            hole_radius, hole_depth_tolerance: search radius in pixels and relative depth band of the fill.
+            footprint_margin: pixels added to every splat's half-size (0: exactly the projected cell).
+            max_splat_radius: cap on a splat's half-size in pixels (froxels very close to the target).
+            near: near plane in metres; froxels closer to the target are skipped.
+            time_stages: record seconds per stage in ``RenderResult.timings``.
+        """
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        if not 1 <= int(blend) <= 4:
+            raise ValueError(f"blend must be 1..4 cameras, got {blend}")
+        if mode not in ("rays", "froxels"):
+            raise ValueError(f"mode must be 'rays' or 'froxels', got {mode!r}")
+        if anchor not in ("cell", "centroid"):
+            raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
+        if soft_depth is not None and not (soft_depth >= 0.0):
+            raise ValueError(f"soft_depth must be a relative tolerance >= 0, got {soft_depth}")
+        if not near > 0.0:
+            raise ValueError(f"near must be > 0 metres, got {near}")
+        field, dev = self.field, self.device
+        grid, cams = field.grid, field.cameras
+        height, width = camera.height, camera.width
+        soft = soft_depth is not None
+        stages = _Stages(dev, time_stages)
+
+        window = self.time_window(time, hold)
+        begin, end = self.froxel_range(window)
+        count = end - begin
+        stages.end("select")
+
+        self._buffers(height, width, count, soft)
+        self._zbuffer.fill_(np.uint64(0xFFFFFFFFFFFFFFFF))
+        if soft:
+            self._accum.zero_()
+        stages.end("clear")
+
+        exact = _match_capture_camera(camera, cams) if own_rays else -1
+        matched = exact if own_rays else _match_capture_camera(camera, cams)
+        view = splat_kernels.SplatView()
+        m = homogeneous_projection(
+            np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64),
+            np.eye(3), np.array([grid.x_ref, grid.y_ref, 0.0]), camera,
+        ).astype(np.float32)
+        view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
+        view.width, view.height = width, height
+        view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
+        view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
+        view.target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
+        view.target_z = float(camera.position[2])
+        view.half_cell = 0.5 * grid.lateral_scale
+        view.lateral_scale = grid.lateral_scale
+        view.min_radius = 0.5
+        view.margin = float(footprint_margin)
+        view.max_radius = float(max_splat_radius)
+        view.max_inv_depth = 1.0 / float(near)
+        view.exact_camera = exact
+        view.exact_eps = 1e-6 * max(grid.baseline, 1e-3)
+        view.blend = int(blend)
+        view.anchor = 0 if anchor == "cell" else 1
+        view.mode = 1 if mode == "rays" else 0
+        view.color_scale_inv = 1.0 / field.color_scale
+        view.inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
+        view.fixed_scale = _FIXED_SCALE
+        view.filter_scale = float(filter_scale)
+        view.fallback_weight = FALLBACK_WEIGHT
+        view.global_weights = wp.vec3(*_global_ulr(cams.positions[:, :2], camera.position[:2], int(blend)))
+        view.split_single = 1 if self._has_single else 0
+        order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable").astype(np.int32)
+        camera_order = wp.array(order, dtype=wp.int32, device=dev)
+        accum = self._accum if soft else self._no_accum
+        inputs = [view, 0, begin, field.keys, field.offsets, field.centroid_ref, field.ray_color, field.ray_depth,
+                  field.ray_camera, field.ray_pixel, self._coef_u, self._coef_v, self._camera_xy, camera_order]
+        outputs = [self._zbuffer, self._froxel_color, accum]
+        single_inputs = [view, 0, begin, field.offsets, field.keys, field.centroid_ref, field.ray_color,
+                         field.ray_depth, field.ray_camera, field.ray_pixel, self._coef_u, self._coef_v,
+                         self._camera_xy]
+        for pass_index in (0, 1) if soft else (0,):
+            inputs[1] = single_inputs[1] = pass_index
+            if count > 0 and self._has_multi:
+                wp.launch(splat_kernels.splat_froxels, dim=count, inputs=inputs, outputs=outputs, device=dev)
+            if count > 0 and self._has_single:
+                wp.launch(splat_kernels.splat_single_ray_froxels, dim=count, inputs=single_inputs, outputs=outputs,
+                          device=dev)
+            stages.end("splat" if pass_index == 0 else "soft")
+
+        color = wp.empty((height, width), dtype=wp.vec3, device=dev)
+        depth = wp.empty((height, width), dtype=wp.float32, device=dev)
+        mask = wp.empty((height, width), dtype=wp.uint8, device=dev)
+        wp.launch(
+            splat_kernels.resolve_froxels, dim=(height, width),
+            inputs=[self._zbuffer, self._froxel_color, field.ray_color, field.ray_depth, 1.0 / field.color_scale,
+                    view.mode, 1 if soft else 0, accum],
+            outputs=[color, depth, mask], device=dev,
+        )
+        stages.end("resolve")
+
+        if fill_holes:
+            color, depth, mask = _fill_holes(color, depth, mask, hole_radius, hole_depth_tolerance, dev)
+            stages.end("holes")
+
+        info = {
+            "froxels": count, "froxel_range": (begin, end), "time_window": window, "capture_camera": matched,
+            "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": fill_holes,
+            "anchor": anchor, "mode": mode, "device": str(dev),
+        }
+        return RenderResult(camera, color, depth, mask, timings=stages.seconds(), info=info)
+
+
+def _fill_holes(color, depth, mask, radius, tolerance, device):
+    shape = color.shape
+    out_c = wp.empty(shape, dtype=wp.vec3, device=device)
+    out_d = wp.empty(shape, dtype=wp.float32, device=device)
+    out_m = wp.empty(shape, dtype=wp.uint8, device=device)
+    wp.launch(image_kernels.fill_holes, dim=shape, inputs=[color, depth, mask, int(radius), float(tolerance)],
+              outputs=[out_c, out_d, out_m], device=device)
+    return out_c, out_d, out_m
+
+
+def render(field: FroxelField, camera: Camera, *, time: float | None = None, **options) -> RenderResult:
+    """Render one view of ``field`` from ``camera`` (any pinhole); options as :meth:`Renderer.render`."""
+    return Renderer(field).render(camera, time=time, **options)
+
+
+def _capture_time(field: FroxelField, camera: int, frame: int) -> float:
+    """A time (frames) whose slice is the one camera ``camera`` captured in ``frame``."""
+    n = field.grid.time_subdivisions
+    sub = int(np.floor(field.cameras.trigger_offsets[camera] * n + 1e-6))
+    return (frame * n + sub + 0.5) / n
+
+
+def render_views(
+    field: FroxelField, *, frame: int = 0, cameras=None, renderer: Renderer | None = None, **options
+) -> list[RenderResult]:
+    """Render the field's original views (capture cameras ``cameras``, default all) at ``frame``.
+
+    Each camera is rendered at its own capture time of that frame (sub-framed arrays: its trigger slice,
+    with the other groups held). Options as :meth:`Renderer.render`.
+    """
+    renderer = renderer or Renderer(field)
+    if not 0 <= frame < field.num_frames:
+        raise IndexError(f"frame {frame} out of range (field has {field.num_frames})")
+    ids = range(len(field.cameras)) if cameras is None else cameras
+    return [
+        renderer.render(field.cameras[k], time=_capture_time(field, k, frame), **options) for k in ids
+    ]
+
+
+def to_lightfield(field: FroxelField, *, frames=None, **options) -> LightField:
+    """Back-transform to the two-plane parameterisation P(s, t, u, v): all original views, all frames.
+
+    Colour comes back in the field's colour dtype (uint8 rounded from the 0–1 render); depth is the
+    rendered planar depth, NaN where a pixel was not covered (marks it as an invalid ray). For a full
+    field every valid ray returns to its own pixel with its own colour and depth (lossless).
+    """
+    renderer = Renderer(field)
+    frames = range(field.num_frames) if frames is None else list(frames)
+    dtype = {wp.uint8: np.uint8, wp.float16: np.float16}.get(field.ray_color.dtype, np.float32)
+    cams = field.cameras
+    color = np.zeros((len(frames), len(cams), cams.height, cams.width, 3), dtype=dtype)
+    depth = np.full((len(frames), len(cams), cams.height, cams.width), np.nan, dtype=np.float32)
+    for a, frame in enumerate(frames):
+        for k, res in enumerate(render_views(field, frame=frame, renderer=renderer, **options)):
+            covered = res.mask != HOLE
+            if dtype == np.uint8:
+                color[a, k] = res.color_uint8()
+            else:
+                color[a, k] = np.maximum(res.color, 0).astype(dtype)
+            color[a, k][~covered] = 0
+            depth[a, k][covered] = res.depth[covered]
+    return LightField(cams, color, depth, frame_rate=field.frame_rate, name="two-plane from froxels")

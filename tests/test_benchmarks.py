@@ -1,0 +1,171 @@
+"""Smoke tests of the benchmark suites (issue 7) at tiny sizes on the CPU.
+
+The full-size runs are ``python -m benchmarks.run --device cuda --suite all`` on a GPU machine; here
+every suite runs end to end through the entry point on tiny classroom light fields, plus unit checks
+of the pieces the numbers rest on: the device SSIM/PSNR against ``froxwarp.metrics``, the NeRF network
+(parameter count of the original architecture, 256 queries per ray), the Gaussians built for gsplat,
+the Pareto front and the exponent fit. The NeRF parts are skipped when PyTorch is not installed.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+import warp as wp
+
+import froxwarp as fw
+from benchmarks.common import slanted_plane_lightfield
+
+wp.config.log_level = 30
+
+HAS_TORCH = importlib.util.find_spec("torch") is not None
+needs_torch = pytest.mark.skipif(not HAS_TORCH, reason="PyTorch is not installed")
+
+
+@pytest.fixture(scope="module")
+def small_lf():
+    return slanted_plane_lightfield(2, 2, 40, 24)
+
+
+def test_device_ssim_psnr_match_froxwarp_metrics(small_lf):
+    from benchmarks._ssim import DeviceQuality
+    from froxwarp import metrics
+
+    dev = wp.get_device("cpu")
+    q = DeviceQuality(small_lf, dev)
+    rng = np.random.default_rng(1)
+    ref = small_lf.color_float(0, 1)
+    for noise in (0.0, 0.02, 0.3):
+        img = (ref + noise * rng.standard_normal(ref.shape)).astype(np.float32)  # values outside 0..1 are clipped
+        got = q.score(wp.array(img, dtype=wp.vec3, device=dev), 1, check=True)
+        want_ssim = metrics.ssim(ref, np.clip(img, 0, 1))
+        want_psnr = metrics.psnr(ref, np.clip(img, 0, 1))
+        assert got["ssim"] == pytest.approx(want_ssim, abs=1e-12)
+        assert got["psnr"] == pytest.approx(want_psnr, rel=1e-12) if np.isfinite(want_psnr) else got["psnr"] == np.inf
+    assert q.checked == 3 and q.max_abs_diff_vs_reference < 1e-12
+    # masked reference pixels (invalid depth) are left out, as froxwarp.metrics does with a mask
+    lf = slanted_plane_lightfield(2, 2, 40, 24)
+    lf.depth[0, 2, :5, :7] = np.nan
+    qm = DeviceQuality(lf, dev)
+    img = np.clip(lf.color_float(0, 2) + 0.05 * rng.standard_normal((24, 40, 3)), 0, 1).astype(np.float32)
+    got = qm.score(wp.array(img, dtype=wp.vec3, device=dev), 2)
+    mask = metrics.valid_depth_mask(lf.depth[0, 2])
+    assert got["ssim"] == pytest.approx(metrics.ssim(lf.color_float(0, 2), img, mask=mask), abs=1e-12)
+    assert got["psnr"] == pytest.approx(metrics.psnr(lf.color_float(0, 2), img, mask=mask), rel=1e-12)
+
+
+def test_pareto_front_and_exponent():
+    from benchmarks.harness import fit_exponent
+    from benchmarks.tradeoff import pareto_front
+
+    pts = [(1.0, 0.5), (2.0, 0.9), (3.0, 0.8), (4.0, 0.95), (0.5, 0.4), (2.0, 0.7)]
+    assert pareto_front(pts) == [4, 0, 1, 3]
+    x = [1e6, 4e6, 16e6]
+    assert fit_exponent(x, [2 * v**1.5 for v in x]) == pytest.approx(1.5)
+    assert fit_exponent([1.0], [1.0]) is None
+
+
+def test_tradeoff_highlights_pick_faster_and_more_accurate():
+    from benchmarks.tradeoff import highlights
+
+    rows = [{"name": "native", "render_s": 1.0, "ssim_mean": 0.95, "rays_kept": 10},
+            {"name": "fast", "render_s": 0.5, "ssim_mean": 0.90, "rays_kept": 5},
+            {"name": "accurate", "render_s": 2.0, "ssim_mean": 0.99, "rays_kept": 20},
+            {"name": "broken", "error": "x"}]
+    hl = highlights(rows)
+    assert hl["faster_than_native_best_ssim"] == "fast"
+    assert hl["more_accurate_than_native_fastest"] == "accurate"
+    assert hl["fewest_rays_at_least_native_ssim"] is None  # nothing keeps fewer rays at native SSIM
+
+
+def test_gaussians_from_field_one_per_froxel(small_lf):
+    from benchmarks.gsplat_timing import gaussians_from_field, projection_check
+
+    field = fw.froxelize(small_lf, device="cpu")
+    g = gaussians_from_field(field)
+    n = field.num_froxels
+    assert g["means"].shape == (n, 3) and g["quats"].shape == (n, 4) and g["scales"].shape == (n, 3)
+    assert g["opacities"].shape == (n,) and g["colors"].shape == (n, 3)
+    for v in g.values():
+        assert np.all(np.isfinite(v))
+    assert np.all(g["scales"] > 0) and np.all(g["opacities"] == 1)
+    # froxels of a capture camera's own rays project back into its image
+    pc = projection_check(g, small_lf.cameras[0])
+    assert pc["in_front"] == 1.0 and pc["inside_image"] > 0.8 and pc["pixels_with_a_centre"] > 0.6
+
+
+@needs_torch
+def test_nerf_network_is_the_original_architecture():
+    import torch
+
+    from benchmarks import nerf_timing as nt
+
+    coarse, fine = nt.build_nerf("cpu")
+    assert sum(p.numel() for p in coarse.parameters()) == 595_844  # the reference NeRF MLP's parameter count
+    assert nt.QUERIES_PER_RAY == 256
+    assert coarse.pts_linears[5].in_features == 256 + 63  # skip: γ(x) concatenated after layer 5
+    assert coarse.views_linear.in_features == 256 + 27 and coarse.views_linear.out_features == 128
+    assert nt.positional_encoding(torch.zeros(2, 3), 10).shape == (2, 63)
+    calls = []
+    for net in (coarse, fine):
+        net.register_forward_hook(lambda m, i, o: calls.append(i[0].shape[0]))
+    rays_o = torch.zeros(5, 3)
+    rays_d = torch.nn.functional.normalize(torch.randn(5, 3), dim=-1) + torch.tensor([0.0, 0.0, 2.0])
+    with torch.no_grad():
+        rgb, depth, acc = nt.render_rays(coarse, fine, rays_o, rays_d, 0.5, 6.0, generator=torch.Generator().manual_seed(0))
+    assert calls == [5 * 64, 5 * 192]  # 64 coarse + 192 fine queries per ray
+    assert rgb.shape == (5, 3) and torch.isfinite(rgb).all() and torch.isfinite(depth).all()
+    assert torch.all((acc >= 0) & (acc <= 1 + 1e-5))
+
+
+@needs_torch
+def test_nerf_sample_pdf_stays_in_bins():
+    import torch
+
+    from benchmarks.nerf_timing import _sample_pdf
+
+    bins = torch.linspace(1.0, 3.0, 9).expand(4, 9)
+    w = torch.rand(4, 8)
+    s = _sample_pdf(bins, w, 50, torch.Generator().manual_seed(0), deterministic=False)
+    assert s.shape == (4, 50) and torch.all(s >= 1.0) and torch.all(s <= 3.0)
+
+
+def test_entry_point_quick_all_suites(tmp_path):
+    from benchmarks import run
+
+    suites = "tradeoff,scaling,paper,gsplat" + (",nerf" if HAS_TORCH else "")
+    rc = run.main(["--device", "cpu", "--suite", suites, "--quick", "--out", str(tmp_path)])
+    status = json.loads((tmp_path / "run_cpu.json").read_text())["suites"]
+    failed = {k: v for k, v in status.items() if not v["ok"]}
+    if (tmp_path / "scaling_cpu.json").exists():
+        failed["scaling sizes"] = [r for r in json.loads((tmp_path / "scaling_cpu.json").read_text())["results"]
+                                   if "error" in r]
+    assert rc == 0, failed
+    for name in ("tradeoff_cpu", "scaling_cpu", "paper_cpu", "gsplat_cpu") + (("nerf_cpu",) if HAS_TORCH else ()):
+        data = json.loads((tmp_path / f"{name}.json").read_text())
+        assert data["machine"]["warp"] == wp.__version__ and data["machine"]["device"] == "cpu"
+        assert (tmp_path / f"{name}.md").read_text().startswith("# ")
+    for ext in ("png", "svg"):
+        assert (tmp_path / f"tradeoff_cpu.{ext}").stat().st_size > 0
+        assert (tmp_path / f"scaling_cpu.{ext}").stat().st_size > 0
+    trade = json.loads((tmp_path / "tradeoff_cpu.json").read_text())
+    ok = [r for r in trade["results"] if "error" not in r]
+    assert len(ok) == len(trade["results"]) >= 5
+    native = next(r for r in ok if r["name"] == "native")
+    assert 0 < native["kept_percent"] < 100 and 0 < native["ssim_mean"] <= 1 and "loo_ssim_mean" in native
+    full = next(r for r in ok if r["name"] == "full field")
+    assert full["ssim_mean"] == pytest.approx(1.0, abs=1e-6)  # a full field's round trip is exact
+    scaling = json.loads((tmp_path / "scaling_cpu.json").read_text())
+    assert scaling["vs_rays"]["exponents"]["froxelize"] is not None
+    assert scaling["vs_resolution"]["exponents"]["full"] is not None
+    gs = json.loads((tmp_path / "gsplat_cpu.json").read_text())
+    assert gs["gaussians"] == gs["froxwarp"]["full"]["froxels"] and "skipped" in gs
+    if HAS_TORCH:
+        nerf = json.loads((tmp_path / "nerf_cpu.json").read_text())
+        assert nerf["nerf"][0]["queries"] == nerf["nerf"][0]["rays"] * 256
+        assert nerf["ratio_nerf_over_froxwarp"]["fp32"]["median-lambertian"] > 1
+    summary = (tmp_path / "SUMMARY.md").read_text()
+    assert "tradeoff_cpu.md" in summary and "scaling_cpu.md" in summary

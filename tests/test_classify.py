@@ -1,0 +1,365 @@
+"""Surface classification: known answers for every class, the unreachable z threshold, HDR colours,
+a numpy oracle for the paper and robust rules, noise and texture handling of ``aware``, and the
+per-material accuracy measurement."""
+
+import json
+
+import numpy as np
+import pytest
+from devices import DEVICES, each_device
+from handbuilt import field_from_rays, plane_lightfield, small_cameras
+
+import froxwarp as fw
+from froxwarp.classify import (
+    CLASS_NAMES,
+    FroxelClass,
+    classify,
+    estimate_noise_sigma,
+    material_confusion,
+    max_z_score,
+    unreachable_z_max_rays,
+    view_dependence_reference,
+)
+
+U, L, O, N = (int(c) for c in FroxelClass)
+rng0 = np.random.default_rng(12345)
+
+
+def outlier_froxel(n, k=1, base=100, delta=120):
+    rays = np.full((n, 3), base)
+    rays[:k] += delta
+    return rays
+
+
+# -- numpy oracle of the paper and robust rules ---------------------------------------------------------
+
+def oracle_classes(froxels, method, tau_s=2.0, tau_z=4.0, frac=0.25, scale=1.0):
+    out = []
+    for rays in froxels:
+        x = np.asarray(rays, dtype=np.float64) * (255.0 / scale)
+        n = x.shape[0]
+        if n < 2:
+            out.append(U)
+            continue
+        mu = x.mean(axis=0)
+        sig = x.std(axis=0).max()
+        if sig <= tau_s:
+            out.append(L)
+            continue
+        if method == "paper":
+            dev = np.abs(x - mu).max(axis=1)
+            outl = dev > tau_z * x.std(axis=0, ddof=1).max()
+        else:
+            med = np.median(x, axis=0)
+            mad = np.median(np.abs(x - med), axis=0).max()
+            outl = np.abs(x - med).max(axis=1) > max(tau_z * 1.482602218505602 * mad, tau_s)
+        k = int(outl.sum())
+        few = max(1, int(np.floor(frac * n)))
+        if 1 <= k <= few and n - k >= 2 and x[~outl].std(axis=0).max() <= tau_s:
+            out.append(O)
+        else:
+            out.append(N)
+    return np.array(out)
+
+
+def known_froxels():
+    """(rays, expected paper class, expected robust class)."""
+    return [
+        (np.full((16, 3), 77), L, L),                                   # identical colours
+        (np.full((1, 3), 30), U, U),                                    # single ray
+        (np.array([[10, 20, 30], [200, 0, 255]]), N, N),                # two very different rays
+        (outlier_froxel(30), O, O),                                     # n = 30 > 17: z can reach 4
+        (outlier_froxel(16), N, O),                                     # n = 16: max z = 3.75 < 4
+        (outlier_froxel(16, k=4), N, O),                                # 4 = 25 % of 16: still "a few"
+        (outlier_froxel(16, k=5), N, N),                                # 5 > 25 %: not a few
+        (np.r_[np.full((8, 3), 100), np.full((8, 3), 103)], L, L),     # σ = 1.5 ≤ 2
+        (np.r_[np.full((8, 3), 100), np.full((8, 3), 105)], N, N),     # σ = 2.5 > 2
+        (rng0.integers(0, 256, (16, 3)), N, N),                         # random colours
+    ]
+
+
+@each_device
+@pytest.mark.parametrize("method", ["paper", "robust"])
+def test_known_answers(device, method):
+    items = known_froxels()
+    field = field_from_rays([r for r, _, _ in items], device=device)
+    c = classify(field, method=method)
+    want = [p if method == "paper" else r for _, p, r in items]
+    np.testing.assert_array_equal(c.numpy(), want)
+    assert field.classes is c.classes  # assign=True
+    assert sum(c.counts.values()) == field.num_froxels
+    assert c.ray_counts["undetermined"] == 1
+    # outlier rays: flagged only in OUTLIER froxels, exactly the bright ones
+    flags = c.ray_outlier.numpy()
+    off = field.numpy("offsets")
+    for f, (rays, *_rest) in enumerate(items):
+        got = flags[off[f]:off[f + 1]]
+        if c.numpy()[f] == O:
+            np.testing.assert_array_equal(got, (np.asarray(rays)[:, 0] > 150).astype(np.uint8))
+            assert c.outlier_counts.numpy()[f] == got.sum()
+        else:
+            assert not got.any()
+
+
+@each_device
+def test_aware_known_answers_without_noise(device):
+    items = known_froxels()
+    field = field_from_rays([r for r, _, _ in items], device=device)
+    c = classify(field, method="aware", noise_sigma=0.0)
+    # same as robust except the σ = 1.5 froxel: its unbiased residual variance (ddof ≥ 1) is still ≤ τσ²
+    np.testing.assert_array_equal(c.numpy(), [r for _, _, r in items])
+
+
+def test_unreachable_z_threshold_is_reported():
+    assert unreachable_z_max_rays(4.0) == 17
+    assert unreachable_z_max_rays(3.75) == 16
+    assert unreachable_z_max_rays(0.5) == 1
+    assert max_z_score(16) == pytest.approx(3.75)
+    assert max_z_score(18) > 4.0 >= max_z_score(17)
+    field = field_from_rays([outlier_froxel(16), outlier_froxel(16), outlier_froxel(30), np.full((4, 3), 9)])
+    c = classify(field)
+    assert len(c.warnings) == 1
+    w = c.warnings[0]
+    assert "n <= 17" in w and "2 of the 3 froxels that failed the std test" in w
+    assert classify(field, method="robust").warnings == []
+    # a reachable threshold gives no warning
+    assert classify(field, z_threshold=0.5).warnings == []
+
+
+@each_device
+@pytest.mark.parametrize("dtype", [np.float32, np.float16])
+def test_extreme_hdr_colours(device, dtype):
+    """Colours far above 1.0 with tiny spreads: float32 Σx² − (Σx)²/n would cancel to garbage."""
+    base = 5000.0 if dtype == np.float32 else 1000.0
+    step = 2.0 ** -11 if dtype == np.float32 else 0.5   # one ulp at that magnitude
+    small = base + step * np.arange(16)[:, None] * np.ones(3)          # σ on 8-bit: tiny (f32) / big (f16)
+    flat = np.full((16, 3), base)
+    field = field_from_rays([small, flat, outlier_froxel(30, base=base, delta=base)], color_dtype=dtype,
+                            device=device)
+    c = classify(field)
+    x8 = small.astype(np.float64) * 255.0
+    want_sigma = x8.std(axis=0).max()
+    np.testing.assert_allclose(c.sigma.numpy()[0], want_sigma, rtol=1e-5)
+    assert c.sigma.numpy()[1] == 0.0
+    expected_first = L if want_sigma <= 2.0 else N
+    np.testing.assert_array_equal(c.numpy(), [expected_first, L, O])
+    naive = np.float32((x8.astype(np.float32) ** 2).mean(axis=0) - x8.astype(np.float32).mean(axis=0) ** 2)
+    if dtype == np.float32:
+        assert abs(float(np.sqrt(np.abs(naive)).max()) - want_sigma) > 1.0  # the naive formula really fails
+
+
+@pytest.mark.parametrize("method", ["paper", "robust"])
+def test_random_fields_match_oracle(method):
+    rng = np.random.default_rng(7)
+    froxels = []
+    for _ in range(300):
+        n = int(rng.choice([1, 2, 3, 5, 16, 17, 18, 40, 257]))
+        base = rng.uniform(0, 1, 3)
+        kind = rng.integers(0, 4)
+        x = np.tile(base, (n, 1))
+        if kind == 1:
+            x = x + rng.normal(0, 0.004, x.shape)            # near the τσ = 2/255 boundary
+        elif kind == 2:
+            x = x + rng.normal(0, 0.002, x.shape)
+            x[: 1 if rng.random() < 0.5 else max(1, n // 6)] += 0.4  # outliers
+        elif kind == 3:
+            x = rng.uniform(0, 1, (n, 3))
+        froxels.append(np.clip(x, 0, 4).astype(np.float32))
+    field = field_from_rays(froxels, color_dtype=np.float32)
+    c = classify(field, method=method)
+    want = oracle_classes(froxels, method)
+    np.testing.assert_array_equal(c.numpy(), want)
+    assert set(np.unique(want)) == {U, L, O, N}
+
+
+def test_deterministic_and_options():
+    field = field_from_rays([outlier_froxel(30), rng0.integers(0, 256, (40, 3))])
+    a = classify(field, method="aware")
+    b = classify(field, method="aware")
+    np.testing.assert_array_equal(a.numpy(), b.numpy())
+    np.testing.assert_array_equal(a.sigma.numpy(), b.sigma.numpy())
+    d = a.to_dict()
+    json.dumps(d)
+    assert d["method"] == "aware" and d["params"]["noise_source"] == "estimated"
+    assert any("noise level estimated from only" in w for w in a.warnings)
+    with pytest.raises(ValueError, match="unknown classification method"):
+        classify(field, method="magic")
+    with pytest.raises(ValueError, match="std_threshold"):
+        classify(field, std_threshold=-1)
+    with pytest.raises(ValueError, match="max_outlier_fraction"):
+        classify(field, max_outlier_fraction=1.5)
+    with pytest.raises(ValueError, match="fit_min_rays"):
+        classify(field, method="aware", fit_min_rays=3)
+    assert classify(field, assign=False) is not None and field.classes is b.classes
+
+
+def _positions(field):
+    cu, cv = field.grid.camera_coefficients(field.cameras)
+    cam, pix, z = field.numpy("ray_camera"), field.numpy("ray_pixel"), field.numpy("ray_depth").astype(np.float64)
+    w = 1.0 / z
+    return cu[cam, 0] * pix[:, 0] + cu[cam, 1] + cu[cam, 2] * w, cv[cam, 0] * pix[:, 1] + cv[cam, 1] + cv[cam, 2] * w
+
+
+def _rays_at(cams, grid, targets_u, v0=5, w0=0.5):
+    """Pixels and depths that put ray q (camera q % N) at reference column ``targets_u[q]`` exactly."""
+    cu, _ = grid.camera_coefficients(cams)
+    c = np.arange(targets_u.size) % cams.num_cameras
+    a, b, g = cu[c, 0], cu[c, 1], cu[c, 2]
+    u = np.round((targets_u - b - g * w0) / a)
+    w = w0 + (targets_u - (a * u + b + g * w0)) / g
+    return np.stack([u, np.full_like(u, v0)], axis=1).astype(np.int32), 1.0 / w
+
+
+def test_aware_absorbs_texture_gradients_but_not_view_dependence():
+    """A texture gradient across the froxel is lambertian for ``aware`` (not for ``paper``); a colour
+    change linear in the camera position stays non-lambertian even where the ray positions inside the
+    froxel are themselves linear in the camera position (the ambiguous case)."""
+    rng = np.random.default_rng(3)
+    cams = small_cameras()
+    grid = fw.FroxelGrid.from_cameras(cams)
+    nf, n = 40, 16
+    pixels, depths, colors, targets = [], [], [], []
+    for f in range(nf):
+        target = 10 + f + rng.uniform(-0.45, 0.45, n)            # sub-pixel offsets independent of the camera
+        targets.append(target)
+        pix, z = _rays_at(cams, grid, target)
+        pixels.append(pix)
+        depths.append(z)
+        g = rng.choice([-1, 1]) * rng.uniform(20, 60, 3) / 255.0  # 20–60 levels per pixel
+        colors.append(0.5 + np.outer(target - target.mean(), g))
+    textured = field_from_rays(colors, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
+    u, _ = _positions(textured)
+    np.testing.assert_allclose(u, np.concatenate(targets), atol=1e-9)
+    assert (classify(textured, method="paper").numpy() == N).mean() > 0.9
+    assert (classify(textured, method="aware", noise_sigma=0.0).numpy() == L).all()
+    # view dependence linear in x_c at offsets that are linear in x_c as well: not absorbed
+    x_c = cams.positions[np.arange(n) % cams.num_cameras, 0]
+    pixels, depths, ramp = [], [], []
+    for f in range(nf):
+        pix, z = _rays_at(cams, grid, 10 + f + 2.0 * x_c)
+        pixels.append(pix)
+        depths.append(z)
+        ramp.append(0.5 + np.outer(x_c / x_c.max(), [20, 20, 20]) / 255.0)
+    ramped = field_from_rays(ramp, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
+    assert (classify(ramped, method="aware", noise_sigma=0.0).numpy() == N).all()
+    assert (classify(ramped, method="aware", noise_sigma=0.0, camera_r2=1.01).numpy() == L).all()  # ablation
+
+
+def test_aware_under_noise_and_noise_estimate():
+    rng = np.random.default_rng(5)
+    flat = [np.clip(rng.uniform(40, 200, 3) + rng.normal(0, 3.0, (16, 3)), 0, 255) for _ in range(600)]
+    view = [np.clip(rng.uniform(40, 200, 3) + np.outer(np.linspace(-1, 1, 16), [25, 25, 25])
+                    + rng.normal(0, 3.0, (16, 3)), 0, 255) for _ in range(200)]
+    field = field_from_rays([np.round(x) for x in flat + view])
+    sigma = estimate_noise_sigma(field)
+    assert 2.7 < sigma < 3.4
+    aware = classify(field, method="aware").numpy()
+    paper_c = classify(field)
+    paper = paper_c.numpy()
+    assert any("below the median spread" in w for w in paper_c.warnings)
+    assert (aware[:600] == L).mean() > 0.98 and (aware[600:] == N).mean() > 0.98
+    assert (paper[:600] == L).mean() < 0.05
+    given = classify(field, method="aware", noise_sigma=3.0)
+    assert given.noise_sigma == 3.0 and given.params["noise_source"] == "given"
+
+
+def test_reduced_field_is_rejected():
+    from froxwarp.reduce import reduce
+
+    field = field_from_rays([np.full((4, 3), 5)])
+    red = reduce(field, "mean-all")
+    with pytest.raises(ValueError, match="reduced"):
+        classify(red)
+
+
+# -- accuracy measurement -------------------------------------------------------------------------------
+
+MATERIALS = {0: {"name": "background", "kind": "background"}, 1: {"name": "wall", "kind": "diffuse"},
+             2: {"name": "desk", "kind": "glossy"}, 3: {"name": "rail", "kind": "metal"}}
+
+
+def test_material_confusion_counts():
+    # 6 froxels on a 4×4 array, material ids per (camera, pixel)
+    cams = small_cameras()
+    items = [np.full((16, 3), 50), np.full((16, 3), 60), outlier_froxel(16, k=4), np.r_[np.full((8, 3), 0),
+             np.full((8, 3), 90)], np.full((16, 3), 80), np.full((1, 3), 5)]
+    field = field_from_rays(items, cameras=cams)
+    ids = np.zeros((1, 16, cams.height, cams.width), np.uint16)
+    # froxel f uses pixel (f, 0) of cameras 0..15
+    ids[0, :, 0, 0] = 1          # wall, lambertian → TN
+    ids[0, :, 0, 1] = 1          # wall, lambertian → TN
+    ids[0, :, 0, 2] = 2          # desk, outlier (robust) → TP
+    ids[0, :12, 0, 3] = 3        # rail (12 of 16 rays), non-lambertian → TP
+    ids[0, :, 0, 4] = 2          # desk but lambertian → FN
+    ids[0, :, 0, 5] = 1          # single ray → undetermined
+    c = classify(field, method="robust")
+    np.testing.assert_array_equal(c.numpy(), [L, L, O, N, L, U])
+    mc = material_confusion(field, c, material_ids=ids, materials=MATERIALS)
+    assert (mc.tp, mc.fn, mc.tn, mc.fp, mc.undetermined) == (2, 1, 2, 0, 1)
+    assert mc.tpr == pytest.approx(2 / 3) and mc.tnr == 1.0
+    assert mc.balanced_accuracy == pytest.approx(0.5 * (2 / 3 + 1.0))
+    rail = next(m for m in mc.materials if m["name"] == "rail")
+    assert rail["froxels"] == 1 and rail["classes"]["non-lambertian"] == 1
+    json.dumps(mc.to_dict())
+    assert "| wall | diffuse | 3 |" in mc.table()
+    # purity filter drops the rail froxel (12/16 = 0.75)
+    assert material_confusion(field, c, material_ids=ids, materials=MATERIALS, min_purity=0.8).tp == 1
+    # a reference that says the lambertian desk froxel is view-independent: it is no longer a positive
+    truth = np.array([0, 0, 1, 1, 0, 0], bool)
+    mt = material_confusion(field, c, material_ids=ids, materials=MATERIALS, view_dependent_truth=truth)
+    assert (mt.tp, mt.fn, mt.view_independent_positives) == (2, 0, 1) and mt.balanced_accuracy == 1.0
+    # field.classes is used when classes is None; the scene-render form works too
+    class SR:
+        material_ids = ids
+        materials = MATERIALS
+    assert material_confusion(field, None, SR()).tp == 2
+
+
+def test_plane_lightfield_bands_and_accuracy():
+    """A 4×4 light field of a plane: flat band → lambertian, one-bright-camera band → outlier (robust,
+    aware), colour ramp over the cameras → non-lambertian; with noise σ = 3 only ``aware`` holds up."""
+    mats = {0: {"name": "flat", "kind": "diffuse"}, 1: {"name": "one-bright", "kind": "metal"},
+            2: {"name": "ramp", "kind": "glossy"}}
+    for noise, plain_ok in ((0.0, True), (3.0, False)):
+        lf, band = plane_lightfield(noise=noise, width=72, height=24)
+        field = fw.froxelize(lf, device="cpu")
+        full = field.numpy("counts") == 16
+        for method in ("paper", "robust", "aware"):
+            c = classify(field, method=method)
+            mc = material_confusion(field, c, material_ids=band, materials=mats, min_purity=1.0)
+            kinds = {m["name"]: m for m in mc.materials}
+            if method != "aware" and not plain_ok:
+                assert mc.balanced_accuracy < 0.6
+                continue
+            assert mc.balanced_accuracy > 0.9, (noise, method, mc.table())
+            flat = kinds["flat"]
+            assert flat["classes"]["lambertian"] >= 0.98 * (flat["froxels"] - flat["classes"]["undetermined"])
+            if method != "paper":
+                cls = c.numpy()
+                from froxwarp.classify import froxel_materials
+                mat, _ = froxel_materials(field, band)
+                sel = full & (mat == 1)
+                assert (cls[sel] == O).mean() > 0.9
+
+
+@each_device
+def test_view_dependence_reference(device):
+    field = field_from_rays([np.full((16, 3), 50), outlier_froxel(16)], device=device)
+    np.testing.assert_array_equal(view_dependence_reference(field, field), [False, True])
+    other = field_from_rays([np.full((16, 3), 50)], device=device)
+    with pytest.raises(ValueError, match="same froxels"):
+        view_dependence_reference(other, field)
+
+
+@pytest.mark.skipif(len(DEVICES) < 2, reason="needs CUDA")
+@pytest.mark.parametrize("method", ["paper", "robust", "aware"])
+def test_cpu_and_cuda_agree(method):
+    lf, _ = plane_lightfield(noise=2.0, width=96, height=32)
+    cpu = fw.froxelize(lf, device="cpu")
+    gpu = fw.froxelize(lf, device="cuda:0")
+    a = classify(cpu, method=method, noise_sigma=2.0)
+    b = classify(gpu, method=method, noise_sigma=2.0)
+    np.testing.assert_array_equal(a.numpy(), b.numpy())
+    np.testing.assert_array_equal(a.ray_outlier.numpy(), b.ray_outlier.numpy())
+    np.testing.assert_allclose(a.sigma.numpy(), b.sigma.numpy(), rtol=1e-5, atol=1e-5)
+    assert set(CLASS_NAMES) == set(a.counts)
