@@ -161,16 +161,15 @@ class FroxelField:
     def check_invariants(self, *, full: bool = True) -> None:
         """Raise :class:`InvariantError` unless the field is consistent.
 
-        Always: Σ counts = stored rays = offsets[-1]; for a full (unreduced) field also = valid input
-        rays. With ``full``: keys strictly increasing (canonical, unique), offsets = scan of counts,
+        Always (one element read back, so cheap on CUDA): offsets[-1] = stored rays, and for a full
+        (unreduced) field = valid input rays — every valid ray landed in exactly one froxel. With ``full``:
+        Σ counts = offsets[-1], keys strictly increasing (canonical, unique), offsets = scan of counts,
         every froxel non-empty, camera counts within [1, count].
         """
-        counts = self.numpy("counts")
-        total = int(counts.sum(dtype=np.int64))
-        off = self.numpy("offsets")
-        if total != self.num_rays or int(off[-1]) != self.num_rays:
-            raise InvariantError(f"ray count not conserved: Σ counts = {total}, offsets[-1] = {int(off[-1])}, "
-                                 f"stored rays = {self.num_rays}")
+        n = self.num_froxels
+        total = int(self.offsets[n : n + 1].numpy()[0])  # one element: cheap on any device
+        if total != self.num_rays:
+            raise InvariantError(f"ray count not conserved: offsets[-1] = {total}, stored rays = {self.num_rays}")
         if self.reduction is None and total != self.valid_input_rays:
             raise InvariantError(
                 f"every valid ray must land in exactly one froxel: Σ counts = {total} but the light field has "
@@ -178,6 +177,10 @@ class FroxelField:
             )
         if not full:
             return
+        counts = self.numpy("counts")
+        off = self.numpy("offsets")
+        if int(counts.sum(dtype=np.int64)) != total:
+            raise InvariantError(f"ray count not conserved: Σ counts = {int(counts.sum())}, offsets[-1] = {total}")
         keys = self.numpy("keys")
         if keys.size > 1 and not np.all(keys[1:] > keys[:-1]):
             raise InvariantError("froxel keys are not strictly increasing (canonical order broken or duplicates)")

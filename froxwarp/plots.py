@@ -255,17 +255,19 @@ def plot_froxel_rays(
             rgb = np.clip(rays["color"], 0.0, 1.0)
             ax = fig.add_subplot(gs[0, col])
             grid = _camera_grid(field, {"color": rgb, "camera": rays["camera"]})
-            ax.add_patch(Rectangle((-0.5, -0.5), cams.cols, cams.rows, facecolor="white", hatch="////",
-                                   edgecolor="#bbbbbb", lw=0, zorder=0))
-            img = np.where(np.isnan(grid), 1.0, grid)
-            alpha = np.where(np.isnan(grid[..., 0]), 0.0, 1.0)
-            ax.imshow(np.dstack([img, alpha]), interpolation="nearest", zorder=1,
-                      extent=(-0.5, cams.cols - 0.5, cams.rows - 0.5, -0.5))
+            for r in range(cams.rows):
+                for cc in range(cams.cols):
+                    seen = not np.isnan(grid[r, cc, 0])
+                    ax.add_patch(Rectangle((cc - 0.46, r - 0.46), 0.92, 0.92, lw=0.5, zorder=1,
+                                           facecolor=grid[r, cc] if seen else "white",
+                                           edgecolor="#666666" if seen else "#bbbbbb", hatch=None if seen else "////"))
+            ax.set_xlim(-0.5, cams.cols - 0.5)
+            ax.set_ylim(cams.rows - 0.5, -0.5)
+            ax.set_aspect("equal")
             ax.set_xticks(range(cams.cols))
             ax.set_yticks(range(cams.rows))
             ax.set_xticks(np.arange(-0.5, cams.cols), minor=True)
             ax.set_yticks(np.arange(-0.5, cams.rows), minor=True)
-            ax.grid(which="minor", color="white", lw=1.2)
             ax.tick_params(which="both", length=0)
             ax.set_xlabel("array column s", labelpad=1)
             if col == 0:

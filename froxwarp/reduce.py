@@ -120,7 +120,7 @@ def reduce(
         info={k: v for k, v in field.info.items() if k != "timings"},
     )
     reduced.info["reduction"] = reduction_report(field, reduced, classification=classification, seconds=seconds)
-    reduced.check_invariants()
+    reduced.check_invariants(full=False)
     return reduced
 
 

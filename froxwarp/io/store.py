@@ -361,7 +361,7 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
         input_rays=input_rays, invalid_rays=invalid, reduction=reduction, info=info, **arrays,
     )
     try:
-        field.check_invariants(full=False)
+        field.check_invariants(full=True)
     except InvariantError as exc:
         raise FormatError(f"{path}: inconsistent froxel field: {exc}") from None
     return field
