@@ -3,8 +3,8 @@
 * :func:`device_of` / :func:`timed`: Warp device selection and timing (CUDA events after a warm-up on a
   GPU, ``perf_counter`` on the CPU, where every Warp launch is synchronous and runs on one core).
 * :func:`load_scene`: the classroom (pyrender, cached on disk when small) or the analytic slanted plane.
-* :func:`image_quality`: SSIM and PSNR of a render against a reference view (``froxwarp.metrics`` when
-  it is installed, else scikit-image with the same conventions: 0–1 colour, SSIM over RGB).
+* :class:`FrameContext`: the light field, froxel fields and froxwarp render times of one frame, shared by
+  the NeRF and gsplat comparisons (one process, one device).
 * :func:`fit_exponent`, :func:`md_table`, :func:`fmt`: result formatting.
 """
 
@@ -28,12 +28,10 @@ __all__ = [
     "device_of",
     "fit_exponent",
     "fmt",
-    "image_quality",
     "load_scene",
     "md_table",
     "memory_high_water",
     "parse_size",
-    "quality_backend",
     "summarise_quality",
     "timed",
 ]
@@ -136,37 +134,7 @@ def memory_high_water(device: wp.context.Device) -> int | None:
     return None
 
 
-# -- image quality -------------------------------------------------------------------------------------
-
-def quality_backend() -> str:
-    """Which implementation :func:`image_quality` uses."""
-    try:
-        from froxwarp import metrics  # noqa: F401
-    except ImportError:
-        return "scikit-image"
-    return "froxwarp.metrics"
-
-
-def image_quality(rendered: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
-    """SSIM and PSNR (dB, inf when identical) of an (H, W, 3) render against the reference, both 0–1.
-
-    The render is clipped to [0, 1]; uncovered pixels count as rendered (black unless filled). ``mask``
-    (H, W) bool: reference pixels to score (``froxwarp.metrics`` only; scikit-image ignores it).
-    """
-    a = np.clip(np.asarray(rendered, dtype=np.float32), 0.0, 1.0)
-    b = np.clip(np.asarray(reference, dtype=np.float32), 0.0, 1.0)
-    try:
-        from froxwarp import metrics
-    except ImportError:
-        metrics = None
-    if metrics is not None:
-        return {"ssim": float(metrics.ssim(b, a, mask=mask)), "psnr": float(metrics.psnr(b, a, mask=mask))}
-    from skimage.metrics import structural_similarity
-
-    mse = float(np.mean((a.astype(np.float64) - b) ** 2))
-    psnr = float("inf") if mse == 0 else 10.0 * math.log10(1.0 / mse)
-    return {"ssim": float(structural_similarity(b, a, data_range=1.0, channel_axis=-1)), "psnr": psnr}
-
+# -- image quality (scoring itself: benchmarks._ssim.DeviceQuality) ---------------------------------
 
 def summarise_quality(rows: Sequence[dict[str, float]]) -> dict[str, float]:
     """Mean / min SSIM and PSNR over views (PSNR mean over finite values)."""

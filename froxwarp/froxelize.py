@@ -5,7 +5,8 @@ Stages per frame (frames are independent: their time slices differ, so their fro
 1. ``keys``     back-project every ray (camera, pixel, depth) to its froxel key; invalid depth is counted.
 2. ``hash``     insert keys into an open-addressing hash table (atomic CAS); grow ×4 and retry on overflow.
 3. ``compact``  gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
-4. ``csr``      count rays per froxel, scan to offsets, scatter ray ids, sort each segment by ray index.
+4. ``csr``      scan the per-froxel counts to offsets, scatter ray ids at their insert rank, sort each
+                segment by ray index.
 5. ``gather``   copy ray colour / depth / camera / pixel into CSR order.
 6. ``stats``    per-froxel count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
 
@@ -171,13 +172,14 @@ def froxelize(
                 table = wp.full(capacity, value=np.uint64(0xFFFFFFFFFFFFFFFF), dtype=wp.uint64, device=device)
                 slot_counts = wp.zeros(capacity, dtype=wp.int32, device=device)
                 ray_slot = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
+                ray_rank = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
                 failures = wp.zeros(1, dtype=wp.int32, device=device)
                 wp.launch(hash_kernels.insert_keys, dim=rays_per_frame,
                           inputs=[keys, table, wp.uint64(pitch),
                                   wp.uint64(max(0, (capacity // (8 * pitch * cell_rows)).bit_length() - 1)),
                                   wp.uint64(capacity - 1),
                                   int(min(max_probes, capacity))],
-                          outputs=[slot_counts, ray_slot, failures], device=device)
+                          outputs=[slot_counts, ray_slot, ray_rank, failures], device=device)
                 if int(failures.numpy()[0]) == 0:
                     break
                 if capacity * 4 > _MAX_CAPACITY:
@@ -206,10 +208,9 @@ def froxelize(
             local_offsets = wp.zeros(num_froxels + 1, dtype=wp.int32, device=device)
             if num_froxels:
                 wp.utils.array_scan(counts, local_offsets[1:], inclusive=True)
-            cursor = wp.zeros(num_froxels, dtype=wp.int32, device=device)
             order = wp.empty(max(1, valid), dtype=wp.int32, device=device)
             wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame,
-                      inputs=[ray_slot, slot_to_froxel, local_offsets, cursor], outputs=[order], device=device)
+                      inputs=[ray_slot, ray_rank, slot_to_froxel, local_offsets], outputs=[order], device=device)
             wp.launch(csr_kernels.sort_segments, dim=num_froxels, inputs=[local_offsets], outputs=[order],
                       device=device)
 

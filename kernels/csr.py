@@ -1,7 +1,7 @@
 """Compressed ray lists (CSR): dense froxel ids, offsets, and the rays of each froxel in canonical order.
 
-Rays are first scattered into their froxel's segment with an atomic cursor (order depends on thread
-timing on CUDA), then each segment is sorted by ray index, so the CSR lists are identical run to run
+Rays are first scattered into their froxel's segment at the rank the hash insert's atomic count gave
+them (order depends on thread timing on CUDA), then each segment is sorted by ray index, so the CSR lists are identical run to run
 and device to device. Within a froxel, rays are ordered by (camera, v, u).
 """
 
@@ -28,19 +28,17 @@ def map_slots_to_froxels(
 @wp.kernel
 def scatter_rays(
     ray_slot: wp.array(dtype=wp.int32),
+    ray_rank: wp.array(dtype=wp.int32),
     slot_to_froxel: wp.array(dtype=wp.int32),
     offsets: wp.array(dtype=wp.int32),
-    cursor: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
-    """``order[p]`` = ray index of CSR position ``p`` (unsorted within a froxel)."""
+    """``order[p]`` = ray index of CSR position ``p`` (in arrival order within a froxel; sorted next)."""
     r = wp.tid()
     s = ray_slot[r]
     if s < 0:
         return
-    f = slot_to_froxel[s]
-    p = offsets[f] + wp.atomic_add(cursor, f, 1)
-    order[p] = r
+    order[offsets[slot_to_froxel[s]] + ray_rank[r]] = r
 
 
 @wp.kernel

@@ -54,9 +54,11 @@ def insert_keys(
     max_probes: wp.int32,
     slot_counts: wp.array(dtype=wp.int32),
     ray_slot: wp.array(dtype=wp.int32),
+    ray_rank: wp.array(dtype=wp.int32),
     failures: wp.array(dtype=wp.int32),
 ):
-    """Insert each ray's key; ``ray_slot[r]`` = its slot (−1 for invalid rays or a failed insert)."""
+    """Insert each ray's key: ``ray_slot[r]`` = its slot (−1 for invalid rays or a failed insert) and
+    ``ray_rank[r]`` = its arrival rank within the slot (the CSR scatter position; timing-dependent on CUDA)."""
     r = wp.tid()
     key = keys[r]
     if key == EMPTY_KEY:
@@ -72,7 +74,7 @@ def insert_keys(
         if current == key:
             slot = wp.int32(h)
             ray_slot[r] = slot
-            wp.atomic_add(slot_counts, slot, 1)
+            ray_rank[r] = wp.atomic_add(slot_counts, slot, 1)
             return
         h = (h + wp.uint64(1)) & mask
     ray_slot[r] = -1
