@@ -11,6 +11,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import warp as wp
+
+wp.config.log_level = 30
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))

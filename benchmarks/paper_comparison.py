@@ -92,10 +92,10 @@ def run(device_name: str = "cpu", *, size: str = DEFAULT_SIZE, views: str = "all
     }
 
 
-def _nerf_result(tag: str) -> dict[str, Any] | None:
+def _nerf_result(tag: str, folder=None) -> dict[str, Any] | None:
     from benchmarks.common import RESULTS
 
-    p = RESULTS / f"nerf_{tag}.json"
+    p = (folder or RESULTS) / f"nerf_{tag}.json"
     if not p.exists():
         return None
     try:
@@ -104,7 +104,8 @@ def _nerf_result(tag: str) -> dict[str, Any] | None:
         return None
 
 
-def markdown(result: dict[str, Any], info: dict[str, Any]) -> str:
+def markdown(result: dict[str, Any], info: dict[str, Any], folder=None) -> str:
+    """The comparison table; adds the NeRF rows when ``nerf_<dev>.json`` is in ``folder`` (default results)."""
     from benchmarks.harness import fmt, md_table
 
     cuda = info["device"].startswith("cuda")
@@ -139,7 +140,7 @@ def markdown(result: dict[str, Any], info: dict[str, Any]) -> str:
         ["transform (froxelize + classify + reduce)", "–",
          f"{(result['froxelize_s'] + result['classify_s'] + F['median-lambertian']['reduce_s']) * 1e3:.1f} ms"],
     ]
-    nerf = _nerf_result("cuda" if cuda else "cpu")
+    nerf = _nerf_result("cuda" if cuda else "cpu", folder)
     if nerf and nerf.get("nerf"):
         n32 = next((r for r in nerf["nerf"] if r["precision"] == "fp32"), nerf["nerf"][0])
         fr = nerf.get("frame", {})

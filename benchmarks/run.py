@@ -191,6 +191,15 @@ def write_summary(folder: Path) -> Path:
              "full tables. CPU timings come from a shared 2-core machine (Warp's CPU backend uses one core) and are "
              "noisy; CUDA timings use CUDA events.", ""]
     for tag in ("cuda", "cpu"):
+        paper = _load(folder, f"paper_{tag}")
+        if paper and "machine" in paper:  # re-render: the NeRF row needs nerf_<tag>.json, possibly from another call
+            from benchmarks import paper_comparison
+
+            try:
+                (folder / f"paper_{tag}.md").write_text(paper_comparison.markdown(paper, paper["machine"], folder)
+                                                        .rstrip() + "\n")
+            except (KeyError, TypeError, ValueError) as exc:
+                print(f"note: paper_{tag}.md not re-rendered: {exc}")
         t = _load(folder, f"tradeoff_{tag}")
         s = _load(folder, f"scaling_{tag}")
         p = _load(folder, f"paper_{tag}")

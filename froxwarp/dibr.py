@@ -1,14 +1,18 @@
 """The baseline: depth-image-based rendering (DIBR) by forward-warping captured views.
 
 What a user without froxels would reach for: take the capture views nearest to the target, warp every
-pixel with its depth into the target (splatting its projected footprint, at least one pixel) through a
-packed (depth | source pixel) ``atomic_min`` z-buffer, and blend the views' colours on the front surface.
-Same output structure as :func:`froxwarp.render.render` (colour, depth, coverage mask), all in Warp kernels
+pixel with its depth into the target (splatting its projected footprint, at least one pixel, plus the
+same crack-filling margin ring as the froxel renderer) through a packed (depth | source pixel)
+``atomic_min`` z-buffer, and blend the views' colours on the front surface. Same output structure as
+:func:`froxwarp.render.render` (colour, depth, coverage mask), all in Warp kernels
 (:mod:`froxwarp.kernels.dibr`) on CPU or CUDA.
 
-View weights are unstructured-lumigraph weights of the camera-centre distances (the (K+1)-th nearest
-view sets the threshold); a target at a capture camera uses that view alone. With ``blend=False`` the
-front pixel's colour is taken as it is (nearest surface, ties to the nearest view).
+Defaults are chosen to make the baseline strong and comparable: 4 views with unstructured-lumigraph
+weights of the camera-centre distances (the 5th nearest sets the threshold; a target at a capture camera
+uses that view alone), the same front-surface band as the froxel renderer's soft depth test (2 pixels of
+disparity across the array baseline; a relative band ``depth_tolerance`` is available too) and the same
+tent reconstruction filter (linear interpolation between neighbouring samples). With ``blend=False`` the
+front pixel's colour is taken as it is.
 """
 
 from __future__ import annotations
