@@ -1,14 +1,62 @@
 """froxwarp: froxel-centred light-field analysis, ray reduction and view synthesis on NVIDIA Warp.
 
-Data flow: :class:`LightField` → :func:`froxelize` → :class:`FroxelField` → classify → reduce → render.
+Data flow, one module per stage::
+
+    LightField ─froxelize→ FroxelField ─classify→ Classification ─reduce→ FroxelField ─render→ RenderResult
+
+* :mod:`froxwarp.cameras`, :mod:`froxwarp.lightfield` — the capture (planar camera array, colour + planar depth).
+* :mod:`froxwarp.grid`, :mod:`froxwarp.froxelize`, :mod:`froxwarp.field` — the froxel transform.
+* :mod:`froxwarp.analysis`, :mod:`froxwarp.classify`, :mod:`froxwarp.reduce`, :mod:`froxwarp.plots` — fristograms,
+  surface classes, surface-aware ray reduction, figures.
+* :mod:`froxwarp.render`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
+  the DIBR baseline, PSNR/SSIM, evaluation protocols.
+* :mod:`froxwarp.io` (EXR, HCI, PFM, .froxel/.lightfield, PLY), :mod:`froxwarp.scenes` (pyrender fixtures,
+  imported on demand), :mod:`froxwarp.cli` (the ``froxwarp`` command).
+
+The stage modules are attributes of the package: ``froxwarp.classify.classify(field)``,
+``froxwarp.reduce.reduce(field, "adaptive")``, ``froxwarp.render.render(field, camera)``.
 """
 
+from . import analysis, classify, dibr, evaluate, metrics, reduce, render
+from .analysis import Fristogram, fristogram
 from .cameras import Camera, CameraArray
-from .field import FroxelField
-from .froxelize import froxelize
-from .grid import FroxelGrid
+from .classify import Classification, FroxelClass
+from .field import FroxelField, InvariantError
+from .froxelize import DeviceLightField, froxelize, upload
+from .grid import FroxelGrid, KeyRangeError
 from .lightfield import LightField
+from .metrics import psnr, ssim
+from .render import Renderer, RenderResult, render_views, to_lightfield
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "CameraArray", "FroxelField", "FroxelGrid", "LightField", "froxelize", "__version__"]
+__all__ = [
+    "Camera",
+    "CameraArray",
+    "Classification",
+    "DeviceLightField",
+    "Fristogram",
+    "FroxelClass",
+    "FroxelField",
+    "FroxelGrid",
+    "InvariantError",
+    "KeyRangeError",
+    "LightField",
+    "RenderResult",
+    "Renderer",
+    "__version__",
+    "analysis",
+    "classify",
+    "dibr",
+    "evaluate",
+    "fristogram",
+    "froxelize",
+    "metrics",
+    "psnr",
+    "reduce",
+    "render",
+    "render_views",
+    "ssim",
+    "to_lightfield",
+    "upload",
+]

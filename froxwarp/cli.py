@@ -540,46 +540,20 @@ def make_grid(cameras, args):
     )
 
 
-class _ProgressFrames(tuple):
-    """Per-frame arrays that tick a progress bar when froxelize fetches frame ``i`` (its loop is per frame)."""
-
-    def __new__(cls, items, tick: Callable[[int], None]):
-        obj = super().__new__(cls, items)
-        obj._tick = tick
-        return obj
-
-    def __getitem__(self, index):
-        if isinstance(index, int):
-            self._tick(index)
-        return super().__getitem__(index)
-
-
 def froxelize_with_progress(ctx: Context, lf, grid_args=None):
     """froxelize on ``ctx.device``; a light-field video gets a per-frame progress bar."""
-    from .froxelize import DeviceLightField, froxelize, upload
+    from .froxelize import froxelize
 
     grid = make_grid(lf.cameras, grid_args)
     with ctx.stage("froxelize", f"froxelizing {lf.num_rays:,} rays ({lf.num_frames} frame(s), "
                                 f"{lf.num_cameras} cameras) on {ctx.device}"):
-        resident = upload(lf, ctx.device)
         if lf.num_frames > 1 and ctx.show_progress:
             bar = ctx.progress(desc="froxelize", total=lf.num_frames, unit="frame")
-            seen: set[int] = set()
-
-            def tick(i: int):
-                if i not in seen:
-                    seen.add(i)
-                    bar.update(1)
-
-            resident = DeviceLightField(lightfield=resident.lightfield, device=resident.device,
-                                        depth=_ProgressFrames(resident.depth, tick), color=resident.color)
             try:
-                field = froxelize(resident, grid, device=ctx.device)
+                return froxelize(lf, grid, device=ctx.device, progress=lambda done, total: bar.update(1))
             finally:
                 bar.close()
-        else:
-            field = froxelize(resident, grid, device=ctx.device)
-    return field
+        return froxelize(lf, grid, device=ctx.device)
 
 
 def lightfield_summary(lf) -> dict[str, Any]:

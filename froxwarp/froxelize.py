@@ -17,6 +17,7 @@ checked after every transform.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import warp as wp
@@ -84,6 +85,7 @@ def froxelize(
     hash_capacity: int | None = None,
     max_probes: int = 128,
     time_stages: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FroxelField:
     """Transform a light field into its froxel-centred representation.
 
@@ -95,6 +97,7 @@ def froxelize(
             whenever an insert fails, so a tiny value is slow but never loses a ray.
         max_probes: linear-probing bound per insert before the table is grown.
         time_stages: synchronise after each stage and record seconds per stage in ``field.info["timings"]``.
+        progress: called as ``progress(frames_done, num_frames)`` after each frame (e.g. a progress bar).
 
     Raises:
         KeyRangeError: a ray's froxel does not fit the key (names the camera, pixel and depth).
@@ -242,6 +245,8 @@ def froxelize(
                                part["depth_range"]], device=device)
         frame_parts.append(part)
         ray_base += valid
+        if progress is not None:
+            progress(frame + 1, lightfield.num_frames)
 
     with timer.stage("concat"):
         froxel_arrays = _concat_frames(frame_parts, device)
