@@ -1,18 +1,25 @@
 #!/usr/bin/env bash
 # One GPU-machine session of froxwarp's CUDA checks and benchmarks, in priority order, each step
-# time-boxed; results and logs go to $OUT (and benchmarks/results/ there). Needs Warp staged in
-# /tmp/site (see ../shared/device/README.md: .device/a then .device/b + install-warp.sh).
+# time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite). Results come back as
+# $OUT/cuda_dump.npz (device agreement), $OUT/results_cuda.tgz (benchmarks/results/*cuda*) and logs.
+# Needs Warp staged in /tmp/site (docs/DEVELOPING.md: .device/a, then .device/b + install-warp.sh);
+# the NeRF/gsplat step also needs .whl/gsplat-*.whl carried.
 set -u
-export PYTHONPATH=/tmp/site:${PYTHONPATH:-} PYOPENGL_PLATFORM=egl PYGLET_HEADLESS=true PYTHONUNBUFFERED=1
+export PYTHONPATH=$PWD:/tmp/site:${PYTHONPATH:-} PYOPENGL_PLATFORM=egl PYGLET_HEADLESS=true PYTHONUNBUFFERED=1
 test -f /tmp/site/.complete || { echo "warp is not staged in /tmp/site on this machine"; exit 3; }
-pip install --no-deps --no-build-isolation -q -e . >/dev/null 2>&1 || echo "note: editable install failed"
+ln -sfn ../kernels froxwarp/kernels  # pip install -e does not work there; make froxwarp.kernels importable
+ls .whl/gsplat-*.whl >/dev/null 2>&1 && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/gsplat-*.whl
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
+STEPS=${STEPS:-agree,test,transform,render,frame,suite}
+has() { [[ ",$STEPS," == *",$1,"* ]]; }
 step() { local t=$1; shift; echo "== $* (limit ${t}s)"; timeout "$t" "$@"; echo "== rc=$?"; }
-step ${T_TEST:-150} python -m pytest -q -k cuda tests/test_froxelize.py tests/test_classify.py tests/test_reduce.py \
+has agree && step 120 python benchmarks/device_agreement.py --dump "$OUT/cuda_dump.npz" --device cuda:0
+has test && step 150 python -m pytest -q -k cuda tests/test_froxelize.py tests/test_classify.py tests/test_reduce.py \
   tests/test_render.py tests/test_store.py 2>&1 | tee "$OUT/pytest_cuda.txt"
-step ${T_TRANSFORM:-150} python -m benchmarks.transform_bench --device cuda --repeats 10 \
+has transform && step 150 python -m benchmarks.transform_bench --device cuda --repeats 10 \
   --sizes ${SIZES:-4x4x640x400,4x4x1920x1200,8x8x1920x1200}
-cp benchmarks/results/transform_cuda.* "$OUT/" 2>/dev/null
-step ${T_RENDER:-150} python benchmarks/render_bench.py --device cuda:0 --repeats 10 --views 0,5 --no-loo
-cp benchmarks/results/render_cuda_* "$OUT/" 2>/dev/null
+has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
+has frame && MAX_JOBS=16 step 300 python -m benchmarks.run --device cuda --suite frame
+has suite && step 400 python -m benchmarks.run --device cuda --suite tradeoff,scaling,paper
+(cd benchmarks/results && tar czf "$OUT/results_cuda.tgz" *cuda* 2>/dev/null)
 ls -la "$OUT"
