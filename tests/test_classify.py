@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from devices import DEVICES, each_device
+from devices import DEVICES, each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield, small_cameras
 
 import froxwarp as fw
@@ -351,7 +351,7 @@ def test_view_dependence_reference(device):
         view_dependence_reference(other, field)
 
 
-@pytest.mark.skipif(len(DEVICES) < 2, reason="needs CUDA")
+@needs_cpu_and_cuda
 @pytest.mark.parametrize("method", ["paper", "robust", "aware"])
 def test_cpu_and_cuda_agree(method):
     lf, _ = plane_lightfield(noise=2.0, width=96, height=32)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from devices import DEVICES, each_device, needs_cuda
+from devices import DEVICES, each_device, needs_cpu_and_cuda
 from oracle import reference_field, reference_keys
 
 import froxwarp as fw
@@ -261,7 +261,7 @@ def test_grid_equations_one_and_two():
     assert np.all(lo <= centre) and np.all(centre <= hi)
 
 
-@needs_cuda
+@needs_cpu_and_cuda
 def test_cpu_and_cuda_fields_agree():
     lf = random_lightfield(8, rows=4, cols=4, width=64, height=40, frames=2)
     cpu = froxelize(lf, device="cpu")

@@ -3,7 +3,7 @@ size, source dtypes, invariants, determinism, and the plane light field."""
 
 import numpy as np
 import pytest
-from devices import DEVICES, each_device
+from devices import DEVICES, each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield
 
 import froxwarp as fw
@@ -149,7 +149,7 @@ def test_plane_lightfield_reduction():
     assert red.to("cpu").num_rays == red.num_rays
 
 
-@pytest.mark.skipif(len(DEVICES) < 2, reason="needs CUDA")
+@needs_cpu_and_cuda
 @pytest.mark.parametrize("mode", MODES)
 def test_cpu_and_cuda_agree(mode):
     lf, _ = plane_lightfield(noise=1.0, width=96, height=32)

@@ -4,7 +4,7 @@ import functools
 
 import numpy as np
 import pytest
-from devices import DEVICES, each_device, needs_cuda
+from devices import DEVICES, each_device, needs_cpu_and_cuda
 from render_scenes import (
     Quad,
     ground_truth,
@@ -358,7 +358,7 @@ def assert_images_agree(a, b, *, max_fraction=1e-3, atol=1e-4):
     assert 1.0 - close.mean() <= max_fraction, f"{np.count_nonzero(~close)} of {close.size} pixels differ"
 
 
-@needs_cuda
+@needs_cpu_and_cuda
 def test_cpu_and_cuda_images_agree():
     cams, quads, lf = planes_scene()
     cpu, gpu = planes_field("cpu"), planes_field("cuda:0")
