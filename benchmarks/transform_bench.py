@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         y = np.log([r["total_s_median"] for r in ok])
         fit = float(np.polyfit(x, y, 1)[0])
     info = machine(device)
-    stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"}, key=lambda k: ["keys", "hash", "compact",
+    stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"}, key=lambda k: ["insert", "keys", "hash", "compact",
                                                                                  "csr", "gather", "stats", "concat", "check"].index(k))
     md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
           f"Warp {info['warp']}, scene `{args.scene}`, median of {repeats} runs after a warm-up; input already "

@@ -2,13 +2,14 @@
 
 Stages per frame (frames are independent: their time slices differ, so their froxels never mix):
 
-1. ``keys``     back-project every ray (camera, pixel, depth) to its froxel key; invalid depth is counted.
-2. ``hash``     insert keys into an open-addressing hash table (atomic CAS); grow ×4 and retry on overflow.
-3. ``compact``  gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
-4. ``csr``      scan the per-froxel counts to offsets, scatter ray ids at their insert rank, sort each
+1. ``insert``   back-project every ray (camera, pixel, depth) to its froxel key (invalid depth is counted)
+                and insert the key into an open-addressing hash table (atomic CAS), fused in one pass;
+                grow ×4 and repeat on overflow.
+2. ``compact``  gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
+3. ``csr``      scan the per-froxel counts to offsets, scatter ray ids at their insert rank, sort each
                 segment by ray index.
-5. ``gather``   copy ray colour / depth / camera / pixel into CSR order.
-6. ``stats``    per-froxel count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
+4. ``gather``   copy ray colour / depth / camera / pixel into CSR order.
+5. ``stats``    per-froxel count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
 
 The invariants (every valid ray in exactly one froxel, Σ counts = valid rays, canonical key order) are
 checked after every transform.
@@ -154,43 +155,35 @@ def froxelize(
                 color = to_device(lightfield.color[frame].reshape(-1, 3), color_dtype, device)
             camera_time = wp.array(grid.camera_time_slices(cams, frame), dtype=wp.int32, device=device)
 
-        # 1. keys
-        with timer.stage("keys"):
-            keys = wp.empty(rays_per_frame, dtype=wp.uint64, device=device)
-            diagnostics = wp.array(np.array([0, 0, np.iinfo(np.int64).max], dtype=np.int64), device=device)
-            wp.launch(key_kernels.compute_ray_keys, dim=rays_per_frame,
-                      inputs=[depth, params, coef_u, coef_v, camera_time], outputs=[keys, diagnostics], device=device)
-            n_invalid, n_range, first_bad = (int(x) for x in diagnostics.numpy())
-        if n_range:
-            _raise_key_range(lightfield, grid, frame, first_bad, n_range)
-        if n_invalid != int(invalid[frame].sum()):
-            raise AssertionError(f"frame {frame}: kernel counted {n_invalid} invalid rays, host {invalid[frame].sum()}")
-        valid = rays_per_frame - n_invalid
-
-        # 2. hash
-        with timer.stage("hash"):
+        # 1. keys and hash insert (one fused pass; the table grows and the pass repeats on overflow)
+        with timer.stage("insert"):
             if capacity is None:
-                capacity = _default_capacity(valid, lightfield.num_cameras)
+                capacity = _default_capacity(rays_per_frame - int(invalid[frame].sum()), lightfield.num_cameras)
             while True:
                 table = wp.full(capacity, value=np.uint64(0xFFFFFFFFFFFFFFFF), dtype=wp.uint64, device=device)
                 slot_counts = wp.zeros(capacity, dtype=wp.int32, device=device)
                 ray_slot = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
                 ray_rank = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
-                failures = wp.zeros(1, dtype=wp.int32, device=device)
-                wp.launch(hash_kernels.insert_keys, dim=rays_per_frame,
-                          inputs=[keys, table, wp.uint64(pitch),
+                diagnostics = wp.array(np.array([0, 0, np.iinfo(np.int64).max, 0], dtype=np.int64), device=device)
+                wp.launch(hash_kernels.insert_rays, dim=rays_per_frame,
+                          inputs=[depth, params, coef_u, coef_v, camera_time, table, wp.uint64(pitch),
                                   wp.uint64(max(0, (capacity // (8 * pitch * cell_rows)).bit_length() - 1)),
-                                  wp.uint64(capacity - 1),
-                                  int(min(max_probes, capacity))],
-                          outputs=[slot_counts, ray_slot, ray_rank, failures], device=device)
-                if int(failures.numpy()[0]) == 0:
+                                  wp.uint64(capacity - 1), int(min(max_probes, capacity))],
+                          outputs=[slot_counts, ray_slot, ray_rank, diagnostics], device=device)
+                n_invalid, n_range, first_bad, n_failed = (int(x) for x in diagnostics.numpy())
+                if n_range:
+                    _raise_key_range(lightfield, grid, frame, first_bad, n_range)
+                if n_failed == 0:
                     break
                 if capacity * 4 > _MAX_CAPACITY:
                     raise HashTableError(f"hash table cannot grow beyond {capacity} slots for frame {frame}")
                 capacity *= 4
                 growths += 1
+        if n_invalid != int(invalid[frame].sum()):
+            raise AssertionError(f"frame {frame}: kernel counted {n_invalid} invalid rays, host {invalid[frame].sum()}")
+        valid = rays_per_frame - n_invalid
 
-        # 3. compact + canonical order
+        # 2. compact + canonical order
         with timer.stage("compact"):
             occupied = wp.empty(capacity, dtype=wp.int32, device=device)
             wp.launch(hash_kernels.mark_occupied, dim=capacity, inputs=[table], outputs=[occupied], device=device)
@@ -202,7 +195,7 @@ def froxelize(
                       outputs=[unique_keys, unique_slots], device=device)
             wp.utils.radix_sort_pairs(unique_keys, unique_slots, num_froxels, 0, 63)
 
-        # 4. CSR offsets and canonical ray order
+        # 3. CSR offsets and canonical ray order
         with timer.stage("csr"):
             slot_to_froxel = wp.empty(capacity, dtype=wp.int32, device=device)
             counts = wp.empty(num_froxels, dtype=wp.int32, device=device)
@@ -217,7 +210,7 @@ def froxelize(
             wp.launch(csr_kernels.sort_segments, dim=num_froxels, inputs=[local_offsets], outputs=[order],
                       device=device)
 
-        # 5. gather rays into CSR order
+        # 4. gather rays into CSR order
         with timer.stage("gather"):
             wp.launch(csr_kernels.gather_rays, dim=valid,
                       inputs=[order, color, depth, lightfield.width, lightfield.height, ray_base],
@@ -226,7 +219,7 @@ def froxelize(
             wp.launch(csr_kernels.shift_offsets, dim=num_froxels + 1, inputs=[local_offsets, ray_base],
                       outputs=[offsets], device=device)
 
-        # 6. statistics
+        # 5. statistics
         with timer.stage("stats"):
             part = {
                 "keys": unique_keys[:num_froxels],

@@ -12,7 +12,7 @@ and the host grows the table and inserts again, so no ray is ever dropped.
 
 import warp as wp
 
-from .keys import EMPTY_KEY
+from .keys import EMPTY_KEY, RANGE_KEY, RasterParams, ray_key
 
 wp.set_module_options({"enable_backward": False})
 
@@ -45,8 +45,12 @@ def home_slot(key: wp.uint64, pitch: wp.uint64, group_bits: wp.uint64, mask: wp.
 
 
 @wp.kernel
-def insert_keys(
-    keys: wp.array(dtype=wp.uint64),
+def insert_rays(
+    depth: wp.array(dtype=wp.float32),
+    params: RasterParams,
+    coef_u: wp.array(dtype=wp.vec3d),
+    coef_v: wp.array(dtype=wp.vec3d),
+    camera_time: wp.array(dtype=wp.int32),
     table: wp.array(dtype=wp.uint64),
     pitch: wp.uint64,
     group_bits: wp.uint64,
@@ -55,14 +59,25 @@ def insert_keys(
     slot_counts: wp.array(dtype=wp.int32),
     ray_slot: wp.array(dtype=wp.int32),
     ray_rank: wp.array(dtype=wp.int32),
-    failures: wp.array(dtype=wp.int32),
+    diagnostics: wp.array(dtype=wp.int64),
 ):
-    """Insert each ray's key: ``ray_slot[r]`` = its slot (−1 for invalid rays or a failed insert) and
-    ``ray_rank[r]`` = its arrival rank within the slot (the CSR scatter position; timing-dependent on CUDA)."""
+    """Back-project each ray of one frame to its froxel key and insert it (one thread per ray).
+
+    ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted) and ``ray_rank[r]`` = its arrival rank
+    within the slot (the CSR scatter position; timing-dependent on CUDA). ``diagnostics``: [0] invalid
+    rays (NaN / <= 0 depth), [1] rays outside the key's range, [2] the smallest such ray index, [3] rays
+    that found no slot within ``max_probes`` (the host grows the table and inserts again).
+    """
     r = wp.tid()
-    key = keys[r]
+    key = ray_key(r, depth, params, coef_u, coef_v, camera_time)
     if key == EMPTY_KEY:
         ray_slot[r] = -1
+        wp.atomic_add(diagnostics, 0, wp.int64(1))
+        return
+    if key == RANGE_KEY:
+        ray_slot[r] = -1
+        wp.atomic_add(diagnostics, 1, wp.int64(1))
+        wp.atomic_min(diagnostics, 2, wp.int64(r))
         return
     h = home_slot(key, pitch, group_bits, mask)
     for _probe in range(max_probes):
@@ -78,7 +93,7 @@ def insert_keys(
             return
         h = (h + wp.uint64(1)) & mask
     ray_slot[r] = -1
-    wp.atomic_add(failures, 0, 1)
+    wp.atomic_add(diagnostics, 3, wp.int64(1))
 
 
 @wp.kernel

@@ -21,7 +21,8 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
-EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
+EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))  # empty hash slot / ray with invalid depth
+RANGE_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFE))  # ray whose froxel does not fit the key
 
 K_BITS = 16
 IJ_BITS = 19
@@ -66,28 +67,23 @@ def inverse_depth(z: wp.float32) -> wp.float64:
     return wp.float64(1.0) / wp.float64(z)
 
 
-@wp.kernel
-def compute_ray_keys(
+@wp.func
+def ray_key(
+    r: wp.int32,
     depth: wp.array(dtype=wp.float32),
     params: RasterParams,
     coef_u: wp.array(dtype=wp.vec3d),
     coef_v: wp.array(dtype=wp.vec3d),
     camera_time: wp.array(dtype=wp.int32),
-    keys: wp.array(dtype=wp.uint64),
-    diagnostics: wp.array(dtype=wp.int64),
-):
-    """One thread per ray of one frame (ray = (camera · H + v) · W + u).
+) -> wp.uint64:
+    """Froxel key of ray ``r`` of one frame (ray = (camera · H + v) · W + u).
 
-    ``coef_u[c] = (a_u, b_u, g_u)``, likewise ``coef_v``. Invalid depth (NaN, <= 0) gets ``EMPTY_KEY``
-    and is counted in ``diagnostics[0]``; a froxel index outside the key's bit fields is counted in
-    ``diagnostics[1]`` and the smallest such ray index is kept in ``diagnostics[2]`` (host raises).
+    ``coef_u[c] = (a_u, b_u, g_u)``, likewise ``coef_v``. Returns ``EMPTY_KEY`` for invalid depth (NaN,
+    <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
     """
-    r = wp.tid()
     z = depth[r]
     if not (z > wp.float32(0.0)):
-        keys[r] = EMPTY_KEY
-        wp.atomic_add(diagnostics, 0, wp.int64(1))
-        return
+        return EMPTY_KEY
     pix = params.width * params.height
     c = r / pix
     rem = r - c * pix
@@ -99,17 +95,13 @@ def compute_ray_keys(
     i_f = (cu[0] * wp.float64(u) + cu[1] + cu[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
     j_f = (cv[0] * wp.float64(v) + cv[1] + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
     k_f = params.disparity_per_w * w
-    t = camera_time[c]
     ok = (
         i_f >= wp.float64(0.0) and i_f < _IJ_LIMIT
         and j_f >= wp.float64(0.0) and j_f < _IJ_LIMIT
         and k_f < _K_LIMIT
     )
     if not ok:
-        keys[r] = EMPTY_KEY
-        wp.atomic_add(diagnostics, 1, wp.int64(1))
-        wp.atomic_min(diagnostics, 2, wp.int64(r))
-        return
-    keys[r] = pack_key(
-        wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(t)
+        return RANGE_KEY
+    return pack_key(
+        wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(camera_time[c])
     )
