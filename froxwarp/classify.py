@@ -189,6 +189,39 @@ def _color_to8(field: FroxelField) -> wp.float64:
     return wp.float64(255.0 / float(field.color_scale))
 
 
+def _per_froxel(field: FroxelField, dtype) -> wp.array:
+    return wp.empty(field.num_froxels, dtype=dtype, device=field.device)
+
+
+def _per_ray(field: FroxelField, dtype, *, zeros: bool = False) -> wp.array:
+    """One value per ray, at least one (kernel scratch, outlier flags)."""
+    return (wp.zeros if zeros else wp.empty)(max(1, field.num_rays), dtype=dtype, device=field.device)
+
+
+def _struct(cls, **fields):
+    """An instance of the Warp struct ``cls`` with ``fields`` set."""
+    instance = cls()
+    for name, value in fields.items():
+        setattr(instance, name, value)
+    return instance
+
+
+def _outputs(field: FroxelField) -> _k.Outputs:
+    """Fresh outputs of a classification kernel (outlier flags zeroed)."""
+    return _struct(_k.Outputs, classes=_per_froxel(field, wp.int32), sigma=_per_froxel(field, wp.float32),
+                   outlier_counts=_per_froxel(field, wp.int32), ray_outlier=_per_ray(field, wp.uint8, zeros=True))
+
+
+def _thresholds(tau_sigma: float, tau_z: float, fraction: float) -> _k.Thresholds:
+    return _struct(_k.Thresholds, tau_sigma=float(tau_sigma), tau_z=float(tau_z), max_outlier_fraction=float(fraction))
+
+
+def _classes_per(cls_np: np.ndarray, weights: np.ndarray | None = None) -> dict[str, int]:
+    """Froxels (or, with per-froxel ``weights``, e.g. ray counts, their sum) per class name."""
+    per = np.bincount(cls_np, weights=weights, minlength=len(FroxelClass))
+    return {CLASS_NAMES[c]: int(per[c]) for c in FroxelClass}
+
+
 def _camera_coefficients(field: FroxelField) -> tuple[wp.array, wp.array]:
     cu, cv = field.grid.camera_coefficients(field.cameras)
     dev = field.device
@@ -209,30 +242,27 @@ def _check_field(field: FroxelField) -> None:
 
 def _aware_launch(field, *, tau_sigma, tau_z, fraction, noise_var, z_alpha, fit_min_rays, ridge, estimate_only,
                   min_r2=None):
-    min_r2 = _MIN_R2 if min_r2 is None else min_r2
+    """Run the ``aware`` kernel: (outputs, resid_var, resid_dof)."""
     dev = field.device
-    nf, nr = field.num_froxels, field.num_rays
     coef_u, coef_v = _camera_coefficients(field)
     cams = field.cameras
     cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
                       dtype=wp.vec2d, device=dev)
-    classes = wp.empty(nf, dtype=wp.int32, device=dev)
-    sigma = wp.empty(nf, dtype=wp.float32, device=dev)
-    outlier_counts = wp.empty(nf, dtype=wp.int32, device=dev)
-    ray_outlier = wp.zeros(max(1, nr), dtype=wp.uint8, device=dev)
-    resid_var = wp.empty(nf, dtype=wp.float32, device=dev)
-    resid_dof = wp.empty(nf, dtype=wp.float32, device=dev)
-    scratch = wp.empty(max(1, nr), dtype=wp.float32, device=dev)
-    if nf:
+    geom = _struct(_k.RayGeometry, coef_u=coef_u, coef_v=coef_v, cam_xy=cam_xy, ray_camera=field.ray_camera,
+                   ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
+    params = _struct(_k.AwareParams, noise_var=float(noise_var), z_alpha=float(z_alpha), fit_min_rays=int(fit_min_rays),
+                     ridge=float(ridge), min_r2=float(_MIN_R2 if min_r2 is None else min_r2))
+    out = _outputs(field)
+    resid_var = _per_froxel(field, wp.float32)
+    resid_dof = _per_froxel(field, wp.float32)
+    if field.num_froxels:
         wp.launch(
-            _k.classify_aware, dim=nf,
-            inputs=[field.offsets, field.ray_color, _color_to8(field), coef_u, coef_v, cam_xy, field.ray_camera,
-                    field.ray_pixel, field.ray_depth, wp.float64(tau_sigma), wp.float64(tau_z),
-                    wp.float64(fraction), wp.float64(noise_var), wp.float64(z_alpha), int(fit_min_rays),
-                    wp.float64(ridge), wp.float64(min_r2), int(estimate_only), scratch],
-            outputs=[classes, sigma, outlier_counts, ray_outlier, resid_var, resid_dof], device=dev,
+            _k.classify_aware, dim=field.num_froxels,
+            inputs=[field.offsets, field.ray_color, _color_to8(field), geom, _thresholds(tau_sigma, tau_z, fraction),
+                    params, int(estimate_only), _per_ray(field, wp.float32)],
+            outputs=[out, resid_var, resid_dof], device=dev,
         )
-    return classes, sigma, outlier_counts, ray_outlier, resid_var, resid_dof
+    return out, resid_var, resid_dof
 
 
 def estimate_noise_sigma(
@@ -261,7 +291,7 @@ def estimate_noise_sigma(
     _check_field(field)
     if not 0.0 < quantile < 1.0:
         raise ValueError(f"quantile must be in (0, 1), got {quantile}")
-    _, _, _, _, resid_var, resid_dof = _aware_launch(
+    _, resid_var, resid_dof = _aware_launch(
         field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=fit_min_rays,
         ridge=ridge, estimate_only=True, min_r2=camera_r2)
     var = resid_var.numpy().astype(np.float64)
@@ -324,26 +354,21 @@ def classify(
     if not 0.0 <= max_outlier_fraction < 1.0:
         raise ValueError(f"max_outlier_fraction must be in [0, 1), got {max_outlier_fraction}")
     dev = field.device
-    nf, nr = field.num_froxels, field.num_rays
+    nf = field.num_froxels
     params: dict[str, Any] = {}
     warnings: list[str] = []
     used_noise = 0.0
     wp.synchronize_device(dev)
     start = time.perf_counter()
     if method in ("paper", "robust"):
-        classes = wp.empty(nf, dtype=wp.int32, device=dev)
-        sigma = wp.empty(nf, dtype=wp.float32, device=dev)
-        outlier_counts = wp.empty(nf, dtype=wp.int32, device=dev)
-        ray_outlier = wp.zeros(max(1, nr), dtype=wp.uint8, device=dev)
-        common = [field.offsets, field.ray_color, _color_to8(field), wp.float64(std_threshold),
-                  wp.float64(z_threshold), wp.float64(max_outlier_fraction)]
+        out = _outputs(field)
+        common = [field.offsets, field.ray_color, _color_to8(field),
+                  _thresholds(std_threshold, z_threshold, max_outlier_fraction)]
         if nf and method == "paper":
-            wp.launch(_k.classify_paper, dim=nf, inputs=common,
-                      outputs=[classes, sigma, outlier_counts, ray_outlier], device=dev)
+            wp.launch(_k.classify_paper, dim=nf, inputs=common, outputs=[out], device=dev)
         elif nf:
-            scratch = wp.empty(max(1, nr), dtype=wp.float32, device=dev)
-            wp.launch(_k.classify_robust, dim=nf, inputs=common + [scratch],
-                      outputs=[classes, sigma, outlier_counts, ray_outlier], device=dev)
+            wp.launch(_k.classify_robust, dim=nf, inputs=common + [_per_ray(field, wp.float32)], outputs=[out],
+                      device=dev)
     else:
         if int(fit_min_rays) < 5:
             raise ValueError(f"fit_min_rays must be >= 5 (3 parameters and at least 2 residual dof), got {fit_min_rays}")
@@ -367,31 +392,27 @@ def classify(
             params["noise_source"] = "given"
         z_alpha = _normal_quantile(1.0 - alpha / 3.0)
         params.update(alpha=alpha, z_alpha=z_alpha, fit_min_rays=int(fit_min_rays), ridge=ridge, camera_r2=camera_r2)
-        classes, sigma, outlier_counts, ray_outlier, _, _ = _aware_launch(
+        out, _, _ = _aware_launch(
             field, tau_sigma=std_threshold, tau_z=z_threshold, fraction=max_outlier_fraction,
             noise_var=used_noise**2, z_alpha=z_alpha, fit_min_rays=fit_min_rays, ridge=ridge, estimate_only=False,
             min_r2=camera_r2)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
 
-    cls_np = classes.numpy()
+    cls_np = out.classes.numpy()
     counts_np = field.numpy("counts").astype(np.int64)
-    per_class = np.bincount(cls_np, minlength=len(FroxelClass))
-    per_class_rays = np.bincount(cls_np, weights=counts_np, minlength=len(FroxelClass)).astype(np.int64)
-    counts = {CLASS_NAMES[c]: int(per_class[c]) for c in FroxelClass}
-    ray_counts = {CLASS_NAMES[c]: int(per_class_rays[c]) for c in FroxelClass}
     if method == "paper":
         warnings.extend(_z_reachability_warnings(cls_np, counts_np, z_threshold))
     if method in ("paper", "robust"):
-        warnings.extend(_noise_floor_warnings(sigma.numpy(), counts_np, std_threshold))
+        warnings.extend(_noise_floor_warnings(out.sigma.numpy(), counts_np, std_threshold))
     result = Classification(
-        method=method, classes=classes, ray_outlier=ray_outlier, sigma=sigma, outlier_counts=outlier_counts,
-        std_threshold=float(std_threshold), z_threshold=float(z_threshold),
+        method=method, classes=out.classes, ray_outlier=out.ray_outlier, sigma=out.sigma,
+        outlier_counts=out.outlier_counts, std_threshold=float(std_threshold), z_threshold=float(z_threshold),
         max_outlier_fraction=float(max_outlier_fraction), noise_sigma=float(used_noise), params=params,
-        counts=counts, ray_counts=ray_counts, warnings=warnings, seconds=seconds,
+        counts=_classes_per(cls_np), ray_counts=_classes_per(cls_np, counts_np), warnings=warnings, seconds=seconds,
     )
     if assign:
-        field.classes = classes
+        field.classes = out.classes
     return result
 
 
@@ -526,12 +547,11 @@ def froxel_materials(field: FroxelField, material_ids: np.ndarray) -> tuple[np.n
     dev = field.device
     ids_wp = wp.array(np.ascontiguousarray(ids), dtype=wdtype, device=dev)
     frame = wp.array(field.froxel_frame().astype(np.int32), dtype=wp.int32, device=dev)
-    material = wp.empty(field.num_froxels, dtype=wp.int32, device=dev)
-    purity = wp.empty(field.num_froxels, dtype=wp.float32, device=dev)
-    scratch = wp.empty(max(1, field.num_rays), dtype=wp.int32, device=dev)
+    material = _per_froxel(field, wp.int32)
+    purity = _per_froxel(field, wp.float32)
     if field.num_froxels:
         wp.launch(_k.majority_material, dim=field.num_froxels,
-                  inputs=[field.offsets, field.ray_camera, field.ray_pixel, frame, ids_wp, scratch],
+                  inputs=[field.offsets, field.ray_camera, field.ray_pixel, frame, ids_wp, _per_ray(field, wp.int32)],
                   outputs=[material, purity], device=dev)
     return material.numpy(), purity.numpy()
 

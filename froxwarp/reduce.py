@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from .classify import CLASS_NAMES, Classification, FroxelClass, classify
+from .classify import Classification, _classes_per, _per_ray, classify
 from .field import FroxelField
 from .kernels import reduce as _k
 
@@ -99,11 +99,10 @@ def reduce(
     out_camera = wp.empty(total, dtype=wp.int32, device=dev)
     out_pixel = wp.empty(total, dtype=wp.vec2i, device=dev)
     if nf:
-        scratch = wp.empty(max(1, field.num_rays), dtype=wp.float32, device=dev)
         round_to_int = int(field.ray_color.dtype in (wp.uint8, wp.uint16, wp.int32))
         wp.launch(_k.fill_reduced, dim=nf,
                   inputs=[field.offsets, new_offsets, classes, ray_outlier, mode_id, round_to_int, field.ray_color,
-                          field.ray_depth, field.ray_camera, field.ray_pixel, scratch],
+                          field.ray_depth, field.ray_camera, field.ray_pixel, _per_ray(field, wp.float32)],
                   outputs=[out_color, out_depth, out_camera, out_pixel], device=dev)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
@@ -145,8 +144,8 @@ def reduction_report(
     }
     if classification is not None:
         cls_np = classification.numpy()
-        b = np.bincount(cls_np, weights=full.numpy("counts").astype(np.int64), minlength=len(FroxelClass))
-        a = np.bincount(cls_np, weights=reduced.numpy("counts").astype(np.int64), minlength=len(FroxelClass))
+        b = _classes_per(cls_np, full.numpy("counts").astype(np.int64))
+        a = _classes_per(cls_np, reduced.numpy("counts").astype(np.int64))
         report["classification"] = classification.method
-        report["rays_by_class"] = {CLASS_NAMES[c]: {"before": int(b[c]), "after": int(a[c])} for c in FroxelClass}
+        report["rays_by_class"] = {name: {"before": b[name], "after": a[name]} for name in b}
     return report

@@ -8,12 +8,17 @@ results are identical run to run and on every device.
 
 Classes (``froxwarp.classify.FroxelClass``): 0 undetermined, 1 lambertian, 2 outlier, 3 non-lambertian.
 ``ray_outlier[q] = 1`` marks the outlier rays of OUTLIER froxels (0 everywhere else).
+
+The three methods share their steps: a spread test, outlier flagging on per-ray *residuals*
+(``paper``/``robust``: the colour itself, :class:`Observed`; ``aware``: the colour minus the froxel's
+position fit, :class:`Fitted`), and the verdict on the flagged rays (:func:`settle_outliers`).
 """
 
 from typing import Any
 
 import warp as wp
 
+from .segment import clear_flags, included, segment
 from .select import heap_sort, segment_median
 
 wp.set_module_options({"enable_backward": False})
@@ -25,6 +30,25 @@ NON_LAMBERTIAN = wp.constant(3)
 
 #: 1 / Φ⁻¹(3/4): MAD → standard deviation of a normal distribution.
 MAD_TO_SIGMA = wp.constant(wp.float64(1.482602218505602))
+
+
+@wp.struct
+class Thresholds:
+    """The paper's parameters, shared by every method: τσ, τz (8-bit scale) and "a few" outliers."""
+
+    tau_sigma: wp.float64
+    tau_z: wp.float64
+    max_outlier_fraction: wp.float64
+
+
+@wp.struct
+class Outputs:
+    """What every classification kernel writes (see ``froxwarp.classify.Classification``)."""
+
+    classes: wp.array(dtype=wp.int32)
+    sigma: wp.array(dtype=wp.float32)
+    outlier_counts: wp.array(dtype=wp.int32)
+    ray_outlier: wp.array(dtype=wp.uint8)
 
 
 @wp.func
@@ -43,45 +67,173 @@ def vabs(v: wp.vec3d) -> wp.vec3d:
 
 
 @wp.func
-def included(ray_outlier: wp.array(dtype=wp.uint8), q: wp.int32, use_mask: wp.int32) -> wp.bool:
-    return use_mask == 0 or ray_outlier[q] == wp.uint8(0)
-
-
-@wp.func
 def moments(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
     to8: wp.float64,
     ray_outlier: wp.array(dtype=wp.uint8),
-    use_mask: wp.int32,
+    skip_flagged: wp.bool,
 ):
-    """(mean, population variance per channel, rays used) over the rays not flagged (all if use_mask = 0)."""
+    """(mean, population variance per channel, rays used) over the rays not flagged (all if not skip_flagged)."""
     s = wp.vec3d()
     m = wp.int32(0)
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
+        if included(ray_outlier, q, skip_flagged):
             s += ray_value(ray_color, q, to8)
             m += 1
     mean = s / wp.float64(wp.max(m, 1))
     ss = wp.vec3d()
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
+        if included(ray_outlier, q, skip_flagged):
             d = ray_value(ray_color, q, to8) - mean
             ss += wp.cw_mul(d, d)
     return mean, ss / wp.float64(wp.max(m, 1)), m
 
 
-@wp.func
-def few_rays(n: wp.int32, fraction: wp.float64) -> wp.int32:
-    """"A few" of n rays: max(1, floor(fraction · n))."""
-    return wp.max(1, wp.int32(wp.floor(fraction * wp.float64(n))))
+# -- steps shared by the methods -------------------------------------------------------------------------
 
 
 @wp.func
-def clear_flags(ray_outlier: wp.array(dtype=wp.uint8), begin: wp.int32, end: wp.int32):
+def undetermined(f: wp.int32, n: wp.int32, out: Outputs) -> wp.bool:
+    """Start froxel ``f`` (no outliers yet); one of fewer than 2 rays is UNDETERMINED with σ = 0."""
+    out.outlier_counts[f] = 0
+    if n < 2:
+        out.classes[f] = UNDETERMINED
+        out.sigma[f] = wp.float32(0.0)
+        return True
+    return False
+
+
+@wp.func
+def spread_test(
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    to8: wp.float64,
+    tau_sigma: wp.float64,
+    f: wp.int32,
+    out: Outputs,
+):
+    """``paper``/``robust`` lambertian test, σ = max-channel population std ≤ τσ (σ is stored).
+
+    Returns (mean colour, σ, decided): decided when the froxel is UNDETERMINED or LAMBERTIAN.
+    """
+    if undetermined(f, end - begin, out):
+        return wp.vec3d(), wp.float64(0.0), True
+    mean, var, m = moments(ray_color, begin, end, to8, out.ray_outlier, False)
+    sig = wp.sqrt(vmax(var))
+    out.sigma[f] = wp.float32(sig)
+    if sig <= tau_sigma:
+        out.classes[f] = LAMBERTIAN
+        return mean, sig, True
+    return mean, sig, False
+
+
+@wp.func
+def few_outliers(k: wp.int32, n: wp.int32, fraction: wp.float64) -> wp.bool:
+    """k flagged of n rays are "a few": 1 ≤ k ≤ max(1, ⌊fraction · n⌋), and at least 2 rays remain."""
+    return k >= 1 and k <= wp.max(1, wp.int32(wp.floor(fraction * wp.float64(n)))) and n - k >= 2
+
+
+@wp.func
+def settle_outliers(f: wp.int32, begin: wp.int32, end: wp.int32, k: wp.int32, accepted: wp.bool, out: Outputs):
+    """OUTLIER with its k flagged rays when the remaining rays passed, else NON_LAMBERTIAN (flags cleared)."""
+    if accepted:
+        out.classes[f] = OUTLIER
+        out.outlier_counts[f] = k
+        return
+    clear_flags(out.ray_outlier, begin, end)
+    out.classes[f] = NON_LAMBERTIAN
+
+
+@wp.struct
+class Observed:
+    """Residuals of ``paper``/``robust``: a ray's colour as observed (8-bit scale)."""
+
+    to8: wp.float64
+
+
+@wp.func
+def residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, model: Observed) -> wp.vec3d:
+    return ray_value(ray_color, q, model.to8)
+
+
+@wp.func
+def residual_median(
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    model: Any,
+    ch: wp.int32,
+    center: wp.float64,
+    absolute: wp.bool,
+    scratch: wp.array(dtype=wp.float32),
+) -> wp.float64:
+    """Median of residual channel ``ch``, or with ``absolute`` of |residual channel − center|, over the segment."""
     for q in range(begin, end):
-        ray_outlier[q] = wp.uint8(0)
+        r = residual(ray_color, q, model)[ch]
+        if absolute:
+            r = wp.abs(r - center)
+        scratch[q] = wp.float32(r)
+    return segment_median(scratch, begin, end - begin)
+
+
+@wp.func
+def median_mad(
+    ray_color: wp.array2d(dtype=Any), begin: wp.int32, end: wp.int32, model: Any, scratch: wp.array(dtype=wp.float32)
+):
+    """(per-channel median of the residuals, largest per-channel MAD about it)."""
+    med = wp.vec3d()
+    mad = wp.vec3d()
+    for ch in range(3):
+        med[ch] = residual_median(ray_color, begin, end, model, ch, wp.float64(0.0), False, scratch)
+        mad[ch] = residual_median(ray_color, begin, end, model, ch, med[ch], True, scratch)
+    return med, vmax(mad)
+
+
+@wp.func
+def flag_outliers(
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    model: Any,
+    center: wp.vec3d,
+    threshold: wp.float64,
+    ray_outlier: wp.array(dtype=wp.uint8),
+) -> wp.int32:
+    """Flag the rays whose max-channel |residual − center| exceeds ``threshold``; returns how many."""
+    k = wp.int32(0)
+    for q in range(begin, end):
+        if vmax(vabs(residual(ray_color, q, model) - center)) > threshold:
+            ray_outlier[q] = wp.uint8(1)
+            k += 1
+    return k
+
+
+@wp.func
+def color_outlier_test(
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    to8: wp.float64,
+    center: wp.vec3d,
+    threshold: wp.float64,
+    th: Thresholds,
+    f: wp.int32,
+    out: Outputs,
+):
+    """``paper``/``robust`` outlier test: the colours beyond ``threshold`` of ``center`` are OUTLIER rays if
+    they are a few and the remaining rays pass the spread test on their own."""
+    k = flag_outliers(ray_color, begin, end, Observed(to8=to8), center, threshold, out.ray_outlier)
+    accepted = False
+    if few_outliers(k, end - begin, th.max_outlier_fraction):
+        mean_in, var_in, m_in = moments(ray_color, begin, end, to8, out.ray_outlier, True)
+        accepted = wp.sqrt(vmax(var_in)) <= th.tau_sigma
+    settle_outliers(f, begin, end, k, accepted, out)
+
+
+# -- paper and robust ------------------------------------------------------------------------------------
 
 
 @wp.kernel
@@ -89,65 +241,18 @@ def classify_paper(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
     to8: wp.float64,
-    tau_sigma: wp.float64,
-    tau_z: wp.float64,
-    max_outlier_fraction: wp.float64,
-    classes: wp.array(dtype=wp.int32),
-    sigma: wp.array(dtype=wp.float32),
-    outlier_counts: wp.array(dtype=wp.int32),
-    ray_outlier: wp.array(dtype=wp.uint8),
+    th: Thresholds,
+    out: Outputs,
 ):
     """The paper's rule: σ = max-channel population std; z_q = max-channel |c_q − μ| / s (s = sample std)."""
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
+    begin, end = segment(offsets, f)
+    mean, sig, decided = spread_test(ray_color, begin, end, to8, th.tau_sigma, f, out)
+    if decided:
+        return
     n = end - begin
-    outlier_counts[f] = 0
-    if n < 2:
-        classes[f] = UNDETERMINED
-        sigma[f] = wp.float32(0.0)
-        return
-    mean, var, m = moments(ray_color, begin, end, to8, ray_outlier, 0)
-    sig = wp.sqrt(vmax(var))
-    sigma[f] = wp.float32(sig)
-    if sig <= tau_sigma:
-        classes[f] = LAMBERTIAN
-        return
     s = sig * wp.sqrt(wp.float64(n) / wp.float64(n - 1))
-    k = wp.int32(0)
-    for q in range(begin, end):
-        dev = vmax(vabs(ray_value(ray_color, q, to8) - mean))
-        if dev > tau_z * s:
-            ray_outlier[q] = wp.uint8(1)
-            k += 1
-    if k >= 1 and k <= few_rays(n, max_outlier_fraction) and n - k >= 2:
-        mean_in, var_in, m_in = moments(ray_color, begin, end, to8, ray_outlier, 1)
-        if wp.sqrt(vmax(var_in)) <= tau_sigma:
-            classes[f] = OUTLIER
-            outlier_counts[f] = k
-            return
-    clear_flags(ray_outlier, begin, end)
-    classes[f] = NON_LAMBERTIAN
-
-
-@wp.func
-def channel_median(
-    ray_color: wp.array2d(dtype=Any),
-    begin: wp.int32,
-    end: wp.int32,
-    to8: wp.float64,
-    ch: wp.int32,
-    center: wp.float64,
-    absolute: wp.int32,
-    scratch: wp.array(dtype=wp.float32),
-) -> wp.float64:
-    """Median of channel ``ch`` (absolute = 0) or of |channel − center| (absolute = 1) over the segment."""
-    for q in range(begin, end):
-        v = wp.float64(ray_color[q, ch]) * to8
-        if absolute != 0:
-            v = wp.abs(v - center)
-        scratch[q] = wp.float32(v)
-    return segment_median(scratch, begin, end - begin)
+    color_outlier_test(ray_color, begin, end, to8, mean, th.tau_z * s, th, f, out)
 
 
 @wp.kernel
@@ -155,76 +260,63 @@ def classify_robust(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
     to8: wp.float64,
-    tau_sigma: wp.float64,
-    tau_z: wp.float64,
-    max_outlier_fraction: wp.float64,
+    th: Thresholds,
     scratch: wp.array(dtype=wp.float32),
-    classes: wp.array(dtype=wp.int32),
-    sigma: wp.array(dtype=wp.float32),
-    outlier_counts: wp.array(dtype=wp.int32),
-    ray_outlier: wp.array(dtype=wp.uint8),
+    out: Outputs,
 ):
     """Lambertian test as the paper; outliers by median/MAD: dev_q = max-channel |c_q − median| >
     max(τz · 1.4826 · max-channel MAD, τσ) (no masking, no (n−1)/√n bound)."""
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
-    n = end - begin
-    outlier_counts[f] = 0
-    if n < 2:
-        classes[f] = UNDETERMINED
-        sigma[f] = wp.float32(0.0)
+    begin, end = segment(offsets, f)
+    mean, sig, decided = spread_test(ray_color, begin, end, to8, th.tau_sigma, f, out)
+    if decided:
         return
-    mean, var, m = moments(ray_color, begin, end, to8, ray_outlier, 0)
-    sig = wp.sqrt(vmax(var))
-    sigma[f] = wp.float32(sig)
-    if sig <= tau_sigma:
-        classes[f] = LAMBERTIAN
-        return
-    med0 = channel_median(ray_color, begin, end, to8, 0, wp.float64(0.0), 0, scratch)
-    med1 = channel_median(ray_color, begin, end, to8, 1, wp.float64(0.0), 0, scratch)
-    med2 = channel_median(ray_color, begin, end, to8, 2, wp.float64(0.0), 0, scratch)
-    mad0 = channel_median(ray_color, begin, end, to8, 0, med0, 1, scratch)
-    mad1 = channel_median(ray_color, begin, end, to8, 1, med1, 1, scratch)
-    mad2 = channel_median(ray_color, begin, end, to8, 2, med2, 1, scratch)
-    med = wp.vec3d(med0, med1, med2)
-    scale = MAD_TO_SIGMA * wp.max(mad0, wp.max(mad1, mad2))
-    threshold = wp.max(tau_z * scale, tau_sigma)
-    k = wp.int32(0)
-    for q in range(begin, end):
-        dev = vmax(vabs(ray_value(ray_color, q, to8) - med))
-        if dev > threshold:
-            ray_outlier[q] = wp.uint8(1)
-            k += 1
-    if k >= 1 and k <= few_rays(n, max_outlier_fraction) and n - k >= 2:
-        mean_in, var_in, m_in = moments(ray_color, begin, end, to8, ray_outlier, 1)
-        if wp.sqrt(vmax(var_in)) <= tau_sigma:
-            classes[f] = OUTLIER
-            outlier_counts[f] = k
-            return
-    clear_flags(ray_outlier, begin, end)
-    classes[f] = NON_LAMBERTIAN
+    med, mad = median_mad(ray_color, begin, end, Observed(to8=to8), scratch)
+    threshold = wp.max(th.tau_z * (MAD_TO_SIGMA * mad), th.tau_sigma)
+    color_outlier_test(ray_color, begin, end, to8, med, threshold, th, f, out)
 
 
 # -- noise- and position-aware ("aware") ---------------------------------------------------------------
 
 
+@wp.struct
+class RayGeometry:
+    """Where each ray sits: its camera, pixel and depth, per-camera reference-pixel coefficients
+    (``froxwarp.grid.FroxelGrid.camera_coefficients``) and camera positions in the array plane."""
+
+    coef_u: wp.array(dtype=wp.vec3d)
+    coef_v: wp.array(dtype=wp.vec3d)
+    cam_xy: wp.array(dtype=wp.vec2d)
+    ray_camera: wp.array(dtype=wp.int32)
+    ray_pixel: wp.array(dtype=wp.vec2i)
+    ray_depth: wp.array(dtype=wp.float32)
+
+
+@wp.struct
+class AwareParams:
+    """``aware`` only: noise variance σ_n², normal quantile z of 1 − α/3, and the position-fit settings."""
+
+    noise_var: wp.float64
+    z_alpha: wp.float64
+    fit_min_rays: wp.int32
+    ridge: wp.float64
+    min_r2: wp.float64
+
+
 @wp.func
-def ray_position(
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
-    q: wp.int32,
-) -> wp.vec2d:
+def ray_position(geom: RayGeometry, q: wp.int32) -> wp.vec2d:
     """The ray's scene point in reference-camera pixels (u_ref, v_ref) (see kernels/stats.py)."""
-    c = ray_camera[q]
-    px = ray_pixel[q]
-    w = wp.float64(1.0) / wp.float64(ray_depth[q])
-    cu = coef_u[c]
-    cv = coef_v[c]
+    c = geom.ray_camera[q]
+    px = geom.ray_pixel[q]
+    w = wp.float64(1.0) / wp.float64(geom.ray_depth[q])
+    cu = geom.coef_u[c]
+    cv = geom.coef_v[c]
     return wp.vec2d(cu[0] * wp.float64(px[0]) + cu[1] + cu[2] * w, cv[0] * wp.float64(px[1]) + cv[1] + cv[2] * w)
+
+
+@wp.func
+def ray_camera_xy(geom: RayGeometry, q: wp.int32) -> wp.vec2d:
+    return geom.cam_xy[geom.ray_camera[q]]
 
 
 @wp.struct
@@ -248,6 +340,15 @@ class PositionFit:
     npar: wp.float64
 
 
+@wp.struct
+class Fitted:
+    """Residuals of ``aware``: a ray's colour (8-bit scale) minus the froxel's position fit at the ray."""
+
+    to8: wp.float64
+    geom: RayGeometry
+    fit: PositionFit
+
+
 @wp.func
 def inverse22(a: wp.mat22d) -> wp.mat22d:
     det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
@@ -266,19 +367,12 @@ def position_fit(
     begin: wp.int32,
     end: wp.int32,
     to8: wp.float64,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    cam_xy: wp.array(dtype=wp.vec2d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
+    geom: RayGeometry,
     ray_outlier: wp.array(dtype=wp.uint8),
-    use_mask: wp.int32,
-    fit_min_rays: wp.int32,
-    ridge: wp.float64,
-    min_r2: wp.float64,
-) -> PositionFit:
-    """Least-squares :class:`PositionFit` over the (unflagged) rays.
+    skip_flagged: wp.bool,
+    params: AwareParams,
+) -> Fitted:
+    """Least-squares :class:`PositionFit` over the (unflagged) rays, as a :class:`Fitted` residual model.
 
     With fewer than ``fit_min_rays`` rays no slope is fitted (npar = 1). Otherwise the slopes are a
     ridge regression on p⊥ (``ridge · m`` px² added to the 2×2 normal matrix), and npar = 1 +
@@ -292,10 +386,10 @@ def position_fit(
     scam = wp.vec2d()
     m = wp.int32(0)
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
+        if included(ray_outlier, q, skip_flagged):
             sc += ray_value(ray_color, q, to8)
-            sp += ray_position(coef_u, coef_v, ray_camera, ray_pixel, ray_depth, q)
-            scam += cam_xy[ray_camera[q]]
+            sp += ray_position(geom, q)
+            scam += ray_camera_xy(geom, q)
             m += 1
     inv_m = wp.float64(1.0) / wp.float64(wp.max(m, 1))
     fit.mean = sc * inv_m
@@ -306,16 +400,16 @@ def position_fit(
     fit.bv = wp.vec3d()
     fit.m = m
     fit.npar = wp.float64(1.0)
-    if m < fit_min_rays:
-        return fit
+    if m < params.fit_min_rays:
+        return Fitted(to8=to8, geom=geom, fit=fit)
     # position explained by camera position: proj = S_pc (S_cc + ε)⁻¹
     s_pc = wp.mat22d(zero, zero, zero, zero)
     s_cc = wp.mat22d(zero, zero, zero, zero)
     s_pp0 = wp.mat22d(zero, zero, zero, zero)
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
-            dp = ray_position(coef_u, coef_v, ray_camera, ray_pixel, ray_depth, q) - fit.p_mean
-            dc = cam_xy[ray_camera[q]] - fit.c_mean
+        if included(ray_outlier, q, skip_flagged):
+            dp = ray_position(geom, q) - fit.p_mean
+            dc = ray_camera_xy(geom, q) - fit.c_mean
             s_pc += wp.outer(dp, dc)
             s_cc += wp.outer(dc, dc)
             s_pp0 += wp.outer(dp, dp)
@@ -324,9 +418,9 @@ def position_fit(
     explained = proj * wp.transpose(s_pc)  # diagonal: variance of each position component the cameras explain
     keep_u = wp.float64(0.0)
     keep_v = wp.float64(0.0)
-    if explained[0, 0] >= min_r2 * s_pp0[0, 0]:
+    if explained[0, 0] >= params.min_r2 * s_pp0[0, 0]:
         keep_u = wp.float64(1.0)
-    if explained[1, 1] >= min_r2 * s_pp0[1, 1]:
+    if explained[1, 1] >= params.min_r2 * s_pp0[1, 1]:
         keep_v = wp.float64(1.0)
     fit.proj = wp.mat22d(proj[0, 0] * keep_u, proj[0, 1] * keep_u, proj[1, 0] * keep_v, proj[1, 1] * keep_v)
     # colour slopes on p⊥
@@ -334,61 +428,46 @@ def position_fit(
     suc = wp.vec3d()
     svc = wp.vec3d()
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
-            pp = perp_position(fit, ray_position(coef_u, coef_v, ray_camera, ray_pixel, ray_depth, q),
-                               cam_xy[ray_camera[q]])
+        if included(ray_outlier, q, skip_flagged):
+            pp = perp_position(fit, ray_position(geom, q), ray_camera_xy(geom, q))
             d = ray_value(ray_color, q, to8) - fit.mean
             s_pp += wp.outer(pp, pp)
             suc += d * pp[0]
             svc += d * pp[1]
-    lam = ridge * wp.float64(m)
+    lam = params.ridge * wp.float64(m)
     inv = inverse22(s_pp + wp.mat22d(lam, zero, zero, lam))
     fit.bu = suc * inv[0, 0] + svc * inv[0, 1]
     fit.bv = suc * inv[1, 0] + svc * inv[1, 1]
     t = s_pp * inv
     fit.npar = wp.float64(1.0) + t[0, 0] + t[1, 1]
-    return fit
+    return Fitted(to8=to8, geom=geom, fit=fit)
 
 
 @wp.func
-def fit_residual(
-    ray_color: wp.array2d(dtype=Any),
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    cam_xy: wp.array(dtype=wp.vec2d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
-    q: wp.int32,
-    to8: wp.float64,
-    fit: PositionFit,
-) -> wp.vec3d:
-    pp = perp_position(fit, ray_position(coef_u, coef_v, ray_camera, ray_pixel, ray_depth, q), cam_xy[ray_camera[q]])
-    return ray_value(ray_color, q, to8) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
+def residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, model: Fitted) -> wp.vec3d:
+    fit = model.fit
+    pp = perp_position(fit, ray_position(model.geom, q), ray_camera_xy(model.geom, q))
+    return ray_value(ray_color, q, model.to8) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
 
 
 @wp.func
-def residual_sum_sq(
+def residual_spread(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
-    to8: wp.float64,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    cam_xy: wp.array(dtype=wp.vec2d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
+    model: Fitted,
     ray_outlier: wp.array(dtype=wp.uint8),
-    use_mask: wp.int32,
-    fit: PositionFit,
-) -> wp.vec3d:
+    skip_flagged: wp.bool,
+):
+    """(unbiased residual variance s² per channel, its degrees of freedom m − npar) over the rays the
+    model was fitted to."""
     rss = wp.vec3d()
     for q in range(begin, end):
-        if included(ray_outlier, q, use_mask):
-            r = fit_residual(ray_color, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth, q, to8, fit)
+        if included(ray_outlier, q, skip_flagged):
+            r = residual(ray_color, q, model)
             rss += wp.cw_mul(r, r)
-    return rss
+    dof = wp.float64(model.fit.m) - model.fit.npar
+    return rss / dof, dof
 
 
 @wp.func
@@ -401,29 +480,9 @@ def chi2_ratio(dof: wp.float64, z: wp.float64) -> wp.float64:
 
 
 @wp.func
-def residual_channel_median(
-    ray_color: wp.array2d(dtype=Any),
-    begin: wp.int32,
-    end: wp.int32,
-    to8: wp.float64,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    cam_xy: wp.array(dtype=wp.vec2d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
-    fit: PositionFit,
-    ch: wp.int32,
-    center: wp.float64,
-    absolute: wp.int32,
-    scratch: wp.array(dtype=wp.float32),
-) -> wp.float64:
-    for q in range(begin, end):
-        r = fit_residual(ray_color, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth, q, to8, fit)[ch]
-        if absolute != 0:
-            r = wp.abs(r - center)
-        scratch[q] = wp.float32(r)
-    return segment_median(scratch, begin, end - begin)
+def within_noise(s2: wp.vec3d, dof: wp.float64, tau_sigma: wp.float64, params: AwareParams) -> wp.bool:
+    """``aware`` lambertian test: every channel's s² ≤ τσ² + σ_n² · χ²_dof(1 − α/3) / dof."""
+    return vmax(s2) <= tau_sigma * tau_sigma + params.noise_var * chi2_ratio(dof, params.z_alpha)
 
 
 @wp.kernel
@@ -431,26 +490,12 @@ def classify_aware(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
     to8: wp.float64,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    cam_xy: wp.array(dtype=wp.vec2d),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    ray_depth: wp.array(dtype=wp.float32),
-    tau_sigma: wp.float64,
-    tau_z: wp.float64,
-    max_outlier_fraction: wp.float64,
-    noise_var: wp.float64,
-    z_alpha: wp.float64,
-    fit_min_rays: wp.int32,
-    ridge: wp.float64,
-    min_r2: wp.float64,
+    geom: RayGeometry,
+    th: Thresholds,
+    params: AwareParams,
     estimate_only: wp.int32,
     scratch: wp.array(dtype=wp.float32),
-    classes: wp.array(dtype=wp.int32),
-    sigma: wp.array(dtype=wp.float32),
-    outlier_counts: wp.array(dtype=wp.int32),
-    ray_outlier: wp.array(dtype=wp.uint8),
+    out: Outputs,
     resid_var: wp.array(dtype=wp.float32),
     resid_dof: wp.array(dtype=wp.float32),
 ):
@@ -461,67 +506,31 @@ def classify_aware(
     freedom, for the noise estimator; with ``estimate_only`` the kernel stops there.
     """
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
+    begin, end = segment(offsets, f)
     n = end - begin
-    outlier_counts[f] = 0
-    if n < 2:
-        classes[f] = UNDETERMINED
-        sigma[f] = wp.float32(0.0)
+    if undetermined(f, n, out):
         resid_var[f] = wp.float32(0.0)
         resid_dof[f] = wp.float32(0.0)
         return
-    fit = position_fit(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth,
-                       ray_outlier, 0, fit_min_rays, ridge, min_r2)
-    rss = residual_sum_sq(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth,
-                          ray_outlier, 0, fit)
-    dof = wp.float64(fit.m) - fit.npar
-    s2 = rss / dof
+    model = position_fit(ray_color, begin, end, to8, geom, out.ray_outlier, False, params)
+    s2, dof = residual_spread(ray_color, begin, end, model, out.ray_outlier, False)
     resid_var[f] = wp.float32((s2[0] + s2[1] + s2[2]) / wp.float64(3.0))
     resid_dof[f] = wp.float32(dof)
-    sigma[f] = wp.float32(wp.sqrt(vmax(s2)))
+    out.sigma[f] = wp.float32(wp.sqrt(vmax(s2)))
     if estimate_only != 0:
         return
-    limit = tau_sigma * tau_sigma + noise_var * chi2_ratio(dof, z_alpha)
-    if vmax(s2) <= limit:
-        classes[f] = LAMBERTIAN
+    if within_noise(s2, dof, th.tau_sigma, params):
+        out.classes[f] = LAMBERTIAN
         return
-    zero = wp.float64(0.0)
-    med0 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 0, zero, 0, scratch)
-    med1 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 1, zero, 0, scratch)
-    med2 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 2, zero, 0, scratch)
-    mad0 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 0, med0, 1, scratch)
-    mad1 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 1, med1, 1, scratch)
-    mad2 = residual_channel_median(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                   ray_depth, fit, 2, med2, 1, scratch)
-    med = wp.vec3d(med0, med1, med2)
-    scale = wp.max(MAD_TO_SIGMA * wp.max(mad0, wp.max(mad1, mad2)), wp.sqrt(noise_var))
-    threshold = wp.max(tau_z * scale, tau_sigma)
-    k = wp.int32(0)
-    for q in range(begin, end):
-        r = fit_residual(ray_color, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth, q, to8, fit)
-        if vmax(vabs(r - med)) > threshold:
-            ray_outlier[q] = wp.uint8(1)
-            k += 1
-    if k >= 1 and k <= few_rays(n, max_outlier_fraction) and n - k >= 2:
-        fit_i = position_fit(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel, ray_depth,
-                             ray_outlier, 1, fit_min_rays, ridge, min_r2)
-        dof_i = wp.float64(fit_i.m) - fit_i.npar
-        if dof_i > wp.float64(0.5):
-            rss_i = residual_sum_sq(ray_color, begin, end, to8, coef_u, coef_v, cam_xy, ray_camera, ray_pixel,
-                                    ray_depth, ray_outlier, 1, fit_i)
-            limit_i = tau_sigma * tau_sigma + noise_var * chi2_ratio(dof_i, z_alpha)
-            if vmax(rss_i / dof_i) <= limit_i:
-                classes[f] = OUTLIER
-                outlier_counts[f] = k
-                return
-    clear_flags(ray_outlier, begin, end)
-    classes[f] = NON_LAMBERTIAN
+    med, mad = median_mad(ray_color, begin, end, model, scratch)
+    scale = wp.max(MAD_TO_SIGMA * mad, wp.sqrt(params.noise_var))
+    k = flag_outliers(ray_color, begin, end, model, med, wp.max(th.tau_z * scale, th.tau_sigma), out.ray_outlier)
+    accepted = False
+    if few_outliers(k, n, th.max_outlier_fraction):
+        model_in = position_fit(ray_color, begin, end, to8, geom, out.ray_outlier, True, params)
+        s2_in, dof_in = residual_spread(ray_color, begin, end, model_in, out.ray_outlier, True)
+        accepted = dof_in > wp.float64(0.5) and within_noise(s2_in, dof_in, th.tau_sigma, params)
+    settle_outliers(f, begin, end, k, accepted, out)
 
 
 # -- evaluation: majority material -----------------------------------------------------------------------
@@ -543,8 +552,7 @@ def majority_material(
     Synthetic rays (camera −1) are skipped; a froxel without real rays gets material −1, purity 0.
     """
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
+    begin, end = segment(offsets, f)
     fr = froxel_frame[f]
     m = wp.int32(0)
     for q in range(begin, end):

@@ -13,6 +13,7 @@ from typing import Any
 import warp as wp
 
 from .classify import LAMBERTIAN, OUTLIER
+from .segment import flagged_count, included, segment
 from .select import segment_median
 
 wp.set_module_options({"enable_backward": False})
@@ -21,15 +22,6 @@ MEAN_ALL = wp.constant(0)
 MEDIAN_ALL = wp.constant(1)
 MEDIAN_LAMBERTIAN = wp.constant(2)
 ADAPTIVE = wp.constant(3)
-
-
-@wp.func
-def flagged_count(ray_outlier: wp.array(dtype=wp.uint8), begin: wp.int32, end: wp.int32) -> wp.int32:
-    k = wp.int32(0)
-    for q in range(begin, end):
-        if ray_outlier[q] != wp.uint8(0):
-            k += 1
-    return k
 
 
 @wp.func
@@ -58,12 +50,10 @@ def count_kept(
     kept: wp.array(dtype=wp.int32),
 ):
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
-    n = end - begin
+    begin, end = segment(offsets, f)
     cls = classes[f]
-    if not summarises(mode, cls, n):
-        kept[f] = n
+    if not summarises(mode, cls, end - begin):
+        kept[f] = end - begin
     elif keeps_outliers(mode, cls):
         kept[f] = 1 + flagged_count(ray_outlier, begin, end)
     else:
@@ -86,7 +76,7 @@ def summary_value(
     m = wp.int32(0)
     total = wp.float64(0.0)
     for q in range(begin, end):
-        if not skip_outliers or ray_outlier[q] == wp.uint8(0):
+        if included(ray_outlier, q, skip_outliers):
             v = wp.float32(0.0)
             if ch < 3:
                 v = wp.float32(ray_color[q, ch])
@@ -107,27 +97,6 @@ def store_color(out: wp.array2d(dtype=Any), p: wp.int32, ch: wp.int32, v: wp.flo
     out[p, ch] = out.dtype(v)
 
 
-@wp.func
-def copy_ray(
-    ray_color: wp.array2d(dtype=Any),
-    ray_depth: wp.array(dtype=wp.float32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    q: wp.int32,
-    out_color: wp.array2d(dtype=Any),
-    out_depth: wp.array(dtype=wp.float32),
-    out_camera: wp.array(dtype=wp.int32),
-    out_pixel: wp.array(dtype=wp.vec2i),
-    p: wp.int32,
-):
-    out_color[p, 0] = ray_color[q, 0]
-    out_color[p, 1] = ray_color[q, 1]
-    out_color[p, 2] = ray_color[q, 2]
-    out_depth[p] = ray_depth[q]
-    out_camera[p] = ray_camera[q]
-    out_pixel[p] = ray_pixel[q]
-
-
 @wp.kernel
 def fill_reduced(
     offsets: wp.array(dtype=wp.int32),
@@ -146,33 +115,31 @@ def fill_reduced(
     out_camera: wp.array(dtype=wp.int32),
     out_pixel: wp.array(dtype=wp.vec2i),
 ):
+    """A froxel's kept rays from ``new_offsets[f]`` on: the synthetic ray when it is summarised, then the
+    real rays it keeps unchanged, in order (all of them, or after a summary only its outliers, if any)."""
     f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
-    n = end - begin
-    dst = new_offsets[f]
+    begin, end = segment(offsets, f)
     cls = classes[f]
-    if not summarises(mode, cls, n):
-        for q in range(begin, end):
-            copy_ray(ray_color, ray_depth, ray_camera, ray_pixel, q, out_color, out_depth, out_camera, out_pixel,
-                     dst + q - begin)
-        return
+    p = new_offsets[f]
+    summary = summarises(mode, cls, end - begin)
     skip = keeps_outliers(mode, cls)
-    median = mode != MEAN_ALL
-    c0 = summary_value(ray_color, ray_depth, ray_outlier, begin, end, 0, skip, median, scratch)
-    c1 = summary_value(ray_color, ray_depth, ray_outlier, begin, end, 1, skip, median, scratch)
-    c2 = summary_value(ray_color, ray_depth, ray_outlier, begin, end, 2, skip, median, scratch)
-    z = summary_value(ray_color, ray_depth, ray_outlier, begin, end, 3, skip, median, scratch)
-    store_color(out_color, dst, 0, c0, round_to_int)
-    store_color(out_color, dst, 1, c1, round_to_int)
-    store_color(out_color, dst, 2, c2, round_to_int)
-    out_depth[dst] = wp.float32(z)
-    out_camera[dst] = -1
-    out_pixel[dst] = wp.vec2i(-1, -1)
-    if skip:
-        p = dst + 1
-        for q in range(begin, end):
-            if ray_outlier[q] != wp.uint8(0):
-                copy_ray(ray_color, ray_depth, ray_camera, ray_pixel, q, out_color, out_depth, out_camera,
-                         out_pixel, p)
-                p += 1
+    if summary:
+        median = mode != MEAN_ALL
+        for ch in range(3):
+            c = summary_value(ray_color, ray_depth, ray_outlier, begin, end, ch, skip, median, scratch)
+            store_color(out_color, p, ch, c, round_to_int)
+        z = summary_value(ray_color, ray_depth, ray_outlier, begin, end, 3, skip, median, scratch)
+        out_depth[p] = wp.float32(z)
+        out_camera[p] = -1
+        out_pixel[p] = wp.vec2i(-1, -1)
+        p += 1
+    if summary and not skip:
+        return
+    for q in range(begin, end):
+        if not summary or ray_outlier[q] != wp.uint8(0):
+            for ch in range(3):
+                out_color[p, ch] = ray_color[q, ch]
+            out_depth[p] = ray_depth[q]
+            out_camera[p] = ray_camera[q]
+            out_pixel[p] = ray_pixel[q]
+            p += 1
