@@ -24,7 +24,7 @@ from ._device import resolve_device, warp_color_dtype
 from .cameras import Camera
 from .kernels import dibr as dibr_kernels
 from .lightfield import LightField
-from .render import RenderResult, _fill_holes, _Stages, homogeneous_projection
+from .render import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection
 
 __all__ = ["DibrRenderer", "dibr", "view_weights"]
 
@@ -81,14 +81,7 @@ class DibrRenderer:
         blend: bool = True,
         depth_tolerance: float = 0.0,
         disparity_tolerance: float = 2.0,
-        fill_holes: bool = False,
-        hole_radius: int = 16,
-        hole_depth_tolerance: float = 0.05,
-        footprint_margin: float = 0.5,
-        filter_scale: float = 2.0,
-        max_splat_radius: float = 32.0,
-        near: float = 1e-3,
-        time_stages: bool = False,
+        **options,
     ) -> RenderResult:
         """Render ``camera`` from the ``views`` nearest capture views (not in ``exclude``) of ``frame``.
 
@@ -99,8 +92,10 @@ class DibrRenderer:
             depth_tolerance: relative depth band of the blend (0.02: 2 % behind the front surface).
             disparity_tolerance: additional band in pixels of disparity across the array baseline
                 (inverse depth ``disparity_tolerance / (f · B)``), the froxel raster's depth unit.
-            other options as :meth:`froxwarp.render.Renderer.render`.
+            options: the raster options of :meth:`froxwarp.render.Renderer.render` (``fill_holes``,
+                ``footprint_margin``, ``near``, ``time_stages``, ...).
         """
+        opts = _RasterOptions.of("DibrRenderer.render", options)
         lf, dev = self.lightfield, self.device
         cams = lf.cameras
         if not 0 <= frame < lf.num_frames:
@@ -114,7 +109,7 @@ class DibrRenderer:
         dist = np.linalg.norm(cams.positions[candidates] - camera.position, axis=1)
         sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline))
         ids = tuple(int(candidates[i]) for i in sel)
-        stages = _Stages(dev, time_stages)
+        stages = _Stages(dev, opts.time_stages)
 
         color_src, depth_src = self._stack(frame, ids)
         sources = []
@@ -126,13 +121,9 @@ class DibrRenderer:
             s.weight = float(wgt)
             sources.append(s)
         src = wp.array(sources, dtype=dibr_kernels.DibrSource, device=dev)
-        target = dibr_kernels.DibrTarget()
-        target.width, target.height = camera.width, camera.height
-        target.min_radius = 0.5
-        target.margin = float(footprint_margin)
-        target.max_radius = float(max_splat_radius)
-        target.max_inv_depth = 1.0 / float(near)
-        target.filter_scale = float(filter_scale)
+        inv_delta = float(disparity_tolerance) / (float(cams.fx.mean()) * max(cams.baseline, 1e-12))
+        raster = opts.raster(camera, inv_factor=1.0 / (1.0 + float(depth_tolerance)), inv_delta=inv_delta,
+                             fixed_scale=_FIXED_SCALE)
         stages.end("select")
 
         h, w = camera.height, camera.width
@@ -140,29 +131,21 @@ class DibrRenderer:
         accum = wp.zeros((h, w, 4) if blend else (1, 1, 4), dtype=wp.int64, device=dev)
         stages.end("clear")
         dims = (len(ids), lf.height, lf.width)
-        wp.launch(dibr_kernels.warp_views, dim=dims, inputs=[src, target, depth_src], outputs=[zbuffer], device=dev)
+        wp.launch(dibr_kernels.warp_views, dim=dims, inputs=[src, raster, depth_src], outputs=[zbuffer], device=dev)
         stages.end("warp")
         scale_inv = 1.0 / lf.color_scale
-        inv_delta = float(disparity_tolerance) / (float(cams.fx.mean()) * max(cams.baseline, 1e-12))
         if blend:
             wp.launch(dibr_kernels.blend_views, dim=dims,
-                      inputs=[src, target, depth_src, color_src, scale_inv, zbuffer,
-                              1.0 / (1.0 + float(depth_tolerance)), inv_delta, _FIXED_SCALE],
-                      outputs=[accum], device=dev)
+                      inputs=[src, raster, depth_src, color_src, scale_inv, zbuffer], outputs=[accum], device=dev)
             stages.end("blend")
-        color = wp.empty((h, w), dtype=wp.vec3, device=dev)
-        depth = wp.empty((h, w), dtype=wp.float32, device=dev)
-        mask = wp.empty((h, w), dtype=wp.uint8, device=dev)
+        images = _empty_images((h, w), dev)
         wp.launch(dibr_kernels.resolve_views, dim=(h, w),
-                  inputs=[zbuffer, accum, 1 if blend else 0, color_src, scale_inv],
-                  outputs=[color, depth, mask], device=dev)
+                  inputs=[zbuffer, accum, 1 if blend else 0, color_src, scale_inv], outputs=[images], device=dev)
         stages.end("resolve")
-        if fill_holes:
-            color, depth, mask = _fill_holes(color, depth, mask, hole_radius, hole_depth_tolerance, dev)
-            stages.end("holes")
+        images = opts.fill(images, stages, dev)
         info = {"views": ids, "weights": weights.tolist(), "blend": blend, "depth_tolerance": depth_tolerance,
-                "fill_holes": fill_holes, "device": str(dev)}
-        return RenderResult(camera, color, depth, mask, timings=stages.seconds(), info=info)
+                "fill_holes": opts.fill_holes, "device": str(dev)}
+        return RenderResult.of(camera, images, stages, info)
 
 
 def dibr(lightfield: LightField, camera: Camera, *, device=None, **options) -> RenderResult:

@@ -52,6 +52,11 @@ class ViewScore:
     seconds: float | None = None
 
 
+def _over_views(score: str, statistic: Callable[[list[float]], Any], doc: str) -> property:
+    """A read-only :class:`Evaluation` property: ``statistic`` of one :class:`ViewScore` field over the views."""
+    return property(lambda self: float(statistic([getattr(s, score) for s in self.scores])), doc=doc)
+
+
 @dataclasses.dataclass
 class Evaluation:
     """Scores of one method over a set of views."""
@@ -61,21 +66,10 @@ class Evaluation:
     scores: list[ViewScore]
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
 
-    @property
-    def mean_psnr(self) -> float:
-        return float(np.mean([s.psnr for s in self.scores]))
-
-    @property
-    def min_psnr(self) -> float:
-        return float(np.min([s.psnr for s in self.scores]))
-
-    @property
-    def mean_ssim(self) -> float:
-        return float(np.mean([s.ssim for s in self.scores]))
-
-    @property
-    def min_ssim(self) -> float:
-        return float(np.min([s.ssim for s in self.scores]))
+    mean_psnr = _over_views("psnr", np.mean, "Mean PSNR over the views (dB).")
+    min_psnr = _over_views("psnr", np.min, "Lowest PSNR of a view (dB).")
+    mean_ssim = _over_views("ssim", np.mean, "Mean SSIM over the views.")
+    min_ssim = _over_views("ssim", np.min, "Lowest SSIM of a view.")
 
     @property
     def total_holes(self) -> int:
@@ -116,10 +110,14 @@ def score_view(result: RenderResult, color: np.ndarray, depth: np.ndarray | None
     )
 
 
-def _timed(fn):
+def _timed_score(render: Callable[[], RenderResult], color, depth, camera: int, *, warm_up: bool = False) -> ViewScore:
+    """Score ``render()`` (synchronised, wall clock), after an untimed first call with ``warm_up``."""
+    if warm_up:
+        render()  # kernel load, buffers
     start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
+    result = _synced(render())
+    seconds = time.perf_counter() - start
+    return score_view(result, color, depth, camera=camera, seconds=seconds)
 
 
 def round_trip(
@@ -146,9 +144,8 @@ def round_trip(
     out = []
     for k in ids:
         cam, t = field.cameras[k], _capture_time(field, k, frame)
-        res, dt = _timed(lambda: _synced(renderer.render(cam, time=t, **render_options)))
         color, depth = lightfield.view(k, frame)
-        out.append(score_view(res, color, depth, camera=k, seconds=dt))
+        out.append(_timed_score(lambda: renderer.render(cam, time=t, **render_options), color, depth, k))
     name = method or ("froxwarp" if field.reduction is None else f"froxwarp[{field.reduction}]")
     return Evaluation("round-trip", name, out, info={
         "frame": frame, "reduction": field.reduction, "rays": field.num_rays, "froxels": field.num_froxels,
@@ -200,13 +197,11 @@ def leave_one_out(
         target = lf.cameras[k]
         color, depth = lf.view(k)
         renderer = Renderer(field)
-        renderer.render(target, **render_options)  # warm-up (kernel load, buffers)
-        res, dt = _timed(lambda: _synced(renderer.render(target, **render_options)))
-        frox_scores.append(score_view(res, color, depth, camera=k, seconds=dt))
+        frox_scores.append(_timed_score(lambda: renderer.render(target, **render_options), color, depth, k,
+                                        warm_up=True))
         if dibr_renderer is not None:
-            dibr_renderer.render(target, exclude=[k], **dibr_options)
-            res, dt = _timed(lambda: _synced(dibr_renderer.render(target, exclude=[k], **dibr_options)))
-            dibr_scores.append(score_view(res, color, depth, camera=k, seconds=dt))
+            dibr_scores.append(_timed_score(lambda: dibr_renderer.render(target, exclude=[k], **dibr_options),
+                                            color, depth, k, warm_up=True))
     info = {"frame": frame, "grid_options": grid_options or {}, "reduce": reduce if isinstance(reduce, str) else
             (None if reduce is None else getattr(reduce, "__name__", "callable"))}
     out = {"froxwarp": Evaluation("leave-one-out", "froxwarp", frox_scores,

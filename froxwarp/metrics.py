@@ -61,9 +61,8 @@ def _check_mask(mask, shape):
     return m
 
 
-def mse(reference, image, *, mask=None) -> float:
-    """Mean squared error in float64 (over valid pixels with ``mask``; all channels)."""
-    a, b, _ = _prepare(reference, image, 1.0)
+def _mse(a: np.ndarray, b: np.ndarray, mask) -> float:
+    """Mean squared error of prepared images (over the valid pixels of ``mask``, when given)."""
     m = _check_mask(mask, a.shape)
     err = (a - b) ** 2
     if m is not None:
@@ -73,16 +72,16 @@ def mse(reference, image, *, mask=None) -> float:
     return float(err.mean(dtype=np.float64))
 
 
+def mse(reference, image, *, mask=None) -> float:
+    """Mean squared error in float64 (over valid pixels with ``mask``; all channels)."""
+    a, b, _ = _prepare(reference, image, 1.0)
+    return _mse(a, b, mask)
+
+
 def psnr(reference, image, *, data_range: float | None = None, mask=None) -> float:
     """Peak signal-to-noise ratio in dB; ``inf`` for identical images."""
     a, b, r = _prepare(reference, image, data_range)
-    m = _check_mask(mask, a.shape)
-    err = (a - b) ** 2
-    if m is not None:
-        if not m.any():
-            raise ValueError("mask selects no pixel")
-        err = err[m]
-    e = float(err.mean(dtype=np.float64))
+    e = _mse(a, b, mask)
     if e == 0.0:
         return float("inf")
     return float(10.0 * np.log10(r * r / e))

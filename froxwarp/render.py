@@ -65,6 +65,7 @@ import warp as wp
 from .cameras import Camera
 from .field import FroxelField
 from .kernels import image as image_kernels
+from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
 from .lightfield import LightField
 
@@ -103,6 +104,54 @@ def _global_ulr(positions_xy: np.ndarray, target_xy: np.ndarray, k: int) -> tupl
     if wsum <= 0:
         wsum = -float(np.count_nonzero(d5 <= d5[0] * np.float32(1.0001) + np.float32(1e-7)))
     return float(thr), wsum, float(d5[0])
+
+
+@dataclasses.dataclass(frozen=True)
+class _RasterOptions:
+    """The keyword options of the target raster that :meth:`Renderer.render` and the DIBR baseline
+    (:meth:`froxwarp.dibr.DibrRenderer.render`) share; documented at :meth:`Renderer.render`."""
+
+    fill_holes: bool = False
+    hole_radius: int = 16
+    hole_depth_tolerance: float = 0.05
+    footprint_margin: float = 0.5
+    filter_scale: float = 2.0
+    max_splat_radius: float = 32.0
+    near: float = 1e-3
+    time_stages: bool = False
+
+    @classmethod
+    def of(cls, caller: str, options: dict[str, Any]) -> _RasterOptions:
+        """The options of a call of ``caller``; a keyword it does not take is a TypeError, as Python words it."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in options:
+            if key not in names:
+                raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
+        return cls(**options)
+
+    def raster(self, camera: Camera, *, inv_delta: float, fixed_scale: float, inv_factor: float = 1.0):
+        """The kernels' :class:`froxwarp.kernels.project.Raster` for ``camera`` with these options and the
+        soft blend's band (``inv_factor``, ``inv_delta``) and fixed-point scale."""
+        raster = project_kernels.Raster()
+        raster.width, raster.height = camera.width, camera.height
+        raster.min_radius = 0.5
+        raster.margin = float(self.footprint_margin)
+        raster.max_radius = float(self.max_splat_radius)
+        raster.max_inv_depth = 1.0 / float(self.near)
+        raster.filter_scale = float(self.filter_scale)
+        raster.inv_factor = float(inv_factor)
+        raster.inv_delta = float(inv_delta)
+        raster.fixed_scale = float(fixed_scale)
+        return raster
+
+    def fill(self, images, stages: _Stages, device):
+        """The resolved view (:class:`froxwarp.kernels.image.ImageArrays`), hole-filled when ``fill_holes``
+        (stage ``holes``)."""
+        if not self.fill_holes:
+            return images
+        images = _fill_holes(images, self.hole_radius, self.hole_depth_tolerance, device)
+        stages.end("holes")
+        return images
 
 
 @dataclasses.dataclass(eq=False)
@@ -159,6 +208,11 @@ class RenderResult:
     def color_uint8(self) -> np.ndarray:
         """Colour as 8-bit (rounded, clipped to 0–255)."""
         return np.clip(np.rint(self.color * 255.0), 0, 255).astype(np.uint8)
+
+    @classmethod
+    def of(cls, camera: Camera, images, stages: _Stages, info: dict[str, Any]) -> RenderResult:
+        """The result of a render into ``images`` (:class:`froxwarp.kernels.image.ImageArrays`)."""
+        return cls(camera, images.color, images.depth, images.mask, timings=stages.seconds(), info=info)
 
 
 def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarray, target: Camera) -> np.ndarray:
@@ -242,6 +296,11 @@ class Renderer:
         self._coef_u = wp.array(coef_u.astype(np.float32), dtype=wp.vec3, device=self.device)
         self._coef_v = wp.array(coef_v.astype(np.float32), dtype=wp.vec3, device=self.device)
         self._camera_xy = wp.array(cams.positions[:, :2].astype(np.float32), dtype=wp.vec2, device=self.device)
+        arrays = splat_kernels.FieldArrays()
+        arrays.keys, arrays.offsets, arrays.centroid_ref = field.keys, field.offsets, field.centroid_ref
+        arrays.ray_depth, arrays.ray_camera, arrays.ray_pixel = field.ray_depth, field.ray_camera, field.ray_pixel
+        arrays.coef_u, arrays.coef_v, arrays.camera_xy = self._coef_u, self._coef_v, self._camera_xy
+        self._arrays = arrays
         self._ranges: dict[tuple[int, int], tuple[int, int]] = {}
         self._zbuffer: wp.array | None = None
         self._accum: wp.array | None = None
@@ -305,14 +364,7 @@ class Renderer:
         own_rays: bool = True,
         anchor: str = "centroid",
         soft_depth: float | None = 2.0,
-        fill_holes: bool = False,
-        hole_radius: int = 16,
-        hole_depth_tolerance: float = 0.05,
-        footprint_margin: float = 0.5,
-        filter_scale: float = 2.0,
-        max_splat_radius: float = 32.0,
-        near: float = 1e-3,
-        time_stages: bool = False,
+        **options,
     ) -> RenderResult:
         """Render ``camera``'s view of the field.
 
@@ -325,13 +377,18 @@ class Renderer:
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
             soft_depth: tolerance of the soft depth test in depth slices of the field's raster (one slice =
                 one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer.
-            fill_holes: fill disocclusions (mask 2) from the farthest surrounding surface.
-            hole_radius, hole_depth_tolerance: search radius in pixels and relative depth band of the fill.
-            footprint_margin: pixels added to every splat's half-size (0: exactly the projected cell).
-            max_splat_radius: cap on a splat's half-size in pixels (froxels very close to the target).
-            near: near plane in metres; froxels closer to the target are skipped.
-            time_stages: record seconds per stage in ``RenderResult.timings``.
+
+        Options of the target raster (keywords; the DIBR baseline takes them too):
+            fill_holes: fill disocclusions (mask 2) from the farthest surrounding surface (default False).
+            hole_radius, hole_depth_tolerance: search radius in pixels (16) and relative depth band (0.05) of
+                the fill.
+            footprint_margin: pixels added to every splat's half-size (0: exactly the projected cell; 0.5).
+            filter_scale: support of the soft blend's tent in footprint half-sizes (2: linear interpolation).
+            max_splat_radius: cap on a splat's half-size in pixels (froxels very close to the target; 32).
+            near: near plane in metres; froxels closer to the target are skipped (1e-3).
+            time_stages: record seconds per stage in ``RenderResult.timings`` (False).
         """
+        opts = _RasterOptions.of("Renderer.render", options)
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
         if not 1 <= int(blend) <= 4:
@@ -342,13 +399,13 @@ class Renderer:
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):
             raise ValueError(f"soft_depth must be a relative tolerance >= 0, got {soft_depth}")
-        if not near > 0.0:
-            raise ValueError(f"near must be > 0 metres, got {near}")
+        if not opts.near > 0.0:
+            raise ValueError(f"near must be > 0 metres, got {opts.near}")
         field, dev = self.field, self.device
         grid, cams = field.grid, field.cameras
         height, width = camera.height, camera.width
         soft = soft_depth is not None
-        stages = _Stages(dev, time_stages)
+        stages = _Stages(dev, opts.time_stages)
 
         window = self.time_window(time, hold)
         begin, end = self.froxel_range(window)
@@ -369,78 +426,71 @@ class Renderer:
             np.eye(3), np.array([grid.x_ref, grid.y_ref, 0.0]), camera,
         ).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
-        view.width, view.height = width, height
+        inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
+        view.raster = opts.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
         view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
         view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
         view.target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
         view.target_z = float(camera.position[2])
         view.half_cell = 0.5 * grid.lateral_scale
         view.lateral_scale = grid.lateral_scale
-        view.min_radius = 0.5
-        view.margin = float(footprint_margin)
-        view.max_radius = float(max_splat_radius)
-        view.max_inv_depth = 1.0 / float(near)
         view.exact_camera = exact
         view.exact_eps = 1e-6 * max(grid.baseline, 1e-3)
         view.blend = int(blend)
         view.anchor = 0 if anchor == "cell" else 1
         view.mode = 1 if mode == "rays" else 0
         view.color_scale_inv = 1.0 / field.color_scale
-        view.inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
-        view.fixed_scale = _FIXED_SCALE
-        view.filter_scale = float(filter_scale)
         view.fallback_weight = FALLBACK_WEIGHT
         view.global_weights = wp.vec3(*_global_ulr(cams.positions[:, :2], camera.position[:2], int(blend)))
         view.split_single = 1 if self._has_single else 0
         order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable").astype(np.int32)
         camera_order = wp.array(order, dtype=wp.int32, device=dev)
-        accum = self._accum if soft else self._no_accum
-        inputs = [view, 0, begin, field.keys, field.offsets, field.centroid_ref, field.ray_color, field.ray_depth,
-                  field.ray_camera, field.ray_pixel, self._coef_u, self._coef_v, self._camera_xy, camera_order]
-        outputs = [self._zbuffer, self._froxel_color, accum]
-        single_inputs = [view, 0, begin, field.offsets, field.keys, field.centroid_ref, field.ray_color,
-                         field.ray_depth, field.ray_camera, field.ray_pixel, self._coef_u, self._coef_v,
-                         self._camera_xy]
+        buffers = splat_kernels.SplatBuffers()
+        buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
+        buffers.accum = self._accum if soft else self._no_accum
         for pass_index in (0, 1) if soft else (0,):
-            inputs[1] = single_inputs[1] = pass_index
             if count > 0 and self._has_multi:
-                wp.launch(splat_kernels.splat_froxels, dim=count, inputs=inputs, outputs=outputs, device=dev)
+                wp.launch(splat_kernels.splat_froxels, dim=count,
+                          inputs=[view, self._arrays, field.ray_color, camera_order, begin, pass_index],
+                          outputs=[buffers], device=dev)
             if count > 0 and self._has_single:
-                wp.launch(splat_kernels.splat_single_ray_froxels, dim=count, inputs=single_inputs, outputs=outputs,
+                wp.launch(splat_kernels.splat_single_ray_froxels, dim=count,
+                          inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
                           device=dev)
             stages.end("splat" if pass_index == 0 else "soft")
 
-        color = wp.empty((height, width), dtype=wp.vec3, device=dev)
-        depth = wp.empty((height, width), dtype=wp.float32, device=dev)
-        mask = wp.empty((height, width), dtype=wp.uint8, device=dev)
+        images = _empty_images((height, width), dev)
         wp.launch(
             splat_kernels.resolve_froxels, dim=(height, width),
-            inputs=[self._zbuffer, self._froxel_color, field.ray_color, field.ray_depth, 1.0 / field.color_scale,
-                    view.mode, 1 if soft else 0, accum],
-            outputs=[color, depth, mask], device=dev,
+            inputs=[buffers, field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
+            outputs=[images], device=dev,
         )
         stages.end("resolve")
-
-        if fill_holes:
-            color, depth, mask = _fill_holes(color, depth, mask, hole_radius, hole_depth_tolerance, dev)
-            stages.end("holes")
+        images = opts.fill(images, stages, dev)
 
         info = {
             "froxels": count, "froxel_range": (begin, end), "time_window": window, "capture_camera": matched,
-            "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": fill_holes,
+            "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": opts.fill_holes,
             "anchor": anchor, "mode": mode, "device": str(dev),
         }
-        return RenderResult(camera, color, depth, mask, timings=stages.seconds(), info=info)
+        return RenderResult.of(camera, images, stages, info)
 
 
-def _fill_holes(color, depth, mask, radius, tolerance, device):
-    shape = color.shape
-    out_c = wp.empty(shape, dtype=wp.vec3, device=device)
-    out_d = wp.empty(shape, dtype=wp.float32, device=device)
-    out_m = wp.empty(shape, dtype=wp.uint8, device=device)
-    wp.launch(image_kernels.fill_holes, dim=shape, inputs=[color, depth, mask, int(radius), float(tolerance)],
-              outputs=[out_c, out_d, out_m], device=device)
-    return out_c, out_d, out_m
+def _empty_images(shape: tuple[int, int], device):
+    """A rendered view's uninitialised arrays (:class:`froxwarp.kernels.image.ImageArrays`)."""
+    images = image_kernels.ImageArrays()
+    images.color = wp.empty(shape, dtype=wp.vec3, device=device)
+    images.depth = wp.empty(shape, dtype=wp.float32, device=device)
+    images.mask = wp.empty(shape, dtype=wp.uint8, device=device)
+    return images
+
+
+def _fill_holes(images, radius, tolerance, device):
+    shape = images.mask.shape
+    out = _empty_images(shape, device)
+    wp.launch(image_kernels.fill_holes, dim=shape, inputs=[images, int(radius), float(tolerance)], outputs=[out],
+              device=device)
+    return out
 
 
 def render(field: FroxelField, camera: Camera, *, time: float | None = None, **options) -> RenderResult:

@@ -1,4 +1,5 @@
-"""Image-space passes shared by the froxel renderer and the DIBR baseline: disocclusion hole filling."""
+"""Image-space passes shared by the froxel renderer and the DIBR baseline: the rendered view's arrays,
+disocclusion hole filling."""
 
 import warp as wp
 
@@ -9,17 +10,36 @@ _DX = wp.constant(vec8i(1, -1, 0, 0, 1, 1, -1, -1))
 _DY = wp.constant(vec8i(0, 0, 1, -1, 1, -1, 1, -1))
 
 
+@wp.struct
+class ImageArrays:
+    """A rendered view (H, W): colour on the source's 0–1 scale, planar depth in metres (inf: uncovered or
+    background) and the coverage mask (0 hole, 1 splatted, 2 hole-filled)."""
+
+    color: wp.array2d(dtype=wp.vec3)
+    depth: wp.array2d(dtype=wp.float32)
+    mask: wp.array2d(dtype=wp.uint8)
+
+
+@wp.func
+def first_covered(
+    mask: wp.array2d(dtype=wp.uint8), x: wp.int32, y: wp.int32, dx: wp.int32, dy: wp.int32, radius: wp.int32
+) -> wp.int32:
+    """Steps s ≤ ``radius`` from (x, y) along (dx, dy) to the first splatted pixel (mask 1) inside the image;
+    0 when there is none."""
+    height = mask.shape[0]
+    width = mask.shape[1]
+    for s in range(1, radius + 1):
+        xx = x + dx * s
+        yy = y + dy * s
+        if xx < 0 or xx >= width or yy < 0 or yy >= height:
+            return 0
+        if mask[yy, xx] == wp.uint8(1):
+            return s
+    return 0
+
+
 @wp.kernel
-def fill_holes(
-    color: wp.array2d(dtype=wp.vec3),
-    depth: wp.array2d(dtype=wp.float32),
-    mask: wp.array2d(dtype=wp.uint8),
-    radius: wp.int32,
-    depth_tolerance: wp.float32,
-    out_color: wp.array2d(dtype=wp.vec3),
-    out_depth: wp.array2d(dtype=wp.float32),
-    out_mask: wp.array2d(dtype=wp.uint8),
-):
+def fill_holes(image: ImageArrays, radius: wp.int32, depth_tolerance: wp.float32, out: ImageArrays):
     """Background-biased fill of uncovered pixels (disocclusions).
 
     For a hole, walk the 8 compass directions up to ``radius`` pixels to the first covered pixel. A
@@ -29,44 +49,37 @@ def fill_holes(
     dependence on thread order).
     """
     y, x = wp.tid()
-    out_color[y, x] = color[y, x]
-    out_depth[y, x] = depth[y, x]
-    out_mask[y, x] = mask[y, x]
+    color = image.color
+    depth = image.depth
+    mask = image.mask
+    out.color[y, x] = color[y, x]
+    out.depth[y, x] = depth[y, x]
+    out.mask[y, x] = mask[y, x]
     if mask[y, x] != wp.uint8(0):
         return
-    height = mask.shape[0]
-    width = mask.shape[1]
     dx = _DX  # bound once: constants referenced inside branches and loops are re-bound by Warp's codegen
     dy = _DY
     farthest = wp.float32(-1.0)
     for d in range(8):
-        for s in range(1, radius + 1):
-            xx = x + dx[d] * s
-            yy = y + dy[d] * s
-            if xx < 0 or xx >= width or yy < 0 or yy >= height:
-                break
-            if mask[yy, xx] == wp.uint8(1):
-                farthest = wp.max(farthest, depth[yy, xx])
-                break
+        s = first_covered(mask, x, y, dx[d], dy[d], radius)
+        if s > 0:
+            farthest = wp.max(farthest, depth[y + dy[d] * s, x + dx[d] * s])
     if farthest < wp.float32(0.0):
         return
     limit = farthest * (wp.float32(1.0) - depth_tolerance)
     acc = wp.vec3(0.0, 0.0, 0.0)
     wsum = wp.float32(0.0)
     for d in range(8):
-        for s in range(1, radius + 1):
-            xx = x + dx[d] * s
+        s = first_covered(mask, x, y, dx[d], dy[d], radius)
+        if s > 0:
             yy = y + dy[d] * s
-            if xx < 0 or xx >= width or yy < 0 or yy >= height:
-                break
-            if mask[yy, xx] == wp.uint8(1):
-                if depth[yy, xx] >= limit:
-                    dist = wp.float32(s)
-                    if dx[d] != 0 and dy[d] != 0:
-                        dist = dist * wp.float32(1.41421356)
-                    acc += color[yy, xx] / dist
-                    wsum += wp.float32(1.0) / dist
-                break
-    out_color[y, x] = acc / wsum
-    out_depth[y, x] = farthest
-    out_mask[y, x] = wp.uint8(2)
+            xx = x + dx[d] * s
+            if depth[yy, xx] >= limit:
+                dist = wp.float32(s)
+                if dx[d] != 0 and dy[d] != 0:
+                    dist = dist * wp.float32(1.41421356)
+                acc += color[yy, xx] / dist
+                wsum += wp.float32(1.0) / dist
+    out.color[y, x] = acc / wsum
+    out.depth[y, x] = farthest
+    out.mask[y, x] = wp.uint8(2)

@@ -21,9 +21,15 @@ Z-buffer key (uint64, smaller wins with ``atomic_min``; deterministic and exact)
 
 Pixel coverage convention: pixel centres sit at integers; a splat centred at ``c`` with half-size ``r``
 covers the pixels ``p`` with ``c − r ≤ p < c + r``; with ``r = 1/2`` exactly the pixel ``floor(c + 1/2)``.
+
+Both renderers draw through the same functions: :class:`Raster` (the target and its limits),
+:func:`splat_box` (footprint of a projected point), :func:`zbuffer_splat` (the z-buffer pass),
+:func:`blend_splat` (the soft depth test), :func:`resolve_coverage` / :func:`resolve_front` (key → pixel).
 """
 
 import warp as wp
+
+from .image import ImageArrays
 
 wp.set_module_options({"enable_backward": False})
 
@@ -37,6 +43,25 @@ DEPTH_MAX = wp.constant(wp.uint32(0x7FFFFFFF))
 _SHIFT = wp.constant(wp.uint64(32))
 _DROP = wp.constant(wp.uint32(2))
 _LOW = wp.constant(wp.uint32(3))
+
+#: A projected splat: (u, v, r_u, r_v, 1/z_target) in target pixels; r_u < 0 when culled.
+vec5 = wp.types.vector(length=5, dtype=wp.float32)
+
+
+@wp.struct
+class Raster:
+    """The target raster of one render, froxel splatting and DIBR alike."""
+
+    width: wp.int32
+    height: wp.int32
+    min_radius: wp.float32  # smallest footprint half-size (1/2: one pixel)
+    margin: wp.float32  # crack-filling ring around every footprint (pixels)
+    max_radius: wp.float32  # largest footprint half-size (pixels)
+    max_inv_depth: wp.float32  # 1 / near
+    filter_scale: wp.float32  # soft blend: tent support in footprint half-sizes (2: linear interpolation)
+    inv_factor: wp.float32  # soft blend: relative front band, 1 / (1 + depth tolerance) (1: none)
+    inv_delta: wp.float32  # soft blend: absolute front band in inverse depth (1/m)
+    fixed_scale: wp.float32  # soft blend: fixed-point scale of the weights
 
 
 @wp.func
@@ -79,6 +104,27 @@ def footprint(
 
 
 @wp.func
+def culled() -> vec5:
+    """The splat of a point not drawn (behind the target or nearer than its near plane)."""
+    return vec5(0.0, 0.0, -1.0, -1.0, 0.0)
+
+
+@wp.func
+def splat_box(
+    raster: Raster, m0: wp.vec4, m1: wp.vec4, m2: wp.vec4, h: wp.vec4, inv_p2: wp.float32, inv_depth: wp.float32,
+    half_u: wp.float32, half_v: wp.float32,
+) -> vec5:
+    """The splat of the point ``h`` (not culled: ``inv_p2 = 1 / p2 > 0``) with footprint ``± half_u, ± half_v``
+    source pixels: its target pixel, its :func:`footprint` clamped to the raster's radii and ``inv_depth``."""
+    u = wp.dot(m0, h) * inv_p2
+    v = wp.dot(m1, h) * inv_p2
+    r = footprint(m0, m1, m2, u, v, inv_p2, half_u, half_v)
+    ru = wp.min(wp.max(r[0], raster.min_radius), raster.max_radius)
+    rv = wp.min(wp.max(r[1], raster.min_radius), raster.max_radius)
+    return vec5(u, v, ru, rv, inv_depth)
+
+
+@wp.func
 def ceil_int(x: wp.float32) -> wp.int32:
     """ceil(x) for x ≥ −1 (truncation plus a compare: cheaper than a libm ceil on the CPU backend)."""
     t = wp.int32(x)
@@ -108,12 +154,29 @@ def tent_weight(px: wp.float32, c: wp.float32, support: wp.float32) -> wp.float3
 
 
 @wp.func
-def zbuffer_splat(
-    zbuffer: wp.array2d(dtype=wp.uint64), u: wp.float32, v: wp.float32, ru: wp.float32, rv: wp.float32,
-    margin: wp.float32, key: wp.uint64,
-) -> wp.int32:
-    """``atomic_min(key)`` over the footprint ``[u ± ru) × [v ± rv)`` and ``key | RING_FLAG`` over the
-    margin ring around it. Returns 1 when any pixel was touched."""
+def in_span(p: wp.float32, lo: wp.float32, hi: wp.float32) -> wp.bool:
+    """``lo ≤ p < hi``: pixel ``p`` lies in a footprint (the same test as span_first / span_last, in floats)."""
+    return p >= lo and p < hi
+
+
+@wp.func
+def min_key(zbuffer: wp.array2d(dtype=wp.uint64), y: wp.int32, x: wp.int32, core: wp.bool, key: wp.uint64,
+            ring: wp.uint64):
+    """``atomic_min`` of ``key`` (footprint proper, ``core``) or ``ring`` (margin) into pixel (x, y)."""
+    k = ring
+    if core:
+        k = key
+    wp.atomic_min(zbuffer, y, x, k)
+
+
+@wp.func
+def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """``atomic_min(key)`` over the footprint ``[u ± r_u) × [v ± r_v)`` of the splat ``sp`` and
+    ``key | RING_FLAG`` over the margin ring around it. Returns 1 when any pixel was touched."""
+    u = sp[0]
+    v = sp[1]
+    ru = sp[2]
+    rv = sp[3]
     height = zbuffer.shape[0]
     width = zbuffer.shape[1]
     x0 = span_first(u, ru + margin, width)
@@ -129,41 +192,90 @@ def zbuffer_splat(
     v_hi = v + rv
     if x1 - x0 <= 1 and y1 - y0 <= 1:
         # at most 2 × 2 pixels (a one-pixel splat and its ring): unrolled, no loops
-        fx0 = wp.float32(x0)
-        fx1 = wp.float32(x1)
-        fy0 = wp.float32(y0)
-        fy1 = wp.float32(y1)
-        cx0 = fx0 >= u_lo and fx0 < u_hi
-        cx1 = fx1 >= u_lo and fx1 < u_hi
-        cy0 = fy0 >= v_lo and fy0 < v_hi
-        cy1 = fy1 >= v_lo and fy1 < v_hi
-        k00 = ring
-        if cx0 and cy0:
-            k00 = key
-        wp.atomic_min(zbuffer, y0, x0, k00)
+        cx0 = in_span(wp.float32(x0), u_lo, u_hi)
+        cx1 = in_span(wp.float32(x1), u_lo, u_hi)
+        cy0 = in_span(wp.float32(y0), v_lo, v_hi)
+        cy1 = in_span(wp.float32(y1), v_lo, v_hi)
+        min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
         if x1 > x0:
-            k10 = ring
-            if cx1 and cy0:
-                k10 = key
-            wp.atomic_min(zbuffer, y0, x1, k10)
+            min_key(zbuffer, y0, x1, cx1 and cy0, key, ring)
         if y1 > y0:
-            k01 = ring
-            if cx0 and cy1:
-                k01 = key
-            wp.atomic_min(zbuffer, y1, x0, k01)
+            min_key(zbuffer, y1, x0, cx0 and cy1, key, ring)
             if x1 > x0:
-                k11 = ring
-                if cx1 and cy1:
-                    k11 = key
-                wp.atomic_min(zbuffer, y1, x1, k11)
+                min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)
         return 1
     for y in range(y0, y1 + 1):
-        fy = wp.float32(y)
-        core_row = fy >= v_lo and fy < v_hi  # the same test as span_first / span_last, in floats
+        core_row = in_span(wp.float32(y), v_lo, v_hi)
         for x in range(x0, x1 + 1):
-            fx = wp.float32(x)
-            k = ring
-            if core_row and fx >= u_lo and fx < u_hi:
-                k = key
-            wp.atomic_min(zbuffer, y, x, k)
+            min_key(zbuffer, y, x, core_row and in_span(wp.float32(x), u_lo, u_hi), key, ring)
+    return 1
+
+
+@wp.func
+def blend_splat(
+    raster: Raster,
+    zbuffer: wp.array2d(dtype=wp.uint64),
+    sp: vec5,
+    need: wp.uint64,
+    color: wp.vec3,
+    weight: wp.float32,
+    accum: wp.array3d(dtype=wp.int64),
+):
+    """Soft depth test: add ``weight`` × tent × colour (int64 fixed point; channel 3: the weight) wherever the
+    splat ``sp`` lies within the raster's band of the front surface and the front key has every bit of
+    ``need``. The tent's support is ``filter_scale`` footprints (2: neighbouring samples one footprint apart
+    interpolate linearly, and a sample on a pixel centre owns it)."""
+    big_u = raster.filter_scale * sp[2]
+    big_v = raster.filter_scale * sp[3]
+    x0 = span_first(sp[0], big_u, raster.width)
+    x1 = span_last(sp[0], big_u, raster.width)
+    y0 = span_first(sp[1], big_v, raster.height)
+    y1 = span_last(sp[1], big_v, raster.height)
+    for y in range(y0, y1 + 1):
+        wy = tent_weight(wp.float32(y), sp[1], big_v)
+        if wy > wp.float32(0.0):
+            for x in range(x0, x1 + 1):
+                wx = tent_weight(wp.float32(x), sp[0], big_u)
+                if wx > wp.float32(0.0):
+                    front = zbuffer[y, x]
+                    if (front & need) == need:
+                        if sp[4] >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
+                            wgt = weight * wy * wx * raster.fixed_scale
+                            wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
+                            wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
+                            wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
+                            wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+
+
+@wp.func
+def resolve_coverage(key: wp.uint64, y: wp.int32, x: wp.int32, out: ImageArrays) -> wp.int32:
+    """Pixel (x, y) with front key ``key``: EMPTY is a hole (colour 0, depth inf, mask 0; returns 0), anything
+    else is covered (mask 1; returns 1, colour and depth are the caller's)."""
+    if key == EMPTY:
+        out.color[y, x] = wp.vec3(0.0, 0.0, 0.0)
+        out.depth[y, x] = wp.float32(wp.inf)
+        out.mask[y, x] = wp.uint8(0)
+        return 0
+    out.mask[y, x] = wp.uint8(1)
+    return 1
+
+
+@wp.func
+def resolve_front(
+    key: wp.uint64, blend: wp.int32, accum: wp.array3d(dtype=wp.int64), y: wp.int32, x: wp.int32, out: ImageArrays
+) -> wp.int32:
+    """A covered pixel (x, y) with front splat key ``key``: depth = the front's depth in the target; with
+    ``blend``, colour = accumulated colour / weight of the soft blend. Returns 1 when the colour is still
+    the caller's to write (no blend, or no splat reached the pixel)."""
+    out.depth[y, x] = inverse_to_depth(key_inverse_depth(key))
+    if blend != 0:
+        wsum = accum[y, x, 3]
+        if wsum > wp.int64(0):
+            inv_w = wp.float32(1.0) / wp.float32(wsum)
+            out.color[y, x] = wp.vec3(
+                wp.float32(accum[y, x, 0]) * inv_w,
+                wp.float32(accum[y, x, 1]) * inv_w,
+                wp.float32(accum[y, x, 2]) * inv_w,
+            )
+            return 0
     return 1

@@ -33,25 +33,24 @@ from typing import Any
 
 import warp as wp
 
+from .image import ImageArrays
 from .keys import IJ_BIAS, IJ_BITS, K_BITS
 from .project import (
-    EMPTY,
     FALLBACK_FLAG,
     SPLAT_FLAG,
+    Raster,
+    blend_splat,
+    culled,
     depth_bits,
-    footprint,
-    inverse_to_depth,
     key_id,
-    key_inverse_depth,
-    span_first,
-    span_last,
-    tent_weight,
+    resolve_coverage,
+    resolve_front,
+    splat_box,
+    vec5,
     zbuffer_splat,
 )
 
 wp.set_module_options({"enable_backward": False})
-
-vec5 = wp.types.vector(length=5, dtype=wp.float32)
 
 _I_SHIFT = wp.constant(wp.uint64(K_BITS))
 _J_SHIFT = wp.constant(wp.uint64(K_BITS + IJ_BITS))
@@ -69,47 +68,58 @@ class SplatView:
     m0: wp.vec4  # reference homogeneous (u_ref, v_ref, 1, w) → target homogeneous pixel, rows 0..2
     m1: wp.vec4
     m2: wp.vec4
-    width: wp.int32
-    height: wp.int32
+    raster: Raster  # target size, footprint limits, soft depth test
     ref_ax: wp.vec3  # world x·w = ref_ax · (u_ref, 1, w)  (= (u_ref − cx)/fx + x_ref·w)
     ref_ay: wp.vec3  # world y·w = ref_ay · (v_ref, 1, w)
     target_xy: wp.vec2  # target camera centre x, y (metres)
     target_z: wp.float32  # target camera centre z (metres; 0 in the array plane)
     half_cell: wp.float32  # s_lat / 2 (reference pixels)
     lateral_scale: wp.float32  # s_lat
-    min_radius: wp.float32
-    margin: wp.float32
-    max_radius: wp.float32
-    max_inv_depth: wp.float32  # 1 / near
     exact_camera: wp.int32  # capture camera the target coincides with, or −1
     exact_eps: wp.float32  # score (metres) at or below which one candidate is taken alone
     blend: wp.int32  # K, 1..4
     anchor: wp.int32  # 0: cell centre, 1: centroid (position of synthetic candidates)
     mode: wp.int32  # 0: one splat per froxel, 1: one splat per chosen ray
     color_scale_inv: wp.float32  # 1 / (stored value that means 1.0)
-    inv_delta: wp.float32  # soft depth test: absolute inverse-depth tolerance (1/m)
     global_weights: wp.vec3  # (threshold, weight sum, nearest distance) of the target's K nearest cameras
     fallback_weight: wp.float32  # weight factor of rays used only where no weighted camera sees a froxel
-    fixed_scale: wp.float32  # soft depth test: fixed-point scale of the weights
-    filter_scale: wp.float32  # soft depth test: tent support in footprint half-sizes (2: linear interpolation)
     split_single: wp.int32  # 1: one-ray froxels are left to splat_single_ray_froxels
 
 
+@wp.struct
+class FieldArrays:
+    """The froxel field's arrays the splat kernels read (ray colours apart: their dtype varies), with the
+    per-capture-camera constants."""
+
+    keys: wp.array(dtype=wp.uint64)  # sorted froxel keys
+    offsets: wp.array(dtype=wp.int32)  # CSR: froxel f's rays are [offsets[f], offsets[f + 1])
+    centroid_ref: wp.array(dtype=wp.vec3)  # per froxel: ray centroid (u_ref, v_ref, w)
+    ray_depth: wp.array(dtype=wp.float32)  # per ray: planar depth in its capture camera
+    ray_camera: wp.array(dtype=wp.int32)  # per ray: capture camera (−1: synthetic)
+    ray_pixel: wp.array(dtype=wp.vec2i)  # per ray: capture pixel (u, v)
+    coef_u: wp.array(dtype=wp.vec3)  # per camera: u_ref = coef_u · (u, 1, w)
+    coef_v: wp.array(dtype=wp.vec3)  # per camera: v_ref = coef_v · (v, 1, w)
+    camera_xy: wp.array(dtype=wp.vec2)  # per camera: centre x, y (metres)
+
+
+@wp.struct
+class SplatBuffers:
+    """A render's scratch: the packed z-buffer, the colour each froxel drew (froxel mode) and the soft
+    depth test's accumulator (Σ weight × colour, Σ weight in int64 fixed point)."""
+
+    zbuffer: wp.array2d(dtype=wp.uint64)
+    froxel_color: wp.array(dtype=wp.vec3)
+    accum: wp.array3d(dtype=wp.int64)
+
+
 @wp.func
-def ray_ref_point(
-    q: wp.int32,
-    ray_depth: wp.array(dtype=wp.float32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    coef_u: wp.array(dtype=wp.vec3),
-    coef_v: wp.array(dtype=wp.vec3),
-) -> wp.vec3:
+def ray_ref_point(field: FieldArrays, q: wp.int32) -> wp.vec3:
     """Scene point of a real ray in reference coordinates (u_ref, v_ref, w = 1/z)."""
-    c = ray_camera[q]
-    px = ray_pixel[q]
-    w = wp.float32(1.0) / ray_depth[q]
-    cu = coef_u[c]
-    cv = coef_v[c]
+    c = field.ray_camera[q]
+    px = field.ray_pixel[q]
+    w = wp.float32(1.0) / field.ray_depth[q]
+    cu = field.coef_u[c]
+    cv = field.coef_v[c]
     return wp.vec3(cu[0] * wp.float32(px[0]) + cu[1] + cu[2] * w, cv[0] * wp.float32(px[1]) + cv[1] + cv[2] * w, w)
 
 
@@ -123,23 +133,61 @@ def ray_rgb(ray_color: wp.array2d(dtype=Any), q: wp.int32, scale_inv: wp.float32
 
 
 @wp.func
+def froxel_anchor(view: SplatView, field: FieldArrays, f: wp.int32) -> wp.vec3:
+    """Position of froxel f's synthetic rays: its lateral cell centre (or its centroid) at the centroid's
+    inverse depth."""
+    cen = field.centroid_ref[f]
+    au = cen[0]
+    av = cen[1]
+    if view.anchor == 0:
+        key = field.keys[f]
+        au = wp.float32(wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
+        av = wp.float32(wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
+    return wp.vec3(au, av, cen[2])
+
+
+@wp.func
+def array_plane_crossing(view: SplatView, point: wp.vec3) -> wp.vec2:
+    """The point s where the line from ``point`` (reference coordinates) through the target camera centre
+    crosses the array plane z = 0 (x·w, y·w are linear in the reference coordinates)."""
+    xw = view.ref_ax[0] * point[0] + view.ref_ax[1] + view.ref_ax[2] * point[2]
+    yw = view.ref_ay[0] * point[1] + view.ref_ay[1] + view.ref_ay[2] * point[2]
+    den = wp.max(wp.float32(1.0) - point[2] * view.target_z, wp.float32(1.0e-6))  # ≤ 0: behind, culled later
+    return wp.vec2((view.target_xy[0] - xw * view.target_z) / den, (view.target_xy[1] - yw * view.target_z) / den)
+
+
+@wp.func
+def distance_squared(cxy: wp.vec2, s: wp.vec2) -> wp.float32:
+    return (cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[1] - s[1])
+
+
+@wp.func
 def project_splat(view: SplatView, point: wp.vec3, half_u: wp.float32, half_v: wp.float32) -> vec5:
     """(u, v, r_u, r_v, 1/z) in the target of a point (u_ref, v_ref, w) whose footprint is
     ``± half_u, ± half_v`` reference pixels; r_u < 0 when culled (behind, nearer than the near plane)."""
     h = wp.vec4(point[0], point[1], 1.0, point[2])
     p2 = wp.dot(view.m2, h)
     if p2 <= wp.float32(0.0):
-        return vec5(0.0, 0.0, -1.0, -1.0, 0.0)
+        return culled()
     inv_p2 = wp.float32(1.0) / p2
     inv = point[2] * inv_p2
-    if inv > view.max_inv_depth:
-        return vec5(0.0, 0.0, -1.0, -1.0, 0.0)
-    u = wp.dot(view.m0, h) * inv_p2
-    v = wp.dot(view.m1, h) * inv_p2
-    r = footprint(view.m0, view.m1, view.m2, u, v, inv_p2, half_u, half_v)
-    ru = wp.min(wp.max(r[0], view.min_radius), view.max_radius)
-    rv = wp.min(wp.max(r[1], view.min_radius), view.max_radius)
-    return vec5(u, v, ru, rv, inv)
+    if inv > view.raster.max_inv_depth:
+        return culled()
+    return splat_box(view.raster, view.m0, view.m1, view.m2, h, inv_p2, inv, half_u, half_v)
+
+
+@wp.func
+def cell_splat(view: SplatView, point: wp.vec3) -> vec5:
+    """The splat of a froxel-sized sample at ``point``: footprint = the lateral cell."""
+    return project_splat(view, point, view.half_cell, view.half_cell)
+
+
+@wp.func
+def pixel_splat(view: SplatView, field: FieldArrays, cam: wp.int32, point: wp.vec3) -> vec5:
+    """The splat of a ray of capture camera ``cam`` at ``point``: footprint = its capture pixel."""
+    cu = field.coef_u[cam]
+    cv = field.coef_v[cam]
+    return project_splat(view, point, wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0])
 
 
 @wp.func
@@ -151,42 +199,65 @@ def draw_splat(
     key_flags: wp.uint64,
     color: wp.vec3,
     weight: wp.float32,
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    accum: wp.array3d(dtype=wp.int64),
+    buffers: SplatBuffers,
 ) -> wp.int32:
-    """Pass 0: ``atomic_min`` over the footprint, and over its margin ring with the ring flag. Pass 1: add ``weight`` × tent ×
-    colour (fixed point) wherever the splat lies within the depth tolerance of the front surface; the
-    tent's support is twice the footprint, so neighbouring samples one footprint apart interpolate
-    linearly and a sample on a pixel centre owns it. Returns 1 when the splat touched the image."""
+    """Pass 0: ``atomic_min`` over the footprint, and over its margin ring with the ring flag. Pass 1: the
+    soft depth test (:func:`froxwarp.kernels.project.blend_splat`) on splat keys only — own rays keep their
+    pixels — and for a fallback only where a fallback is in front. Returns 1 when the splat touched the
+    image."""
+    splat_flag = SPLAT_FLAG  # bound before the branches (see splat_froxels)
+    fallback_flag = FALLBACK_FLAG
     if sp[2] < wp.float32(0.0):
         return 0
     if pass_index == 0:
-        return zbuffer_splat(zbuffer, sp[0], sp[1], sp[2], sp[3], view.margin, SPLAT_FLAG | key_flags | depth_bits(sp[4]) | key_id_bits)
-    big_u = view.filter_scale * sp[2]
-    big_v = view.filter_scale * sp[3]
-    x0 = span_first(sp[0], big_u, view.width)
-    x1 = span_last(sp[0], big_u, view.width)
-    y0 = span_first(sp[1], big_v, view.height)
-    y1 = span_last(sp[1], big_v, view.height)
-    for y in range(y0, y1 + 1):
-        wy = tent_weight(wp.float32(y), sp[1], big_v)
-        if wy > wp.float32(0.0):
-            for x in range(x0, x1 + 1):
-                wx = tent_weight(wp.float32(x), sp[0], big_u)
-                if wx > wp.float32(0.0):
-                    front = zbuffer[y, x]
-                    # own rays keep their pixels; fallback rays only blend where a fallback is in front
-                    usable = (front & SPLAT_FLAG) != wp.uint64(0)
-                    if (key_flags & FALLBACK_FLAG) != wp.uint64(0) and (front & FALLBACK_FLAG) == wp.uint64(0):
-                        usable = False
-                    if usable:
-                        if sp[4] >= key_inverse_depth(front) - view.inv_delta:
-                            wgt = weight * wy * wx * view.fixed_scale
-                            wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
-                            wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
-                            wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
-                            wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+        key = splat_flag | key_flags | depth_bits(sp[4]) | key_id_bits
+        return zbuffer_splat(buffers.zbuffer, sp, view.raster.margin, key)
+    need = splat_flag | (key_flags & fallback_flag)
+    blend_splat(view.raster, buffers.zbuffer, sp, need, color, weight, buffers.accum)
     return 1
+
+
+@wp.func
+def draw_froxel(
+    view: SplatView,
+    pass_index: wp.int32,
+    slot: wp.int32,
+    sp: vec5,
+    color: wp.vec3,
+    buffers: SplatBuffers,
+):
+    """Froxel mode: the froxel's one splat (id = its slot, weight 1); pass 0 records its colour."""
+    if draw_splat(view, pass_index, sp, wp.uint64(slot), wp.uint64(0), color, wp.float32(1.0), buffers) != 0:
+        if pass_index == 0:
+            buffers.froxel_color[slot] = color
+
+
+@wp.func
+def draw_synthetic_rays(
+    view: SplatView,
+    pass_index: wp.int32,
+    field: FieldArrays,
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    sp: vec5,
+    key_flags: wp.uint64,
+    weight: wp.float32,
+    buffers: SplatBuffers,
+):
+    """Ray mode: every synthetic ray of [begin, end) with its own colour at the shared splat ``sp``."""
+    for q in range(begin, end):
+        if field.ray_camera[q] < 0:
+            draw_splat(view, pass_index, sp, wp.uint64(q), key_flags, ray_rgb(ray_color, q, view.color_scale_inv),
+                       weight, buffers)
+
+
+@wp.func
+def draw_own_ray(view: SplatView, field: FieldArrays, q: wp.int32, zbuffer: wp.array2d(dtype=wp.uint64)):
+    """The target is ray q's capture camera: its recorded pixel with the priority key (no splat flag)."""
+    px = field.ray_pixel[q]
+    if px[0] >= 0 and px[0] < view.raster.width and px[1] >= 0 and px[1] < view.raster.height:
+        wp.atomic_min(zbuffer, px[1], px[0], depth_bits(wp.float32(1.0) / field.ray_depth[q]) | wp.uint64(q))
 
 
 @wp.func
@@ -196,13 +267,12 @@ def tie_limit(d: wp.float32) -> wp.float32:
 
 
 @wp.func
-def ulr_threshold(camera_xy: wp.array(dtype=wp.vec2), sx: wp.float32, sy: wp.float32, k: wp.int32) -> wp.vec3:
+def ulr_threshold(camera_xy: wp.array(dtype=wp.vec2), s: wp.vec2, k: wp.int32) -> wp.vec3:
     """(threshold = (K+1)-th nearest distance, Σ ULR weights of the K nearest, nearest distance) of all
     capture cameras to the array-plane point s."""
     d = vec5(_NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE)
     for c in range(camera_xy.shape[0]):
-        cxy = camera_xy[c]
-        dc = wp.sqrt((cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy))
+        dc = wp.sqrt(distance_squared(camera_xy[c], s))
         if dc < d[4]:
             j = int(4)
             while j > 0:
@@ -242,6 +312,35 @@ def ulr_weight(d: wp.float32, g: wp.vec3, eps: wp.float32) -> wp.float32:
 
 
 @wp.func
+def camera_weight(view: SplatView, field: FieldArrays, cam: wp.int32, s: wp.vec2, g: wp.vec3) -> wp.float32:
+    """:func:`ulr_weight` of capture camera ``cam`` for the target ray through the array-plane point s."""
+    return ulr_weight(wp.sqrt(distance_squared(field.camera_xy[cam], s)), g, view.exact_eps)
+
+
+@wp.func
+def synthetic_score(
+    field: FieldArrays, camera_order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32, num_real: wp.int32,
+    s: wp.vec2,
+) -> wp.float32:
+    """Squared score of a froxel's synthetic candidate, which stands for the capture cameras without a kept
+    real ray in the froxel: the distance to the nearest of them (``camera_order``: the cameras nearest to
+    the target first); 0 without real rays, ``_NO_SCORE`` (none) when every camera has one."""
+    d = wp.float32(0.0)
+    if num_real > 0:
+        d = wp.float32(_NO_SCORE)
+        for n in range(camera_order.shape[0]):
+            cc = camera_order[n]
+            found = int(0)
+            for q in range(begin, end):
+                if field.ray_camera[q] == cc:
+                    found = 1
+            if found == 0:
+                d = distance_squared(field.camera_xy[cc], s)
+                break
+    return d
+
+
+@wp.func
 def sw_total(num_synth: wp.int32, real_weight: wp.float32) -> wp.float32:
     """Weight of a froxel's synthetic rays: what its real rays leave of the target's camera weights."""
     if num_synth == 0:
@@ -252,58 +351,37 @@ def sw_total(num_synth: wp.int32, real_weight: wp.float32) -> wp.float32:
 @wp.kernel
 def splat_froxels(
     view: SplatView,
-    pass_index: wp.int32,
-    froxel_begin: wp.int32,
-    keys: wp.array(dtype=wp.uint64),
-    offsets: wp.array(dtype=wp.int32),
-    centroid_ref: wp.array(dtype=wp.vec3),
+    field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
-    ray_depth: wp.array(dtype=wp.float32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    coef_u: wp.array(dtype=wp.vec3),
-    coef_v: wp.array(dtype=wp.vec3),
-    camera_xy: wp.array(dtype=wp.vec2),
-    camera_order: wp.array(dtype=wp.int32),
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    froxel_color: wp.array(dtype=wp.vec3),
-    accum: wp.array3d(dtype=wp.int64),
+    camera_order: wp.array(dtype=wp.int32),  # capture cameras, nearest to the target first
+    froxel_begin: wp.int32,
+    pass_index: wp.int32,
+    buffers: SplatBuffers,
 ):
+    """One thread per froxel of the window (see the module docstring)."""
     slot = wp.tid()
     # Warp 1.19 codegen: a wp.constant referenced in both arms of an if/else becomes a branch-merged value
     # that is undefined after an enclosing early return; bind the flags to locals before any branch.
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
+    no_score = wp.float32(_NO_SCORE)
     f = froxel_begin + slot
-    begin = offsets[f]
-    end = offsets[f + 1]
+    begin = field.offsets[f]
+    end = field.offsets[f + 1]
 
-    # anchor: lateral cell centre (or centroid) at the centroid's inverse depth
-    cen = centroid_ref[f]
-    au = cen[0]
-    av = cen[1]
-    if view.anchor == 0:
-        key = keys[f]
-        au = wp.float32(wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
-        av = wp.float32(wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
-    aw = cen[2]
-
-    # array-plane crossing s of the line froxel → target centre (x·w, y·w are linear in the ref coords)
-    xw = view.ref_ax[0] * au + view.ref_ax[1] + view.ref_ax[2] * aw
-    yw = view.ref_ay[0] * av + view.ref_ay[1] + view.ref_ay[2] * aw
-    den = wp.max(wp.float32(1.0) - aw * view.target_z, wp.float32(1.0e-6))  # ≤ 0: behind, culled below
-    sx = (view.target_xy[0] - xw * view.target_z) / den
-    sy = (view.target_xy[1] - yw * view.target_z) / den
-    anchor = wp.vec3(au, av, aw)
+    anchor = froxel_anchor(view, field, f)
+    s = array_plane_crossing(view, anchor)
     g = view.global_weights
     if view.mode == 1 and view.target_z != wp.float32(0.0):
-        g = ulr_threshold(camera_xy, sx, sy, view.blend)
+        g = ulr_threshold(field.camera_xy, s, view.blend)
 
     if end - begin == 1 and view.split_single != 0:
         return  # drawn by splat_single_ray_froxels
 
-    # 1. candidates: the K best camera groups (5 scores kept: the 5th is the ULR threshold)
-    score = vec5(_NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE)
+    # 1. candidates: the K best camera groups (5 scores kept: the 5th is the ULR threshold), ranked in the
+    # order found: each group of real rays as it closes, then the synthetic candidate (one pass more).
+    # Ranked in place, in the loop itself: vectors a helper returned would be copied on every ray.
+    score = vec5(no_score, no_score, no_score, no_score, no_score)
     gb = wp.vec4i(0, 0, 0, 0)
     ge = wp.vec4i(0, 0, 0, 0)
     num_candidates = int(0)
@@ -312,57 +390,31 @@ def splat_froxels(
     num_synth = int(0)
     group_cam = int(-1)
     group_begin = begin
-    for q in range(begin, end + 1):
-        cam = int(-2)
-        if q < end:
-            cam = ray_camera[q]
-            if cam < 0:
-                synth += ray_rgb(ray_color, q, view.color_scale_inv)
-                num_synth += 1
-            elif cam == view.exact_camera and pass_index == 0:
-                px = ray_pixel[q]
-                if px[0] >= 0 and px[0] < view.width and px[1] >= 0 and px[1] < view.height:
-                    wp.atomic_min(zbuffer, px[1], px[0], depth_bits(wp.float32(1.0) / ray_depth[q]) | wp.uint64(q))
-        if cam != group_cam:
-            if group_cam >= 0:  # close the group [group_begin, q)
-                num_real += 1
-                num_candidates += 1
-                cxy = camera_xy[group_cam]
-                d = (cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy)  # squared until ranked
-                if d < score[4]:
-                    j = int(4)
-                    while j > 0:
-                        if score[j - 1] > d:
-                            score[j] = score[j - 1]
-                            if j < 4:
-                                gb[j] = gb[j - 1]
-                                ge[j] = ge[j - 1]
-                            j -= 1
-                        else:
-                            break
-                    score[j] = d
-                    if j < 4:
-                        gb[j] = group_begin
-                        ge[j] = q
-            group_cam = cam
-            group_begin = q
-
-    if num_synth > 0:
-        # synthetic candidate: stands for the capture cameras without a kept real ray here
-        d = wp.float32(0.0)
-        if num_real > 0:
-            d = wp.float32(_NO_SCORE)
-            for n in range(camera_order.shape[0]):
-                cc = camera_order[n]
-                found = int(0)
-                for q in range(begin, end):
-                    if ray_camera[q] == cc:
-                        found = 1
-                if found == 0:
-                    cxy = camera_xy[cc]
-                    d = (cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy)
-                    break
-        num_candidates += 1
+    for q in range(begin, end + 2):
+        d = no_score  # the candidate found at q (squared until ranked), if any
+        b = int(-1)
+        e = int(-1)
+        if q <= end:
+            cam = int(-2)
+            if q < end:
+                cam = field.ray_camera[q]
+                if cam < 0:
+                    synth += ray_rgb(ray_color, q, view.color_scale_inv)
+                    num_synth += 1
+                elif cam == view.exact_camera and pass_index == 0:
+                    draw_own_ray(view, field, q, buffers.zbuffer)
+            if cam != group_cam:
+                if group_cam >= 0:  # close the group [group_begin, q)
+                    num_real += 1
+                    num_candidates += 1
+                    d = distance_squared(field.camera_xy[group_cam], s)
+                    b = group_begin
+                    e = q
+                group_cam = cam
+                group_begin = q
+        elif num_synth > 0:
+            num_candidates += 1
+            d = synthetic_score(field, camera_order, begin, end, num_real, s)
         if d < score[4]:
             j = int(4)
             while j > 0:
@@ -376,14 +428,14 @@ def splat_froxels(
                     break
             score[j] = d
             if j < 4:
-                gb[j] = -1
-                ge[j] = -1
+                gb[j] = b
+                ge[j] = e
 
     if num_candidates == 0:
         return
 
     for i in range(5):
-        if score[i] < _NO_SCORE:
+        if score[i] < no_score:
             score[i] = wp.sqrt(score[i])
 
     # 2. weights (unstructured lumigraph)
@@ -411,30 +463,22 @@ def splat_froxels(
         group_cam = int(-1)
         gw = wp.float32(0.0)
         for q in range(begin, end):
-            cam = ray_camera[q]
+            cam = field.ray_camera[q]
             if cam >= 0:
                 if cam != group_cam:
                     group_cam = cam
-                    cxy = camera_xy[cam]
-                    gw = ulr_weight(wp.sqrt((cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy)), g,
-                                    view.exact_eps)
+                    gw = camera_weight(view, field, cam, s, g)
                     real_weight += gw
                 if gw > wp.float32(0.0):
-                    cu = coef_u[cam]
-                    cv = coef_v[cam]
-                    sp = project_splat(view, ray_ref_point(q, ray_depth, ray_camera, ray_pixel, coef_u, coef_v),
-                                       wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0])
+                    sp = pixel_splat(view, field, cam, ray_ref_point(field, q))
                     draw_splat(view, pass_index, sp, wp.uint64(q), no_flags,
-                               ray_rgb(ray_color, q, view.color_scale_inv), gw, zbuffer, accum)
+                               ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
         if num_synth > 0:
             # the synthetic rays stand in for every weighted camera without a real ray here
             sw = sw_total(num_synth, real_weight)
             if sw > wp.float32(0.0):
-                sp = project_splat(view, anchor, view.half_cell, view.half_cell)
-                for q in range(begin, end):
-                    if ray_camera[q] < 0:
-                        draw_splat(view, pass_index, sp, wp.uint64(q), no_flags,
-                                   ray_rgb(ray_color, q, view.color_scale_inv), sw, zbuffer, accum)
+                draw_synthetic_rays(view, pass_index, field, ray_color, begin, end, cell_splat(view, anchor), no_flags,
+                                    sw, buffers)
         # fallback layer: the froxel's own nearest cameras that carry no weight for this target, flagged so
         # that they only show where the weighted cameras leave a hole (disocclusions), with a small weight
         for i in range(k):
@@ -443,25 +487,15 @@ def splat_froxels(
                 b = gb[i]
                 if b < 0:
                     if sw_total(num_synth, real_weight) <= wp.float32(0.0):
-                        sp = project_splat(view, anchor, view.half_cell, view.half_cell)
-                        for q in range(begin, end):
-                            if ray_camera[q] < 0:
-                                draw_splat(view, pass_index, sp, wp.uint64(q), fallback_flag,
-                                           ray_rgb(ray_color, q, view.color_scale_inv), wi, zbuffer, accum)
+                        draw_synthetic_rays(view, pass_index, field, ray_color, begin, end, cell_splat(view, anchor),
+                                            fallback_flag, wi, buffers)
                 else:
-                    cam = ray_camera[b]
-                    cxy = camera_xy[cam]
-                    gw = ulr_weight(wp.sqrt((cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy)), g,
-                                    view.exact_eps)
-                    if gw <= wp.float32(0.0):
-                        cu = coef_u[cam]
-                        cv = coef_v[cam]
+                    cam = field.ray_camera[b]
+                    if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):
                         for q in range(b, ge[i]):
-                            sp = project_splat(view, ray_ref_point(q, ray_depth, ray_camera, ray_pixel, coef_u,
-                                                                   coef_v),
-                                               wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0])
+                            sp = pixel_splat(view, field, cam, ray_ref_point(field, q))
                             draw_splat(view, pass_index, sp, wp.uint64(q), fallback_flag,
-                                       ray_rgb(ray_color, q, view.color_scale_inv), wi, zbuffer, accum)
+                                       ray_rgb(ray_color, q, view.color_scale_inv), wi, buffers)
         return
 
     # 3b. one splat per froxel: blended colour and position
@@ -480,34 +514,21 @@ def splat_froxels(
                 p_sum = wp.vec3(0.0, 0.0, 0.0)
                 for q in range(b, e):
                     c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
-                    p_sum += ray_ref_point(q, ray_depth, ray_camera, ray_pixel, coef_u, coef_v)
+                    p_sum += ray_ref_point(field, q)
                 scale = wi / wp.float32(e - b)
                 color += c_sum * scale
                 point += p_sum * scale
-    sp = project_splat(view, point, view.half_cell, view.half_cell)
-    if draw_splat(view, pass_index, sp, wp.uint64(slot), no_flags, color, wp.float32(1.0), zbuffer, accum) != 0:
-        if pass_index == 0:
-            froxel_color[slot] = color
+    draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
 
 
 @wp.kernel
 def splat_single_ray_froxels(
     view: SplatView,
-    pass_index: wp.int32,
-    froxel_begin: wp.int32,
-    offsets: wp.array(dtype=wp.int32),
-    keys: wp.array(dtype=wp.uint64),
-    centroid_ref: wp.array(dtype=wp.vec3),
+    field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
-    ray_depth: wp.array(dtype=wp.float32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    coef_u: wp.array(dtype=wp.vec3),
-    coef_v: wp.array(dtype=wp.vec3),
-    camera_xy: wp.array(dtype=wp.vec2),
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    froxel_color: wp.array(dtype=wp.vec3),
-    accum: wp.array3d(dtype=wp.int64),
+    froxel_begin: wp.int32,
+    pass_index: wp.int32,
+    buffers: SplatBuffers,
 ):
     """The froxels that hold exactly one ray (all froxels of a one-ray-per-froxel reduction): nothing to
     choose, so a lean kernel (a small frame per thread is what the CPU backend pays for) draws them with
@@ -516,102 +537,66 @@ def splat_single_ray_froxels(
     by its camera's weight for the target, or as a fallback)."""
     slot = wp.tid()
     f = froxel_begin + slot
-    q = offsets[f]
-    if offsets[f + 1] - q != 1:
+    q = field.offsets[f]
+    if field.offsets[f + 1] - q != 1:
         return
     no_flags = _NO_FLAGS
-    cam = ray_camera[q]
+    fallback_flag = FALLBACK_FLAG
+    cam = field.ray_camera[q]
     color = ray_rgb(ray_color, q, view.color_scale_inv)
     if cam < 0:
-        cen = centroid_ref[f]
-        au = cen[0]
-        av = cen[1]
-        if view.anchor == 0:
-            key = keys[f]
-            au = wp.float32(wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
-            av = wp.float32(wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
-        sp = project_splat(view, wp.vec3(au, av, cen[2]), view.half_cell, view.half_cell)
+        sp = cell_splat(view, froxel_anchor(view, field, f))
         if view.mode == 1:
-            draw_splat(view, pass_index, sp, wp.uint64(q), no_flags, color, wp.float32(1.0), zbuffer, accum)
+            draw_splat(view, pass_index, sp, wp.uint64(q), no_flags, color, wp.float32(1.0), buffers)
             return
-        if draw_splat(view, pass_index, sp, wp.uint64(slot), no_flags, color, wp.float32(1.0), zbuffer, accum) != 0:
-            if pass_index == 0:
-                froxel_color[slot] = color
+        draw_froxel(view, pass_index, slot, sp, color, buffers)
         return
     if cam == view.exact_camera and pass_index == 0:
-        px = ray_pixel[q]
-        if px[0] >= 0 and px[0] < view.width and px[1] >= 0 and px[1] < view.height:
-            wp.atomic_min(zbuffer, px[1], px[0], depth_bits(wp.float32(1.0) / ray_depth[q]) | wp.uint64(q))
-    point = ray_ref_point(q, ray_depth, ray_camera, ray_pixel, coef_u, coef_v)
+        draw_own_ray(view, field, q, buffers.zbuffer)
+    point = ray_ref_point(field, q)
     if view.mode == 0:
-        sp = project_splat(view, point, view.half_cell, view.half_cell)
-        if draw_splat(view, pass_index, sp, wp.uint64(slot), no_flags, color, wp.float32(1.0), zbuffer, accum) != 0:
-            if pass_index == 0:
-                froxel_color[slot] = color
+        draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
         return
+    s = array_plane_crossing(view, point)
     g = view.global_weights
-    xw = view.ref_ax[0] * point[0] + view.ref_ax[1] + view.ref_ax[2] * point[2]
-    yw = view.ref_ay[0] * point[1] + view.ref_ay[1] + view.ref_ay[2] * point[2]
-    den = wp.max(wp.float32(1.0) - point[2] * view.target_z, wp.float32(1.0e-6))
-    sx = (view.target_xy[0] - xw * view.target_z) / den
-    sy = (view.target_xy[1] - yw * view.target_z) / den
     if view.target_z != wp.float32(0.0):
-        g = ulr_threshold(camera_xy, sx, sy, view.blend)
-    cxy = camera_xy[cam]
-    gw = ulr_weight(wp.sqrt((cxy[0] - sx) * (cxy[0] - sx) + (cxy[1] - sy) * (cxy[1] - sy)), g, view.exact_eps)
+        g = ulr_threshold(field.camera_xy, s, view.blend)
+    gw = camera_weight(view, field, cam, s, g)
     flags = no_flags
     if gw <= wp.float32(0.0):
-        flags = FALLBACK_FLAG
+        flags = fallback_flag
         gw = view.fallback_weight
-    cu = coef_u[cam]
-    cv = coef_v[cam]
-    sp = project_splat(view, point, wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0])
-    draw_splat(view, pass_index, sp, wp.uint64(q), flags, color, gw, zbuffer, accum)
+    draw_splat(view, pass_index, pixel_splat(view, field, cam, point), wp.uint64(q), flags, color, gw, buffers)
 
 
 @wp.kernel
 def resolve_froxels(
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    froxel_color: wp.array(dtype=wp.vec3),
+    buffers: SplatBuffers,
     ray_color: wp.array2d(dtype=Any),
     ray_depth: wp.array(dtype=wp.float32),
     color_scale_inv: wp.float32,
     mode: wp.int32,
     soft: wp.int32,
-    accum: wp.array3d(dtype=wp.int64),
-    out_color: wp.array2d(dtype=wp.vec3),
-    out_depth: wp.array2d(dtype=wp.float32),
-    out_mask: wp.array2d(dtype=wp.uint8),
+    out: ImageArrays,
 ):
     """Per pixel: empty → hole (colour 0, depth inf, mask 0); priority key → the own ray's colour and
     recorded depth; splat key → the soft blend (or the front froxel's / ray's colour) and the front's
     depth in the target."""
     y, x = wp.tid()
-    key = zbuffer[y, x]
-    if key == EMPTY:
-        out_color[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        out_depth[y, x] = wp.float32(wp.inf)
-        out_mask[y, x] = wp.uint8(0)
+    key = buffers.zbuffer[y, x]
+    if resolve_coverage(key, y, x, out) == 0:
         return
-    out_mask[y, x] = wp.uint8(1)
     if (key & SPLAT_FLAG) == wp.uint64(0):
         q = key_id(key)
-        out_color[y, x] = ray_rgb(ray_color, q, color_scale_inv)
-        out_depth[y, x] = ray_depth[q]
+        out.color[y, x] = ray_rgb(ray_color, q, color_scale_inv)
+        out.depth[y, x] = ray_depth[q]
         return
-    out_depth[y, x] = inverse_to_depth(key_inverse_depth(key))
-    if soft != 0:
-        wsum = accum[y, x, 3]
-        if wsum > wp.int64(0):
-            inv_w = wp.float32(1.0) / wp.float32(wsum)
-            out_color[y, x] = wp.vec3(
-                wp.float32(accum[y, x, 0]) * inv_w, wp.float32(accum[y, x, 1]) * inv_w, wp.float32(accum[y, x, 2]) * inv_w
-            )
-            return
+    if resolve_front(key, soft, buffers.accum, y, x, out) == 0:
+        return
     if mode == 1:
-        out_color[y, x] = ray_rgb(ray_color, key_id(key), color_scale_inv)
+        out.color[y, x] = ray_rgb(ray_color, key_id(key), color_scale_inv)
     else:
-        out_color[y, x] = froxel_color[key_id(key)]
+        out.color[y, x] = buffers.froxel_color[key_id(key)]
 
 
 @wp.kernel

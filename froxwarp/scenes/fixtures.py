@@ -7,6 +7,7 @@ float32 metres with ``inf`` = background.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Sequence
 
 import numpy as np
@@ -143,40 +144,22 @@ def _render_cached(
     return SceneRender(lf, ids, materials, times, scene, cached=entry is not None)
 
 
-def render_classroom(
-    *,
-    rows: int = 4,
-    cols: int = 4,
-    width: int = 192,
-    height: int = 120,
-    spacing: float = 0.07,
-    hfov_deg: float = 60.0,
-    cameras: CameraArray | None = None,
-    seed: int = 0,
-    noise_sigma: float = 0.0,
-    supersample: int = 1,
-    cache: bool = True,
-    progress: bool | None = None,
-) -> SceneRender:
+def render_classroom(**options) -> SceneRender:
     """Render the classroom scene (at t = 0) for a planar camera array: a 4D light field.
 
-    Args:
-        rows, cols, width, height, spacing, hfov_deg: the array (see :func:`default_camera_array`);
-            not used when ``cameras`` is given.
+    Keyword arguments (all optional):
+        rows, cols, width, height, spacing, hfov_deg: the array, as :func:`default_camera_array` takes them
+            (its defaults: the 4×4 array of 192×120 pixels); not used when ``cameras`` is given.
         cameras: an explicit camera array (e.g. per-camera principal points).
-        seed: texture / colour seed of the scene, also seeds the sensor noise.
-        noise_sigma: Gaussian sensor noise σ on the 8-bit scale, independent per camera (0 = none).
+        seed: texture / colour seed of the scene, also seeds the sensor noise (default 0).
+        noise_sigma: Gaussian sensor noise σ on the 8-bit scale, independent per camera (default 0: none).
         supersample: render at this factor without MSAA, then reduce (colour: box filter in linear
-            light; depth and material id: the median of each block, never a blend of two surfaces).
-        cache: read / write the fixture cache (see :mod:`froxwarp.scenes._cache`).
+            light; depth and material id: the median of each block, never a blend of two surfaces; default 1).
+        cache: read / write the fixture cache (see :mod:`froxwarp.scenes._cache`; default True).
         progress: tqdm progress bar (default: when rendering more than 4 views).
     """
-    if cameras is None:
-        cameras = default_camera_array(rows, cols, width=width, height=height, spacing=spacing, hfov_deg=hfov_deg)
-    return _render_cached(
-        name="classroom", scene=classroom_scene(seed), cameras=cameras, seed=seed, frames=1, frame_rate=None,
-        noise_sigma=noise_sigma, supersample=supersample, cache=cache, progress=progress,
-    )
+    _check_keywords("render_classroom", options)
+    return _render_classroom("classroom", 1, None, None, **options)
 
 
 def render_classroom_video(
@@ -184,18 +167,7 @@ def render_classroom_video(
     frames: int = 4,
     frame_rate: float = 24.0,
     trigger_offsets: str | Sequence[float] | None = None,
-    rows: int = 4,
-    cols: int = 4,
-    width: int = 192,
-    height: int = 120,
-    spacing: float = 0.07,
-    hfov_deg: float = 60.0,
-    cameras: CameraArray | None = None,
-    seed: int = 0,
-    noise_sigma: float = 0.0,
-    supersample: int = 1,
-    cache: bool = True,
-    progress: bool | None = None,
+    **options,
 ) -> SceneRender:
     """Render the animated classroom (spinning colour disk, moving globe): a 5D light field of T frames.
 
@@ -208,14 +180,36 @@ def render_classroom_video(
         trigger_offsets: ``None`` keeps the array's offsets (0 for :func:`default_camera_array`:
             synchronous capture); ``"columns"`` applies :meth:`CameraArray.subframe_columns` (column j
             triggers at j/cols of a frame); or one offset per camera in [0, 1) frames.
-        other arguments: as :func:`render_classroom`.
+        options: the keyword arguments of :func:`render_classroom`.
     """
+    _check_keywords("render_classroom_video", options)
     if int(frames) < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")
     if not (np.isfinite(frame_rate) and frame_rate > 0):
         raise ValueError(f"frame_rate must be positive frames per second, got {frame_rate}")
+    return _render_classroom("classroom_video", int(frames), float(frame_rate), trigger_offsets, **options)
+
+
+def _render_classroom(
+    name: str,
+    frames: int,
+    frame_rate: float | None,
+    trigger_offsets: str | Sequence[float] | None,
+    /,
+    *,
+    cameras: CameraArray | None = None,
+    seed: int = 0,
+    noise_sigma: float = 0.0,
+    supersample: int = 1,
+    cache: bool = True,
+    progress: bool | None = None,
+    **array,
+) -> SceneRender:
+    """The classroom seen by ``cameras`` (default: ``default_camera_array(**array)``) with the trigger offsets
+    ``trigger_offsets`` (see :func:`render_classroom_video`), ``frames`` frames at ``frame_rate`` (None: a
+    still), cached as ``name``."""
     if cameras is None:
-        cameras = default_camera_array(rows, cols, width=width, height=height, spacing=spacing, hfov_deg=hfov_deg)
+        cameras = default_camera_array(**array)
     if isinstance(trigger_offsets, str):
         if trigger_offsets != "columns":
             raise ValueError(f"trigger_offsets must be None, 'columns' or a sequence, got {trigger_offsets!r}")
@@ -223,7 +217,15 @@ def render_classroom_video(
     elif trigger_offsets is not None:
         cameras = cameras.with_trigger_offsets(trigger_offsets)
     return _render_cached(
-        name="classroom_video", scene=classroom_scene(seed), cameras=cameras, seed=seed, frames=int(frames),
-        frame_rate=float(frame_rate), noise_sigma=noise_sigma, supersample=supersample, cache=cache,
-        progress=progress,
+        name=name, scene=classroom_scene(seed), cameras=cameras, seed=seed, frames=frames, frame_rate=frame_rate,
+        noise_sigma=noise_sigma, supersample=supersample, cache=cache, progress=progress,
     )
+
+
+def _check_keywords(caller: str, options: dict) -> None:
+    """The TypeError Python raises for a keyword ``caller`` does not take (see :func:`render_classroom`)."""
+    known = set(inspect.signature(default_camera_array).parameters)
+    known |= {p.name for p in inspect.signature(_render_classroom).parameters.values() if p.kind is p.KEYWORD_ONLY}
+    for key in options:
+        if key not in known:
+            raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
