@@ -312,3 +312,32 @@ def test_classroom_matches_oracle(device, classroom):
     cams = field.numpy("ray_camera")
     pairs = np.unique(field.ray_froxel().astype(np.int64) * 16 + cams)
     assert pairs.size == field.num_rays
+
+
+def test_17x17_array_counts_all_289_cameras():
+    cams = fw.CameraArray(17, 17, spacing=0.01, width=24, height=16, fx=20.0)
+    depth = np.full((289, 16, 24), 3.0, np.float32)  # disparity shift across the array: 0.8 px
+    rng = np.random.default_rng(1)
+    lf = fw.LightField(cams, rng.integers(0, 256, (289, 16, 24, 3), dtype=np.uint8), depth)
+    field = froxelize(lf, device="cpu")
+    field.check_invariants()
+    assert field.numpy("camera_counts").max() == 289
+    np.testing.assert_array_equal(field.numpy("camera_counts"), field.numpy("counts"))
+    assert_field_equals_oracle(field, reference_field(lf, FroxelGrid.from_cameras(cams)))
+
+
+def test_spread_is_stable_for_large_hdr_colours():
+    """σ of colours 1e4 ± 1e-2: a naive Σx² − (Σx)²/n in float32 loses every digit; two passes keep them."""
+    cams = fw.CameraArray(4, 4, spacing=0.05, width=8, height=6, fx=8.0)
+    depth = np.full((16, 6, 8), 2.0, np.float32)
+    offsets = np.linspace(-0.01, 0.01, 16, dtype=np.float32)
+    color = (np.float32(1e4) + offsets[:, None, None, None] * np.ones((16, 6, 8, 3), np.float32)).astype(np.float32)
+    field = froxelize(fw.LightField(cams, color, depth), device="cpu")
+    full = field.numpy("counts") == 16
+    assert full.any()
+    stored = color[:, 0, 0, 0].astype(np.float64)  # the float32 values the cameras recorded
+    expected = stored.std()
+    np.testing.assert_allclose(field.numpy("spread")[full], expected, rtol=1e-4)
+    naive = np.sqrt(max(0.0, float(np.float32(np.sum(stored.astype(np.float32) ** 2) / 16)
+                                   - np.float32(stored.astype(np.float32).mean()) ** 2)))
+    assert abs(naive - expected) > 0.5 * expected  # the naive formula really fails here
