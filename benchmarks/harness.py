@@ -6,6 +6,7 @@
 * :class:`FrameContext`: the light field, froxel fields and froxwarp render times of one frame, shared by
   the NeRF and gsplat comparisons (one process, one device).
 * :func:`fit_exponent`, :func:`md_table`, :func:`fmt`: result formatting.
+* :func:`write_plotted`: JSON + markdown + plots of a suite into ``benchmarks/results/``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ __all__ = [
     "parse_size",
     "summarise_quality",
     "timed",
+    "write_plotted",
 ]
 
 #: Scenes with at most this many rays are read from / written to the fixture cache; larger ones are
@@ -268,3 +270,30 @@ class FrameContext:
                   f"{field.num_rays:,} rays)", flush=True)
         self._froxwarp = out
         return out
+
+
+def write_plotted(
+    suite: str,
+    result: dict[str, Any],
+    device_name: str,
+    *,
+    plot: Callable[[dict[str, Any], str], list[str]],
+    markdown: Callable[[dict[str, Any], dict, list[str]], str],
+    name: str | None = None,
+) -> None:
+    """Write ``<name>.json``, ``<name>.md`` and the suite's plots (default name ``<suite>_<cpu|cuda>``).
+
+    ``plot(result, stem)`` returns the plot files it wrote; ``markdown(result, machine_info, plots)`` the
+    summary text. The machine description goes into the JSON and ``result["device_label"]``.
+    """
+    from benchmarks.common import RESULTS, machine, write_result
+
+    device = device_of(device_name)
+    info = machine(str(device))
+    result["device_label"] = info.get("gpu", "").split(",")[0] or info["cpu"]
+    name = name or f"{suite}_{'cuda' if device.is_cuda else 'cpu'}"
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    plots = plot(result, str(RESULTS / name))
+    jp, mp = write_result(name, {"machine": info, **result, "plots": [p.split("/")[-1] for p in plots]},
+                          markdown(result, info, plots))
+    print(f"wrote {jp}, {mp}" + "".join(f", {p}" for p in plots))

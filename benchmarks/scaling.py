@@ -278,18 +278,9 @@ def markdown(result: dict[str, Any], info: dict[str, Any], plots: list[str]) -> 
 
 
 def write(result: dict[str, Any], device_name: str, name: str | None = None) -> int:
-    from benchmarks.common import RESULTS, machine, write_result
-    from benchmarks.harness import device_of
+    from benchmarks.harness import write_plotted
 
-    device = device_of(device_name)
-    info = machine(str(device))
-    result["device_label"] = info.get("gpu", "").split(",")[0] or info["cpu"]
-    name = name or f"scaling_{'cuda' if device.is_cuda else 'cpu'}"
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    plots = plot(result, str(RESULTS / name))
-    jp, mp = write_result(name, {"machine": info, **result, "plots": [p.split("/")[-1] for p in plots]},
-                          markdown(result, info, plots))
-    print(f"wrote {jp}, {mp}" + "".join(f", {p}" for p in plots))
+    write_plotted("scaling", result, device_name, plot=plot, markdown=markdown, name=name)
     failed = [r for r in result["results"] if "error" in r]
     return 1 if failed else 0
 

@@ -40,6 +40,7 @@ from benchmarks.harness import (
     parse_size,
     summarise_quality,
     timed,
+    write_plotted,
 )
 
 DEFAULT_SIZES = {"cpu": "4x4x480x300", "cuda": "4x4x1920x1200"}
@@ -498,17 +499,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def write(result: dict[str, Any], device_name: str, name: str | None = None) -> int:
-    from benchmarks.common import RESULTS, machine, write_result
-
-    device = device_of(device_name)
-    info = machine(str(device))
-    result["device_label"] = info.get("gpu", "").split(",")[0] or info["cpu"]
-    name = name or f"tradeoff_{'cuda' if device.is_cuda else 'cpu'}"
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    plots = plot(result, str(RESULTS / name))
-    jp, mp = write_result(name, {"machine": info, **result, "plots": [p.split("/")[-1] for p in plots]},
-                          markdown(result, info, plots))
-    print(f"wrote {jp}, {mp}" + "".join(f", {p}" for p in plots))
+    write_plotted("tradeoff", result, device_name, plot=plot, markdown=markdown, name=name)
     return 0
 
 
