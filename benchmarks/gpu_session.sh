@@ -3,12 +3,16 @@
 # time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite). Results come back as
 # $OUT/cuda_dump.npz (device agreement), $OUT/results_cuda.tgz (benchmarks/results/*cuda*) and logs.
 # Needs Warp staged in /tmp/site (docs/DEVELOPING.md: .device/a, then .device/b + install-warp.sh);
-# the NeRF/gsplat step also needs .whl/gsplat-*.whl carried.
+# the NeRF/gsplat step also needs .whl/gsplat-*.whl carried. SUITES picks the suites of the `suite` step;
+# FRAME_LIMIT / SUITE_LIMIT (seconds) keep one call under the device's 600 s.
 set -u
 export PYTHONPATH=$PWD:/tmp/site:${PYTHONPATH:-} PYOPENGL_PLATFORM=egl PYGLET_HEADLESS=true PYTHONUNBUFFERED=1
 test -f /tmp/site/.complete || { echo "warp is not staged in /tmp/site on this machine"; exit 3; }
 ln -sfn ../kernels froxwarp/kernels  # pip install -e does not work there; make froxwarp.kernels importable
-ls .whl/gsplat-*.whl >/dev/null 2>&1 && python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/gsplat-*.whl
+if ls .whl/gsplat-*.whl >/dev/null 2>&1; then
+  python -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/gsplat-*.whl 2>&1 | tail -3
+fi
+python -c "import gsplat; print('gsplat', gsplat.__version__)" 2>&1 | tail -1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 STEPS=${STEPS:-agree,test,transform,render,frame,suite}
 has() { [[ ",$STEPS," == *",$1,"* ]]; }
@@ -19,7 +23,7 @@ has test && step 150 python -m pytest -q -k cuda tests/test_froxelize.py tests/t
 has transform && step 150 python -m benchmarks.transform_bench --device cuda --repeats 10 \
   --sizes ${SIZES:-4x4x640x400,4x4x1920x1200,8x8x1920x1200}
 has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
-has frame && MAX_JOBS=16 step 300 python -m benchmarks.run --device cuda --suite frame
-has suite && step 400 python -m benchmarks.run --device cuda --suite tradeoff,scaling,paper
+has frame && MAX_JOBS=16 step "${FRAME_LIMIT:-300}" python -m benchmarks.run --device cuda --suite frame
+has suite && step "${SUITE_LIMIT:-400}" python -m benchmarks.run --device cuda --suite "${SUITES:-tradeoff,scaling,paper}"
 (cd benchmarks/results && tar czf "$OUT/results_cuda.tgz" *cuda* 2>/dev/null)
 ls -la "$OUT"

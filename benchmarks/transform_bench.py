@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import resource
 import statistics
 import subprocess
@@ -71,6 +72,9 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
             field = fw.froxelize(resident)
             totals.append(time.perf_counter() - t0)
         del field
+    if device.is_cuda:
+        activity = _profile_activities(fw.froxelize, resident)
+        host = _profile_host(fw.froxelize, resident)
     staged = fw.froxelize(resident, time_stages=True)
     staged.check_invariants()
     peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -83,11 +87,54 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         "stages_s": staged.info["timings"], "hash_capacity": staged.info["hash_capacity"],
     }
     if device.is_cuda:
+        out["activities_ms"] = activity
+        out["host_profile_ms"] = host
         out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
     else:
         out["peak_rss_bytes"] = int(peak_rss)
         out["rss_before_transform_bytes"] = int(rss_before)
     return out
+
+
+def _profile_activities(transform, resident) -> dict[str, list]:
+    """GPU time per kernel / memcpy / memset of one transform (CUPTI activity records via Warp).
+
+    Returns ``{activity: [count, total ms]}``, longest first; ``"(busy)"`` is their sum, to compare
+    with the wall time (the difference is launch gaps and host synchronisation).
+    """
+    import warp as wp
+
+    wp.timing_begin()
+    field = transform(resident)
+    records = wp.timing_end()
+    del field
+    totals: dict[str, list] = {}
+    for rec in records:
+        name = re.sub(r"_[0-9a-f]{6,}_cuda_kernel_forward$", "", rec.name)
+        entry = totals.setdefault(name, [0, 0.0])
+        entry[0] += 1
+        entry[1] += rec.elapsed
+    ordered = dict(sorted(totals.items(), key=lambda kv: -kv[1][1]))
+    ordered["(busy)"] = [sum(v[0] for v in totals.values()), sum(v[1] for v in totals.values())]
+    return ordered
+
+
+def _profile_host(transform, resident, calls: int = 5) -> list[list]:
+    """Host (Python) time per call of the functions that spend most of it, ``[[function, calls/transform,
+    own ms/transform, cumulative ms/transform], ...]`` (cProfile; the waits for the GPU show up in the
+    functions that read back)."""
+    import cProfile
+    import pstats
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for _ in range(calls):
+        transform(resident)
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    rows = [[f"{pstats.func_std_string(fn)}", nc / calls, tt * 1e3 / calls, ct * 1e3 / calls]
+            for fn, (_cc, nc, tt, ct, _callers) in stats.items()]
+    return sorted(rows, key=lambda r: -r[2])[:15]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,6 +170,10 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         print(f"{size:>16} {row['rays']/1e6:8.2f} M rays  {row['total_s_median']*1e3:10.2f} ms  "
               f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
+        for activity, (count, ms) in row.get("activities_ms", {}).items():
+            print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
+        for name, calls, own, cum in row.get("host_profile_ms", []):
+            print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
     ok = [r for r in rows if "error" not in r]
     fit = None
     if len(ok) >= 2:
@@ -130,8 +181,9 @@ def main(argv: list[str] | None = None) -> int:
         y = np.log([r["total_s_median"] for r in ok])
         fit = float(np.polyfit(x, y, 1)[0])
     info = machine(device)
-    stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"}, key=lambda k: ["insert", "keys", "hash", "compact",
-                                                                                 "csr", "gather", "stats", "concat", "check"].index(k))
+    order = ["insert", "compact", "csr", "finalize", "concat", "check"]
+    stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"},
+                         key=lambda k: order.index(k) if k in order else len(order))
     md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
           f"Warp {info['warp']}, scene `{args.scene}`, median of {repeats} runs after a warm-up; input already "
           "resident on the device (upload listed separately). Peak memory: "

@@ -2,22 +2,27 @@
 
 Stages per frame (frames are independent: their time slices differ, so their froxels never mix):
 
-1. ``insert``   back-project every ray (camera, pixel, depth) to its froxel key (invalid depth is counted)
-                and insert the key into an open-addressing hash table (atomic CAS), fused in one pass;
-                grow ×4 and repeat on overflow.
-2. ``compact``  gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
-3. ``csr``      scan the per-froxel counts to offsets, scatter ray ids at their insert rank, sort each
-                segment by ray index.
-4. ``gather``   copy ray colour / depth / camera / pixel into CSR order.
-5. ``stats``    per-froxel count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
+1. ``insert``    back-project every ray (camera, pixel, depth) to its froxel key (invalid depth is counted)
+                 and insert the key into an open-addressing hash table (atomic CAS) in one fused pass;
+                 tally and scan the occupied slots; one read-back checks the pass (grow ×4 and repeat on
+                 overflow; Σ rays in the table = valid rays) and sizes what follows.
+2. ``compact``   gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
+3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
+4. ``finalize``  per froxel (fused): sort its ray ids, copy the rays' colour / depth / camera / pixel into
+                 CSR order, and compute count, distinct cameras, mean colour, two-pass spread, centroid
+                 and depth range.
 
 The invariants (every valid ray in exactly one froxel, Σ counts = valid rays, canonical key order) are
-checked after every transform.
+checked on every transform. A transform of an :func:`upload`-ed light field keeps its device constants
+and scratch arrays on the :class:`DeviceLightField` for the next call (:meth:`DeviceLightField.release`
+frees them).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -40,6 +45,7 @@ class HashTableError(RuntimeError):
 
 
 _MAX_CAPACITY = 1 << 31  # slots are int32
+_DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
 
 
 def _next_pow2(n: int) -> int:
@@ -51,18 +57,100 @@ def _default_capacity(valid_rays: int, num_cameras: int) -> int:
     return _next_pow2(max(1024, 2 * valid_rays // max(1, num_cameras // 2)))
 
 
+class _Workspace:
+    """Device constants and scratch arrays for transforming one light field on one grid and device.
+
+    Scratch arrays are sized for the largest frame / table / froxel count seen and reused by later
+    transforms (stream order keeps reuse safe on CUDA); the field's own arrays are always new.
+    """
+
+    def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device):
+        cams = lightfield.cameras
+        self.device = device
+        self.lock = threading.Lock()
+        coef_u, coef_v = grid.camera_coefficients(cams)
+        self.coef_u = wp.array(coef_u, dtype=wp.vec3d, device=device)
+        self.coef_v = wp.array(coef_v, dtype=wp.vec3d, device=device)
+        self.camera_time = [wp.array(grid.camera_time_slices(cams, f), dtype=wp.int32, device=device)
+                            for f in range(lightfield.num_frames)]
+        self.params = key_kernels.RasterParams()
+        self.params.width, self.params.height = lightfield.width, lightfield.height
+        self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
+        self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
+        # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
+        self.pitch = _next_pow2(int(np.ceil(lightfield.width / grid.lateral_scale)) + 1)
+        self.cell_rows = _next_pow2(int(np.ceil(lightfield.height / grid.lateral_scale)) + 1)
+        rays = lightfield.num_cameras * lightfield.height * lightfield.width
+        self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
+        self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
+        self.order = wp.empty(rays, dtype=wp.int32, device=device)
+        self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
+        self.capacity = 0
+        self.froxel_room = 0
+        self.color_kernel = None
+
+    def table(self, capacity: int) -> None:
+        """Make the hash-table arrays ``capacity`` slots long."""
+        if capacity != self.capacity:
+            self.capacity = capacity
+            self.keys = wp.empty(capacity, dtype=wp.uint64, device=self.device)
+            self.slot_counts = wp.empty(capacity, dtype=wp.int32, device=self.device)
+            self.tally = wp.empty(capacity, dtype=wp.vec2i, device=self.device)
+            self.slot_base = wp.empty(capacity, dtype=wp.int32, device=self.device)
+
+    def froxels(self, num_froxels: int) -> None:
+        """Make the per-froxel scratch arrays hold ``num_froxels`` (the sort needs twice the room)."""
+        if not self.froxel_room or num_froxels > self.froxel_room:
+            self.froxel_room = max(num_froxels, 1024)
+            self.sort_keys = wp.empty(2 * self.froxel_room, dtype=wp.uint64, device=self.device)
+            self.sort_slots = wp.empty(2 * self.froxel_room, dtype=wp.int32, device=self.device)
+            self.local_offsets = wp.zeros(self.froxel_room + 1, dtype=wp.int32, device=self.device)
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [self.ray_slot, self.ray_rank, self.order, self.coef_u, self.coef_v]
+        if self.capacity:
+            arrays += [self.keys, self.slot_counts, self.tally, self.slot_base]
+        if self.froxel_room:
+            arrays += [self.sort_keys, self.sort_slots, self.local_offsets]
+        return sum(a.capacity for a in arrays)
+
+
 @dataclasses.dataclass(frozen=True)
 class DeviceLightField:
     """A light field's colour and depth resident on a Warp device, one flat array pair per frame.
 
     Made by :func:`upload`; lets repeated transforms (and GPU benchmarks) skip the host→device copy.
-    On the CPU device the arrays are zero-copy views of the LightField's numpy arrays.
+    On the CPU device the arrays are zero-copy views of the LightField's numpy arrays. Transforms of it
+    keep their device constants and scratch arrays here (about 12 bytes per ray plus 24 per hash slot)
+    for the next call; :meth:`release` frees them.
     """
 
     lightfield: LightField
     device: wp.context.Device
     depth: tuple[wp.array, ...]  # per frame, (N·H·W,) float32 metres
     color: tuple[wp.array, ...]  # per frame, (N·H·W, 3) source dtype
+    _workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+
+    @functools.cached_property
+    def native_grid(self) -> FroxelGrid:
+        """The native froxel raster of the light field's cameras (the transform's default grid)."""
+        return FroxelGrid.from_cameras(self.lightfield.cameras)
+
+    def workspace(self, grid: FroxelGrid) -> _Workspace:
+        ws = self._workspaces.get(grid)
+        if ws is None:
+            ws = self._workspaces[grid] = _Workspace(self.lightfield, grid, self.device)
+        return ws
+
+    @property
+    def scratch_bytes(self) -> int:
+        """Device bytes held by the cached transform scratch arrays."""
+        return sum(ws.nbytes for ws in self._workspaces.values())
+
+    def release(self) -> None:
+        """Free the cached transform scratch arrays (the next transform allocates them again)."""
+        self._workspaces.clear()
 
 
 def upload(lightfield: LightField, device: str | wp.context.Device | None = None) -> DeviceLightField:
@@ -112,37 +200,30 @@ def froxelize(
     else:
         device = resolve_device(device)
         resident = None
-    grid = grid or FroxelGrid.from_cameras(lightfield.cameras)
-    cams = lightfield.cameras
-    timer = StageTimer(device, time_stages)
-    coef_u_np, coef_v_np = grid.camera_coefficients(cams)
-    coef_u = wp.array(coef_u_np, dtype=wp.vec3d, device=device)
-    coef_v = wp.array(coef_v_np, dtype=wp.vec3d, device=device)
-    params = key_kernels.RasterParams()
-    params.width, params.height = lightfield.width, lightfield.height
-    params.inv_lateral_scale = 1.0 / grid.lateral_scale
-    params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
-
-    invalid = lightfield.invalid_counts()
-    valid_total = lightfield.num_rays - int(invalid.sum())
     rays_per_frame = lightfield.num_cameras * lightfield.height * lightfield.width
     if rays_per_frame >= 2**31:
         raise ValueError(
             f"one frame has {rays_per_frame} rays; at most 2^31 - 1 per frame are supported (use fewer cameras "
             "or a smaller resolution per froxelize call)"
         )
+    invalid = lightfield.invalid_counts()
+    valid_total = lightfield.num_rays - int(invalid.sum())
     if valid_total >= 2**31:
         raise ValueError(f"{valid_total} valid rays exceed 2^31 - 1; froxelize fewer frames at once")
-    color_dtype = warp_color_dtype(lightfield.color.dtype)
-    ray_color = wp.empty((valid_total, 3), dtype=color_dtype, device=device)
-    ray_depth = wp.empty(valid_total, dtype=wp.float32, device=device)
-    ray_camera = wp.empty(valid_total, dtype=wp.int32, device=device)
-    ray_pixel = wp.empty(valid_total, dtype=wp.vec2i, device=device)
+    grid = grid or (resident.native_grid if resident is not None else FroxelGrid.from_cameras(lightfield.cameras))
+    ws = resident.workspace(grid) if resident is not None else _Workspace(lightfield, grid, device)
+    with ws.lock:
+        return _transform(lightfield, grid, ws, resident, invalid, valid_total, hash_capacity=hash_capacity,
+                          max_probes=max_probes, timer=StageTimer(device, time_stages), progress=progress)
 
+
+def _transform(lightfield, grid, ws: _Workspace, resident, invalid, valid_total, *, hash_capacity, max_probes,
+               timer, progress) -> FroxelField:
+    device = ws.device
+    color_dtype = warp_color_dtype(lightfield.color.dtype)
+    ray_arrays = None  # the field's ray arrays, allocated while the first insert runs
+    rays_per_frame = ws.ray_slot.shape[0]
     capacity = _next_pow2(hash_capacity) if hash_capacity else None
-    # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
-    pitch = _next_pow2(int(np.ceil(lightfield.width / grid.lateral_scale)) + 1)
-    cell_rows = _next_pow2(int(np.ceil(lightfield.height / grid.lateral_scale)) + 1)
     frame_parts: list[dict[str, wp.array]] = []
     growths = 0
     ray_base = 0
@@ -153,24 +234,35 @@ def froxelize(
             else:
                 depth = to_device(lightfield.depth[frame].reshape(-1), wp.float32, device)
                 color = to_device(lightfield.color[frame].reshape(-1, 3), color_dtype, device)
-            camera_time = wp.array(grid.camera_time_slices(cams, frame), dtype=wp.int32, device=device)
+        frame_valid = rays_per_frame - int(invalid[frame].sum())
 
-        # 1. keys and hash insert (one fused pass; the table grows and the pass repeats on overflow)
+        # 1. keys, hash insert and slot tally; one read-back (the table grows and the pass repeats on overflow)
         with timer.stage("insert"):
             if capacity is None:
-                capacity = _default_capacity(rays_per_frame - int(invalid[frame].sum()), lightfield.num_cameras)
+                capacity = ws.capacity or _default_capacity(frame_valid, lightfield.num_cameras)
             while True:
-                table = wp.full(capacity, value=np.uint64(0xFFFFFFFFFFFFFFFF), dtype=wp.uint64, device=device)
-                slot_counts = wp.zeros(capacity, dtype=wp.int32, device=device)
-                ray_slot = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
-                ray_rank = wp.empty(rays_per_frame, dtype=wp.int32, device=device)
-                diagnostics = wp.array(np.array([0, 0, np.iinfo(np.int64).max, 0], dtype=np.int64), device=device)
+                ws.table(capacity)
+                wp.launch(hash_kernels.clear_table, dim=capacity, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
+                          device=device)
                 wp.launch(hash_kernels.insert_rays, dim=rays_per_frame,
-                          inputs=[depth, params, coef_u, coef_v, camera_time, table, wp.uint64(pitch),
-                                  wp.uint64(max(0, (capacity // (8 * pitch * cell_rows)).bit_length() - 1)),
+                          inputs=[depth, ws.params, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
+                                  wp.uint64(ws.pitch),
+                                  wp.uint64(max(0, (capacity // (8 * ws.pitch * ws.cell_rows)).bit_length() - 1)),
                                   wp.uint64(capacity - 1), int(min(max_probes, capacity))],
-                          outputs=[slot_counts, ray_slot, ray_rank, diagnostics], device=device)
-                n_invalid, n_range, first_bad, n_failed = (int(x) for x in diagnostics.numpy())
+                          outputs=[ws.slot_counts, ws.ray_slot, ws.ray_rank, ws.diagnostics], device=device)
+                wp.launch(hash_kernels.tally_slots, dim=capacity, inputs=[ws.keys, ws.slot_counts],
+                          outputs=[ws.tally], device=device)
+                wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
+                wp.launch(hash_kernels.collect_totals, dim=1, inputs=[ws.tally], outputs=[ws.diagnostics],
+                          device=device)
+                if ray_arrays is None:
+                    ray_arrays = (wp.empty((valid_total, 3), dtype=color_dtype, device=device),
+                                  wp.empty(valid_total, dtype=wp.float32, device=device),
+                                  wp.empty(valid_total, dtype=wp.int32, device=device),
+                                  wp.empty(valid_total, dtype=wp.vec2i, device=device))
+                    ray_color, ray_depth, ray_camera, ray_pixel = ray_arrays
+                n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted = (
+                    int(x) for x in ws.diagnostics.numpy())
                 if n_range:
                     _raise_key_range(lightfield, grid, frame, first_bad, n_range)
                 if n_failed == 0:
@@ -181,48 +273,35 @@ def froxelize(
                 growths += 1
         if n_invalid != int(invalid[frame].sum()):
             raise AssertionError(f"frame {frame}: kernel counted {n_invalid} invalid rays, host {invalid[frame].sum()}")
-        valid = rays_per_frame - n_invalid
+        if n_inserted != frame_valid:
+            raise AssertionError(f"frame {frame}: {n_inserted} rays in the hash table, {frame_valid} valid rays")
 
         # 2. compact + canonical order
         with timer.stage("compact"):
-            occupied = wp.empty(capacity, dtype=wp.int32, device=device)
-            wp.launch(hash_kernels.mark_occupied, dim=capacity, inputs=[table], outputs=[occupied], device=device)
-            wp.utils.array_scan(occupied, occupied, inclusive=True)
-            num_froxels = int(occupied[capacity - 1 : capacity].numpy()[0])
-            unique_keys = wp.empty(2 * max(1, num_froxels), dtype=wp.uint64, device=device)
-            unique_slots = wp.empty(2 * max(1, num_froxels), dtype=wp.int32, device=device)
-            wp.launch(hash_kernels.compact_slots, dim=capacity, inputs=[table, occupied],
-                      outputs=[unique_keys, unique_slots], device=device)
-            wp.utils.radix_sort_pairs(unique_keys, unique_slots, num_froxels, 0, 63)
+            ws.froxels(num_froxels)
+            wp.launch(hash_kernels.compact_slots, dim=capacity, inputs=[ws.keys, ws.tally],
+                      outputs=[ws.sort_keys, ws.sort_slots], device=device)
+            wp.utils.radix_sort_pairs(ws.sort_keys, ws.sort_slots, num_froxels, 0, 63)
+            sorted_slots = ws.sort_slots[:num_froxels]
 
-        # 3. CSR offsets and canonical ray order
+        # 3. CSR offsets and the scatter of ray ids
         with timer.stage("csr"):
-            slot_to_froxel = wp.empty(capacity, dtype=wp.int32, device=device)
             counts = wp.empty(num_froxels, dtype=wp.int32, device=device)
-            wp.launch(csr_kernels.map_slots_to_froxels, dim=num_froxels, inputs=[unique_slots, slot_counts],
-                      outputs=[slot_to_froxel, counts], device=device)
-            local_offsets = wp.zeros(num_froxels + 1, dtype=wp.int32, device=device)
+            offsets = wp.empty(num_froxels + 1, dtype=wp.int32, device=device)
+            wp.launch(csr_kernels.froxel_counts, dim=num_froxels, inputs=[sorted_slots, ws.slot_counts],
+                      outputs=[counts], device=device)
+            local_offsets = ws.local_offsets[: num_froxels + 1]
             if num_froxels:
                 wp.utils.array_scan(counts, local_offsets[1:], inclusive=True)
-            order = wp.empty(max(1, valid), dtype=wp.int32, device=device)
-            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame,
-                      inputs=[ray_slot, ray_rank, slot_to_froxel, local_offsets], outputs=[order], device=device)
-            wp.launch(csr_kernels.sort_segments, dim=num_froxels, inputs=[local_offsets], outputs=[order],
-                      device=device)
+            wp.launch(csr_kernels.place_segments, dim=num_froxels + 1, inputs=[sorted_slots, local_offsets, ray_base],
+                      outputs=[ws.slot_base, offsets], device=device)
+            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame, inputs=[ws.ray_slot, ws.ray_rank, ws.slot_base],
+                      outputs=[ws.order], device=device)
 
-        # 4. gather rays into CSR order
-        with timer.stage("gather"):
-            wp.launch(csr_kernels.gather_rays, dim=valid,
-                      inputs=[order, color, depth, lightfield.width, lightfield.height, ray_base],
-                      outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
-            offsets = wp.empty(num_froxels + 1, dtype=wp.int32, device=device)
-            wp.launch(csr_kernels.shift_offsets, dim=num_froxels + 1, inputs=[local_offsets, ray_base],
-                      outputs=[offsets], device=device)
-
-        # 5. statistics
-        with timer.stage("stats"):
+        # 4. per froxel: canonical ray order, rays into CSR order, statistics
+        with timer.stage("finalize"):
             part = {
-                "keys": unique_keys[:num_froxels],
+                "keys": wp.clone(ws.sort_keys[:num_froxels]),
                 "counts": counts,
                 "offsets": offsets,
                 "camera_counts": wp.empty(num_froxels, dtype=wp.int32, device=device),
@@ -231,13 +310,13 @@ def froxelize(
                 "centroid_ref": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
                 "depth_range": wp.empty(num_froxels, dtype=wp.vec2f, device=device),
             }
-            wp.launch(stats_kernels.froxel_statistics, dim=num_froxels,
-                      inputs=[offsets, ray_color, wp.float64(lightfield.color_scale), ray_depth, ray_camera, ray_pixel,
-                              coef_u, coef_v],
-                      outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
-                               part["depth_range"]], device=device)
+            wp.launch(stats_kernels.gather_and_summarize, dim=num_froxels,
+                      inputs=[local_offsets, ws.order, color, depth, lightfield.width, lightfield.height, ray_base,
+                              wp.float64(lightfield.color_scale), ws.coef_u, ws.coef_v],
+                      outputs=[ray_color, ray_depth, ray_camera, ray_pixel, part["camera_counts"], part["mean_color"],
+                               part["spread"], part["centroid_ref"], part["depth_range"]], device=device)
         frame_parts.append(part)
-        ray_base += valid
+        ray_base += frame_valid
         if progress is not None:
             progress(frame + 1, lightfield.num_frames)
 
@@ -245,7 +324,7 @@ def froxelize(
         froxel_arrays = _concat_frames(frame_parts, device)
     field = FroxelField(
         grid=grid,
-        cameras=cams,
+        cameras=lightfield.cameras,
         num_frames=lightfield.num_frames,
         frame_rate=lightfield.frame_rate,
         color_scale=float(lightfield.color_scale),
@@ -260,7 +339,7 @@ def froxelize(
     )
     with timer.stage("check"):
         field.check_invariants(full=False)
-    if time_stages:
+    if timer.enabled:
         field.info["timings"] = dict(timer.seconds)
     return field
 

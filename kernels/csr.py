@@ -1,11 +1,11 @@
 """Compressed ray lists (CSR): dense froxel ids, offsets, and the rays of each froxel in canonical order.
 
-Rays are first scattered into their froxel's segment at the rank the hash insert's atomic count gave
-them (order depends on thread timing on CUDA), then each segment is sorted by ray index, so the CSR lists are identical run to run
-and device to device. Within a froxel, rays are ordered by (camera, v, u).
+After the hash insert every ray knows its slot and its arrival rank within the slot (timing-dependent
+on CUDA). The froxels' counts are scanned to offsets in key order, each slot learns where its froxel's
+segment starts, rays are scattered to ``segment start + rank``, and :func:`sort_segment` then orders
+each segment by ray index, so the CSR lists are identical run to run and device to device. Within a
+froxel, rays are ordered by (camera, v, u).
 """
-
-from typing import Any
 
 import warp as wp
 
@@ -13,79 +13,73 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def map_slots_to_froxels(
+def froxel_counts(
     sorted_slots: wp.array(dtype=wp.int32),
     slot_counts: wp.array(dtype=wp.int32),
-    slot_to_froxel: wp.array(dtype=wp.int32),
     counts: wp.array(dtype=wp.int32),
 ):
+    """``counts[f]`` = rays of froxel ``f`` (froxels in key order, ``sorted_slots[f]`` its hash slot)."""
     f = wp.tid()
-    s = sorted_slots[f]
-    slot_to_froxel[s] = f
-    counts[f] = slot_counts[s]
+    counts[f] = slot_counts[sorted_slots[f]]
+
+
+@wp.kernel
+def place_segments(
+    sorted_slots: wp.array(dtype=wp.int32),
+    local_offsets: wp.array(dtype=wp.int32),
+    base: wp.int32,
+    slot_base: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+):
+    """``offsets[f]`` = ``base`` + this frame's offset (one thread per entry, ``num_froxels + 1``), and
+    ``slot_base[slot]`` = the frame-local start of the slot's segment (the scatter's target)."""
+    f = wp.tid()
+    local = local_offsets[f]
+    offsets[f] = base + local
+    if f < sorted_slots.shape[0]:
+        slot_base[sorted_slots[f]] = local
 
 
 @wp.kernel
 def scatter_rays(
     ray_slot: wp.array(dtype=wp.int32),
     ray_rank: wp.array(dtype=wp.int32),
-    slot_to_froxel: wp.array(dtype=wp.int32),
-    offsets: wp.array(dtype=wp.int32),
+    slot_base: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
-    """``order[p]`` = ray index of CSR position ``p`` (in arrival order within a froxel; sorted next)."""
+    """``order[p]`` = frame ray index at frame-local CSR position ``p`` (arrival order within a froxel)."""
     r = wp.tid()
     s = ray_slot[r]
-    if s < 0:
-        return
-    order[offsets[slot_to_froxel[s]] + ray_rank[r]] = r
+    if s >= 0:
+        order[slot_base[s] + ray_rank[r]] = r
 
 
-@wp.kernel
-def sort_segments(offsets: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32)):
-    """Insertion-sort each froxel's ray indices (linear for already-sorted CPU output)."""
-    f = wp.tid()
-    begin = offsets[f]
-    end = offsets[f + 1]
-    for a in range(begin + 1, end):
-        value = order[a]
-        b = a - 1
-        while b >= begin and order[b] > value:
-            order[b + 1] = order[b]
-            b -= 1
-        order[b + 1] = value
-
-
-@wp.kernel
-def gather_rays(
-    order: wp.array(dtype=wp.int32),
-    color: wp.array2d(dtype=Any),
-    depth: wp.array(dtype=wp.float32),
-    width: wp.int32,
-    height: wp.int32,
-    base: wp.int32,
-    ray_color: wp.array2d(dtype=Any),
-    ray_depth: wp.array(dtype=wp.float32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-):
-    """Copy each ray's colour (source dtype), planar depth, camera and pixel into CSR position ``base + p``."""
-    p = wp.tid()
-    r = order[p]
-    q = base + p
-    pix = width * height
-    c = r / pix
-    rem = r - c * pix
-    v = rem / width
-    ray_color[q, 0] = color[r, 0]
-    ray_color[q, 1] = color[r, 1]
-    ray_color[q, 2] = color[r, 2]
-    ray_depth[q] = depth[r]
-    ray_camera[q] = c
-    ray_pixel[q] = wp.vec2i(rem - v * width, v)
-
-
-@wp.kernel
-def shift_offsets(src: wp.array(dtype=wp.int32), shift: wp.int32, dst: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    dst[i] = src[i] + shift
+@wp.func
+def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32):
+    """Sort ``order[begin:end]`` ascending in place: Shell sort (Ciura's gaps); the last pass (gap 1) is an
+    insertion sort, so a short or already-sorted segment (the CPU backend's output) costs one pass."""
+    n = end - begin
+    for g in range(8):
+        gap = wp.int32(1)
+        if g == 0:
+            gap = 701
+        elif g == 1:
+            gap = 301
+        elif g == 2:
+            gap = 132
+        elif g == 3:
+            gap = 57
+        elif g == 4:
+            gap = 23
+        elif g == 5:
+            gap = 10
+        elif g == 6:
+            gap = 4
+        if gap < n:
+            for a in range(begin + gap, end):
+                value = order[a]
+                b = a - gap
+                while b >= begin and order[b] > value:
+                    order[b + gap] = order[b]
+                    b -= gap
+                order[b + gap] = value

@@ -66,7 +66,8 @@ def insert_rays(
     ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted) and ``ray_rank[r]`` = its arrival rank
     within the slot (the CSR scatter position; timing-dependent on CUDA). ``diagnostics``: [0] invalid
     rays (NaN / <= 0 depth), [1] rays outside the key's range, [2] the smallest such ray index, [3] rays
-    that found no slot within ``max_probes`` (the host grows the table and inserts again).
+    that found no slot within ``max_probes`` (the host grows the table and inserts again); [4] and [5]
+    are filled by :func:`collect_totals`.
     """
     r = wp.tid()
     key = ray_key(r, depth, params, coef_u, coef_v, camera_time)
@@ -97,21 +98,52 @@ def insert_rays(
 
 
 @wp.kernel
-def mark_occupied(table: wp.array(dtype=wp.uint64), occupied: wp.array(dtype=wp.int32)):
+def clear_table(
+    table: wp.array(dtype=wp.uint64),
+    slot_counts: wp.array(dtype=wp.int32),
+    diagnostics: wp.array(dtype=wp.int64),
+):
+    """Empty every slot and zero its ray count; thread 0 also resets ``diagnostics`` (see :func:`insert_rays`)."""
     s = wp.tid()
-    occupied[s] = wp.where(table[s] != EMPTY_KEY, 1, 0)
+    table[s] = EMPTY_KEY
+    slot_counts[s] = 0
+    if s == 0:
+        for d in range(diagnostics.shape[0]):
+            diagnostics[d] = wp.int64(0)
+        diagnostics[2] = wp.int64(9223372036854775807)
+
+
+@wp.kernel
+def tally_slots(
+    table: wp.array(dtype=wp.uint64),
+    slot_counts: wp.array(dtype=wp.int32),
+    tally: wp.array(dtype=wp.vec2i),
+):
+    """``tally[s]`` = (slot occupied, rays in the slot); its inclusive scan gives each occupied slot's dense
+    position and, in the last element, (froxels, inserted rays)."""
+    s = wp.tid()
+    tally[s] = wp.vec2i(wp.where(table[s] != EMPTY_KEY, 1, 0), slot_counts[s])
+
+
+@wp.kernel
+def collect_totals(tally: wp.array(dtype=wp.vec2i), diagnostics: wp.array(dtype=wp.int64)):
+    """Copy the scanned tally's totals to ``diagnostics`` [4] froxels and [5] inserted rays (one read-back)."""
+    last = tally[tally.shape[0] - 1]
+    diagnostics[4] = wp.int64(last[0])
+    diagnostics[5] = wp.int64(last[1])
 
 
 @wp.kernel
 def compact_slots(
     table: wp.array(dtype=wp.uint64),
-    position: wp.array(dtype=wp.int32),
+    scanned_tally: wp.array(dtype=wp.vec2i),
     unique_keys: wp.array(dtype=wp.uint64),
     unique_slots: wp.array(dtype=wp.int32),
 ):
-    """Gather occupied slots into dense arrays; ``position`` is the inclusive scan of occupancy."""
+    """Gather occupied slots into dense arrays (position = inclusive scan of the occupancy, minus one)."""
     s = wp.tid()
-    if table[s] != EMPTY_KEY:
-        p = position[s] - 1
-        unique_keys[p] = table[s]
+    key = table[s]
+    if key != EMPTY_KEY:
+        p = scanned_tally[s][0] - 1
+        unique_keys[p] = key
         unique_slots[p] = s

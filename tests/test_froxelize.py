@@ -288,9 +288,31 @@ def test_uploaded_light_field_gives_the_same_field(device):
     lf = random_lightfield(10, frames=2)
     direct = froxelize(lf, device=device)
     resident = froxelize(upload(lf, device), time_stages=True)
-    assert set(resident.info["timings"]) >= {"insert", "compact", "csr", "gather", "stats"}
+    assert set(resident.info["timings"]) >= {"insert", "compact", "csr", "finalize"}
     for name in INT_ARRAYS + FLOAT_ARRAYS:
         np.testing.assert_array_equal(direct.numpy(name), resident.numpy(name), err_msg=name)
+
+
+@each_device
+def test_cached_scratch_arrays_do_not_leak_between_transforms(device):
+    """Transforms of one uploaded light field reuse scratch arrays: across grids, a grown table, a
+    smaller froxel count after a larger one, and after release() each result equals a fresh transform."""
+    from froxwarp.froxelize import upload
+
+    lf = random_lightfield(11, frames=2)
+    resident = upload(lf, device)
+    grids = [FroxelGrid.from_cameras(lf.cameras, lateral_scale=s) for s in (0.5, 2.0, 1.0, 0.5)]
+    froxelize(resident, hash_capacity=2, max_probes=4)  # leaves a small, grown table behind
+    assert resident.scratch_bytes > 0
+    for grid in grids:
+        cached = froxelize(resident, grid)
+        fresh = froxelize(lf, grid, device=device)
+        assert cached.num_froxels == fresh.num_froxels
+        for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
+            np.testing.assert_array_equal(cached.numpy(name), fresh.numpy(name), err_msg=f"{grid.lateral_scale}: {name}")
+    resident.release()
+    assert resident.scratch_bytes == 0
+    np.testing.assert_array_equal(froxelize(resident).numpy("keys"), froxelize(lf, device=device).numpy("keys"))
 
 
 @pytest.fixture(scope="module")
