@@ -68,6 +68,7 @@ import warp as wp
 
 from .field import FroxelField
 from .kernels import classify as _k
+from .kernels import tally as _tally_k
 
 __all__ = [
     "CLASS_NAMES",
@@ -216,10 +217,43 @@ def _thresholds(tau_sigma: float, tau_z: float, fraction: float) -> _k.Threshold
     return _struct(_k.Thresholds, tau_sigma=float(tau_sigma), tau_z=float(tau_z), max_outlier_fraction=float(fraction))
 
 
-def _classes_per(cls_np: np.ndarray, weights: np.ndarray | None = None) -> dict[str, int]:
-    """Froxels (or, with per-froxel ``weights``, e.g. ray counts, their sum) per class name."""
-    per = np.bincount(cls_np, weights=weights, minlength=len(FroxelClass))
-    return {CLASS_NAMES[c]: int(per[c]) for c in FroxelClass}
+#: Froxels with at least this many rays judge whether the std threshold sits below the noise floor.
+_WELL_OBSERVED_RAYS = 8
+#: Tally threads: enough to fill a GPU, few enough that the per-thread atomics are negligible.
+_TALLY_THREADS = 16384
+
+
+def class_tally(
+    classes: wp.array,
+    counts: wp.array,
+    *,
+    counts_after: wp.array | None = None,
+    sigma: wp.array | None = None,
+    z_max_rays: int = 0,
+    std_threshold: float = 0.0,
+) -> np.ndarray:
+    """Per-class froxel and ray totals and the threshold-reachability counts, reduced on the device.
+
+    Returns int64 ``(kernels.tally.TALLY_SIZE,)`` in the layout of :mod:`froxwarp.kernels.tally`.
+    """
+    nf = int(counts.shape[0])
+    dev = classes.device
+    out = wp.zeros(_tally_k.TALLY_SIZE, dtype=wp.int64, device=dev)
+    empty_i = wp.empty(0, dtype=wp.int32, device=dev)
+    if nf:
+        threads = min(nf, _TALLY_THREADS)
+        no_sigma = wp.empty(0, dtype=wp.float32, device=dev)
+        wp.launch(_tally_k.class_tally, dim=threads,
+                  inputs=[classes, counts, counts_after if counts_after is not None else empty_i,
+                          sigma if sigma is not None else no_sigma, nf, threads, int(z_max_rays),
+                          _WELL_OBSERVED_RAYS, float(std_threshold)],
+                  outputs=[out], device=dev)
+    return out.numpy()
+
+
+def _per_class(tally: np.ndarray, start: int) -> dict[str, int]:
+    """Four tally entries from ``start`` as {class name: value}."""
+    return {CLASS_NAMES[c]: int(tally[start + c]) for c in FroxelClass}
 
 
 def _camera_coefficients(field: FroxelField) -> tuple[wp.array, wp.array]:
@@ -399,47 +433,47 @@ def classify(
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
 
-    cls_np = out.classes.numpy()
-    counts_np = field.numpy("counts").astype(np.int64)
+    z_max_rays = unreachable_z_max_rays(z_threshold) if method == "paper" else 0
+    tally = class_tally(out.classes, field.counts, sigma=out.sigma, z_max_rays=z_max_rays, std_threshold=std_threshold)
     if method == "paper":
-        warnings.extend(_z_reachability_warnings(cls_np, counts_np, z_threshold))
+        warnings.extend(_z_reachability_warnings(tally, z_max_rays, z_threshold))
     if method in ("paper", "robust"):
-        warnings.extend(_noise_floor_warnings(out.sigma.numpy(), counts_np, std_threshold))
+        warnings.extend(_noise_floor_warnings(tally, out.sigma, field.counts, std_threshold))
     result = Classification(
         method=method, classes=out.classes, ray_outlier=out.ray_outlier, sigma=out.sigma,
         outlier_counts=out.outlier_counts, std_threshold=float(std_threshold), z_threshold=float(z_threshold),
         max_outlier_fraction=float(max_outlier_fraction), noise_sigma=float(used_noise), params=params,
-        counts=_classes_per(cls_np), ray_counts=_classes_per(cls_np, counts_np), warnings=warnings, seconds=seconds,
+        counts=_per_class(tally, _tally_k.FROXELS), ray_counts=_per_class(tally, _tally_k.RAYS), warnings=warnings,
+        seconds=seconds,
     )
     if assign:
         field.classes = out.classes
     return result
 
 
-def _noise_floor_warnings(sigma_np: np.ndarray, counts_np: np.ndarray, std_threshold: float) -> list[str]:
-    """Warn when the std threshold sits below the typical spread of well-observed froxels (sensor noise)."""
-    sel = counts_np >= 8
-    if sel.sum() < 100:
+def _noise_floor_warnings(tally: np.ndarray, sigma: wp.array, counts: wp.array, std_threshold: float) -> list[str]:
+    """Warn when the std threshold sits below the typical (median) spread of well-observed froxels (sensor
+    noise). The device tally decides; the median itself is computed on the host only for the message."""
+    n_sel = int(tally[_tally_k.WELL_OBSERVED])
+    if n_sel < 100 or 2 * int(tally[_tally_k.ABOVE_STD]) < n_sel:  # fewer than half above: median <= threshold
         return []
-    typical = float(np.median(sigma_np[sel]))
+    sigma_np = sigma.numpy()
+    typical = float(np.median(sigma_np[counts.numpy() >= _WELL_OBSERVED_RAYS]))
     if typical <= std_threshold:
         return []
     return [
-        f"std threshold {std_threshold:g} is below the median spread of the froxels with >= 8 rays "
-        f"(sigma = {typical:.2f} on the 8-bit scale): most of them fail the lambertian test, which suggests "
+        f"std threshold {std_threshold:g} is below the median spread of the froxels with >= {_WELL_OBSERVED_RAYS} "
+        f"rays (sigma = {typical:.2f} on the 8-bit scale): most of them fail the lambertian test, which suggests "
         "sensor noise; method='aware' accounts for it"
     ]
 
 
-def _z_reachability_warnings(cls_np: np.ndarray, counts_np: np.ndarray, z_threshold: float) -> list[str]:
-    n_max = unreachable_z_max_rays(z_threshold)
+def _z_reachability_warnings(tally: np.ndarray, n_max: int, z_threshold: float) -> list[str]:
     if n_max < 2:
         return []
-    tested = cls_np >= FroxelClass.OUTLIER  # froxels that failed the std test and reached the z test
-    affected = tested & (counts_np <= n_max)
-    n_tested = int(tested.sum())
-    n_aff = int(affected.sum())
-    all_small = int(((counts_np >= 2) & (counts_np <= n_max)).sum())
+    n_tested = int(tally[_tally_k.TESTED])
+    n_aff = int(tally[_tally_k.UNREACHABLE])
+    all_small = int(tally[_tally_k.SMALL])
     return [
         f"z threshold {z_threshold:g} unreachable for froxels with n <= {n_max} rays (max z = (n-1)/sqrt(n) = "
         f"{max_z_score(n_max):.3f} at n = {n_max}): {n_aff} of the {n_tested} froxels that failed the std test "

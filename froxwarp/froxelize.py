@@ -8,9 +8,9 @@ Stages per frame (frames are independent: their time slices differ, so their fro
                  overflow; Σ rays in the table = valid rays) and sizes what follows.
 2. ``compact``   gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
 3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
-4. ``finalize``  per froxel (fused): sort its ray ids, copy the rays' colour / depth / camera / pixel into
-                 CSR order, and compute count, distinct cameras, mean colour, two-pass spread, centroid
-                 and depth range.
+4. ``gather``    sort each froxel's ray ids (canonical order), copy the rays' colour / depth / camera /
+                 pixel into CSR order.
+5. ``stats``     per froxel: count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
 
 The invariants (every valid ray in exactly one froxel, Σ counts = valid rays, canonical key order) are
 checked on every transform. A transform of an :func:`upload`-ed light field keeps its device constants
@@ -298,8 +298,16 @@ def _transform(lightfield, grid, ws: _Workspace, resident, invalid, valid_total,
             wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame, inputs=[ws.ray_slot, ws.ray_rank, ws.slot_base],
                       outputs=[ws.order], device=device)
 
-        # 4. per froxel: canonical ray order, rays into CSR order, statistics
-        with timer.stage("finalize"):
+        # 4. canonical ray order within each froxel, rays into CSR order
+        with timer.stage("gather"):
+            wp.launch(csr_kernels.sort_segments, dim=num_froxels, inputs=[local_offsets], outputs=[ws.order],
+                      device=device)
+            wp.launch(csr_kernels.gather_rays, dim=frame_valid,
+                      inputs=[ws.order, color, depth, lightfield.width, lightfield.height, ray_base],
+                      outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
+
+        # 5. statistics
+        with timer.stage("stats"):
             part = {
                 "keys": wp.clone(ws.sort_keys[:num_froxels]),
                 "counts": counts,
@@ -310,11 +318,11 @@ def _transform(lightfield, grid, ws: _Workspace, resident, invalid, valid_total,
                 "centroid_ref": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
                 "depth_range": wp.empty(num_froxels, dtype=wp.vec2f, device=device),
             }
-            wp.launch(stats_kernels.gather_and_summarize, dim=num_froxels,
-                      inputs=[local_offsets, ws.order, color, depth, lightfield.width, lightfield.height, ray_base,
-                              wp.float64(lightfield.color_scale), ws.coef_u, ws.coef_v],
-                      outputs=[ray_color, ray_depth, ray_camera, ray_pixel, part["camera_counts"], part["mean_color"],
-                               part["spread"], part["centroid_ref"], part["depth_range"]], device=device)
+            wp.launch(stats_kernels.froxel_statistics, dim=num_froxels,
+                      inputs=[offsets, ray_color, wp.float64(lightfield.color_scale), ray_depth, ray_camera, ray_pixel,
+                              ws.coef_u, ws.coef_v],
+                      outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
+                               part["depth_range"]], device=device)
         frame_parts.append(part)
         ray_base += frame_valid
         if progress is not None:

@@ -28,10 +28,10 @@ import dataclasses
 import time
 from typing import Any
 
-import numpy as np
 import warp as wp
 
-from .classify import Classification, _classes_per, _per_ray, classify
+from .classify import Classification, _per_class, _per_ray, class_tally, classify
+from .kernels import tally as _tally_k
 from .field import FroxelField
 from .kernels import reduce as _k
 
@@ -123,6 +123,14 @@ def reduce(
     return reduced
 
 
+def _count_negative(values: wp.array) -> int:
+    out = wp.zeros(1, dtype=wp.int64, device=values.device)
+    if values.shape[0]:
+        threads = min(values.shape[0], 16384)
+        wp.launch(_tally_k.count_negative, dim=threads, inputs=[values, threads], outputs=[out], device=values.device)
+    return int(out.numpy()[0])
+
+
 def reduction_report(
     full: FroxelField, reduced: FroxelField, *, classification: Classification | None = None, seconds: float = 0.0
 ) -> dict[str, Any]:
@@ -137,15 +145,14 @@ def reduction_report(
         "kept_fraction": after / max(1, before),
         "captured_rays": full.input_rays,
         "kept_fraction_of_capture": after / max(1, full.input_rays),
-        "synthetic_rays": int(np.count_nonzero(reduced.numpy("ray_camera") < 0)),
+        "synthetic_rays": _count_negative(reduced.ray_camera),
         "bytes_before": full.nbytes,
         "bytes_after": reduced.nbytes,
         "seconds": seconds,
     }
     if classification is not None:
-        cls_np = classification.numpy()
-        b = _classes_per(cls_np, full.numpy("counts").astype(np.int64))
-        a = _classes_per(cls_np, reduced.numpy("counts").astype(np.int64))
+        tally = class_tally(classification.classes, full.counts, counts_after=reduced.counts)
+        b, a = _per_class(tally, _tally_k.RAYS), _per_class(tally, _tally_k.RAYS_AFTER)
         report["classification"] = classification.method
         report["rays_by_class"] = {name: {"before": b[name], "after": a[name]} for name in b}
     return report

@@ -2,10 +2,14 @@
 
 After the hash insert every ray knows its slot and its arrival rank within the slot (timing-dependent
 on CUDA). The froxels' counts are scanned to offsets in key order, each slot learns where its froxel's
-segment starts, rays are scattered to ``segment start + rank``, and :func:`sort_segment` then orders
-each segment by ray index, so the CSR lists are identical run to run and device to device. Within a
-froxel, rays are ordered by (camera, v, u).
+segment starts, rays are scattered to ``segment start + rank``, :func:`sort_segments` then orders each
+segment by ray index, so the CSR lists are identical run to run and device to device (within a froxel,
+rays are ordered by (camera, v, u)), and :func:`gather_rays` copies the rays' data into that order
+(one thread per ray: coalesced writes; a thread per froxel writing its segment measured 2.5× slower on
+an H200).
 """
+
+from typing import Any
 
 import warp as wp
 
@@ -83,3 +87,40 @@ def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32
                     order[b + gap] = order[b]
                     b -= gap
                 order[b + gap] = value
+
+
+@wp.kernel
+def sort_segments(local_offsets: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32)):
+    """Sort each froxel's ray indices (one thread per froxel)."""
+    f = wp.tid()
+    sort_segment(order, local_offsets[f], local_offsets[f + 1])
+
+
+@wp.kernel
+def gather_rays(
+    order: wp.array(dtype=wp.int32),
+    color: wp.array2d(dtype=Any),
+    depth: wp.array(dtype=wp.float32),
+    width: wp.int32,
+    height: wp.int32,
+    base: wp.int32,
+    ray_color: wp.array2d(dtype=Any),
+    ray_depth: wp.array(dtype=wp.float32),
+    ray_camera: wp.array(dtype=wp.int32),
+    ray_pixel: wp.array(dtype=wp.vec2i),
+):
+    """Copy each ray's colour (source dtype), planar depth, camera and pixel into field position
+    ``base + p`` (``order[p]`` = frame ray index ``(camera · H + v) · W + u``)."""
+    p = wp.tid()
+    r = order[p]
+    q = base + p
+    pix = width * height
+    c = r / pix
+    rem = r - c * pix
+    v = rem / width
+    ray_color[q, 0] = color[r, 0]
+    ray_color[q, 1] = color[r, 1]
+    ray_color[q, 2] = color[r, 2]
+    ray_depth[q] = depth[r]
+    ray_camera[q] = c
+    ray_pixel[q] = wp.vec2i(rem - v * width, v)

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import warp as wp
 from devices import DEVICES, each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield, small_cameras
 
@@ -363,3 +364,28 @@ def test_cpu_and_cuda_agree(method):
     np.testing.assert_array_equal(a.ray_outlier.numpy(), b.ray_outlier.numpy())
     np.testing.assert_allclose(a.sigma.numpy(), b.sigma.numpy(), rtol=1e-5, atol=1e-5)
     assert set(CLASS_NAMES) == set(a.counts)
+
+
+@each_device
+@pytest.mark.parametrize("num_froxels", [1, 37, 50_000])
+def test_class_tally_matches_numpy(device, num_froxels):
+    """The device tally behind Classification.counts / ray_counts, the reduction report and the threshold
+    warnings equals numpy's bincount and masks (every counter, fewer and more froxels than threads)."""
+    from froxwarp.classify import class_tally
+    from froxwarp.kernels import tally as t
+
+    rng = np.random.default_rng(num_froxels)
+    cls = rng.integers(0, 4, num_froxels).astype(np.int32)
+    n = rng.integers(1, 30, num_froxels).astype(np.int32)
+    after = np.minimum(n, rng.integers(1, 4, num_froxels)).astype(np.int32)
+    sigma = (rng.random(num_froxels) * 5).astype(np.float32)
+    got = class_tally(*(wp.array(a, device=device) for a in (cls, n)), counts_after=wp.array(after, device=device),
+                      sigma=wp.array(sigma, device=device), z_max_rays=6, std_threshold=2.0)
+    small = (n >= 2) & (n <= 6)
+    well = n >= 8
+    expect = np.concatenate([np.bincount(cls, minlength=4), np.bincount(cls, weights=n, minlength=4),
+                             np.bincount(cls, weights=after, minlength=4),
+                             [(cls >= 2).sum(), ((cls >= 2) & small).sum(), small.sum(), well.sum(),
+                              (well & (sigma > 2.0)).sum()]]).astype(np.int64)
+    assert got.shape == (t.TALLY_SIZE,)
+    np.testing.assert_array_equal(got, expect)

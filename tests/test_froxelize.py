@@ -288,7 +288,7 @@ def test_uploaded_light_field_gives_the_same_field(device):
     lf = random_lightfield(10, frames=2)
     direct = froxelize(lf, device=device)
     resident = froxelize(upload(lf, device), time_stages=True)
-    assert set(resident.info["timings"]) >= {"insert", "compact", "csr", "finalize"}
+    assert set(resident.info["timings"]) >= {"insert", "compact", "csr", "gather", "stats"}
     for name in INT_ARRAYS + FLOAT_ARRAYS:
         np.testing.assert_array_equal(direct.numpy(name), resident.numpy(name), err_msg=name)
 
