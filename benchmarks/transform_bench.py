@@ -56,25 +56,11 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     resident = upload(lf, device)
     wp.synchronize_device(device)
     upload_s = time.perf_counter() - t0
-    field = fw.froxelize(resident)  # warm-up: compiles / loads kernels, touches memory
-    del field
-    totals = []
-    for _ in range(repeats):
-        if device.is_cuda:
-            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
-            wp.record_event(start)
-            field = fw.froxelize(resident)
-            wp.record_event(end)
-            wp.synchronize_event(end)
-            totals.append(wp.get_event_elapsed_time(start, end) / 1000.0)
-        else:
-            t0 = time.perf_counter()
-            field = fw.froxelize(resident)
-            totals.append(time.perf_counter() - t0)
-        del field
+    totals = _time_transforms(resident, repeats)
     if device.is_cuda:
         activity = _profile_activities(fw.froxelize, resident)
         host = _profile_host(fw.froxelize, resident)
+        ablations = _ablations(resident, repeats)
     staged = fw.froxelize(resident, time_stages=True)
     staged.check_invariants()
     peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -89,10 +75,56 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     if device.is_cuda:
         out["activities_ms"] = activity
         out["host_profile_ms"] = host
+        out["ablations_ms"] = ablations
         out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
     else:
         out["peak_rss_bytes"] = int(peak_rss)
         out["rss_before_transform_bytes"] = int(rss_before)
+    return out
+
+
+def _time_transforms(resident, repeats: int, **options) -> list[float]:
+    """Seconds per transform after a warm-up (compiles / loads kernels, touches memory): CUDA events on
+    a GPU, wall time on the CPU."""
+    import warp as wp
+
+    import froxwarp as fw
+
+    fw.froxelize(resident, **options)  # warm-up
+    totals = []
+    for _ in range(repeats):
+        if resident.device.is_cuda:
+            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
+            wp.record_event(start)
+            field = fw.froxelize(resident, **options)
+            wp.record_event(end)
+            wp.synchronize_event(end)
+            totals.append(wp.get_event_elapsed_time(start, end) / 1000.0)
+        else:
+            t0 = time.perf_counter()
+            field = fw.froxelize(resident, **options)
+            totals.append(time.perf_counter() - t0)
+        del field
+    return totals
+
+
+def _ablations(resident, repeats: int) -> dict[str, float]:
+    """Median ms of the transform with one design choice changed: threads in camera-major ray order
+    (instead of rows interleaved across cameras), and hash tables of 1/2 and 1/4 the default slots."""
+    import importlib
+
+    transform = importlib.import_module("froxwarp.froxelize")
+    grid = resident.native_grid
+    out = {"default": statistics.median(_time_transforms(resident, repeats)) * 1e3}
+    capacity = resident.workspace(grid).capacity
+    resident.release()
+    resident._workspaces[grid] = transform._Workspace(resident.lightfield, grid, resident.device, rows_interleaved=False)
+    out["camera-major threads"] = statistics.median(_time_transforms(resident, repeats)) * 1e3
+    for div in (2, 4):
+        resident.release()
+        out[f"hash table /{div} ({capacity // div} slots)"] = statistics.median(
+            _time_transforms(resident, repeats, hash_capacity=capacity // div)) * 1e3
+    resident.release()
     return out
 
 
@@ -172,7 +204,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
         for activity, (count, ms) in row.get("activities_ms", {}).items():
             print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
-        for name, calls, own, cum in row.get("host_profile_ms", []):
+        for name, ms in row.get("ablations_ms", {}).items():
+            print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
+        for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
             print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
     ok = [r for r in rows if "error" not in r]
     fit = None
@@ -204,6 +238,20 @@ def main(argv: list[str] | None = None) -> int:
     if fit is not None:
         md += ["", f"Cost vs rays: time ∝ rays^{fit:.3f} (least-squares fit in log-log over all sizes)."]
     md += ["", "Stage times come from a separate run that synchronises after each stage; totals do not."]
+    ablated = [r for r in ok if r.get("ablations_ms")]
+    if ablated:
+        names = list(ablated[0]["ablations_ms"])
+        md += ["", "Ablations (median ms, same runs' settings, one design choice changed at a time):", "",
+               "| input | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 1)]
+        md += [f"| {r['size']} | " + " | ".join(f"{r['ablations_ms'].get(n, float('nan')):.2f}" for n in names) + " |"
+               for r in ablated]
+    profiled = [r for r in ok if r.get("activities_ms")]
+    if profiled:
+        md += ["", "GPU time per kernel of one transform (CUPTI activity records through `wp.timing_begin`; "
+               "CUB's sort and scans are not recorded; `(busy)` = their sum):", ""]
+        for r in profiled:
+            md.append(f"- {r['size']}: " + ", ".join(f"{k.replace('forward kernel ', '')} {v[1]:.3f}"
+                                                   for k, v in r["activities_ms"].items()))
     name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
     jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
                                  "results": rows}, "\n".join(md))

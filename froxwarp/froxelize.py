@@ -64,7 +64,8 @@ class _Workspace:
     transforms (stream order keeps reuse safe on CUDA); the field's own arrays are always new.
     """
 
-    def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device):
+    def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
+                 rows_interleaved: bool | None = None):
         cams = lightfield.cameras
         self.device = device
         self.lock = threading.Lock()
@@ -75,6 +76,8 @@ class _Workspace:
                             for f in range(lightfield.num_frames)]
         self.params = key_kernels.RasterParams()
         self.params.width, self.params.height = lightfield.width, lightfield.height
+        self.params.num_cameras = lightfield.num_cameras
+        self.params.rows_interleaved = bool(device.is_cuda if rows_interleaved is None else rows_interleaved)
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
         # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
@@ -295,7 +298,8 @@ def _transform(lightfield, grid, ws: _Workspace, resident, invalid, valid_total,
                 wp.utils.array_scan(counts, local_offsets[1:], inclusive=True)
             wp.launch(csr_kernels.place_segments, dim=num_froxels + 1, inputs=[sorted_slots, local_offsets, ray_base],
                       outputs=[ws.slot_base, offsets], device=device)
-            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame, inputs=[ws.ray_slot, ws.ray_rank, ws.slot_base],
+            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame,
+                      inputs=[ws.params, ws.ray_slot, ws.ray_rank, ws.slot_base],
                       outputs=[ws.order], device=device)
 
         # 4. canonical ray order within each froxel, rays into CSR order

@@ -13,6 +13,8 @@ from typing import Any
 
 import warp as wp
 
+from .keys import RasterParams, ray_of_thread
+
 wp.set_module_options({"enable_backward": False})
 
 
@@ -46,13 +48,15 @@ def place_segments(
 
 @wp.kernel
 def scatter_rays(
+    params: RasterParams,
     ray_slot: wp.array(dtype=wp.int32),
     ray_rank: wp.array(dtype=wp.int32),
     slot_base: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
-    """``order[p]`` = frame ray index at frame-local CSR position ``p`` (arrival order within a froxel)."""
-    r = wp.tid()
+    """``order[p]`` = frame ray index at frame-local CSR position ``p`` (arrival order within a froxel;
+    threads walk the rays in the insert's order, so the writes into one froxel's segment cluster)."""
+    r = ray_of_thread(wp.tid(), params)
     s = ray_slot[r]
     if s >= 0:
         order[slot_base[s] + ray_rank[r]] = r

@@ -12,7 +12,7 @@ and the host grows the table and inserts again, so no ray is ever dropped.
 
 import warp as wp
 
-from .keys import EMPTY_KEY, RANGE_KEY, RasterParams, ray_key
+from .keys import EMPTY_KEY, RANGE_KEY, RasterParams, ray_key, ray_of_thread
 
 wp.set_module_options({"enable_backward": False})
 
@@ -69,7 +69,7 @@ def insert_rays(
     that found no slot within ``max_probes`` (the host grows the table and inserts again); [4] and [5]
     are filled by :func:`collect_totals`.
     """
-    r = wp.tid()
+    r = ray_of_thread(wp.tid(), params)
     key = ray_key(r, depth, params, coef_u, coef_v, camera_time)
     if key == EMPTY_KEY:
         ray_slot[r] = -1

@@ -57,8 +57,28 @@ class RasterParams:
 
     width: wp.int32
     height: wp.int32
+    num_cameras: wp.int32
+    rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see ray_of_thread
     inv_lateral_scale: wp.float64  # 1 / s_lat
     disparity_per_w: wp.float64  # f_ref · B / s_dep  (slices per unit inverse depth)
+
+
+@wp.func
+def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
+    """Ray index ``(camera · H + v) · W + u`` handled by thread ``tid`` of a per-ray launch.
+
+    With ``rows_interleaved`` consecutive threads take row v of every camera before row v + 1, so the
+    rays that meet in one froxel (same scene point, different cameras) are processed close together in
+    time and their hash slots and CSR positions stay in cache; otherwise thread = ray (camera-major,
+    which on the CPU backend makes each froxel's rays arrive already sorted).
+    """
+    if not params.rows_interleaved:
+        return tid
+    row = params.num_cameras * params.width
+    v = tid / row
+    rem = tid - v * row
+    c = rem / params.width
+    return (c * params.height + v) * params.width + (rem - c * params.width)
 
 
 @wp.func
