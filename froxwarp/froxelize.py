@@ -220,8 +220,20 @@ def froxelize(
                           max_probes=max_probes, timer=StageTimer(device, time_stages), progress=progress)
 
 
-def _transform(lightfield, grid, ws: _Workspace, resident, invalid, valid_total, *, hash_capacity, max_probes,
-               timer, progress) -> FroxelField:
+def _transform(
+    lightfield: LightField,
+    grid: FroxelGrid,
+    ws: _Workspace,
+    resident: DeviceLightField | None,
+    invalid: np.ndarray,
+    valid_total: int,
+    *,
+    hash_capacity: int | None,
+    max_probes: int,
+    timer: StageTimer,
+    progress: Callable[[int, int], None] | None,
+) -> FroxelField:
+    """The stages of :func:`froxelize` (module docstring) for every frame, then the field and its check."""
     device = ws.device
     color_dtype = warp_color_dtype(lightfield.color.dtype)
     ray_arrays = None  # the field's ray arrays, allocated while the first insert runs
