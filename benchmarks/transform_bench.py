@@ -61,6 +61,9 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         activity = _profile_activities(fw.froxelize, resident)
         host = _profile_host(fw.froxelize, resident)
         ablations = _ablations(resident, repeats)
+        last = fw.froxelize(resident)
+        pieces = _library_pieces(last, resident.workspace(resident.native_grid).capacity, repeats)
+        del last
     staged = fw.froxelize(resident, time_stages=True)
     staged.check_invariants()
     peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -76,6 +79,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         out["activities_ms"] = activity
         out["host_profile_ms"] = host
         out["ablations_ms"] = ablations
+        out["library_pieces_ms"] = pieces
         out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
     else:
         out["peak_rss_bytes"] = int(peak_rss)
@@ -126,6 +130,40 @@ def _ablations(resident, repeats: int) -> dict[str, float]:
             _time_transforms(resident, repeats, hash_capacity=capacity // div)) * 1e3
     resident.release()
     return out
+
+
+def _library_pieces(field, capacity: int, repeats: int) -> dict[str, float]:
+    """Median ms of the Warp library calls inside a transform that the activity profile cannot see: the
+    radix sort of the froxel keys (all 63 key bits and only the bits that vary) and the tally scan."""
+    import warp as wp
+
+    def timed(fn) -> float:
+        times = []
+        for _ in range(repeats + 1):
+            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
+            wp.record_event(start)
+            fn()
+            wp.record_event(end)
+            wp.synchronize_event(end)
+            times.append(wp.get_event_elapsed_time(start, end))
+        return statistics.median(times[1:])
+
+    n = field.num_froxels
+    keys_np = field.numpy("keys")
+    span_bits = int(keys_np[-1] - keys_np[0]).bit_length() if n else 0
+    keys = wp.empty(2 * n, dtype=wp.uint64, device=field.device)
+    vals = wp.empty(2 * n, dtype=wp.int32, device=field.device)
+    reversed_keys = wp.array(keys_np[::-1].copy(), dtype=wp.uint64, device=field.device)
+
+    def sort(end_bit):
+        wp.copy(keys, reversed_keys, count=n)
+        wp.utils.radix_sort_pairs(keys, vals, n, 0, end_bit)
+
+    tally = wp.zeros(capacity, dtype=wp.vec2i, device=field.device)
+    return {"copy of the keys (subtract from the sorts)": timed(lambda: wp.copy(keys, reversed_keys, count=n)),
+            "radix sort, 63 key bits": timed(lambda: sort(63)),
+            f"radix sort, {span_bits} bits (key span)": timed(lambda: sort(max(1, span_bits))),
+            f"tally scan ({capacity} vec2i)": timed(lambda: wp.utils.array_scan(tally, tally, inclusive=True))}
 
 
 def _profile_activities(transform, resident) -> dict[str, list]:
@@ -206,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
         for name, ms in row.get("ablations_ms", {}).items():
             print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
+        for name, ms in row.get("library_pieces_ms", {}).items():
+            print(f"{'':>18}library  {ms:9.3f} ms  {name}")
         for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
             print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
     ok = [r for r in rows if "error" not in r]
@@ -245,6 +285,10 @@ def main(argv: list[str] | None = None) -> int:
                "| input | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 1)]
         md += [f"| {r['size']} | " + " | ".join(f"{r['ablations_ms'].get(n, float('nan')):.2f}" for n in names) + " |"
                for r in ablated]
+    pieced = [r for r in ok if r.get("library_pieces_ms")]
+    if pieced:
+        md += ["", "Library calls inside the transform, timed alone (median ms, CUDA events):", ""]
+        md += [f"- {r['size']}: " + ", ".join(f"{k} {v:.3f}" for k, v in r["library_pieces_ms"].items()) for r in pieced]
     profiled = [r for r in ok if r.get("activities_ms")]
     if profiled:
         md += ["", "GPU time per kernel of one transform (CUPTI activity records through `wp.timing_begin`; "
