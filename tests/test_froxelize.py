@@ -363,3 +363,22 @@ def test_spread_is_stable_for_large_hdr_colours():
     naive = np.sqrt(max(0.0, float(np.float32(np.sum(stored.astype(np.float32) ** 2) / 16)
                                    - np.float32(stored.astype(np.float32).mean()) ** 2)))
     assert abs(naive - expected) > 0.5 * expected  # the naive formula really fails here
+
+
+def test_row_interleaved_thread_order_gives_the_same_field():
+    """CUDA walks rays row-interleaved across cameras (kernels.keys.ray_of_thread); the CPU default is
+    camera-major. Force the CUDA order on the CPU: every array must be identical (5D, invalid rays,
+    uneven sizes)."""
+    import importlib
+
+    transform = importlib.import_module("froxwarp.froxelize")
+    lf = random_lightfield(12, rows=3, cols=2, width=37, height=23, frames=2)
+    resident = transform.upload(lf, "cpu")
+    grid = resident.native_grid
+    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, rows_interleaved=True)
+    assert resident.workspace(grid).params.rows_interleaved
+    interleaved = froxelize(resident)
+    camera_major = froxelize(lf, device="cpu")
+    assert not transform._Workspace(lf, grid, resident.device).params.rows_interleaved
+    for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
+        np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
