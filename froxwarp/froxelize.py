@@ -78,6 +78,8 @@ class _Workspace:
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
         self.params.rows_interleaved = bool(device.is_cuda if rows_interleaved is None else rows_interleaved)
+        # a scene point's row in camera c: v = (v_ref - b_v[c] - g_v[c] / z) / a_v[c]; g_v grows with c → v falls
+        self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
         # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row

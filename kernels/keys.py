@@ -59,6 +59,7 @@ class RasterParams:
     height: wp.int32
     num_cameras: wp.int32
     rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see ray_of_thread
+    rows_descending: wp.bool  # interleaved rows from the bottom up (when v decreases with the camera index)
     inv_lateral_scale: wp.float64  # 1 / s_lat
     disparity_per_w: wp.float64  # f_ref · B / s_dep  (slices per unit inverse depth)
 
@@ -67,16 +68,20 @@ class RasterParams:
 def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
     """Ray index ``(camera · H + v) · W + u`` handled by thread ``tid`` of a per-ray launch.
 
-    With ``rows_interleaved`` consecutive threads take row v of every camera before row v + 1, so the
+    With ``rows_interleaved`` consecutive threads take row v of every camera before the next row, so the
     rays that meet in one froxel (same scene point, different cameras) are processed close together in
     time and their hash slots and CSR positions stay in cache; otherwise thread = ray (camera-major,
-    which on the CPU backend makes each froxel's rays arrive already sorted).
+    which on the CPU backend makes each froxel's rays arrive already sorted). ``rows_descending`` walks
+    the rows bottom-up for arrays where a scene point's row v decreases with the camera index, so that
+    a froxel's rays still arrive roughly in camera order (the segment sort then has little to do).
     """
     if not params.rows_interleaved:
         return tid
     row = params.num_cameras * params.width
     v = tid / row
     rem = tid - v * row
+    if params.rows_descending:
+        v = params.height - 1 - v
     c = rem / params.width
     return (c * params.height + v) * params.width + (rem - c * params.width)
 

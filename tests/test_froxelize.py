@@ -365,18 +365,20 @@ def test_spread_is_stable_for_large_hdr_colours():
     assert abs(naive - expected) > 0.5 * expected  # the naive formula really fails here
 
 
-def test_row_interleaved_thread_order_gives_the_same_field():
+@pytest.mark.parametrize("rows, cols", [(3, 2), (1, 4)])
+def test_row_interleaved_thread_order_gives_the_same_field(rows, cols):
     """CUDA walks rays row-interleaved across cameras (kernels.keys.ray_of_thread); the CPU default is
     camera-major. Force the CUDA order on the CPU: every array must be identical (5D, invalid rays,
     uneven sizes)."""
     import importlib
 
     transform = importlib.import_module("froxwarp.froxelize")
-    lf = random_lightfield(12, rows=3, cols=2, width=37, height=23, frames=2)
+    lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
     resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, rows_interleaved=True)
-    assert resident.workspace(grid).params.rows_interleaved
+    params = resident.workspace(grid).params
+    assert params.rows_interleaved and params.rows_descending == (rows > 1)  # bottom-up where v falls with c
     interleaved = froxelize(resident)
     camera_major = froxelize(lf, device="cpu")
     assert not transform._Workspace(lf, grid, resident.device).params.rows_interleaved
