@@ -328,19 +328,35 @@ def estimate_noise_sigma(
     _, resid_var, resid_dof = _aware_launch(
         field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=fit_min_rays,
         ridge=ridge, estimate_only=True, min_r2=camera_r2)
-    var = resid_var.numpy().astype(np.float64)
-    dof = resid_dof.numpy()
-    mean8 = field.numpy("mean_color").astype(np.float64) * 255.0
-    use = (dof >= min_dof) & np.all((mean8 >= 8.0) & (mean8 <= 247.0), axis=1)
-    if not np.any(use):
-        use = dof >= 1
-    nu = 3.0 * dof[use]
-    a = 2.0 / (9.0 * nu)
-    q_nu = np.maximum(1.0 - a + _normal_quantile(quantile) * np.sqrt(a), 1e-3) ** 3
-    normalised = var[use] / q_nu
-    sigma = float(np.sqrt(np.quantile(normalised, quantile))) if normalised.size else 0.0
-    info = {"froxels_used": int(use.sum()), "froxels": field.num_froxels, "min_dof": min_dof, "quantile": quantile}
+    nf = field.num_froxels
+    dev = field.device
+    samples = wp.empty(2 * max(1, nf), dtype=wp.float64, device=dev)  # the sort's scratch: twice the room
+    used = wp.zeros(1, dtype=wp.int64, device=dev)
+    n_used = 0
+    if nf:
+        threads = min(nf, _TALLY_THREADS)
+        for relaxed in (False, True):  # no froxel qualifies: fall back to every froxel with a fit
+            wp.launch(_k.noise_samples, dim=threads,
+                      inputs=[resid_var, resid_dof, field.mean_color, float(min_dof), _normal_quantile(quantile),
+                              relaxed, nf, threads], outputs=[samples, used], device=dev)
+            n_used = int(used.numpy()[0])
+            if n_used:
+                break
+    sigma = 0.0
+    if n_used:
+        wp.utils.radix_sort_pairs(samples, wp.empty(2 * nf, dtype=wp.int32, device=dev), nf)  # +inf sorts last
+        position = (n_used - 1) * quantile  # numpy's default ("linear") quantile of the n_used samples
+        below = int(np.floor(position))
+        pair = samples[below : min(below + 2, n_used)].numpy()
+        sigma = float(np.sqrt(_lerp(pair[0], pair[-1], position - below)))
+    info = {"froxels_used": n_used, "froxels": nf, "min_dof": min_dof, "quantile": quantile}
     return (sigma, info) if return_info else sigma
+
+
+def _lerp(a: float, b: float, t: float) -> float:
+    """numpy's interpolation between two order statistics (``numpy.lib._function_base_impl._lerp``)."""
+    diff = b - a
+    return b - diff * (1.0 - t) if t >= 0.5 else a + diff * t
 
 
 def classify(

@@ -537,6 +537,50 @@ def classify_aware(
 
 
 @wp.kernel
+def noise_samples(
+    resid_var: wp.array(dtype=wp.float32),
+    resid_dof: wp.array(dtype=wp.float32),
+    mean_color: wp.array(dtype=wp.vec3f),
+    min_dof: wp.float32,
+    z_quantile: wp.float64,
+    relaxed: wp.bool,
+    num_froxels: wp.int32,
+    threads: wp.int32,
+    samples: wp.array(dtype=wp.float64),
+    used: wp.array(dtype=wp.int64),
+):
+    """Per-froxel noise samples s² / q_ν of :func:`froxwarp.classify.estimate_noise_sigma` (+inf where a
+    froxel is left out; grid-stride over ``num_froxels``, ``used[0]`` += the samples kept).
+
+    Kept: ``resid_dof >= min_dof`` and every mean channel within [8, 247] on the 8-bit scale, or with
+    ``relaxed`` any froxel with ``resid_dof >= 1``. q_ν = Wilson–Hilferty quantile of χ²_ν / ν, ν = 3 dof.
+    """
+    t = wp.tid()
+    kept = wp.int64(0)
+    lo = wp.float64(8.0)
+    hi = wp.float64(247.0)
+    for f in range(t, num_froxels, threads):
+        dof = resid_dof[f]
+        ok = dof >= wp.float32(1.0)
+        if not relaxed:
+            m = mean_color[f]
+            m0 = wp.float64(m[0]) * wp.float64(255.0)
+            m1 = wp.float64(m[1]) * wp.float64(255.0)
+            m2 = wp.float64(m[2]) * wp.float64(255.0)
+            ok = (dof >= min_dof and m0 >= lo and m0 <= hi and m1 >= lo and m1 <= hi and m2 >= lo and m2 <= hi)
+        value = wp.float64(wp.inf)
+        if ok:
+            nu = wp.float64(3.0) * wp.float64(dof)
+            a = wp.float64(2.0) / (wp.float64(9.0) * nu)
+            q = wp.max(wp.float64(1.0) - a + z_quantile * wp.sqrt(a), wp.float64(1e-3))
+            value = wp.float64(resid_var[f]) / (q * q * q)
+            kept += wp.int64(1)
+        samples[f] = value
+    if kept != wp.int64(0):
+        wp.atomic_add(used, 0, kept)
+
+
+@wp.kernel
 def majority_material(
     offsets: wp.array(dtype=wp.int32),
     ray_camera: wp.array(dtype=wp.int32),

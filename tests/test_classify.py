@@ -389,3 +389,32 @@ def test_class_tally_matches_numpy(device, num_froxels):
                               (well & (sigma > 2.0)).sum()]]).astype(np.int64)
     assert got.shape == (t.TALLY_SIZE,)
     np.testing.assert_array_equal(got, expect)
+
+
+@each_device
+@pytest.mark.parametrize("clipped", [False, True])
+def test_noise_estimate_equals_its_float64_definition(device, clipped):
+    """estimate_noise_sigma (device samples, radix sort, two order statistics) equals the documented
+    quantile computed by numpy in float64; with every mean colour clipped it falls back to all fitted froxels."""
+    from froxwarp import classify as c
+
+    lf, _ = plane_lightfield(noise=3.0, width=96, height=32, seed=4)
+    if clipped:
+        lf.color[...] = np.maximum(lf.color, 250)  # every froxel mean > 247: none passes the clipping test
+    field = fw.froxelize(lf, device=device)
+    sigma, info = estimate_noise_sigma(field, return_info=True)
+    _, resid_var, resid_dof = c._aware_launch(
+        field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=6, ridge=1e-3,
+        estimate_only=True)
+    var = resid_var.numpy().astype(np.float64)
+    dof = resid_dof.numpy().astype(np.float64)
+    mean8 = field.numpy("mean_color").astype(np.float64) * 255.0
+    use = (dof >= 3) & np.all((mean8 >= 8.0) & (mean8 <= 247.0), axis=1)
+    assert use.any() != clipped
+    if clipped:
+        use = dof >= 1
+    a = 2.0 / (9.0 * 3.0 * dof[use])
+    q_nu = np.maximum(1.0 - a + c._normal_quantile(0.2) * np.sqrt(a), 1e-3) ** 3
+    expect = float(np.sqrt(np.quantile(var[use] / q_nu, 0.2)))
+    assert info["froxels_used"] == int(use.sum())
+    assert sigma == pytest.approx(expect, rel=1e-12)
