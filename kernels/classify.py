@@ -533,9 +533,6 @@ def classify_aware(
     settle_outliers(f, begin, end, k, accepted, out)
 
 
-# -- evaluation: majority material -----------------------------------------------------------------------
-
-
 @wp.kernel
 def noise_samples(
     resid_var: wp.array(dtype=wp.float32),
@@ -578,6 +575,9 @@ def noise_samples(
         samples[f] = value
     if kept != wp.int64(0):
         wp.atomic_add(used, 0, kept)
+
+
+# -- evaluation: majority material -----------------------------------------------------------------------
 
 
 @wp.kernel

@@ -62,27 +62,19 @@ def scatter_rays(
         order[slot_base[s] + ray_rank[r]] = r
 
 
+#: Ciura's Shell-sort gaps, largest first, ending in 1 (an insertion sort).
+_GAPS = wp.constant(wp.types.vector(length=8, dtype=wp.int32)(701, 301, 132, 57, 23, 10, 4, 1))
+
+
 @wp.func
 def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32):
-    """Sort ``order[begin:end]`` ascending in place: Shell sort (Ciura's gaps); the last pass (gap 1) is an
-    insertion sort, so a short or already-sorted segment (the CPU backend's output) costs one pass."""
+    """Sort ``order[begin:end]`` ascending in place: Shell sort; the last pass (gap 1) is an insertion
+    sort, so a short or already-sorted segment (the CPU backend's output) costs one linear pass — unlike
+    the heap sort of :mod:`froxwarp.kernels.select`, which the segments' near order would not help."""
     n = end - begin
+    gaps = _GAPS
     for g in range(8):
-        gap = wp.int32(1)
-        if g == 0:
-            gap = 701
-        elif g == 1:
-            gap = 301
-        elif g == 2:
-            gap = 132
-        elif g == 3:
-            gap = 57
-        elif g == 4:
-            gap = 23
-        elif g == 5:
-            gap = 10
-        elif g == 6:
-            gap = 4
+        gap = gaps[g]
         if gap < n:
             for a in range(begin + gap, end):
                 value = order[a]
