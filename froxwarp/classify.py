@@ -219,8 +219,6 @@ def _thresholds(tau_sigma: float, tau_z: float, fraction: float) -> _k.Threshold
 
 #: Froxels with at least this many rays judge whether the std threshold sits below the noise floor.
 _WELL_OBSERVED_RAYS = 8
-#: Tally threads: enough to fill a GPU, few enough that the per-thread atomics are negligible.
-_TALLY_THREADS = 16384
 
 
 def class_tally(
@@ -237,11 +235,14 @@ def class_tally(
     Returns int64 ``(kernels.tally.TALLY_SIZE,)`` in the layout of :mod:`froxwarp.kernels.tally`.
     """
     nf = int(counts.shape[0])
+    for name, array in (("classes", classes), ("counts_after", counts_after), ("sigma", sigma)):
+        if array is not None and array.shape[0] < nf:
+            raise ValueError(f"{name} has {array.shape[0]} entries for {nf} froxels")
     dev = classes.device
     out = wp.zeros(_tally_k.TALLY_SIZE, dtype=wp.int64, device=dev)
     empty_i = wp.empty(0, dtype=wp.int32, device=dev)
     if nf:
-        threads = min(nf, _TALLY_THREADS)
+        threads = min(nf, _tally_k.THREADS)
         no_sigma = wp.empty(0, dtype=wp.float32, device=dev)
         wp.launch(_tally_k.class_tally, dim=threads,
                   inputs=[classes, counts, counts_after if counts_after is not None else empty_i,
@@ -334,7 +335,7 @@ def estimate_noise_sigma(
     used = wp.zeros(1, dtype=wp.int64, device=dev)
     n_used = 0
     if nf:
-        threads = min(nf, _TALLY_THREADS)
+        threads = min(nf, _tally_k.THREADS)
         for relaxed in (False, True):  # no froxel qualifies: fall back to every froxel with a fit
             wp.launch(_k.noise_samples, dim=threads,
                       inputs=[resid_var, resid_dof, field.mean_color, float(min_dof), _normal_quantile(quantile),

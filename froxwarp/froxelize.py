@@ -61,7 +61,9 @@ class _Workspace:
     """Device constants and scratch arrays for transforming one light field on one grid and device.
 
     Scratch arrays are sized for the largest frame / table / froxel count seen and reused by later
-    transforms (stream order keeps reuse safe on CUDA); the field's own arrays are always new.
+    transforms; the field's own arrays are always new. Reuse relies on stream order: transforms of one
+    uploaded light field must run on one CUDA stream (or be synchronised), and ``lock`` serialises
+    host threads.
     """
 
     def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
@@ -90,26 +92,32 @@ class _Workspace:
         self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
         self.order = wp.empty(rays, dtype=wp.int32, device=device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
-        self.capacity = 0
+        self.capacity = 0  # slots of the hash-table arrays (0: none yet)
+        self.default_capacity = 0  # largest table the default-capacity transforms needed so far
         self.froxel_room = 0
-        self.color_kernel = None
 
     def table(self, capacity: int) -> None:
-        """Make the hash-table arrays ``capacity`` slots long."""
+        """Make the hash-table arrays ``capacity`` slots long (the old ones are freed first; the size is
+        recorded only once every array exists, so a failed allocation leaves no inconsistent state)."""
         if capacity != self.capacity:
-            self.capacity = capacity
+            self.capacity = 0
+            self.keys = self.slot_counts = self.tally = self.slot_base = None
             self.keys = wp.empty(capacity, dtype=wp.uint64, device=self.device)
             self.slot_counts = wp.empty(capacity, dtype=wp.int32, device=self.device)
             self.tally = wp.empty(capacity, dtype=wp.vec2i, device=self.device)
             self.slot_base = wp.empty(capacity, dtype=wp.int32, device=self.device)
+            self.capacity = capacity
 
     def froxels(self, num_froxels: int) -> None:
         """Make the per-froxel scratch arrays hold ``num_froxels`` (the sort needs twice the room)."""
         if not self.froxel_room or num_froxels > self.froxel_room:
-            self.froxel_room = max(num_froxels, 1024)
-            self.sort_keys = wp.empty(2 * self.froxel_room, dtype=wp.uint64, device=self.device)
-            self.sort_slots = wp.empty(2 * self.froxel_room, dtype=wp.int32, device=self.device)
-            self.local_offsets = wp.zeros(self.froxel_room + 1, dtype=wp.int32, device=self.device)
+            room = max(num_froxels, 1024)
+            self.froxel_room = 0
+            self.sort_keys = self.sort_slots = self.local_offsets = None
+            self.sort_keys = wp.empty(2 * room, dtype=wp.uint64, device=self.device)
+            self.sort_slots = wp.empty(2 * room, dtype=wp.int32, device=self.device)
+            self.local_offsets = wp.zeros(room + 1, dtype=wp.int32, device=self.device)
+            self.froxel_room = room
 
     @property
     def nbytes(self) -> int:
@@ -135,7 +143,7 @@ class DeviceLightField:
     device: wp.context.Device
     depth: tuple[wp.array, ...]  # per frame, (N·H·W,) float32 metres
     color: tuple[wp.array, ...]  # per frame, (N·H·W, 3) source dtype
-    _workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    _workspaces: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
 
     @functools.cached_property
     def native_grid(self) -> FroxelGrid:
@@ -238,7 +246,7 @@ def _transform(
     """The stages of :func:`froxelize` (module docstring) for every frame, then the field and its check."""
     device = ws.device
     color_dtype = warp_color_dtype(lightfield.color.dtype)
-    ray_arrays = None  # the field's ray arrays, allocated while the first insert runs
+    ray_color = None  # the field's ray arrays (colour, depth, camera, pixel), made during the first insert
     rays_per_frame = ws.ray_slot.shape[0]
     capacity = _next_pow2(hash_capacity) if hash_capacity else None
     frame_parts: list[dict[str, wp.array]] = []
@@ -256,7 +264,7 @@ def _transform(
         # 1. keys, hash insert and slot tally; one read-back (the table grows and the pass repeats on overflow)
         with timer.stage("insert"):
             if capacity is None:
-                capacity = ws.capacity or _default_capacity(frame_valid, lightfield.num_cameras)
+                capacity = max(_default_capacity(frame_valid, lightfield.num_cameras), ws.default_capacity)
             while True:
                 ws.table(capacity)
                 wp.launch(hash_kernels.clear_table, dim=capacity, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
@@ -272,12 +280,8 @@ def _transform(
                 wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
                 wp.launch(hash_kernels.collect_totals, dim=1, inputs=[ws.tally], outputs=[ws.diagnostics],
                           device=device)
-                if ray_arrays is None:
-                    ray_arrays = (wp.empty((valid_total, 3), dtype=color_dtype, device=device),
-                                  wp.empty(valid_total, dtype=wp.float32, device=device),
-                                  wp.empty(valid_total, dtype=wp.int32, device=device),
-                                  wp.empty(valid_total, dtype=wp.vec2i, device=device))
-                    ray_color, ray_depth, ray_camera, ray_pixel = ray_arrays
+                if ray_color is None:  # allocated here so that the host work overlaps the first insert
+                    ray_color, ray_depth, ray_camera, ray_pixel = _new_ray_arrays(valid_total, color_dtype, device)
                 n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted = (
                     int(x) for x in ws.diagnostics.numpy())
                 if n_range:
@@ -342,6 +346,8 @@ def _transform(
                       outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
                                part["depth_range"]], device=device)
         frame_parts.append(part)
+        if hash_capacity is None:  # later default transforms start from the table this one needed
+            ws.default_capacity = max(ws.default_capacity, capacity)
         ray_base += frame_valid
         if progress is not None:
             progress(frame + 1, lightfield.num_frames)
@@ -360,7 +366,7 @@ def _transform(
         ray_depth=ray_depth,
         ray_camera=ray_camera,
         ray_pixel=ray_pixel,
-        info={"hash_capacity": capacity, "hash_growths": growths},
+        info={"hash_capacity": capacity, "hash_growths": growths},  # growths during this call
         **froxel_arrays,
     )
     with timer.stage("check"):
@@ -368,6 +374,12 @@ def _transform(
     if timer.enabled:
         field.info["timings"] = dict(timer.seconds)
     return field
+
+
+def _new_ray_arrays(rays: int, color_dtype, device) -> tuple[wp.array, wp.array, wp.array, wp.array]:
+    """The field's per-ray arrays: colour (source dtype, (rays, 3)), depth (m), camera, pixel (u, v)."""
+    return (wp.empty((rays, 3), dtype=color_dtype, device=device), wp.empty(rays, dtype=wp.float32, device=device),
+            wp.empty(rays, dtype=wp.int32, device=device), wp.empty(rays, dtype=wp.vec2i, device=device))
 
 
 def _concat_frames(parts: list[dict[str, wp.array]], device) -> dict[str, wp.array]:

@@ -31,9 +31,9 @@ from typing import Any
 import warp as wp
 
 from .classify import Classification, _per_class, _per_ray, class_tally, classify
-from .kernels import tally as _tally_k
 from .field import FroxelField
 from .kernels import reduce as _k
+from .kernels import tally as _tally_k
 
 __all__ = ["MODES", "reduce", "reduction_report"]
 
@@ -126,7 +126,7 @@ def reduce(
 def _count_negative(values: wp.array) -> int:
     out = wp.zeros(1, dtype=wp.int64, device=values.device)
     if values.shape[0]:
-        threads = min(values.shape[0], 16384)
+        threads = min(values.shape[0], _tally_k.THREADS)
         wp.launch(_tally_k.count_negative, dim=threads, inputs=[values, threads], outputs=[out], device=values.device)
     return int(out.numpy()[0])
 
@@ -151,6 +151,8 @@ def reduction_report(
         "seconds": seconds,
     }
     if classification is not None:
+        if classification.num_froxels != full.num_froxels:
+            raise ValueError(f"classification has {classification.num_froxels} froxels, the field {full.num_froxels}")
         tally = class_tally(classification.classes, full.counts, counts_after=reduced.counts)
         b, a = _per_class(tally, _tally_k.RAYS), _per_class(tally, _tally_k.RAYS_AFTER)
         report["classification"] = classification.method

@@ -7,6 +7,8 @@ with one atomic per counter, so the host reads back a few int64 instead of per-f
 
 import warp as wp
 
+from .classify import OUTLIER
+
 wp.set_module_options({"enable_backward": False})
 
 NUM_CLASSES = 4
@@ -18,7 +20,9 @@ TESTED = 12  # froxels that failed the std test and reached the z test (class >=
 UNREACHABLE = 13  # ... of those with 2 <= n <= z_max_rays (the z threshold cannot fire)
 SMALL = 14  # froxels with 2 <= n <= z_max_rays
 WELL_OBSERVED = 15  # froxels with n >= min_rays
-ABOVE_STD = 16  # ... of those with sigma > std_threshold
+ABOVE_STD = 16  # ... of those with sigma > std_threshold (compared in float64)
+#: Threads of the grid-stride tallies: enough to fill a GPU, few enough that their atomics cost nothing.
+THREADS = 16384
 TALLY_SIZE = 17
 
 tally_vec = wp.types.vector(length=TALLY_SIZE, dtype=wp.int64)
@@ -34,7 +38,7 @@ def class_tally(
     threads: wp.int32,
     z_max_rays: wp.int32,
     min_rays: wp.int32,
-    std_threshold: wp.float32,
+    std_threshold: wp.float64,
     out: wp.array(dtype=wp.int64),
 ):
     """Tally of the layout above over froxels ``t, t + threads, ...`` (launch ``threads`` threads).
@@ -56,14 +60,14 @@ def class_tally(
         small = n >= 2 and n <= z_max_rays
         if small:
             acc[SMALL] += one
-        if c >= 2:
+        if c >= OUTLIER:
             acc[TESTED] += one
             if small:
                 acc[UNREACHABLE] += one
         if n >= min_rays:
             acc[WELL_OBSERVED] += one
             if with_sigma:
-                if sigma[f] > std_threshold:
+                if wp.float64(sigma[f]) > std_threshold:
                     acc[ABOVE_STD] += one
     for k in range(TALLY_SIZE):
         if acc[k] != wp.int64(0):

@@ -418,3 +418,15 @@ def test_noise_estimate_equals_its_float64_definition(device, clipped):
     expect = float(np.sqrt(np.quantile(var[use] / q_nu, 0.2)))
     assert info["froxels_used"] == int(use.sum())
     assert sigma == pytest.approx(expect, rel=1e-12)
+
+
+def test_noise_floor_tally_compares_in_float64():
+    """σ is stored as float32; the threshold is a Python float: float32(0.1) > 0.1 must count as above."""
+    from froxwarp.classify import class_tally
+    from froxwarp.kernels import tally as t
+
+    n = 200
+    sigma = np.full(n, np.float32(0.1))
+    got = class_tally(wp.array(np.ones(n, np.int32)), wp.array(np.full(n, 8, np.int32)),
+                      sigma=wp.array(sigma), std_threshold=0.1)
+    assert got[t.WELL_OBSERVED] == n and got[t.ABOVE_STD] == n

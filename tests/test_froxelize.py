@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import warp as wp
 from devices import DEVICES, each_device, needs_cpu_and_cuda
 from oracle import reference_field, reference_keys
 
@@ -384,3 +385,38 @@ def test_row_interleaved_thread_order_gives_the_same_field(rows, cols):
     assert not transform._Workspace(lf, grid, resident.device).params.rows_interleaved
     for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
         np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
+
+
+def test_failed_scratch_allocation_leaves_a_usable_workspace(monkeypatch):
+    """An allocation that fails while the hash table grows (e.g. out of device memory) must not leave
+    the cached workspace claiming arrays it does not have; the next transform is still exact."""
+    from froxwarp.froxelize import upload
+
+    lf = random_lightfield(13)
+    resident = upload(lf, "cpu")
+    froxelize(resident)
+    real_empty = wp.empty
+
+    def failing_empty(shape, *args, **kwargs):
+        if (shape if isinstance(shape, int) else shape[0]) >= 1 << 16:
+            raise MemoryError("simulated out of memory")
+        return real_empty(shape, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "empty", failing_empty)
+    with pytest.raises(MemoryError):
+        froxelize(resident, hash_capacity=1 << 16)
+    monkeypatch.setattr(wp, "empty", real_empty)
+    again = froxelize(resident, hash_capacity=1 << 16)  # the size that failed: must really be allocated now
+    fresh = froxelize(lf, device="cpu")
+    for name in INT_ARRAYS + FLOAT_ARRAYS:
+        np.testing.assert_array_equal(again.numpy(name), fresh.numpy(name), err_msg=name)
+
+
+def test_explicit_hash_capacity_does_not_stick_to_later_transforms():
+    from froxwarp.froxelize import upload
+
+    lf = random_lightfield(14)
+    resident = upload(lf, "cpu")
+    default = froxelize(lf, device="cpu").info["hash_capacity"]
+    assert froxelize(resident, hash_capacity=1 << 20).info["hash_capacity"] == 1 << 20
+    assert froxelize(resident).info["hash_capacity"] == default
