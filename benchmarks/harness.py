@@ -126,6 +126,21 @@ def timed(fn: Callable[[], Any], device: wp.context.Device, *, repeats: int = 5,
     return out, {"median_s": statistics.median(times), "min_s": min(times), "repeats": len(times)}
 
 
+def peak_rss_bytes() -> int:
+    """This process's peak resident memory in bytes: Linux's VmHWM (``ru_maxrss`` would include the
+    parent's peak for a benchmark subprocess, as Linux carries it across fork and exec)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+
+
 def memory_high_water(device: wp.context.Device) -> int | None:
     """CUDA mempool high-water mark of this process in bytes (None on the CPU)."""
     if device.is_cuda:

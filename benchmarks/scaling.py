@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -43,7 +42,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str, resolution_sc
     import warp as wp
 
     import froxwarp as fw
-    from benchmarks.harness import device_of, load_scene, memory_high_water, parse_size, timed
+    from benchmarks.harness import device_of, load_scene, memory_high_water, parse_size, peak_rss_bytes, timed
     from froxwarp.classify import classify
     from froxwarp.froxelize import upload
     from froxwarp.reduce import reduce
@@ -91,7 +90,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str, resolution_sc
     out["transform_s"] = out["froxelize_s"] + out["classify_s"] + out["reduce_s"]
     if device.is_cuda:
         out["peak_device_bytes"] = memory_high_water(device)
-    out["peak_rss_bytes"] = int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+    out["peak_rss_bytes"] = peak_rss_bytes()
     return out
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import resource
 import statistics
 import subprocess
 import sys
@@ -40,6 +39,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     wp.config.log_level = 30
     import froxwarp as fw
     from benchmarks.common import slanted_plane_lightfield
+    from benchmarks.harness import peak_rss_bytes
     from froxwarp.froxelize import upload
 
     rows, cols, w, h = _parse_size(size)
@@ -51,7 +51,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         lf = slanted_plane_lightfield(rows, cols, w, h)
     lf.invalid_counts()  # validation bookkeeping, cached on the light field
     device = wp.get_device(device_name)
-    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss_before = peak_rss_bytes()
     t0 = time.perf_counter()
     resident = upload(lf, device)
     wp.synchronize_device(device)
@@ -66,7 +66,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         del last
     staged = fw.froxelize(resident, time_stages=True)
     staged.check_invariants()
-    peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak_rss = peak_rss_bytes()
     out = {
         "size": size, "rays": lf.num_rays, "input_bytes": lf.nbytes, "froxels": staged.num_froxels,
         "rays_per_froxel": staged.num_rays / staged.num_froxels, "field_bytes": staged.nbytes,
