@@ -67,7 +67,7 @@ class _Workspace:
     """
 
     def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
-                 rows_interleaved: bool | None = None):
+                 rows_interleaved: bool = True):
         cams = lightfield.cameras
         self.device = device
         self.lock = threading.Lock()
@@ -79,7 +79,7 @@ class _Workspace:
         self.params = key_kernels.RasterParams()
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
-        self.params.rows_interleaved = bool(device.is_cuda if rows_interleaved is None else rows_interleaved)
+        self.params.rows_interleaved = bool(rows_interleaved)
         # a scene point's row in camera c: v = (v_ref - b_v[c] - g_v[c] / z) / a_v[c]; g_v grows with c → v falls
         self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale

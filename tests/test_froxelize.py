@@ -367,22 +367,21 @@ def test_spread_is_stable_for_large_hdr_colours():
 
 
 @pytest.mark.parametrize("rows, cols", [(3, 2), (1, 4)])
-def test_row_interleaved_thread_order_gives_the_same_field(rows, cols):
-    """CUDA walks rays row-interleaved across cameras (kernels.keys.ray_of_thread); the CPU default is
-    camera-major. Force the CUDA order on the CPU: every array must be identical (5D, invalid rays,
-    uneven sizes)."""
+def test_thread_order_does_not_change_the_field(rows, cols):
+    """Per-ray kernels walk rays row-interleaved across cameras by default (kernels.keys.ray_of_thread,
+    bottom-up where a point's row falls with the camera index); camera-major order must give identical
+    arrays (5D, invalid rays, uneven sizes)."""
     import importlib
 
     transform = importlib.import_module("froxwarp.froxelize")
     lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
-    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, rows_interleaved=True)
     params = resident.workspace(grid).params
-    assert params.rows_interleaved and params.rows_descending == (rows > 1)  # bottom-up where v falls with c
+    assert params.rows_interleaved and params.rows_descending == (rows > 1)
     interleaved = froxelize(resident)
-    camera_major = froxelize(lf, device="cpu")
-    assert not transform._Workspace(lf, grid, resident.device).params.rows_interleaved
+    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, rows_interleaved=False)
+    camera_major = froxelize(resident)
     for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
         np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
 
