@@ -77,3 +77,14 @@ def write_result(name: str, payload: dict, markdown: str) -> tuple[Path, Path]:
     jp.write_text(json.dumps(payload, indent=2, default=float) + "\n")
     mp.write_text(markdown.rstrip() + "\n")
     return jp, mp
+
+
+def load_result(name: str, folder: Path | None = None) -> dict | None:
+    """``<folder>/<name>.json`` (default folder: the results), or None when it is missing or unreadable."""
+    path = (folder or RESULTS) / f"{name}.json"
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None

@@ -18,7 +18,6 @@ backend runs every kernel on one core, so a CPU run is a one-core number like th
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from typing import Any
@@ -92,18 +91,6 @@ def run(device_name: str = "cpu", *, size: str = DEFAULT_SIZE, views: str = "all
     }
 
 
-def _nerf_result(tag: str, folder=None) -> dict[str, Any] | None:
-    from benchmarks.common import RESULTS
-
-    p = (folder or RESULTS) / f"nerf_{tag}.json"
-    if not p.exists():
-        return None
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError):
-        return None
-
-
 def markdown(result: dict[str, Any], info: dict[str, Any], folder=None) -> str:
     """The comparison table; adds the NeRF rows when ``nerf_<dev>.json`` is in ``folder`` (default results)."""
     from benchmarks.harness import fmt, md_table
@@ -140,7 +127,9 @@ def markdown(result: dict[str, Any], info: dict[str, Any], folder=None) -> str:
         ["transform (froxelize + classify + reduce)", "–",
          f"{(result['froxelize_s'] + result['classify_s'] + F['median-lambertian']['reduce_s']) * 1e3:.1f} ms"],
     ]
-    nerf = _nerf_result("cuda" if cuda else "cpu", folder)
+    from benchmarks.common import load_result
+
+    nerf = load_result(f"nerf_{'cuda' if cuda else 'cpu'}", folder)
     if nerf and nerf.get("nerf"):
         n32 = next((r for r in nerf["nerf"] if r["precision"] == "fp32"), nerf["nerf"][0])
         fr = nerf.get("frame", {})

@@ -167,16 +167,6 @@ def main(argv: list[str] | None = None) -> int:
 
 # -- summary -------------------------------------------------------------------------------------------
 
-def _load(folder: Path, name: str) -> dict[str, Any] | None:
-    p = folder / f"{name}.json"
-    if not p.exists():
-        return None
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError):
-        return None
-
-
 def _device_label(d: dict[str, Any]) -> str:
     m = d.get("machine", {})
     return (m.get("gpu", "").split(",")[0] or m.get("cpu", "?")) + f" ({m.get('device', '?')}, Warp {m.get('warp', '?')})"
@@ -184,6 +174,7 @@ def _device_label(d: dict[str, Any]) -> str:
 
 def write_summary(folder: Path) -> Path:
     """Rebuild ``SUMMARY.md`` from the result files in ``folder`` (CPU and CUDA side by side)."""
+    from benchmarks.common import load_result
     from benchmarks.harness import fmt, md_table
 
     lines = ["# froxwarp benchmark summary", "",
@@ -191,7 +182,7 @@ def write_summary(folder: Path) -> Path:
              "full tables. CPU timings come from a shared 2-core machine (Warp's CPU backend uses one core) and are "
              "noisy; CUDA timings use CUDA events.", ""]
     for tag in ("cuda", "cpu"):
-        paper = _load(folder, f"paper_{tag}")
+        paper = load_result(f"paper_{tag}", folder)
         if paper and "machine" in paper:  # re-render: the NeRF row needs nerf_<tag>.json, possibly from another call
             from benchmarks import paper_comparison
 
@@ -200,11 +191,11 @@ def write_summary(folder: Path) -> Path:
                                                         .rstrip() + "\n")
             except (KeyError, TypeError, ValueError) as exc:
                 print(f"note: paper_{tag}.md not re-rendered: {exc}")
-        t = _load(folder, f"tradeoff_{tag}")
-        s = _load(folder, f"scaling_{tag}")
-        p = _load(folder, f"paper_{tag}")
-        n = _load(folder, f"nerf_{tag}")
-        g = _load(folder, f"gsplat_{tag}")
+        t = load_result(f"tradeoff_{tag}", folder)
+        s = load_result(f"scaling_{tag}", folder)
+        p = load_result(f"paper_{tag}", folder)
+        n = load_result(f"nerf_{tag}", folder)
+        g = load_result(f"gsplat_{tag}", folder)
         if not any((t, s, p, n, g)):
             continue
         first = next(x for x in (t, s, p, n, g) if x)

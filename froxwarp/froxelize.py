@@ -259,7 +259,8 @@ def _transform(
             else:
                 depth = to_device(lightfield.depth[frame].reshape(-1), wp.float32, device)
                 color = to_device(lightfield.color[frame].reshape(-1, 3), color_dtype, device)
-        frame_valid = rays_per_frame - int(invalid[frame].sum())
+        frame_invalid = int(invalid[frame].sum())
+        frame_valid = rays_per_frame - frame_invalid
 
         # 1. keys, hash insert and slot tally; one read-back (the table grows and the pass repeats on overflow)
         with timer.stage("insert"):
@@ -292,8 +293,8 @@ def _transform(
                     raise HashTableError(f"hash table cannot grow beyond {capacity} slots for frame {frame}")
                 capacity *= 4
                 growths += 1
-        if n_invalid != int(invalid[frame].sum()):
-            raise AssertionError(f"frame {frame}: kernel counted {n_invalid} invalid rays, host {invalid[frame].sum()}")
+        if n_invalid != frame_invalid:
+            raise AssertionError(f"frame {frame}: kernel counted {n_invalid} invalid rays, host {frame_invalid}")
         if n_inserted != frame_valid:
             raise AssertionError(f"frame {frame}: {n_inserted} rays in the hash table, {frame_valid} valid rays")
 
