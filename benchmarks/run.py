@@ -149,12 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"== {suite}: {'ok' if status[suite]['ok'] else 'FAILED'} in {status[suite]['seconds']:.1f} s",
               flush=True)
     run_file = common.RESULTS / f"run_{tag}.json"
-    previous = {}
-    if run_file.exists():
-        try:
-            previous = json.loads(run_file.read_text()).get("suites", {})
-        except (OSError, ValueError):
-            previous = {}
+    previous = (common.load_result(f"run_{tag}") or {}).get("suites", {})
     previous.update({k: {**v, "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                          "quick": args.quick} for k, v in status.items()})
     common.RESULTS.mkdir(parents=True, exist_ok=True)
