@@ -20,7 +20,7 @@ step() { local t=$1; shift; echo "== $* (limit ${t}s)"; timeout "$t" "$@"; echo 
 has agree && step 120 python benchmarks/device_agreement.py --dump "$OUT/cuda_dump.npz" --device cuda:0
 has test && step 150 python -m pytest -q -k cuda tests/test_froxelize.py tests/test_classify.py tests/test_reduce.py \
   tests/test_render.py tests/test_store.py 2>&1 | tee "$OUT/pytest_cuda.txt"
-has transform && step 150 python -m benchmarks.transform_bench --device cuda --repeats 10 \
+has transform && step 240 python -m benchmarks.transform_bench --device cuda --repeats 10 \
   --sizes ${SIZES:-4x4x640x400,4x4x1920x1200,8x8x1920x1200}
 has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
 has frame && MAX_JOBS=16 step "${FRAME_LIMIT:-300}" python -m benchmarks.run --device cuda --suite frame

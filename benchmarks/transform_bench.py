@@ -61,6 +61,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         activity = _profile_activities(fw.froxelize, resident)
         host = _profile_host(fw.froxelize, resident)
         ablations = _ablations(resident, repeats)
+        arrival = _arrival_order(resident)
         last = fw.froxelize(resident)
         pieces = _library_pieces(last, resident.workspace(resident.native_grid).capacity, repeats)
         del last
@@ -79,6 +80,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         out["activities_ms"] = activity
         out["host_profile_ms"] = host
         out["ablations_ms"] = ablations
+        out["arrival_order"] = arrival
         out["library_pieces_ms"] = pieces
         out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
     else:
@@ -114,22 +116,64 @@ def _time_transforms(resident, repeats: int, **options) -> list[float]:
 
 def _ablations(resident, repeats: int) -> dict[str, float]:
     """Median ms of the transform with one design choice changed: threads in camera-major ray order
-    (instead of rows interleaved across cameras), and hash tables of 1/2 and 1/4 the default slots."""
+    (instead of rows interleaved across cameras), the other segment sorts (froxelize.SEGMENT_SORTS), and
+    hash tables of 1/2 and 1/4 the default slots."""
     import importlib
 
     transform = importlib.import_module("froxwarp.froxelize")
     grid = resident.native_grid
     out = {"default": statistics.median(_time_transforms(resident, repeats)) * 1e3}
     capacity = resident.workspace(grid).capacity
-    resident.release()
-    resident._workspaces[grid] = transform._Workspace(resident.lightfield, grid, resident.device, rows_interleaved=False)
-    out["camera-major threads"] = statistics.median(_time_transforms(resident, repeats)) * 1e3
+    default_sort = resident.workspace(grid).segment_sort
+    variants = {"camera-major threads": {"rows_interleaved": False}}
+    variants.update({f"segment sort: {name}": {"segment_sort": name}
+                     for name in transform.SEGMENT_SORTS if name != default_sort})
+    for label, options in variants.items():
+        resident.release()
+        resident._workspaces[grid] = transform._Workspace(resident.lightfield, grid, resident.device, **options)
+        out[label] = statistics.median(_time_transforms(resident, repeats)) * 1e3
     for div in (2, 4):
         resident.release()
         out[f"hash table /{div} ({capacity // div} slots)"] = statistics.median(
             _time_transforms(resident, repeats, hash_capacity=capacity // div)) * 1e3
     resident.release()
     return out
+
+
+def _arrival_order(resident) -> dict[str, float]:
+    """How far from canonical the insert's arrival order leaves the froxels' rays (what the segment sort
+    has to undo), from the last frame's scratch arrays of a fresh transform: the fraction of froxels
+    whose rays are not in ray-index order, and of rays that follow a larger ray index in their froxel."""
+    import warp as wp
+
+    import froxwarp as fw
+    from froxwarp.kernels import csr
+
+    @wp.kernel
+    def descents(local_offsets: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32),
+                 totals: wp.array(dtype=wp.int64)):
+        f = wp.tid()
+        n = wp.int64(0)
+        for q in range(local_offsets[f] + 1, local_offsets[f + 1]):
+            if order[q - 1] > order[q]:
+                n += wp.int64(1)
+        if n > wp.int64(0):
+            wp.atomic_add(totals, 0, wp.int64(1))
+            wp.atomic_add(totals, 1, n)
+
+    field = fw.froxelize(resident)
+    ws = resident.workspace(resident.native_grid)
+    froxels = field.num_froxels if resident.lightfield.num_frames == 1 else None
+    if froxels is None:
+        return {}
+    order = wp.empty_like(ws.order)
+    wp.launch(csr.scatter_rays, dim=ws.ray_slot.shape[0], inputs=[ws.params, ws.ray_slot, ws.ray_rank, ws.slot_base],
+              outputs=[order], device=resident.device)
+    totals = wp.zeros(2, dtype=wp.int64, device=resident.device)
+    wp.launch(descents, dim=froxels, inputs=[ws.local_offsets, order], outputs=[totals], device=resident.device)
+    unsorted, rays_out_of_order = (int(x) for x in totals.numpy())
+    return {"froxels_unsorted_fraction": unsorted / max(1, froxels),
+            "rays_after_a_larger_fraction": rays_out_of_order / max(1, field.num_rays)}
 
 
 def _library_pieces(field, capacity: int, repeats: int) -> dict[str, float]:
@@ -244,6 +288,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
         for name, ms in row.get("ablations_ms", {}).items():
             print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
+        for name, x in row.get("arrival_order", {}).items():
+            print(f"{'':>18}arrival  {x:9.4f}     {name}")
         for name, ms in row.get("library_pieces_ms", {}).items():
             print(f"{'':>18}library  {ms:9.3f} ms  {name}")
         for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
@@ -285,6 +331,11 @@ def main(argv: list[str] | None = None) -> int:
                "| input | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 1)]
         md += [f"| {r['size']} | " + " | ".join(f"{r['ablations_ms'].get(n, float('nan')):.2f}" for n in names) + " |"
                for r in ablated]
+    arrived = [r for r in ok if r.get("arrival_order")]
+    if arrived:
+        md += ["", "Arrival order the segment sort undoes (fraction of froxels whose rays the insert left out of "
+               "ray-index order; fraction of rays that follow a larger index in their froxel):", ""]
+        md += [f"- {r['size']}: " + ", ".join(f"{k} {v:.4f}" for k, v in r["arrival_order"].items()) for r in arrived]
     pieced = [r for r in ok if r.get("library_pieces_ms")]
     if pieced:
         md += ["", "Library calls inside the transform, timed alone (median ms, CUDA events):", ""]

@@ -47,6 +47,11 @@ class HashTableError(RuntimeError):
 _MAX_CAPACITY = 1 << 31  # slots are int32
 _DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
 
+#: How each froxel's rays are put into canonical (ray index) order after the scatter: the kernel's
+#: insertion sort (Shell passes only above ``csr.INSERTION_SORT_MAX`` rays), the kernel with Shell
+#: passes on every segment, or the Warp library's segmented sort (CUB's DeviceSegmentedSort on CUDA).
+SEGMENT_SORTS = {"insertion": csr_kernels.INSERTION_SORT_MAX, "shell": 0, "library": None}
+
 
 def _next_pow2(n: int) -> int:
     return 1 << max(0, int(n - 1).bit_length())
@@ -67,7 +72,9 @@ class _Workspace:
     """
 
     def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
-                 rows_interleaved: bool = True):
+                 rows_interleaved: bool = True, segment_sort: str = "insertion"):
+        if segment_sort not in SEGMENT_SORTS:
+            raise ValueError(f"segment_sort {segment_sort!r} is not one of {sorted(SEGMENT_SORTS)}")
         cams = lightfield.cameras
         self.device = device
         self.lock = threading.Lock()
@@ -87,10 +94,13 @@ class _Workspace:
         # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
         self.pitch = _next_pow2(int(np.ceil(lightfield.width / grid.lateral_scale)) + 1)
         self.cell_rows = _next_pow2(int(np.ceil(lightfield.height / grid.lateral_scale)) + 1)
+        self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
         self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
-        self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
-        self.order = wp.empty(rays, dtype=wp.int32, device=device)
+        # the library's segmented sort needs twice the room (keys: order, values: scratch in ray_rank)
+        room = 2 * rays if segment_sort == "library" else rays
+        self.ray_rank = wp.empty(room, dtype=wp.int32, device=device)
+        self.order = wp.empty(room, dtype=wp.int32, device=device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
@@ -323,8 +333,11 @@ def _transform(
 
         # 4. canonical ray order within each froxel, rays into CSR order
         with timer.stage("gather"):
-            wp.launch(csr_kernels.sort_segments, dim=num_froxels, inputs=[local_offsets], outputs=[ws.order],
-                      device=device)
+            if ws.segment_sort == "library":
+                wp.utils.segmented_sort_pairs(ws.order, ws.ray_rank, frame_valid, local_offsets)
+            else:
+                wp.launch(csr_kernels.sort_segments, dim=num_froxels,
+                          inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
             wp.launch(csr_kernels.gather_rays, dim=frame_valid,
                       inputs=[ws.order, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)

@@ -65,31 +65,39 @@ def scatter_rays(
 #: Ciura's Shell-sort gaps, largest first, ending in 1 (an insertion sort).
 _GAPS = wp.constant(wp.types.vector(length=8, dtype=wp.int32)(701, 301, 132, 57, 23, 10, 4, 1))
 
+#: Segments up to this many rays get a straight insertion sort (see :func:`sort_segment`).
+INSERTION_SORT_MAX = 32
+
 
 @wp.func
-def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32):
-    """Sort ``order[begin:end]`` ascending in place: Shell sort; the last pass (gap 1) is an insertion
-    sort, so a short or already-sorted segment (the CPU backend's output) costs one linear pass — unlike
-    the heap sort of :mod:`froxwarp.kernels.select`, which the segments' near order would not help."""
+def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32, shell_above: wp.int32):
+    """Sort ``order[begin:end]`` ascending in place.
+
+    Segments of at most ``shell_above`` rays (a froxel of a few cameras; its rays arrive nearly in
+    camera order) get a straight insertion sort, which on sorted input is one read pass with no writes;
+    longer ones first get Shell passes with Ciura's gaps below their length (unlike the heap sort of
+    :mod:`froxwarp.kernels.select`, both profit from the segments' near order).
+    """
     n = end - begin
     gaps = _GAPS
     for g in range(8):
         gap = gaps[g]
-        if gap < n:
+        if gap < n and (gap == 1 or n > shell_above):
             for a in range(begin + gap, end):
                 value = order[a]
                 b = a - gap
-                while b >= begin and order[b] > value:
-                    order[b + gap] = order[b]
-                    b -= gap
-                order[b + gap] = value
+                if order[b] > value:
+                    while b >= begin and order[b] > value:
+                        order[b + gap] = order[b]
+                        b -= gap
+                    order[b + gap] = value
 
 
 @wp.kernel
-def sort_segments(local_offsets: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32)):
-    """Sort each froxel's ray indices (one thread per froxel)."""
+def sort_segments(local_offsets: wp.array(dtype=wp.int32), shell_above: wp.int32, order: wp.array(dtype=wp.int32)):
+    """Sort each froxel's ray indices (one thread per froxel; ``shell_above``: :func:`sort_segment`)."""
     f = wp.tid()
-    sort_segment(order, local_offsets[f], local_offsets[f + 1])
+    sort_segment(order, local_offsets[f], local_offsets[f + 1], shell_above)
 
 
 @wp.kernel

@@ -386,6 +386,61 @@ def test_thread_order_does_not_change_the_field(rows, cols):
         np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
 
 
+@each_device
+@pytest.mark.parametrize("shell_above", [0, 32])
+def test_segment_sort_kernel_sorts_any_segment(device, shell_above):
+    """sort_segments on segments the transform rarely makes on the CPU (where rays arrive sorted):
+    shuffled, reversed, nearly sorted, empty, and longer than every Shell gap."""
+    from froxwarp.kernels import csr
+
+    rng = np.random.default_rng(21)
+    lengths = np.concatenate([[0, 1, 2, 31, 32, 33, 64, 1500], rng.integers(0, 40, 300)])
+    pieces = []
+    for i, n in enumerate(lengths):
+        values = rng.choice(10**6, size=n, replace=False).astype(np.int32)
+        kind = i % 3
+        if kind == 1:
+            values = np.sort(values)[::-1]
+        elif kind == 2 and n > 1:
+            values = np.sort(values)
+            swap = rng.integers(0, n - 1)
+            values[[swap, swap + 1]] = values[[swap + 1, swap]]
+        pieces.append(values)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
+    order = wp.array(np.concatenate(pieces), dtype=wp.int32, device=device)
+    wp.launch(csr.sort_segments, dim=len(lengths), inputs=[wp.array(offsets, dtype=wp.int32, device=device),
+                                                           shell_above], outputs=[order], device=device)
+    got = order.numpy()
+    for values, begin, end in zip(pieces, offsets[:-1], offsets[1:]):
+        np.testing.assert_array_equal(got[begin:end], np.sort(values))
+
+
+@each_device
+@pytest.mark.parametrize("segment_sort", ["shell", "library"])
+def test_segment_sort_choice_does_not_change_the_field(device, segment_sort):
+    """Every segment sort (froxelize.SEGMENT_SORTS) gives the default's arrays exactly (5D, invalid rays)."""
+    import importlib
+
+    transform = importlib.import_module("froxwarp.froxelize")
+    lf = random_lightfield(15, frames=2)
+    resident = transform.upload(lf, device)
+    default = froxelize(resident)
+    grid = resident.native_grid
+    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, segment_sort=segment_sort)
+    other = froxelize(resident)
+    for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
+        np.testing.assert_array_equal(default.numpy(name), other.numpy(name), err_msg=name)
+
+
+def test_unknown_segment_sort_is_named():
+    import importlib
+
+    transform = importlib.import_module("froxwarp.froxelize")
+    lf = random_lightfield(16)
+    with pytest.raises(ValueError, match="'bogo'"):
+        transform._Workspace(lf, FroxelGrid.from_cameras(lf.cameras), wp.get_device("cpu"), segment_sort="bogo")
+
+
 def test_failed_scratch_allocation_leaves_a_usable_workspace(monkeypatch):
     """An allocation that fails while the hash table grows (e.g. out of device memory) must not leave
     the cached workspace claiming arrays it does not have; the next transform is still exact."""
