@@ -10,7 +10,7 @@ Stages per frame (frames are independent: their time slices differ, so their fro
 3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
 4. ``gather``    sort each froxel's ray ids (canonical order), copy the rays' colour / depth / camera /
                  pixel into CSR order.
-5. ``stats``     per froxel: count, distinct cameras, mean colour, two-pass spread, centroid, depth range.
+5. ``stats``     per froxel: count, distinct cameras, mean colour, one-pass shifted spread, centroid, depth range.
 
 The invariants (every valid ray in exactly one froxel, Σ counts = valid rays, canonical key order) are
 checked on every transform. A transform of an :func:`upload`-ed light field keeps its device constants

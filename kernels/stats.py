@@ -1,9 +1,10 @@
 """Per-froxel statistics over the canonical CSR ray lists.
 
-One thread per froxel walks its (sorted) rays twice: the first pass sums colour and position in
-float64, the second sums squared deviations from the mean (two-pass variance, stable for HDR values
-where Σx² − (Σx)²/n cancels catastrophically). The fixed ray order makes every result bit-identical
-run to run, with no float atomics.
+One thread per froxel walks its (sorted) rays once, summing in float64 the position and the colour's
+deviations from the froxel's first ray, d = x − x₀: mean = x₀ + Σd/n, variance = (Σd² − (Σd)²/n)/n
+(the "shifted data" one-pass variance: x₀ lies within the froxel's colours, so the cancellation that
+ruins Σx² − (Σx)²/n for HDR values far from 0 does not happen; one read of the colours instead of
+two). The fixed ray order makes every result bit-identical run to run, with no float atomics.
 """
 
 from typing import Any
@@ -11,6 +12,12 @@ from typing import Any
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def _color(ray_color: wp.array2d(dtype=Any), q: wp.int32, inv_scale: wp.float64) -> wp.vec3d:
+    """Colour of CSR ray ``q`` on 0–1 (source value / colour scale) in float64."""
+    return wp.vec3d(wp.float64(ray_color[q, 0]), wp.float64(ray_color[q, 1]), wp.float64(ray_color[q, 2])) * inv_scale
 
 
 @wp.kernel
@@ -39,15 +46,18 @@ def froxel_statistics(
     end = offsets[f + 1]
     n = wp.float64(end - begin)
     inv_scale = wp.float64(1.0) / color_scale
-    sum_c = wp.vec3d()
+    shift = _color(ray_color, begin, inv_scale)
+    sum_d = wp.vec3d()
+    sum_sq = wp.vec3d()
     sum_p = wp.vec3d()
     z_min = wp.float32(wp.inf)
     z_max = wp.float32(0.0)
     cameras = wp.int32(0)
     last_camera = wp.int32(-1)
     for q in range(begin, end):
-        col = wp.vec3d(wp.float64(ray_color[q, 0]), wp.float64(ray_color[q, 1]), wp.float64(ray_color[q, 2]))
-        sum_c += col * inv_scale
+        d = _color(ray_color, q, inv_scale) - shift
+        sum_d += d
+        sum_sq += wp.cw_mul(d, d)
         z = ray_depth[q]
         w = wp.float64(1.0) / wp.float64(z)
         c = ray_camera[q]
@@ -64,17 +74,15 @@ def froxel_statistics(
         if c != last_camera:
             cameras += 1
             last_camera = c
-    mean = sum_c / n
-    sum_sq = wp.vec3d()
-    for q in range(begin, end):
-        col = wp.vec3d(wp.float64(ray_color[q, 0]), wp.float64(ray_color[q, 1]), wp.float64(ray_color[q, 2]))
-        d = col * inv_scale - mean
-        sum_sq += wp.cw_mul(d, d)
-    var = sum_sq / n
+    mean_d = sum_d / n
+    mean = shift + mean_d
+    var = sum_sq / n - wp.cw_mul(mean_d, mean_d)
     camera_counts[f] = cameras
     mean_color[f] = wp.vec3f(wp.float32(mean[0]), wp.float32(mean[1]), wp.float32(mean[2]))
     spread[f] = wp.vec3f(
-        wp.float32(wp.sqrt(var[0])), wp.float32(wp.sqrt(var[1])), wp.float32(wp.sqrt(var[2]))
+        wp.float32(wp.sqrt(wp.max(var[0], wp.float64(0.0)))),
+        wp.float32(wp.sqrt(wp.max(var[1], wp.float64(0.0)))),
+        wp.float32(wp.sqrt(wp.max(var[2], wp.float64(0.0)))),
     )
     centroid = sum_p / n
     centroid_ref[f] = wp.vec3f(wp.float32(centroid[0]), wp.float32(centroid[1]), wp.float32(centroid[2]))
