@@ -350,7 +350,8 @@ def test_17x17_array_counts_all_289_cameras():
 
 
 def test_spread_is_stable_for_large_hdr_colours():
-    """σ of colours 1e4 ± 1e-2: a naive Σx² − (Σx)²/n in float32 loses every digit; the shifted one-pass sum (deviations from the first ray) keeps them."""
+    """σ of colours 1e4 ± 1e-2: a naive Σx² − (Σx)²/n in float32 loses every digit; the shifted one-pass
+    sums (deviations from the froxel's first ray) keep them."""
     cams = fw.CameraArray(4, 4, spacing=0.05, width=8, height=6, fx=8.0)
     depth = np.full((16, 6, 8), 2.0, np.float32)
     offsets = np.linspace(-0.01, 0.01, 16, dtype=np.float32)
