@@ -47,10 +47,17 @@ class HashTableError(RuntimeError):
 _MAX_CAPACITY = 1 << 31  # slots are int32
 _DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
 
-#: How each froxel's rays are put into canonical (ray index) order after the scatter: the kernel's
-#: insertion sort (Shell passes only above ``csr.INSERTION_SORT_MAX`` rays), the kernel with Shell
-#: passes on every segment, or the Warp library's segmented sort (CUB's DeviceSegmentedSort on CUDA).
-SEGMENT_SORTS = {"insertion": csr_kernels.INSERTION_SORT_MAX, "shell": 0, "library": None}
+#: How each froxel's rays are put into canonical (ray index) order after the scatter (the shell_above
+#: argument of kernels.csr.sort_segments): a straight insertion sort up to csr.INSERTION_SORT_MAX rays,
+#: or Shell passes on every segment. On the CPU rays arrive in order and the insertion sort is one read
+#: pass (paper size: 0.10 vs 0.15 s); on CUDA 95% of the froxels arrive out of order and the Shell
+#: passes are faster (H100: 4.69 vs 4.78 ms per transform). The Warp library's segmented sort
+#: (wp.utils.segmented_sort_pairs) measured 527 ms on the H100.
+SEGMENT_SORTS = {"insertion": csr_kernels.INSERTION_SORT_MAX, "shell": 0}
+
+
+def _default_segment_sort(device: wp.context.Device) -> str:
+    return "shell" if device.is_cuda else "insertion"
 
 
 def _next_pow2(n: int) -> int:
@@ -58,8 +65,10 @@ def _next_pow2(n: int) -> int:
 
 
 def _default_capacity(valid_rays: int, num_cameras: int) -> int:
-    # Typical scenes hold a few rays per froxel per 4 cameras; aim for a load factor well below 1/2.
-    return _next_pow2(max(1024, 2 * valid_rays // max(1, num_cameras // 2)))
+    # The scenes measured hold 1.2–1.7 froxels per camera's worth of rays (valid rays / cameras): 3× that
+    # keeps the load below ~0.6. On an H100 at 4×4 and 8×8 × 1920×1200 this table (half the earlier
+    # 4·rays/cameras) was faster at both sizes (4.52 vs 4.78 ms, 26.6 vs 27.0 ms); a quarter was slower at 8×8.
+    return _next_pow2(max(1024, 3 * valid_rays // max(1, num_cameras)))
 
 
 class _Workspace:
@@ -72,7 +81,8 @@ class _Workspace:
     """
 
     def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
-                 rows_interleaved: bool = True, segment_sort: str = "insertion"):
+                 rows_interleaved: bool = True, segment_sort: str | None = None):
+        segment_sort = segment_sort or _default_segment_sort(device)
         if segment_sort not in SEGMENT_SORTS:
             raise ValueError(f"segment_sort {segment_sort!r} is not one of {sorted(SEGMENT_SORTS)}")
         cams = lightfield.cameras
@@ -97,10 +107,8 @@ class _Workspace:
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
         self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
-        # the library's segmented sort needs twice the room (keys: order, values: scratch in ray_rank)
-        room = 2 * rays if segment_sort == "library" else rays
-        self.ray_rank = wp.empty(room, dtype=wp.int32, device=device)
-        self.order = wp.empty(room, dtype=wp.int32, device=device)
+        self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
+        self.order = wp.empty(rays, dtype=wp.int32, device=device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
@@ -333,11 +341,8 @@ def _transform(
 
         # 4. canonical ray order within each froxel, rays into CSR order
         with timer.stage("gather"):
-            if ws.segment_sort == "library":
-                wp.utils.segmented_sort_pairs(ws.order, ws.ray_rank, frame_valid, local_offsets)
-            else:
-                wp.launch(csr_kernels.sort_segments, dim=num_froxels,
-                          inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
+            wp.launch(csr_kernels.sort_segments, dim=num_froxels,
+                      inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
             wp.launch(csr_kernels.gather_rays, dim=frame_valid,
                       inputs=[ws.order, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)

@@ -417,7 +417,7 @@ def test_segment_sort_kernel_sorts_any_segment(device, shell_above):
 
 
 @each_device
-@pytest.mark.parametrize("segment_sort", ["shell", "library"])
+@pytest.mark.parametrize("segment_sort", ["shell", "insertion"])
 def test_segment_sort_choice_does_not_change_the_field(device, segment_sort):
     """Every segment sort (froxelize.SEGMENT_SORTS) gives the default's arrays exactly (5D, invalid rays)."""
     import importlib
