@@ -7,6 +7,7 @@ resident first with :func:`froxwarp.froxelize.upload`); the upload is reported s
 
     python -m benchmarks.transform_bench --device cpu
     python -m benchmarks.transform_bench --device cuda --sizes 4x4x480x300,4x4x1920x1200,8x8x1920x1200
+    python -m benchmarks.transform_bench --merge a/transform_cuda.json b/transform_cuda.json  # one size per call
 """
 
 from __future__ import annotations
@@ -251,63 +252,25 @@ def _profile_host(transform, resident, calls: int = 5) -> list[list]:
     return sorted(rows, key=lambda r: -r[2])[:15]
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
-    parser.add_argument("--sizes", default=None, help="comma list of ROWSxCOLSxWIDTHxHEIGHT")
-    parser.add_argument("--repeats", type=int, default=None, help="timed runs per size (default cpu 3, cuda 20)")
-    parser.add_argument("--scene", choices=("slanted-plane", "classroom"), default="slanted-plane")
-    parser.add_argument("--name", default=None, help="result file stem (default transform_<device>)")
-    parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
-    repeats = args.repeats or (20 if device != "cpu" else 3)
-    if args.one:
-        print(json.dumps(run_one(args.one, device, repeats, args.scene)))
-        return 0
-
-    from benchmarks.common import machine, write_result
-
-    sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
-    rows = []
-    for size in sizes:
-        proc = subprocess.run(
-            [sys.executable, "-m", "benchmarks.transform_bench", "--one", size, "--device", device,
-             "--repeats", str(repeats), "--scene", args.scene],
-            capture_output=True, text=True,
-        )
-        if proc.returncode != 0:
-            print(f"{size}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
-            rows.append({"size": size, "error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "failed"})
-            continue
-        row = json.loads(proc.stdout.strip().splitlines()[-1])
-        rows.append(row)
-        print(f"{size:>16} {row['rays']/1e6:8.2f} M rays  {row['total_s_median']*1e3:10.2f} ms  "
-              f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
-        for activity, (count, ms) in row.get("activities_ms", {}).items():
-            print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
-        for name, ms in row.get("ablations_ms", {}).items():
-            print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
-        for name, x in row.get("arrival_order", {}).items():
-            print(f"{'':>18}arrival  {x:9.4f}     {name}")
-        for name, ms in row.get("library_pieces_ms", {}).items():
-            print(f"{'':>18}library  {ms:9.3f} ms  {name}")
-        for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
-            print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
+def _fit_exponent(rows: list[dict]) -> float | None:
+    """Least-squares slope of log time vs log rays over the sizes that ran (None below two sizes)."""
     ok = [r for r in rows if "error" not in r]
-    fit = None
-    if len(ok) >= 2:
-        x = np.log([r["rays"] for r in ok])
-        y = np.log([r["total_s_median"] for r in ok])
-        fit = float(np.polyfit(x, y, 1)[0])
-    info = machine(device)
+    if len(ok) < 2:
+        return None
+    return float(np.polyfit(np.log([r["rays"] for r in ok]), np.log([r["total_s_median"] for r in ok]), 1)[0])
+
+
+def _markdown(info: dict, scene: str, repeats: int, rows: list[dict]) -> str:
+    """The result file's markdown: table per size, fit, ablations, arrival order, library pieces, profile."""
+    ok = [r for r in rows if "error" not in r]
+    fit = _fit_exponent(rows)
     order = ["insert", "compact", "csr", "gather", "stats", "concat", "check"]
     stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"},
                          key=lambda k: order.index(k) if k in order else len(order))
     md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
-          f"Warp {info['warp']}, scene `{args.scene}`, median of {repeats} runs after a warm-up; input already "
+          f"Warp {info['warp']}, scene `{scene}`, median of {repeats} runs after a warm-up; input already "
           "resident on the device (upload listed separately). Peak memory: "
-          + ("device mempool high-water mark." if device != "cpu" else "process max RSS (includes the input)."), "",
+          + ("device mempool high-water mark." if info["device"] != "cpu" else "process max RSS (includes the input)."), "",
           "| input | rays | froxels | rays/froxel | total ms | M rays/s | B/ray (field) | peak MiB | upload ms | "
           + " | ".join(f"{s} ms" for s in stage_names) + " |",
           "|" + "---|" * (9 + len(stage_names))]
@@ -347,11 +310,88 @@ def main(argv: list[str] | None = None) -> int:
         for r in profiled:
             md.append(f"- {r['size']}: " + ", ".join(f"{k.replace('forward kernel ', '')} {v[1]:.3f}"
                                                    for k, v in r["activities_ms"].items()))
-    name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
-    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
-                                 "results": rows}, "\n".join(md))
+    return "\n".join(md)
+
+
+def _merge(paths: list[str], name: str) -> int:
+    """Combine result files of one machine and scene (e.g. one size per GPU call) into ``<name>``."""
+    from benchmarks.common import write_result
+
+    def label(info: dict) -> str:
+        return f"{info.get('gpu') or info['cpu']} ({info['device']})"
+
+    parts = [json.loads(open(p).read()) for p in paths]
+    first = parts[0]
+    for path, part in zip(paths, parts):
+        for field in ("scene", "repeats"):
+            if part[field] != first[field]:
+                raise SystemExit(f"{path}: {field} {part[field]!r} differs from {paths[0]}'s {first[field]!r}")
+        if label(part["machine"]) != label(first["machine"]):
+            raise SystemExit(f"{path}: measured on {label(part['machine'])}, not on {label(first['machine'])} "
+                             f"like {paths[0]}")
+    rows = sorted((r for part in parts for r in part["results"]), key=lambda r: r.get("rays", 0))
+    jp, mp = write_result(name, {"machine": first["machine"], "scene": first["scene"], "repeats": first["repeats"],
+                                 "exponent": _fit_exponent(rows), "results": rows,
+                                 "merged_from": [part.get("date") for part in parts]},
+                          _markdown(first["machine"], first["scene"], first["repeats"], rows))
     print(f"wrote {jp} and {mp}")
-    return 0 if len(ok) == len(rows) else 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    parser.add_argument("--sizes", default=None, help="comma list of ROWSxCOLSxWIDTHxHEIGHT")
+    parser.add_argument("--repeats", type=int, default=None, help="timed runs per size (default cpu 3, cuda 20)")
+    parser.add_argument("--scene", choices=("slanted-plane", "classroom"), default="slanted-plane")
+    parser.add_argument("--name", default=None, help="result file stem (default transform_<device>)")
+    parser.add_argument("--merge", nargs="+", metavar="JSON", default=None,
+                        help="combine result files of one machine (e.g. one size per GPU call) into --name")
+    parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.merge:
+        return _merge(args.merge, args.name or "transform_cuda")
+    device = "cuda:0" if args.device.startswith("cuda") else "cpu"
+    repeats = args.repeats or (20 if device != "cpu" else 3)
+    if args.one:
+        print(json.dumps(run_one(args.one, device, repeats, args.scene)))
+        return 0
+
+    from benchmarks.common import machine, write_result
+
+    sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
+    rows = []
+    for size in sizes:
+        proc = subprocess.run(
+            [sys.executable, "-m", "benchmarks.transform_bench", "--one", size, "--device", device,
+             "--repeats", str(repeats), "--scene", args.scene],
+            capture_output=True, text=True,
+        )
+        if proc.returncode != 0:
+            print(f"{size}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
+            rows.append({"size": size, "error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "failed"})
+            continue
+        row = json.loads(proc.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(f"{size:>16} {row['rays']/1e6:8.2f} M rays  {row['total_s_median']*1e3:10.2f} ms  "
+              f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
+        for activity, (count, ms) in row.get("activities_ms", {}).items():
+            print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
+        for name, ms in row.get("ablations_ms", {}).items():
+            print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
+        for name, x in row.get("arrival_order", {}).items():
+            print(f"{'':>18}arrival  {x:9.4f}     {name}")
+        for name, ms in row.get("library_pieces_ms", {}).items():
+            print(f"{'':>18}library  {ms:9.3f} ms  {name}")
+        for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
+            print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
+    info = machine(device)
+    md = _markdown(info, args.scene, repeats, rows)
+    name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
+    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats,
+                                 "exponent": _fit_exponent(rows), "results": rows}, md)
+    print(f"wrote {jp} and {mp}")
+    return 0 if all("error" not in r for r in rows) else 1
 
 
 if __name__ == "__main__":

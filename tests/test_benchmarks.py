@@ -169,3 +169,24 @@ def test_entry_point_quick_all_suites(tmp_path):
         assert nerf["ratio_nerf_over_froxwarp"]["fp32"]["median-lambertian"] > 1
     summary = (tmp_path / "SUMMARY.md").read_text()
     assert "tradeoff_cpu.md" in summary and "scaling_cpu.md" in summary
+
+
+def test_transform_bench_runs_and_merges_per_size_files(tmp_path, monkeypatch):
+    """Two one-size CPU runs merge into one file (rows by ray count, exponent over both); a file from
+    another machine is refused with both machines named."""
+    from benchmarks import common, transform_bench
+
+    monkeypatch.setattr(common, "RESULTS", tmp_path)
+    for size in ("2x2x40x24", "2x2x80x48"):
+        assert transform_bench.main(["--device", "cpu", "--sizes", size, "--repeats", "1", "--name", size]) == 0
+    assert transform_bench.main(["--merge", str(tmp_path / "2x2x80x48.json"), str(tmp_path / "2x2x40x24.json"),
+                                 "--name", "merged"]) == 0
+    merged = json.loads((tmp_path / "merged.json").read_text())
+    assert [r["size"] for r in merged["results"]] == ["2x2x40x24", "2x2x80x48"]
+    assert merged["exponent"] is not None
+    assert "| 2x2x80x48 |" in (tmp_path / "merged.md").read_text()
+    other = json.loads((tmp_path / "2x2x40x24.json").read_text())
+    other["machine"]["cpu"] = "Some Other CPU"
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    with pytest.raises(SystemExit, match="Some Other CPU"):
+        transform_bench.main(["--merge", str(tmp_path / "merged.json"), str(tmp_path / "other.json")])
