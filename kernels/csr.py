@@ -73,10 +73,11 @@ INSERTION_SORT_MAX = 32
 def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32, shell_above: wp.int32):
     """Sort ``order[begin:end]`` ascending in place.
 
-    Segments of at most ``shell_above`` rays (a froxel of a few cameras; its rays arrive nearly in
-    camera order) get a straight insertion sort, which on sorted input is one read pass with no writes;
-    longer ones first get Shell passes with Ciura's gaps below their length (unlike the heap sort of
-    :mod:`froxwarp.kernels.select`, both profit from the segments' near order).
+    Segments of at most ``shell_above`` rays get a straight insertion sort, which on sorted input (the
+    CPU backend's arrival order) is one read pass with no writes; longer ones first get Shell passes
+    with Ciura's gaps below their length (``shell_above = 0``: every segment; the better choice on CUDA,
+    where most froxels receive their rays out of order). Unlike the heap sort of
+    :mod:`froxwarp.kernels.select`, both profit from whatever order the segments already have.
     """
     n = end - begin
     gaps = _GAPS
