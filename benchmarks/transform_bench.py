@@ -19,6 +19,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -162,11 +163,11 @@ def _arrival_order(resident) -> dict[str, float]:
             wp.atomic_add(totals, 0, wp.int64(1))
             wp.atomic_add(totals, 1, n)
 
+    if resident.lightfield.num_frames != 1:  # the scratch arrays hold only the last frame
+        return {}
     field = fw.froxelize(resident)
     ws = resident.workspace(resident.native_grid)
-    froxels = field.num_froxels if resident.lightfield.num_frames == 1 else None
-    if froxels is None:
-        return {}
+    froxels = field.num_froxels
     order = wp.empty_like(ws.order)
     wp.launch(csr.scatter_rays, dim=ws.ray_slot.shape[0], inputs=[ws.params, ws.ray_slot, ws.ray_rank, ws.slot_base],
               outputs=[order], device=resident.device)
@@ -260,10 +261,10 @@ def _fit_exponent(rows: list[dict]) -> float | None:
     return float(np.polyfit(np.log([r["rays"] for r in ok]), np.log([r["total_s_median"] for r in ok]), 1)[0])
 
 
-def _markdown(info: dict, scene: str, repeats: int, rows: list[dict]) -> str:
-    """The result file's markdown: table per size, fit, ablations, arrival order, library pieces, profile."""
+def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float | None) -> str:
+    """The result file's markdown: table per size, ``fit`` (:func:`_fit_exponent`), ablations, arrival
+    order, library pieces, profile."""
     ok = [r for r in rows if "error" not in r]
-    fit = _fit_exponent(rows)
     order = ["insert", "compact", "csr", "gather", "stats", "concat", "check"]
     stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"},
                          key=lambda k: order.index(k) if k in order else len(order))
@@ -315,12 +316,17 @@ def _markdown(info: dict, scene: str, repeats: int, rows: list[dict]) -> str:
 
 def _merge(paths: list[str], name: str) -> int:
     """Combine result files of one machine and scene (e.g. one size per GPU call) into ``<name>``."""
-    from benchmarks.common import write_result
+    from benchmarks.common import load_result, write_result
 
     def label(info: dict) -> str:
         return f"{info.get('gpu') or info['cpu']} ({info['device']})"
 
-    parts = [json.loads(open(p).read()) for p in paths]
+    parts = []
+    for path in paths:
+        part = load_result(Path(path).stem, Path(path).parent)
+        if part is None:
+            raise SystemExit(f"{path}: no readable result file")
+        parts.append(part)
     first = parts[0]
     for path, part in zip(paths, parts):
         for field in ("scene", "repeats"):
@@ -330,10 +336,10 @@ def _merge(paths: list[str], name: str) -> int:
             raise SystemExit(f"{path}: measured on {label(part['machine'])}, not on {label(first['machine'])} "
                              f"like {paths[0]}")
     rows = sorted((r for part in parts for r in part["results"]), key=lambda r: r.get("rays", 0))
+    fit = _fit_exponent(rows)
     jp, mp = write_result(name, {"machine": first["machine"], "scene": first["scene"], "repeats": first["repeats"],
-                                 "exponent": _fit_exponent(rows), "results": rows,
-                                 "merged_from": [part.get("date") for part in parts]},
-                          _markdown(first["machine"], first["scene"], first["repeats"], rows))
+                                 "exponent": fit, "results": rows, "merged_from": [part.get("date") for part in parts]},
+                          _markdown(first["machine"], first["scene"], first["repeats"], rows, fit))
     print(f"wrote {jp} and {mp}")
     return 0
 
@@ -386,10 +392,10 @@ def main(argv: list[str] | None = None) -> int:
         for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
             print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
     info = machine(device)
-    md = _markdown(info, args.scene, repeats, rows)
+    fit = _fit_exponent(rows)
     name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
-    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats,
-                                 "exponent": _fit_exponent(rows), "results": rows}, md)
+    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
+                                 "results": rows}, _markdown(info, args.scene, repeats, rows, fit))
     print(f"wrote {jp} and {mp}")
     return 0 if all("error" not in r for r in rows) else 1
 
