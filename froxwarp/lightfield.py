@@ -8,6 +8,14 @@ Array layout: colour ``(T, N, H, W, 3)`` and depth ``(T, N, H, W)``, with ``T`` 
   (0–1 nominal, HDR values above 1 allowed). :meth:`LightField.color_float` reads it as 0–1 float32.
 * Depth is planar depth in metres, float32; ``+inf`` is background (a ray from infinitely far away).
   NaN, ``-inf`` and values ``<= 0`` are **invalid rays**: counted, reported, never binned.
+* Colour encoding (:data:`COLOR_ENCODINGS`): ``"srgb"`` — display-referred values (8-bit PNG, pyrender,
+  the HCI benchmark); ``"linear"`` — scene-referred radiance (EXR renders; may exceed 1). The paper's
+  classification thresholds are defined on the 8-bit sRGB display scale; the classifier converts
+  linear colour to it (:func:`froxwarp.classify.classify`). Default: ``srgb`` for uint8 colour,
+  ``linear`` for float colour; readers set it explicitly.
+* Labels (optional): an integer image per view and frame, ``(T, N, H, W)`` int32 — e.g. Blender's
+  Object Index or Material Index pass, or any user segmentation. The transform carries them through
+  as each froxel's majority label and label purity.
 """
 
 from __future__ import annotations
@@ -18,10 +26,24 @@ import numpy as np
 
 from .cameras import CameraArray
 
-__all__ = ["LightField", "COLOR_DTYPES"]
+__all__ = ["LightField", "COLOR_DTYPES", "COLOR_ENCODINGS", "check_color_encoding", "default_color_encoding"]
 
 #: Colour dtypes a light field may hold, with the value that maps to 1.0.
 COLOR_DTYPES = {np.dtype(np.uint8): 255.0, np.dtype(np.float16): 1.0, np.dtype(np.float32): 1.0}
+#: Colour encodings: display-referred sRGB values, or scene-referred linear radiance.
+COLOR_ENCODINGS = ("srgb", "linear")
+
+
+def default_color_encoding(dtype: np.dtype) -> str:
+    """The encoding assumed when none is given: ``srgb`` for uint8 colour, ``linear`` for float colour."""
+    return "srgb" if np.dtype(dtype) == np.uint8 else "linear"
+
+
+def check_color_encoding(encoding: str, *, where: str = "color_encoding") -> str:
+    """``encoding`` if it is one of :data:`COLOR_ENCODINGS`, else a one-line ``ValueError``."""
+    if encoding not in COLOR_ENCODINGS:
+        raise ValueError(f"{where} must be one of {COLOR_ENCODINGS}, got {encoding!r}")
+    return encoding
 
 
 class LightField:
@@ -31,6 +53,9 @@ class LightField:
         cameras: the capture array (its image size must match the arrays).
         color: ``(T, N, H, W, 3)`` or, for 4D, ``(N, H, W, 3)``; uint8, float16 or float32.
         depth: ``(T, N, H, W)`` or ``(N, H, W)``; planar depth in metres (float32), ``inf`` = background.
+        labels: optional integer label per pixel, ``(T, N, H, W)`` or ``(N, H, W)`` (stored int32).
+        color_encoding: ``"srgb"`` or ``"linear"`` (see the module docstring); None: ``srgb`` for
+            uint8 colour, ``linear`` for float colour.
         frame_rate: frames per second of a light-field video (``None`` for a still light field).
         name: free-form label (scene name, source folder).
         copy: copy the arrays (default: keep the caller's arrays when they already have the right
@@ -47,6 +72,8 @@ class LightField:
         color: np.ndarray,
         depth: np.ndarray,
         *,
+        labels: np.ndarray | None = None,
+        color_encoding: str | None = None,
         frame_rate: float | None = None,
         name: str = "",
         copy: bool = False,
@@ -101,11 +128,17 @@ class LightField:
                             f"color[frame={fi}, camera={ci}, v={v}, u={u}, channel={ch}] = "
                             f"{color[fi, ci, v, u, ch]} is negative; colours must be >= 0"
                         )
+        if labels is not None:
+            labels = _check_labels(labels, depth.shape, copy=copy)
+        color_encoding = (default_color_encoding(color.dtype) if color_encoding is None
+                          else check_color_encoding(color_encoding))
         if frame_rate is not None and not (np.isfinite(frame_rate) and frame_rate > 0):
             raise ValueError(f"frame_rate must be positive frames per second, got {frame_rate}")
         self.cameras = cameras
         self.color = color
         self.depth = depth
+        self.labels = labels
+        self.color_encoding = color_encoding
         self.frame_rate = None if frame_rate is None else float(frame_rate)
         self.name = str(name)
         self._invalid_counts: np.ndarray | None = None
@@ -143,7 +176,11 @@ class LightField:
 
     @property
     def nbytes(self) -> int:
-        return int(self.color.nbytes + self.depth.nbytes)
+        return int(self.color.nbytes + self.depth.nbytes + (0 if self.labels is None else self.labels.nbytes))
+
+    @property
+    def has_labels(self) -> bool:
+        return self.labels is not None
 
     # -- validity ---------------------------------------------------------------------------------
     def invalid_counts(self) -> np.ndarray:
@@ -188,7 +225,8 @@ class LightField:
 
     def frames(self, frames: Sequence[int] | slice) -> LightField:
         """The light field restricted to some frames (views, no copy for a slice)."""
-        return LightField(self.cameras, self.color[frames], self.depth[frames], frame_rate=self.frame_rate, name=self.name)
+        return LightField(self.cameras, self.color[frames], self.depth[frames],
+                          labels=None if self.labels is None else self.labels[frames], **self._metadata())
 
     def without_camera(self, camera: int) -> LightField:
         """Leave-one-out: the light field without camera ``camera`` (copies the remaining views)."""
@@ -202,13 +240,43 @@ class LightField:
         keep = list(keep)
         return LightField(
             self.cameras.subset(keep), self.color[:, keep], self.depth[:, keep],
-            frame_rate=self.frame_rate, name=self.name,
+            labels=None if self.labels is None else self.labels[:, keep], **self._metadata(),
         )
+
+    def replace(self, **changes) -> LightField:
+        """A light field with some of ``cameras``, ``color``, ``depth``, ``labels`` replaced (no copies)."""
+        unknown = sorted(set(changes) - {"cameras", "color", "depth", "labels"})
+        if unknown:
+            raise TypeError(f"replace() got unknown field(s) {unknown}")
+        parts = {"cameras": self.cameras, "color": self.color, "depth": self.depth, "labels": self.labels, **changes}
+        return LightField(parts.pop("cameras"), parts.pop("color"), parts.pop("depth"), labels=parts.pop("labels"),
+                          **self._metadata())
+
+    def _metadata(self) -> dict:
+        return {"color_encoding": self.color_encoding, "frame_rate": self.frame_rate, "name": self.name}
 
     def __repr__(self) -> str:
         kind = "5D" if self.is_video else "4D"
         return (
             f"LightField({kind}, {self.num_frames} frame(s), {self.cameras.rows}x{self.cameras.cols} cameras, "
-            f"{self.width}x{self.height} px, colour {self.color.dtype}, {self.num_rays} rays, "
+            f"{self.width}x{self.height} px, colour {self.color.dtype} {self.color_encoding}, "
+            f"{'labels, ' if self.labels is not None else ''}{self.num_rays} rays, "
             f"{self.num_invalid_rays} invalid{', ' + self.name if self.name else ''})"
         )
+
+
+def _check_labels(labels: np.ndarray, shape: tuple[int, ...], *, copy: bool) -> np.ndarray:
+    """Labels as a C-contiguous int32 ``(T, N, H, W)`` array, or a one-line ``ValueError``."""
+    labels = np.asarray(labels)
+    if labels.ndim == 3:
+        labels = labels[None]
+    if labels.shape != shape:
+        raise ValueError(f"labels must have the depth's shape (T, N, H, W) = {shape}, got {labels.shape}")
+    if labels.dtype == np.bool_ or not np.issubdtype(labels.dtype, np.integer):
+        raise ValueError(f"labels must be integers (e.g. Blender object indices), got dtype {labels.dtype}")
+    if labels.dtype != np.int32:
+        info = np.iinfo(np.int32)
+        if labels.size and (labels.min() < info.min or labels.max() > info.max):
+            raise ValueError(f"labels must fit int32, got values in [{labels.min()}, {labels.max()}]")
+        return np.ascontiguousarray(labels, dtype=np.int32)
+    return np.array(labels, copy=True, order="C") if copy else np.ascontiguousarray(labels)
