@@ -17,7 +17,8 @@ The stage modules are attributes of the package: ``froxwarp.classify.classify(fi
 ``froxwarp.reduce.reduce(field, "adaptive")``, ``froxwarp.render.render(field, camera)``.
 """
 
-from . import analysis, classify, dibr, evaluate, metrics, reduce, render
+from ._version import __version__
+from . import analysis, classify, dibr, evaluate, io, metrics, reduce, render
 from .analysis import Fristogram, fristogram
 from .cameras import Camera, CameraArray
 from .classify import Classification, FroxelClass
@@ -28,7 +29,6 @@ from .lightfield import LightField
 from .metrics import psnr, ssim
 from .render import Renderer, RenderResult, render_views, to_lightfield
 
-__version__ = "0.1.0"
 
 __all__ = [
     "Camera",
@@ -51,6 +51,7 @@ __all__ = [
     "evaluate",
     "fristogram",
     "froxelize",
+    "io",
     "metrics",
     "psnr",
     "reduce",

@@ -266,7 +266,7 @@ def test_exr_missing_channel(exr_folder):
         channels = {n: np.array(c.pixels) for n, c in f.channels().items() if n != "Z"}
     del header["channels"]
     OpenEXR.File(header, channels).write(str(path))
-    with pytest.raises(FormatError, match=r"frame0000_cam002\.exr: missing channel\(s\) Z; it has \['B', 'G', 'R'\]"):
+    with pytest.raises(FormatError, match=r"frame0000_cam002\.exr: missing channel\(s\) Z; the file has 1 part: #0 \['B', 'G', 'R'\]"):
         read_exr_lightfield(exr_folder)
 
 
@@ -372,13 +372,13 @@ def test_blender_missing_and_ambiguous_channels(tmp_path):
     color, depth = blender_view(np.random.default_rng(4))
     path = tmp_path / "nodepth.exr"
     write_channels(path, {"R": color[..., 0], "G": color[..., 1], "B": color[..., 2], "Mist.Z": depth})
-    with pytest.raises(FormatError, match=r"nodepth\.exr: no depth channel found; the file has channels "
-                                          r"\['B', 'G', 'Mist\.Z', 'R'\]"):
+    with pytest.raises(FormatError, match=r"nodepth\.exr: no depth channel found; the file has 1 part: "
+                                          r"#0 \['B', 'G', 'Mist\.Z', 'R'\]"):
         read_exr_view(path)
     path = tmp_path / "nocolor.exr"
     write_channels(path, {"R": color[..., 0], "G": color[..., 1], "Z": depth})
-    with pytest.raises(FormatError, match=r"nocolor\.exr: no colour channel found; the file has channels "
-                                          r"\['G', 'R', 'Z'\]"):
+    with pytest.raises(FormatError, match=r"nocolor\.exr: no colour channel found; the file has 1 part: "
+                                          r"#0 \['G', 'R', 'Z'\]"):
         read_exr_view(path)
     path = tmp_path / "two.exr"
     write_channels(path, {f"{L}.{c}": color[..., i] for L in ("Left", "Right") for i, c in enumerate("RGB")}
@@ -388,7 +388,7 @@ def test_blender_missing_and_ambiguous_channels(tmp_path):
         read_exr_view(path)
     with pytest.raises(FormatError, match=r"ambiguous depth channels.*depth_channel="):
         read_exr_view(path, color_channels=("Left.R", "Left.G", "Left.B"))
-    with pytest.raises(FormatError, match=r"two\.exr: missing channel\(s\) Left\.Z"):
+    with pytest.raises(FormatError, match=r"two\.exr: missing channel 'Left\.Z' \(depth_channel=\)"):
         read_exr_view(path, color_channels=("Left.R", "Left.G", "Left.B"), depth_channel="Left.Z")
     with pytest.raises(FileNotFoundError):
         read_exr_view(tmp_path / "absent.exr")
@@ -672,5 +672,6 @@ def test_hci_broken_files(hci_folder):
 def test_hci_views_beyond_grid(hci_folder):
     folder, _ = hci_folder
     shutil.copy(folder / "input_Cam000.png", folder / "input_Cam009.png")
-    with pytest.raises(FormatError, match=r"input_Cam009\.png lies outside the 3x3 cameras declared in parameters"):
+    with pytest.raises(FormatError, match=r"parameters\.cfg: num_cams_x = 3, num_cams_y = 3 declare 9 cameras but .* holds 10 input view\(s\), "
+                                          r"input_Cam000\.png \.\. input_Cam009\.png"):
         read_hci(folder)

@@ -1,7 +1,10 @@
 """Reading and writing light fields: PFM maps, OpenEXR views (froxwarp and Blender layouts), HCI folders.
 
 * :mod:`froxwarp.io.pfm` — portable float maps (HCI depth and disparity).
-* :mod:`froxwarp.io.exr` — one OpenEXR file per camera and frame (lossless), Blender render layouts.
+* :mod:`froxwarp.io.exr` — one OpenEXR file per camera and frame (lossless), Blender render layouts
+  (single-part and multi-part files).
+* :mod:`froxwarp.io.capture` — a capture folder: EXR views plus a ``cameras.json`` sidecar
+  (``docs/CAPTURE_FORMAT.md``), and the camera-array JSON file.
 * :mod:`froxwarp.io.hci` — the HCI 4D light-field benchmark folder layout (read and write).
 * :mod:`froxwarp.io.store` — froxwarp's own versioned ``.froxel`` / ``.lightfield`` files (lossless, atomic).
 * :mod:`froxwarp.io.ply` — froxels as a PLY point cloud (MeshLab, CloudCompare).
@@ -10,13 +13,29 @@ Every reader raises :class:`FormatError` (a ``ValueError``) naming the file and 
 input is broken, and ``FileNotFoundError`` naming the missing file when one is absent.
 """
 
+import re as _re
+
 
 class FormatError(ValueError):
-    """A light-field file or folder is malformed; the message names the file and what is wrong."""
+    """A light-field file or folder is malformed; the message names the file and what is wrong.
+
+    The message is always one line: line breaks (e.g. in a wrapped parser error) become single spaces.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(_re.sub(r"\s*\n\s*", " ", str(message)).strip())
 
 
 # The submodules import FormatError from this package, so they are imported after it is defined.
-from .exr import lightfield_from_exr_views, read_exr_lightfield, read_exr_view, write_exr_lightfield  # noqa: E402
+from .exr import (  # noqa: E402
+    ExrView,
+    lightfield_from_exr_views,
+    read_exr_lightfield,
+    read_exr_passes,
+    read_exr_view,
+    write_exr_lightfield,
+)
+from .capture import CAPTURE_FORMAT, CAPTURE_VERSION, read_cameras_json, read_capture  # noqa: E402
 from .hci import depth_to_disparity, disparity_to_depth, read_hci, write_hci  # noqa: E402
 from .pfm import background_to_inf, read_pfm, write_pfm  # noqa: E402
 from .ply import export_ply  # noqa: E402
@@ -39,7 +58,13 @@ __all__ = [
     "write_exr_lightfield",
     "read_exr_lightfield",
     "read_exr_view",
+    "read_exr_passes",
+    "ExrView",
     "lightfield_from_exr_views",
+    "read_capture",
+    "read_cameras_json",
+    "CAPTURE_FORMAT",
+    "CAPTURE_VERSION",
     "read_hci",
     "write_hci",
     "depth_to_disparity",

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from .. import __version__
+from .._version import __version__
 from ..cameras import CameraArray
 from ..lightfield import LightField
 from . import FormatError
@@ -185,10 +185,12 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
         frame_rate: frames per second, if the still light field belongs to a video.
 
     Raises:
-        FileNotFoundError: ``parameters.cfg``, an ``input_CamNNN.png``, or every depth/disparity map of
-            some camera is missing (the message names the camera and the files tried).
+        FileNotFoundError: ``parameters.cfg``, every input view, an ``input_CamNNN.png`` inside the
+            camera range, or every depth/disparity map of some camera is missing (the message names the
+            camera and the files tried).
         FormatError: a missing or malformed key in ``parameters.cfg``; a broken PNG or PFM; an image size
-            that disagrees with ``parameters.cfg``; input views beyond the declared camera grid.
+            that disagrees with ``parameters.cfg``; input views that end before or beyond the declared
+            camera grid (the message names ``num_cams_x``, ``num_cams_y`` and the views found).
     """
     folder = Path(folder)
     cfg = folder / "parameters.cfg"
@@ -196,11 +198,13 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
     width, height = p["image_resolution_x_px"], p["image_resolution_y_px"]
     rows, cols = p["num_cams_y"], p["num_cams_x"]
     n = rows * cols
-    extra = sorted(int(m.group(1)) for f in folder.iterdir() if (m := _INPUT_NAME.fullmatch(f.name)))
-    extra = [k for k in extra if k >= n]
-    if extra:
+    found = sorted(int(m.group(1)) for f in folder.iterdir() if (m := _INPUT_NAME.fullmatch(f.name)))
+    if not found:
+        raise FileNotFoundError(f"{folder}: no input views (input_Cam000.png, ...)")
+    if found[-1] != n - 1:  # more or fewer views than the grid: name both sides; a gap inside is a missing file
         raise FormatError(
-            f"{folder}: input_Cam{extra[0]:03d}.png lies outside the {cols}x{rows} cameras declared in {cfg.name}"
+            f"{cfg}: num_cams_x = {cols}, num_cams_y = {rows} declare {n} cameras but {folder} holds "
+            f"{len(found)} input view(s), input_Cam{found[0]:03d}.png .. input_Cam{found[-1]:03d}.png"
         )
     baseline = p["baseline_mm"] / 1000.0
     f_px = p["focal_length_mm"] * max(width, height) / p["sensor_size_mm"]
@@ -235,7 +239,8 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
             raise FileNotFoundError(
                 f"{folder}: no depth for camera {k}: none of {', '.join(name for name, _ in sources)} exists"
             )
-    return LightField(cameras, color, depth, frame_rate=frame_rate, name=p["scene"] or folder.name)
+    return LightField(cameras, color, depth, color_encoding="srgb", frame_rate=frame_rate,
+                      name=p["scene"] or folder.name)
 
 
 # -- writing --------------------------------------------------------------------------------------

@@ -1,0 +1,231 @@
+"""Capture folders: per-camera EXR views plus a ``cameras.json`` sidecar, and camera-array JSON files.
+
+The sidecar's format (``froxwarp.capture``, version :data:`CAPTURE_VERSION`) is specified in
+``docs/CAPTURE_FORMAT.md``: the camera array, ``T`` lists of ``N`` view paths (relative to the sidecar),
+the colour encoding, the depth pass and an optional integer label pass. :func:`read_capture` reads such a
+folder as one :class:`~froxwarp.lightfield.LightField`; :func:`read_cameras_json` reads only the camera
+array (from a sidecar, or from a file holding the array alone).
+
+Cameras are numbered row-major, ``k = row · cols + col``, rows top to bottom; axes are OpenCV's (x right,
+y down, z forward); lengths in metres, focal lengths and principal points in pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cameras import CameraArray
+from ..lightfield import COLOR_ENCODINGS, LightField
+from . import FormatError
+from .exr import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
+
+__all__ = ["CAPTURE_FORMAT", "CAPTURE_VERSION", "SIDECAR_NAME", "read_capture", "read_cameras_json"]
+
+#: The sidecar's ``format`` value, the newest ``version`` this froxwarp reads, and its file name.
+CAPTURE_FORMAT = "froxwarp.capture"
+CAPTURE_VERSION = 1
+SIDECAR_NAME = "cameras.json"
+
+_CAMERA_KEYS = {"rows", "cols", "width", "height", "spacing", "fx", "fy", "cx", "cy", "hfov_deg", "positions",
+                "trigger_offsets", "pixel_pitch_m", "focal_length_m"}
+_SIDECAR_KEYS = {"format", "version", "cameras", "frame_rate", "frames", "views", "color_encoding", "depth",
+                 "labels", "generator"}
+_DEPTH_KEYS = {"kind", "channel", "background_m"}
+_LABEL_KEYS = {"pass", "channel"}
+
+
+def _load_json(path: Path) -> Any:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such cameras file")
+    try:
+        return json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+
+
+def _cameras_from_dict(path: Path, data: Any, where: str) -> CameraArray:
+    """A camera array from its JSON object ``data`` (``where`` names it in messages: ``cameras`` or ``""``)."""
+    at = f"{where}: " if where else ""
+    if not isinstance(data, dict):
+        raise FormatError(f"{path}: {at}expected a JSON object describing the camera array, got {type(data).__name__}")
+    unknown = sorted(set(data) - _CAMERA_KEYS)
+    if unknown:
+        raise FormatError(f"{path}: {at}unknown key(s) {unknown}; allowed: {sorted(_CAMERA_KEYS)}")
+    missing = [k for k in ("rows", "cols", "width", "height") if k not in data]
+    if missing:
+        raise FormatError(f"{path}: {at}missing key(s) {missing}")
+    kw = dict(data)
+    if "hfov_deg" in kw:
+        if "fx" in kw:
+            raise FormatError(f"{path}: {at}give either fx (pixels) or hfov_deg (degrees), not both")
+        try:
+            hfov = float(kw.pop("hfov_deg"))
+            kw["fx"] = (float(kw["width"]) / 2.0) / math.tan(math.radians(hfov) / 2.0)
+        except (TypeError, ValueError):
+            raise FormatError(f"{path}: {at}hfov_deg = {data['hfov_deg']!r} and width = {data['width']!r} must be "
+                              "numbers") from None
+        if not 0.0 < hfov < 180.0:
+            raise FormatError(f"{path}: {at}hfov_deg must be in (0, 180) degrees, got {hfov}")
+    if "fx" not in kw:
+        raise FormatError(f"{path}: {at}missing the focal length: fx (pixels) or hfov_deg (degrees)")
+    if "positions" not in kw and "spacing" not in kw:
+        raise FormatError(f"{path}: {at}missing spacing (metres) or positions")
+    rows, cols = kw.pop("rows"), kw.pop("cols")
+    try:
+        if kw.get("positions") is not None:
+            kw["positions"] = np.asarray(kw["positions"], dtype=np.float64)
+        return CameraArray(rows, cols, **kw)
+    except (TypeError, ValueError) as exc:
+        raise FormatError(f"{path}: {at}invalid camera array: {exc}") from None
+
+
+def read_cameras_json(path: str | os.PathLike) -> CameraArray:
+    """A :class:`~froxwarp.cameras.CameraArray` from a JSON file.
+
+    The file holds one object: either :meth:`CameraArray.to_dict` output (as ``froxwarp scene
+    --cameras-out`` writes it), or a short form with ``rows``, ``cols``, ``width``, ``height`` (pixels),
+    ``spacing`` (metres, one number or [x, y]) and the focal length as ``fx`` (pixels) or ``hfov_deg``
+    (horizontal field of view in degrees); optional ``fy``, ``cx``, ``cy`` (pixels, scalar or one per
+    camera), ``positions`` ((N, 3) metres, z = 0), ``trigger_offsets`` (frames in [0, 1)),
+    ``pixel_pitch_m`` and ``focal_length_m``. A capture sidecar (``docs/CAPTURE_FORMAT.md``) gives its
+    ``cameras`` object. Cameras are numbered row-major: k = row · cols + col.
+
+    Raises:
+        FileNotFoundError: no such file.
+        FormatError: not JSON, an unknown or missing key, or values that make no camera array (one line
+            naming the file, the key and the value).
+    """
+    path = Path(path)
+    data = _load_json(path)
+    if isinstance(data, dict) and isinstance(data.get("cameras"), dict):
+        return _cameras_from_dict(path, data["cameras"], "cameras")
+    return _cameras_from_dict(path, data, "")
+
+
+def _check_keys(path: Path, obj: Any, allowed: set[str], where: str) -> dict:
+    if not isinstance(obj, dict):
+        raise FormatError(f"{path}: {where} must be a JSON object, got {json.dumps(obj)}")
+    unknown = sorted(set(obj) - allowed)
+    if unknown:
+        raise FormatError(f"{path}: {where} has unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    return obj
+
+
+def _optional_str(path: Path, obj: dict, key: str, where: str) -> str | None:
+    value = obj.get(key)
+    if value is not None and not isinstance(value, str):
+        raise FormatError(f"{path}: {where}.{key} = {json.dumps(value)} must be a channel name (string) or null")
+    return value
+
+
+def _views(path: Path, data: dict, n: int, rows: int, cols: int) -> list[list[Path]]:
+    if "views" not in data:
+        raise FormatError(f"{path}: missing key 'views' (T lists of {n} view paths, frame-major)")
+    views = data["views"]
+    if not isinstance(views, list) or not views:
+        raise FormatError(f"{path}: views must be a non-empty list of frames (lists of {n} paths), got "
+                          f"{json.dumps(views)[:80]}")
+    frames = []
+    for t, frame in enumerate(views):
+        if not isinstance(frame, list) or not all(isinstance(v, str) for v in frame):
+            raise FormatError(f"{path}: views[{t}] must be a list of {n} path strings, got {json.dumps(frame)[:80]}")
+        if len(frame) != n:
+            raise FormatError(f"{path}: views[{t}] lists {len(frame)} paths but cameras has rows x cols = "
+                              f"{rows}x{cols} = {n}")
+        frames.append([path.parent / v for v in frame])
+    for t, frame in enumerate(frames):
+        for k, view in enumerate(frame):
+            if not view.is_file():
+                raise FileNotFoundError(f"{path}: views[{t}][{k}] = {views[t][k]!r}: no such file {view}")
+    return frames
+
+
+def read_capture(
+    path: str | os.PathLike,
+    *,
+    frame_rate: float | None = None,
+    depth_channel: str | None = None,
+    background_depth: float | None = None,
+) -> LightField:
+    """Read a capture folder (EXR views + ``cameras.json`` sidecar, ``docs/CAPTURE_FORMAT.md``) in one step.
+
+    Args:
+        path: the capture folder (holding ``cameras.json``) or the sidecar file itself.
+        frame_rate: frames per second; default the sidecar's ``frame_rate``.
+        depth_channel: the planar-depth channel; default the sidecar's ``depth.channel``, else found
+            automatically (:func:`froxwarp.io.read_exr_passes`).
+        background_depth: depths at or beyond this (metres) are background (``inf``); default the sidecar's
+            ``depth.background_m``, else :data:`~froxwarp.io.exr.BLENDER_BACKGROUND_DEPTH_M`.
+
+    Returns:
+        A light field with float32 colour as stored, depth in metres (inf background), the sidecar's
+        ``color_encoding`` (default ``linear``), int32 ``labels`` when the sidecar names a label pass (else
+        ``None``), and the folder's name as its name.
+
+    Raises:
+        FileNotFoundError: no sidecar, or a listed view file is missing (naming its ``views[t][k]`` entry).
+        FormatError: a sidecar that is not ``froxwarp.capture``, is of a newer version, has an unknown,
+            missing or ill-typed key, or lists a number of views other than rows x cols; or a broken view
+            file. One line naming the file, the key and the value.
+    """
+    path = Path(path)
+    sidecar = path / SIDECAR_NAME if path.is_dir() else path
+    data = _load_json(sidecar)
+    if not isinstance(data, dict):
+        raise FormatError(f"{sidecar}: expected a JSON object (format {CAPTURE_FORMAT!r})")
+    if data.get("format") != CAPTURE_FORMAT:
+        raise FormatError(f"{sidecar}: format is {json.dumps(data.get('format'))}, expected {CAPTURE_FORMAT!r} (a file "
+                          "holding only the camera array goes with froxwarp froxelize --exr-folder ... --cameras)")
+    version = data.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise FormatError(f"{sidecar}: version = {json.dumps(version)} must be a positive integer")
+    if version > CAPTURE_VERSION:
+        raise FormatError(f"{sidecar}: {CAPTURE_FORMAT} version {version} is newer than this froxwarp reads "
+                          f"(version {CAPTURE_VERSION}); update froxwarp")
+    _check_keys(sidecar, data, _SIDECAR_KEYS, "the sidecar")
+    if "cameras" not in data:
+        raise FormatError(f"{sidecar}: missing key 'cameras' (the camera array)")
+    cameras = _cameras_from_dict(sidecar, data["cameras"], "cameras")
+    frames = _views(sidecar, data, len(cameras), cameras.rows, cameras.cols)
+    numbers = data.get("frames")
+    if numbers is not None and (not isinstance(numbers, list) or len(numbers) != len(frames)
+                                or not all(isinstance(f, int) and not isinstance(f, bool) for f in numbers)):
+        raise FormatError(f"{sidecar}: frames = {json.dumps(numbers)[:80]} must be a list of {len(frames)} integers "
+                          "(one per entry of views) or null")
+    rate = data.get("frame_rate")
+    if rate is not None and (isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0
+                             or not math.isfinite(rate)):
+        raise FormatError(f"{sidecar}: frame_rate = {json.dumps(rate)} must be positive frames per second or null")
+    encoding = data.get("color_encoding", "linear")
+    if encoding not in COLOR_ENCODINGS:
+        raise FormatError(f"{sidecar}: color_encoding = {json.dumps(encoding)} must be one of {list(COLOR_ENCODINGS)}")
+    depth = _check_keys(sidecar, data.get("depth") or {}, _DEPTH_KEYS, "depth")
+    if depth.get("kind", "planar") != "planar":
+        raise FormatError(f"{sidecar}: depth.kind = {json.dumps(depth['kind'])} is not supported; only 'planar' "
+                          "(distance along the optical axis, metres)")
+    channel = _optional_str(sidecar, depth, "channel", "depth")
+    background = depth.get("background_m", BLENDER_BACKGROUND_DEPTH_M)
+    if isinstance(background, bool) or not isinstance(background, (int, float)) or not background > 0:
+        raise FormatError(f"{sidecar}: depth.background_m = {json.dumps(background)} must be positive metres")
+    labels, label_channel = None, None
+    if data.get("labels") is not None:
+        spec = _check_keys(sidecar, data["labels"], _LABEL_KEYS, "labels")
+        labels = spec.get("pass")
+        if labels not in LABEL_PASSES:
+            raise FormatError(f"{sidecar}: labels.pass = {json.dumps(labels)} must be one of {list(LABEL_PASSES)}")
+        label_channel = _optional_str(sidecar, spec, "channel", "labels")
+    return lightfield_from_exr_views(
+        frames, cameras,
+        frame_rate=rate if frame_rate is None else frame_rate,
+        name=sidecar.parent.resolve().name,
+        depth_channel=channel if depth_channel is None else depth_channel,
+        labels=labels, label_channel=label_channel,
+        background_depth=float(background) if background_depth is None else background_depth,
+        color_encoding=encoding,
+    )
