@@ -1,8 +1,16 @@
 """Surface classification of froxels (paper sections 3–4) and its measured accuracy.
 
-Every froxel gets one :class:`FroxelClass` from the colours of its rays, on the **8-bit scale**
-(0–1 colours × 255, whatever the source dtype), computed by Warp kernels (one thread per froxel,
-:mod:`froxwarp.kernels.classify`):
+Every froxel gets one :class:`FroxelClass` from the colours of its rays, on the **8-bit sRGB display
+scale** the paper's thresholds are defined on (0–1 display values × 255, whatever the source dtype),
+computed by Warp kernels (one thread per froxel, :mod:`froxwarp.kernels.classify`):
+
+* sources encoded ``srgb`` (8-bit PNG, pyrender, HCI) are compared as stored: ``255 · value / color_scale``;
+* sources encoded ``linear`` (EXR renders, scene-referred) are first sRGB-encoded per channel,
+  ``255 · srgb(value)`` with the IEC 61966-2-1 curve ``12.92·x`` (x ≤ 0.0031308), else
+  ``1.055·x^(1/2.4) − 0.055``, continued as that power law above 1: HDR values (> 1) stay ordered and
+  distinct (1.0 → 255, 2.0 → 350, 10 → 700) instead of clipping to one white. Comparing linear values × 255
+  directly would make a noisy mid-grey wall look several times noisier in its shadows and flatter in its
+  highlights than the same render in sRGB. The result's ``params["color_encoding"]`` names the encoding used.
 
 * ``UNDETERMINED`` (0): fewer than 2 rays — nothing to compare.
 * ``LAMBERTIAN`` (1): the colour spread σ is within the std threshold τσ.
@@ -68,6 +76,7 @@ import warp as wp
 
 from .field import FroxelField
 from .kernels import classify as _k
+from .kernels import labels as _label_k
 from .kernels import tally as _tally_k
 
 __all__ = [
@@ -186,8 +195,10 @@ class Classification:
 _MIN_R2 = 0.9
 
 
-def _color_to8(field: FroxelField) -> wp.float64:
-    return wp.float64(255.0 / float(field.color_scale))
+def _display(field: FroxelField) -> _k.Display:
+    """How the kernels bring the field's ray colours to the 8-bit sRGB display scale of the thresholds."""
+    scale = float(field.color_scale)
+    return _struct(_k.Display, to8=255.0 / scale, to_unit=1.0 / scale, linear=int(field.color_encoding == "linear"))
 
 
 def _per_froxel(field: FroxelField, dtype) -> wp.array:
@@ -293,7 +304,7 @@ def _aware_launch(field, *, tau_sigma, tau_z, fraction, noise_var, z_alpha, fit_
     if field.num_froxels:
         wp.launch(
             _k.classify_aware, dim=field.num_froxels,
-            inputs=[field.offsets, field.ray_color, _color_to8(field), geom, _thresholds(tau_sigma, tau_z, fraction),
+            inputs=[field.offsets, field.ray_color, _display(field), geom, _thresholds(tau_sigma, tau_z, fraction),
                     params, int(estimate_only), _per_ray(field, wp.float32)],
             outputs=[out, resid_var, resid_dof], device=dev,
         )
@@ -338,7 +349,7 @@ def estimate_noise_sigma(
         threads = min(nf, _tally_k.THREADS)
         for relaxed in (False, True):  # no froxel qualifies: fall back to every froxel with a fit
             wp.launch(_k.noise_samples, dim=threads,
-                      inputs=[resid_var, resid_dof, field.mean_color, float(min_dof), _normal_quantile(quantile),
+                      inputs=[resid_var, resid_dof, field.mean_color, _display(field), float(min_dof), _normal_quantile(quantile),
                               relaxed, nf, threads], outputs=[samples, used], device=dev)
             n_used = int(used.numpy()[0])
             if n_used:
@@ -406,14 +417,16 @@ def classify(
         raise ValueError(f"max_outlier_fraction must be in [0, 1), got {max_outlier_fraction}")
     dev = field.device
     nf = field.num_froxels
-    params: dict[str, Any] = {}
+    params: dict[str, Any] = {"color_encoding": field.color_encoding,
+                              "threshold_scale": "8-bit sRGB display values" + (
+                                  " (linear colour sRGB-encoded first)" if field.color_encoding == "linear" else "")}
     warnings: list[str] = []
     used_noise = 0.0
     wp.synchronize_device(dev)
     start = time.perf_counter()
     if method in ("paper", "robust"):
         out = _outputs(field)
-        common = [field.offsets, field.ray_color, _color_to8(field),
+        common = [field.offsets, field.ray_color, _display(field),
                   _thresholds(std_threshold, z_threshold, max_outlier_fraction)]
         if nf and method == "paper":
             wp.launch(_k.classify_paper, dim=nf, inputs=common, outputs=[out], device=dev)
@@ -579,11 +592,17 @@ def view_dependence_reference(
     return c.numpy() >= FroxelClass.OUTLIER
 
 
-def froxel_materials(field: FroxelField, material_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def froxel_materials(field: FroxelField, material_ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(majority material id, its share of the froxel's rays) per froxel, by a Warp kernel.
 
-    ``material_ids`` is (T, N, H, W) (or (N, H, W) for 4D) integer ids per frame, camera and pixel.
+    ``material_ids`` is (T, N, H, W) (or (N, H, W) for 4D) integer ids per frame, camera and pixel; without
+    it, the field's own label summary (``majority_label``, ``label_purity``, from the light field's
+    labels) is returned.
     """
+    if material_ids is None:
+        if not field.has_labels:
+            raise ValueError("the field has no labels (its light field had none): pass material_ids")
+        return field.numpy("majority_label"), field.numpy("label_purity")
     ids = np.asarray(material_ids)
     if ids.ndim == 3:
         ids = ids[None]
@@ -596,14 +615,17 @@ def froxel_materials(field: FroxelField, material_ids: np.ndarray) -> tuple[np.n
         ids = ids.astype(np.int32)
     wdtype = {np.dtype(np.uint8): wp.uint8, np.dtype(np.uint16): wp.uint16, np.dtype(np.int32): wp.int32}[ids.dtype]
     dev = field.device
-    ids_wp = wp.array(np.ascontiguousarray(ids), dtype=wdtype, device=dev)
-    frame = wp.array(field.froxel_frame().astype(np.int32), dtype=wp.int32, device=dev)
     material = _per_froxel(field, wp.int32)
     purity = _per_froxel(field, wp.float32)
-    if field.num_froxels:
-        wp.launch(_k.majority_material, dim=field.num_froxels,
-                  inputs=[field.offsets, field.ray_camera, field.ray_pixel, frame, ids_wp, _per_ray(field, wp.int32)],
-                  outputs=[material, purity], device=dev)
+    scratch = _per_ray(field, wp.int32)
+    # froxels are sorted by key, time slice first: each frame's froxels are one contiguous range
+    bounds = np.searchsorted(field.froxel_frame(), np.arange(field.num_frames + 1))
+    for frame, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        if b > a:
+            wp.launch(_label_k.majority_label, dim=int(b - a),
+                      inputs=[field.offsets[a : b + 1], field.ray_camera, field.ray_pixel,
+                              wp.array(np.ascontiguousarray(ids[frame]), dtype=wdtype, device=dev), scratch, 0],
+                      outputs=[material[a:b], purity[a:b]], device=dev)
     return material.numpy(), purity.numpy()
 
 
@@ -627,7 +649,8 @@ def material_confusion(
         field: the classified (full) field.
         classes: a :class:`Classification`, per-froxel classes, or None for ``field.classes``.
         scene_render: anything with ``material_ids`` (T, N, H, W) and ``materials`` {id: info with
-            ``.name`` and ``.kind``} (``froxwarp.scenes`` renders); or pass both keywords instead.
+            ``.name`` and ``.kind``} (``froxwarp.scenes`` renders); or pass both keywords instead. A field
+            froxelized from a light field with labels needs only ``materials`` (its labels are the ids).
         min_purity: score only froxels whose majority material holds at least this share of their rays.
         froxel_material: a precomputed :func:`froxel_materials` result (to score several
             classifications of one field without repeating the lookup).
@@ -650,8 +673,9 @@ def material_confusion(
     if scene_render is not None:
         material_ids = scene_render.material_ids if material_ids is None else material_ids
         materials = scene_render.materials if materials is None else materials
-    if materials is None or (material_ids is None and froxel_material is None):
-        raise ValueError("material_confusion needs material ids and materials (a scene render or both keywords)")
+    if materials is None or (material_ids is None and froxel_material is None and not field.has_labels):
+        raise ValueError("material_confusion needs materials and material ids (a scene render, both keywords, or a "
+                         "field froxelized from a light field with labels)")
     mat, purity = froxel_material if froxel_material is not None else froxel_materials(field, material_ids)
     counts = field.numpy("counts").astype(np.int64)
     kind_of = {int(i): getattr(info, "kind", None) or info["kind"] for i, info in materials.items()}

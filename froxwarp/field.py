@@ -22,6 +22,13 @@ while ``counts`` / ``offsets`` / ``ray_*`` hold only the kept rays. A kept ray t
 froxel's median depth. ``classes`` (int32 per froxel, see :mod:`froxwarp.classify`) is set once a field
 has been classified; None before.
 
+Optional per-froxel label arrays, present when the light field had a label image (e.g. Blender's Object
+Index pass): ``majority_label`` int32 (the most frequent label among the froxel's rays, ties → lowest;
+−1 for none) and ``label_purity`` float32 (that label's share of the rays, 0–1). Reduction keeps them.
+
+``color_encoding`` is the source's colour encoding, ``"srgb"`` (display values) or ``"linear"``
+(scene-referred radiance); the classifier reads it to compare against its 8-bit sRGB thresholds.
+
 Arrays are Warp arrays on :attr:`FroxelField.device`; :meth:`numpy` and the ``np_*`` helpers give copies
 (zero-copy views on the CPU device).
 """
@@ -36,14 +43,17 @@ import warp as wp
 
 from .cameras import CameraArray
 from .grid import FroxelGrid
+from .lightfield import check_color_encoding
 
-__all__ = ["FroxelField", "FIELD_ARRAYS", "RAY_ARRAYS", "FROXEL_ARRAYS", "InvariantError"]
+__all__ = ["FroxelField", "FIELD_ARRAYS", "RAY_ARRAYS", "FROXEL_ARRAYS", "OPTIONAL_ARRAYS", "InvariantError"]
 
 #: Per-froxel array names (``offsets`` has one more entry).
 FROXEL_ARRAYS = ("keys", "counts", "offsets", "camera_counts", "mean_color", "spread", "centroid_ref", "depth_range")
 #: Per-ray array names.
 RAY_ARRAYS = ("ray_color", "ray_depth", "ray_camera", "ray_pixel")
 FIELD_ARRAYS = FROXEL_ARRAYS + RAY_ARRAYS
+#: Per-froxel arrays a field may hold (None when absent): classes and the label summary.
+OPTIONAL_ARRAYS = ("classes", "majority_label", "label_purity")
 
 
 class InvariantError(RuntimeError):
@@ -63,6 +73,9 @@ class FroxelField:
         input_rays: all rays of the source light field, valid or not.
         invalid_rays: (T, N) int64, rays with invalid depth per frame and camera (not binned).
         reduction: None for a full field, else the reduction mode that produced it.
+        classes: per-froxel classes once classified, else None.
+        color_encoding: ``"srgb"`` or ``"linear"``, the source light field's colour encoding.
+        majority_label, label_purity: per-froxel label summary when the source had labels, else None.
         info: diagnostics (hash capacity and growths, stage timings in seconds when requested).
     """
 
@@ -87,7 +100,13 @@ class FroxelField:
     ray_pixel: wp.array
     reduction: str | None = None
     classes: wp.array | None = None
+    color_encoding: str = "srgb"
+    majority_label: wp.array | None = None
+    label_purity: wp.array | None = None
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_color_encoding(self.color_encoding, where="FroxelField.color_encoding")
 
     # -- sizes ------------------------------------------------------------------------------------
     @property
@@ -114,7 +133,17 @@ class FroxelField:
     @property
     def nbytes(self) -> int:
         """Device memory held by the field's arrays, in bytes."""
-        return int(sum(getattr(self, name).capacity for name in FIELD_ARRAYS))
+        return int(sum(array.capacity for array in self._arrays().values()))
+
+    @property
+    def has_labels(self) -> bool:
+        return self.majority_label is not None
+
+    def _arrays(self) -> dict[str, wp.array]:
+        """Every array the field holds, optional ones included when present."""
+        arrays = {name: getattr(self, name) for name in FIELD_ARRAYS}
+        arrays.update({name: getattr(self, name) for name in OPTIONAL_ARRAYS if getattr(self, name) is not None})
+        return arrays
 
     @property
     def bytes_per_ray(self) -> float:
@@ -123,9 +152,12 @@ class FroxelField:
     # -- numpy access -----------------------------------------------------------------------------
     def numpy(self, name: str) -> np.ndarray:
         """One array as numpy (zero-copy on CPU; a copy from CUDA). ``ray_pixel`` → (R, 2) int32, vectors → (n, d)."""
-        if name not in FIELD_ARRAYS:
-            raise KeyError(f"unknown field array {name!r}; choose from {FIELD_ARRAYS}")
-        return getattr(self, name).numpy()
+        if name not in FIELD_ARRAYS + OPTIONAL_ARRAYS:
+            raise KeyError(f"unknown field array {name!r}; choose from {FIELD_ARRAYS + OPTIONAL_ARRAYS}")
+        array = getattr(self, name)
+        if array is None:
+            raise KeyError(f"this field has no {name!r} array")
+        return array.numpy()
 
     def ijkt(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Cell indices (i, j, k, t) of every froxel (int64)."""
@@ -191,15 +223,18 @@ class FroxelField:
         cams = self.numpy("camera_counts")
         if np.any(cams < 1) or (self.reduction is None and np.any(cams > counts)):
             raise InvariantError("camera_counts outside [1, counts]")
-        if self.classes is not None and self.classes.shape[0] != self.num_froxels:
-            raise InvariantError("classes must have one entry per froxel")
+        for name in OPTIONAL_ARRAYS:
+            array = getattr(self, name)
+            if array is not None and array.shape[0] != self.num_froxels:
+                raise InvariantError(f"{name} must have one entry per froxel")
+        if (self.majority_label is None) != (self.label_purity is None):
+            raise InvariantError("majority_label and label_purity come together")
 
     # -- conversion -------------------------------------------------------------------------------
     def to(self, device: str | wp.context.Device) -> FroxelField:
         """A copy of the field on another Warp device."""
-        arrays = {name: wp.clone(getattr(self, name), device=device) for name in FIELD_ARRAYS}
-        classes = None if self.classes is None else wp.clone(self.classes, device=device)
-        return dataclasses.replace(self, **arrays, classes=classes, info=dict(self.info))
+        arrays = {name: wp.clone(array, device=device) for name, array in self._arrays().items()}
+        return dataclasses.replace(self, **arrays, info=dict(self.info))
 
     def summary(self) -> dict[str, Any]:
         """Sizes and conservation numbers as a JSON-serialisable dict."""
@@ -215,6 +250,8 @@ class FroxelField:
             "reduction": self.reduction,
             "grid": self.grid.to_dict(),
             "frames": self.num_frames,
+            "color_encoding": self.color_encoding,
+            "labels": self.has_labels,
         }
 
     def __repr__(self) -> str:

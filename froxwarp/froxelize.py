@@ -10,7 +10,8 @@ Stages per frame (frames are independent: their time slices differ, so their fro
 3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
 4. ``gather``    sort each froxel's ray ids (canonical order), copy the rays' colour / depth / camera /
                  pixel into CSR order.
-5. ``stats``     per froxel: count, distinct cameras, mean colour, one-pass shifted spread, centroid, depth range.
+5. ``stats``     per froxel: count, distinct cameras, mean colour, one-pass shifted spread, centroid, depth range;
+                 with a label image, the majority label and its purity (:mod:`froxwarp.kernels.labels`).
 
 The invariants (every valid ray in exactly one froxel, Σ counts = valid rays, canonical key order) are
 checked on every transform. A transform of an :func:`upload`-ed light field keeps its device constants
@@ -34,6 +35,7 @@ from .grid import FroxelGrid, KeyRangeError
 from .kernels import csr as csr_kernels
 from .kernels import hashtable as hash_kernels
 from .kernels import keys as key_kernels
+from .kernels import labels as label_kernels
 from .kernels import stats as stats_kernels
 from .lightfield import LightField
 
@@ -366,6 +368,13 @@ def _transform(
                               ws.coef_u, ws.coef_v],
                       outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
                                part["depth_range"]], device=device)
+            if lightfield.labels is not None:  # ws.order (this frame's ray ids) is free again after the gather
+                part["majority_label"] = wp.empty(num_froxels, dtype=wp.int32, device=device)
+                part["label_purity"] = wp.empty(num_froxels, dtype=wp.float32, device=device)
+                wp.launch(label_kernels.majority_label, dim=num_froxels,
+                          inputs=[offsets, ray_camera, ray_pixel, to_device(lightfield.labels[frame], wp.int32, device),
+                                  ws.order, ray_base],
+                          outputs=[part["majority_label"], part["label_purity"]], device=device)
         frame_parts.append(part)
         if hash_capacity is None:  # later default transforms start from the table this one needed
             ws.default_capacity = max(ws.default_capacity, capacity)
@@ -383,6 +392,7 @@ def _transform(
         color_scale=float(lightfield.color_scale),
         input_rays=lightfield.num_rays,
         invalid_rays=invalid.copy(),
+        color_encoding=lightfield.color_encoding,
         ray_color=ray_color,
         ray_depth=ray_depth,
         ray_camera=ray_camera,

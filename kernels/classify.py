@@ -1,6 +1,9 @@
-"""Per-froxel surface classification (one thread per froxel) and the majority material of a froxel.
+"""Per-froxel surface classification (one thread per froxel).
 
-Colours are read on the 8-bit scale: ``value · to8`` with ``to8 = 255 / color_scale``. All sums are
+Colours are read on the 8-bit sRGB display scale the thresholds are defined on (:class:`Display`):
+``255 · value / color_scale`` for display-encoded (sRGB) sources, and ``255 · srgb(value / color_scale)``
+for linear sources, with the sRGB transfer curve extended above 1 (the same power law, so HDR values stay
+ordered and distinct instead of clipping to 255). All sums are
 float64 and two-pass (mean first, then squared deviations), so HDR colours far above 1.0 with tiny
 spreads keep their precision (the naive Σx² − (Σx)²/n cancels there). Threads read their own CSR
 segment ``[begin, end)`` and write only their own froxel's outputs and their own rays' flags, so the
@@ -19,7 +22,7 @@ from typing import Any
 import warp as wp
 
 from .segment import clear_flags, included, segment
-from .select import heap_sort, segment_median
+from .select import segment_median
 
 wp.set_module_options({"enable_backward": False})
 
@@ -51,9 +54,37 @@ class Outputs:
     ray_outlier: wp.array(dtype=wp.uint8)
 
 
+@wp.struct
+class Display:
+    """How stored ray colours map to the 8-bit sRGB display scale (0–255) of the thresholds."""
+
+    to8: wp.float64  # 255 / color_scale: a display-encoded stored value → 8-bit scale (exact for uint8)
+    to_unit: wp.float64  # 1 / color_scale: a linear stored value → 0–1
+    linear: wp.int32  # 1: linear radiance, sRGB-encoded (extended above 1) before scaling to 255
+
+
 @wp.func
-def ray_value(ray_color: wp.array2d(dtype=Any), q: wp.int32, to8: wp.float64) -> wp.vec3d:
-    return wp.vec3d(wp.float64(ray_color[q, 0]), wp.float64(ray_color[q, 1]), wp.float64(ray_color[q, 2])) * to8
+def srgb_encode(x: wp.float64) -> wp.float64:
+    """The sRGB transfer function (IEC 61966-2-1) of a linear value ≥ 0, continued as its power law above 1."""
+    if x <= wp.float64(0.0031308):
+        return wp.float64(12.92) * x
+    return wp.float64(1.055) * wp.pow(x, wp.float64(1.0 / 2.4)) - wp.float64(0.055)
+
+
+@wp.func
+def encode_display(v: wp.vec3d, linear: wp.int32) -> wp.vec3d:
+    """A 0–1 colour on the 8-bit display scale (sRGB-encoded first when ``linear``)."""
+    if linear != 0:
+        return wp.vec3d(srgb_encode(v[0]), srgb_encode(v[1]), srgb_encode(v[2])) * wp.float64(255.0)
+    return v * wp.float64(255.0)
+
+
+@wp.func
+def ray_value(ray_color: wp.array2d(dtype=Any), q: wp.int32, display: Display) -> wp.vec3d:
+    raw = wp.vec3d(wp.float64(ray_color[q, 0]), wp.float64(ray_color[q, 1]), wp.float64(ray_color[q, 2]))
+    if display.linear != 0:
+        return encode_display(raw * display.to_unit, 1)
+    return raw * display.to8
 
 
 @wp.func
@@ -71,7 +102,7 @@ def moments(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
-    to8: wp.float64,
+    display: Display,
     ray_outlier: wp.array(dtype=wp.uint8),
     skip_flagged: wp.bool,
 ):
@@ -80,13 +111,13 @@ def moments(
     m = wp.int32(0)
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
-            s += ray_value(ray_color, q, to8)
+            s += ray_value(ray_color, q, display)
             m += 1
     mean = s / wp.float64(wp.max(m, 1))
     ss = wp.vec3d()
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
-            d = ray_value(ray_color, q, to8) - mean
+            d = ray_value(ray_color, q, display) - mean
             ss += wp.cw_mul(d, d)
     return mean, ss / wp.float64(wp.max(m, 1)), m
 
@@ -110,7 +141,7 @@ def spread_test(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
-    to8: wp.float64,
+    display: Display,
     tau_sigma: wp.float64,
     f: wp.int32,
     out: Outputs,
@@ -121,7 +152,7 @@ def spread_test(
     """
     if undetermined(f, end - begin, out):
         return wp.vec3d(), wp.float64(0.0), True
-    mean, var, m = moments(ray_color, begin, end, to8, out.ray_outlier, False)
+    mean, var, m = moments(ray_color, begin, end, display, out.ray_outlier, False)
     sig = wp.sqrt(vmax(var))
     out.sigma[f] = wp.float32(sig)
     if sig <= tau_sigma:
@@ -151,12 +182,12 @@ def settle_outliers(f: wp.int32, begin: wp.int32, end: wp.int32, k: wp.int32, ac
 class Observed:
     """Residuals of ``paper``/``robust``: a ray's colour as observed (8-bit scale)."""
 
-    to8: wp.float64
+    display: Display
 
 
 @wp.func
 def residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, model: Observed) -> wp.vec3d:
-    return ray_value(ray_color, q, model.to8)
+    return ray_value(ray_color, q, model.display)
 
 
 @wp.func
@@ -216,7 +247,7 @@ def color_outlier_test(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
-    to8: wp.float64,
+    display: Display,
     center: wp.vec3d,
     threshold: wp.float64,
     th: Thresholds,
@@ -225,10 +256,10 @@ def color_outlier_test(
 ):
     """``paper``/``robust`` outlier test: the colours beyond ``threshold`` of ``center`` are OUTLIER rays if
     they are a few and the remaining rays pass the spread test on their own."""
-    k = flag_outliers(ray_color, begin, end, Observed(to8=to8), center, threshold, out.ray_outlier)
+    k = flag_outliers(ray_color, begin, end, Observed(display=display), center, threshold, out.ray_outlier)
     accepted = False
     if few_outliers(k, end - begin, th.max_outlier_fraction):
-        mean_in, var_in, m_in = moments(ray_color, begin, end, to8, out.ray_outlier, True)
+        mean_in, var_in, m_in = moments(ray_color, begin, end, display, out.ray_outlier, True)
         accepted = wp.sqrt(vmax(var_in)) <= th.tau_sigma
     settle_outliers(f, begin, end, k, accepted, out)
 
@@ -240,26 +271,26 @@ def color_outlier_test(
 def classify_paper(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
-    to8: wp.float64,
+    display: Display,
     th: Thresholds,
     out: Outputs,
 ):
     """The paper's rule: σ = max-channel population std; z_q = max-channel |c_q − μ| / s (s = sample std)."""
     f = wp.tid()
     begin, end = segment(offsets, f)
-    mean, sig, decided = spread_test(ray_color, begin, end, to8, th.tau_sigma, f, out)
+    mean, sig, decided = spread_test(ray_color, begin, end, display, th.tau_sigma, f, out)
     if decided:
         return
     n = end - begin
     s = sig * wp.sqrt(wp.float64(n) / wp.float64(n - 1))
-    color_outlier_test(ray_color, begin, end, to8, mean, th.tau_z * s, th, f, out)
+    color_outlier_test(ray_color, begin, end, display, mean, th.tau_z * s, th, f, out)
 
 
 @wp.kernel
 def classify_robust(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
-    to8: wp.float64,
+    display: Display,
     th: Thresholds,
     scratch: wp.array(dtype=wp.float32),
     out: Outputs,
@@ -268,12 +299,12 @@ def classify_robust(
     max(τz · 1.4826 · max-channel MAD, τσ) (no masking, no (n−1)/√n bound)."""
     f = wp.tid()
     begin, end = segment(offsets, f)
-    mean, sig, decided = spread_test(ray_color, begin, end, to8, th.tau_sigma, f, out)
+    mean, sig, decided = spread_test(ray_color, begin, end, display, th.tau_sigma, f, out)
     if decided:
         return
-    med, mad = median_mad(ray_color, begin, end, Observed(to8=to8), scratch)
+    med, mad = median_mad(ray_color, begin, end, Observed(display=display), scratch)
     threshold = wp.max(th.tau_z * (MAD_TO_SIGMA * mad), th.tau_sigma)
-    color_outlier_test(ray_color, begin, end, to8, med, threshold, th, f, out)
+    color_outlier_test(ray_color, begin, end, display, med, threshold, th, f, out)
 
 
 # -- noise- and position-aware ("aware") ---------------------------------------------------------------
@@ -344,7 +375,7 @@ class PositionFit:
 class Fitted:
     """Residuals of ``aware``: a ray's colour (8-bit scale) minus the froxel's position fit at the ray."""
 
-    to8: wp.float64
+    display: Display
     geom: RayGeometry
     fit: PositionFit
 
@@ -366,7 +397,7 @@ def position_fit(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
-    to8: wp.float64,
+    display: Display,
     geom: RayGeometry,
     ray_outlier: wp.array(dtype=wp.uint8),
     skip_flagged: wp.bool,
@@ -387,7 +418,7 @@ def position_fit(
     m = wp.int32(0)
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
-            sc += ray_value(ray_color, q, to8)
+            sc += ray_value(ray_color, q, display)
             sp += ray_position(geom, q)
             scam += ray_camera_xy(geom, q)
             m += 1
@@ -401,7 +432,7 @@ def position_fit(
     fit.m = m
     fit.npar = wp.float64(1.0)
     if m < params.fit_min_rays:
-        return Fitted(to8=to8, geom=geom, fit=fit)
+        return Fitted(display=display, geom=geom, fit=fit)
     # position explained by camera position: proj = S_pc (S_cc + ε)⁻¹
     s_pc = wp.mat22d(zero, zero, zero, zero)
     s_cc = wp.mat22d(zero, zero, zero, zero)
@@ -430,7 +461,7 @@ def position_fit(
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
             pp = perp_position(fit, ray_position(geom, q), ray_camera_xy(geom, q))
-            d = ray_value(ray_color, q, to8) - fit.mean
+            d = ray_value(ray_color, q, display) - fit.mean
             s_pp += wp.outer(pp, pp)
             suc += d * pp[0]
             svc += d * pp[1]
@@ -440,14 +471,14 @@ def position_fit(
     fit.bv = suc * inv[1, 0] + svc * inv[1, 1]
     t = s_pp * inv
     fit.npar = wp.float64(1.0) + t[0, 0] + t[1, 1]
-    return Fitted(to8=to8, geom=geom, fit=fit)
+    return Fitted(display=display, geom=geom, fit=fit)
 
 
 @wp.func
 def residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, model: Fitted) -> wp.vec3d:
     fit = model.fit
     pp = perp_position(fit, ray_position(model.geom, q), ray_camera_xy(model.geom, q))
-    return ray_value(ray_color, q, model.to8) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
+    return ray_value(ray_color, q, model.display) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
 
 
 @wp.func
@@ -489,7 +520,7 @@ def within_noise(s2: wp.vec3d, dof: wp.float64, tau_sigma: wp.float64, params: A
 def classify_aware(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
-    to8: wp.float64,
+    display: Display,
     geom: RayGeometry,
     th: Thresholds,
     params: AwareParams,
@@ -512,7 +543,7 @@ def classify_aware(
         resid_var[f] = wp.float32(0.0)
         resid_dof[f] = wp.float32(0.0)
         return
-    model = position_fit(ray_color, begin, end, to8, geom, out.ray_outlier, False, params)
+    model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params)
     s2, dof = residual_spread(ray_color, begin, end, model, out.ray_outlier, False)
     resid_var[f] = wp.float32((s2[0] + s2[1] + s2[2]) / wp.float64(3.0))
     resid_dof[f] = wp.float32(dof)
@@ -527,7 +558,7 @@ def classify_aware(
     k = flag_outliers(ray_color, begin, end, model, med, wp.max(th.tau_z * scale, th.tau_sigma), out.ray_outlier)
     accepted = False
     if few_outliers(k, n, th.max_outlier_fraction):
-        model_in = position_fit(ray_color, begin, end, to8, geom, out.ray_outlier, True, params)
+        model_in = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, True, params)
         s2_in, dof_in = residual_spread(ray_color, begin, end, model_in, out.ray_outlier, True)
         accepted = dof_in > wp.float64(0.5) and within_noise(s2_in, dof_in, th.tau_sigma, params)
     settle_outliers(f, begin, end, k, accepted, out)
@@ -538,6 +569,7 @@ def noise_samples(
     resid_var: wp.array(dtype=wp.float32),
     resid_dof: wp.array(dtype=wp.float32),
     mean_color: wp.array(dtype=wp.vec3f),
+    display: Display,
     min_dof: wp.float32,
     z_quantile: wp.float64,
     relaxed: wp.bool,
@@ -549,21 +581,25 @@ def noise_samples(
     """Per-froxel noise samples s² / q_ν of :func:`froxwarp.classify.estimate_noise_sigma` (+inf where a
     froxel is left out; grid-stride over ``num_froxels``, ``used[0]`` += the samples kept).
 
-    Kept: ``resid_dof >= min_dof`` and every mean channel within [8, 247] on the 8-bit scale, or with
+    Kept: ``resid_dof >= min_dof`` and every mean channel within [8, 247] on the 8-bit display scale (no
+    upper bound for linear sources: scene-referred values are not clipped at white), or with
     ``relaxed`` any froxel with ``resid_dof >= 1``. q_ν = Wilson–Hilferty quantile of χ²_ν / ν, ν = 3 dof.
     """
     t = wp.tid()
     kept = wp.int64(0)
     lo = wp.float64(8.0)
     hi = wp.float64(247.0)
+    if display.linear != 0:
+        hi = wp.float64(wp.inf)
     for f in range(t, num_froxels, threads):
         dof = resid_dof[f]
         ok = dof >= wp.float32(1.0)
         if not relaxed:
-            m = mean_color[f]
-            m0 = wp.float64(m[0]) * wp.float64(255.0)
-            m1 = wp.float64(m[1]) * wp.float64(255.0)
-            m2 = wp.float64(m[2]) * wp.float64(255.0)
+            c = mean_color[f]
+            m = encode_display(wp.vec3d(wp.float64(c[0]), wp.float64(c[1]), wp.float64(c[2])), display.linear)
+            m0 = m[0]
+            m1 = m[1]
+            m2 = m[2]
             ok = (dof >= min_dof and m0 >= lo and m0 <= hi and m1 >= lo and m1 <= hi and m2 >= lo and m2 <= hi)
         value = wp.float64(wp.inf)
         if ok:
@@ -576,53 +612,3 @@ def noise_samples(
     if kept != wp.int64(0):
         wp.atomic_add(used, 0, kept)
 
-
-# -- evaluation: majority material -----------------------------------------------------------------------
-
-
-@wp.kernel
-def majority_material(
-    offsets: wp.array(dtype=wp.int32),
-    ray_camera: wp.array(dtype=wp.int32),
-    ray_pixel: wp.array(dtype=wp.vec2i),
-    froxel_frame: wp.array(dtype=wp.int32),
-    material_ids: wp.array4d(dtype=Any),
-    scratch: wp.array(dtype=wp.int32),
-    material: wp.array(dtype=wp.int32),
-    purity: wp.array(dtype=wp.float32),
-):
-    """Most frequent material id of a froxel's rays (looked up at (frame, camera, v, u)); ties → lowest id.
-
-    Synthetic rays (camera −1) are skipped; a froxel without real rays gets material −1, purity 0.
-    """
-    f = wp.tid()
-    begin, end = segment(offsets, f)
-    fr = froxel_frame[f]
-    m = wp.int32(0)
-    for q in range(begin, end):
-        c = ray_camera[q]
-        if c >= 0:
-            px = ray_pixel[q]
-            scratch[begin + m] = wp.int32(material_ids[fr, c, px[1], px[0]])
-            m += 1
-    if m == 0:
-        material[f] = -1
-        purity[f] = wp.float32(0.0)
-        return
-    heap_sort(scratch, begin, m)
-    best = scratch[begin]
-    best_run = wp.int32(0)
-    run = wp.int32(0)
-    prev = scratch[begin]
-    for p in range(begin, begin + m):
-        v = scratch[p]
-        if v == prev:
-            run += 1
-        else:
-            run = 1
-            prev = v
-        if run > best_run:
-            best_run = run
-            best = v
-    material[f] = best
-    purity[f] = wp.float32(wp.float64(best_run) / wp.float64(m))

@@ -9,8 +9,9 @@ property        type   meaning
 ==============  =====  ============================================================================
 x, y, z         float  froxel centroid (mean scene point of its rays), world metres: x right, y down,
                        z forward (OpenCV; viewers with y up show the scene upside down)
-red, green,     uchar  mean colour, ``round(255 · clip(mean_color, 0, 1))``: the 0–1 scale of the
-blue                   source, no transfer function applied (HDR values above 1 saturate)
+red, green,     uchar  mean colour as display values, ``round(255 · clip(c, 0, 1))``: ``c = mean_color`` for
+blue                   sRGB sources, ``c = srgb(mean_color)`` (the sRGB transfer curve) for linear ones;
+                       HDR values above 1 saturate
 ray_count       int    stored rays (after reduction: the kept rays)
 camera_count    int    distinct cameras among the froxel's rays
 spread_r,       float  per-channel population standard deviation of the ray colours (0–1 scale)
@@ -19,6 +20,9 @@ spread_b
 frame           int    source frame of the froxel (0 for a 4D field)
 froxel          int    froxel index in the field (vertices of skipped froxels leave gaps)
 class           uchar  class label, only when classes are given or the field is classified
+label           int    majority label of the froxel's rays (e.g. Blender object index; −1: none), only
+                       for fields of light fields with labels
+label_purity    float  that label's share of the froxel's rays (0–1), with ``label``
 ==============  =====  ============================================================================
 
 Background froxels (every ray at infinite depth, so the centroid is at infinity) are skipped by default.
@@ -38,6 +42,7 @@ import numpy as np
 import warp as wp
 
 from .. import __version__
+from ..color import srgb_encode
 from ..field import FroxelField
 from .store import atomic_write
 
@@ -83,7 +88,7 @@ def export_ply(
         raise TypeError(f"export_ply({path}): expected a FroxelField, got {type(field).__name__}")
     if background_depth is not None and not include_background:
         raise ValueError(f"export_ply({path}): background_depth is only used with include_background=True")
-    labels = _labels(field, classes, path)
+    class_ids = _classes(field, classes, path)
     centroid = field.numpy("centroid_ref").astype(np.float64)
     background = ~(centroid[:, 2] > 0)  # inverse depth 0: every ray at infinity
     if background_depth is not None:
@@ -97,7 +102,10 @@ def export_ply(
     keep = np.arange(field.num_froxels) if include_background else np.flatnonzero(~background)
     w = np.where(background, 1.0 / far, centroid[:, 2])[keep]
     points = field.grid.ref_to_world(centroid[keep, 0], centroid[keep, 1], w)
-    rgb = np.clip(np.rint(field.numpy("mean_color")[keep].astype(np.float64) * 255.0), 0, 255).astype(np.uint8)
+    mean = field.numpy("mean_color")[keep].astype(np.float64)
+    if field.color_encoding == "linear":
+        mean = srgb_encode(mean)
+    rgb = np.clip(np.rint(mean * 255.0), 0, 255).astype(np.uint8)
     spread = field.numpy("spread")[keep]
 
     columns: dict[str, np.ndarray] = {
@@ -109,10 +117,13 @@ def export_ply(
         "frame": field.froxel_frame()[keep],
         "froxel": keep,
     }
-    if labels is not None:
-        columns["class"] = labels[keep]
+    if class_ids is not None:
+        columns["class"] = class_ids[keep]
+    if field.has_labels:
+        columns["label"] = field.numpy("majority_label")[keep]
+        columns["label_purity"] = field.numpy("label_purity")[keep]
     kinds = {"x": "<f4", "y": "<f4", "z": "<f4", "red": "|u1", "green": "|u1", "blue": "|u1", "class": "|u1",
-             "spread_r": "<f4", "spread_g": "<f4", "spread_b": "<f4"}
+             "spread_r": "<f4", "spread_g": "<f4", "spread_b": "<f4", "label_purity": "<f4"}
     vertices = np.empty(len(keep), dtype=[(name, kinds.get(name, "<i4")) for name in columns])
     for name, values in columns.items():
         vertices[name] = values
@@ -138,7 +149,7 @@ def export_ply(
     return len(vertices)
 
 
-def _labels(field: FroxelField, classes: np.ndarray | wp.array | None, path: str | os.PathLike) -> np.ndarray | None:
+def _classes(field: FroxelField, classes: np.ndarray | wp.array | None, path: str | os.PathLike) -> np.ndarray | None:
     """Class per froxel as uint8, or None when there are none."""
     if classes is None:
         classes = field.classes

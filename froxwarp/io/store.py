@@ -39,7 +39,8 @@ Members the manifest does not name are ignored. In the shapes below ``F`` is the
     y_ref, baseline`` metres, ``lateral_scale, depth_scale``, ``time_subdivisions``), ``cameras``
     (:meth:`CameraArray.to_dict`), ``num_frames``, ``frame_rate`` (frames per second or null),
     ``color_scale`` (the stored ray colour value that means 1.0), ``input_rays``, ``reduction`` (null
-    or the reduction mode). Arrays:
+    or the reduction mode), ``color_encoding`` (``"srgb"`` or ``"linear"``; files without it: ``srgb`` when
+    ``color_scale`` is 255, else ``linear``). Arrays:
 
     ==============  ===============  ==============================================================
     name            dtype            shape
@@ -58,14 +59,18 @@ Members the manifest does not name are ignored. In the shapes below ``F`` is the
     ray_pixel       <i4              (R, 2)
     invalid_rays    <i8              (T, N)
     classes         <i4              (F,), present only for a classified field
+    majority_label  <i4              (F,), present only for a field of a light field with labels
+    label_purity    <f4              (F,), present together with majority_label
     ==============  ===============  ==============================================================
 
     A reader checks Σ counts = offsets[F] = R, and for an unreduced field R = input_rays − Σ invalid_rays.
 
 ``froxwarp.LightField``
     metadata: ``cameras`` (:meth:`CameraArray.to_dict`), ``num_frames``, ``frame_rate`` (or null),
-    ``name``. Arrays: ``color`` (T, N, H, W, 3) ``|u1`` (0–255), ``<f2`` or ``<f4`` (0–1 nominal), and
-    ``depth`` (T, N, H, W) ``<f4``, planar metres (``inf`` = background; NaN, −inf, ≤ 0 = invalid ray).
+    ``name``, ``color_encoding`` (as for fields; without it: ``srgb`` for ``|u1`` colour, else ``linear``).
+    Arrays: ``color`` (T, N, H, W, 3) ``|u1`` (0–255), ``<f2`` or ``<f4`` (0–1 nominal), ``depth``
+    (T, N, H, W) ``<f4``, planar metres (``inf`` = background; NaN, −inf, ≤ 0 = invalid ray), and
+    ``labels`` (T, N, H, W) ``<i4``, present only for a light field with labels.
 
 Saving streams one array at a time into the archive, so it needs at most one host copy of one array
 (none for CPU fields and light fields) on top of the data itself.
@@ -93,9 +98,9 @@ import warp as wp
 from .. import __version__
 from .._device import resolve_device, to_device
 from ..cameras import CameraArray
-from ..field import FIELD_ARRAYS, FroxelField, InvariantError
+from ..field import FIELD_ARRAYS, OPTIONAL_ARRAYS, FroxelField, InvariantError
 from ..grid import FroxelGrid
-from ..lightfield import LightField
+from ..lightfield import COLOR_ENCODINGS, LightField, default_color_encoding
 from . import FormatError
 
 __all__ = [
@@ -138,6 +143,8 @@ _FIELD_SCHEMA: dict[str, tuple[str, dict[np.dtype, Any], tuple[int, ...]]] = {
     "ray_camera": ("R", {np.dtype("<i4"): wp.int32}, ()),
     "ray_pixel": ("R", {np.dtype("<i4"): wp.vec2i}, (2,)),
     "classes": ("F", {np.dtype("<i4"): wp.int32}, ()),
+    "majority_label": ("F", {np.dtype("<i4"): wp.int32}, ()),
+    "label_purity": ("F", {np.dtype("<f4"): wp.float32}, ()),
 }
 _LIGHTFIELD_COLOR_DTYPES = (np.dtype("|u1"), np.dtype("<f2"), np.dtype("<f4"))
 # The manifest's arrays: name -> (dtype, shape).
@@ -208,11 +215,12 @@ def save_field(path: str | os.PathLike, field: FroxelField, *, compress: bool = 
         "color_scale": float(field.color_scale),
         "input_rays": int(field.input_rays),
         "reduction": field.reduction,
+        "color_encoding": field.color_encoding,
     }
-    names = FIELD_ARRAYS + (() if field.classes is None else ("classes",))
+    names = FIELD_ARRAYS + tuple(name for name in OPTIONAL_ARRAYS if getattr(field, name) is not None)
 
     def fetch(name: str) -> np.ndarray:
-        array = field.numpy(name) if name in FIELD_ARRAYS else field.classes.numpy()
+        array = field.numpy(name)
         _check_field_array(name, array.dtype, array.shape, sizes, f"save_field({path})")
         return array
 
@@ -237,8 +245,11 @@ def save_lightfield(path: str | os.PathLike, lightfield: LightField, *, compress
         "num_frames": int(lightfield.num_frames),
         "frame_rate": lightfield.frame_rate,
         "name": lightfield.name,
+        "color_encoding": lightfield.color_encoding,
     }
     arrays = [("color", lambda: lightfield.color), ("depth", lambda: lightfield.depth)]
+    if lightfield.labels is not None:
+        arrays.append(("labels", lambda: lightfield.labels))
     _write_container(path, LIGHTFIELD_FORMAT, metadata, arrays, compress=compress)
 
 
@@ -334,6 +345,7 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
         color_scale = _get(meta, "color_scale", (float, int), path, "metadata")
         input_rays = _get(meta, "input_rays", int, path, "metadata")
         reduction = _get(meta, "reduction", (str, type(None)), path, "metadata")
+        color_encoding = _encoding(meta, "srgb" if color_scale == 255 else "linear", path)
         info = _get(manifest, "info", dict, path, "manifest")
 
         for name in FIELD_ARRAYS + ("invalid_rays",):
@@ -341,7 +353,9 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
                 raise FormatError(f"{path}: the manifest lists no array {name!r}")
         num_froxels, num_rays = (_length(entries, name, path) for name in ("keys", "ray_depth"))
         sizes = {"F": num_froxels, "F+1": num_froxels + 1, "R": num_rays}
-        names = FIELD_ARRAYS + (("classes",) if "classes" in entries else ())
+        names = FIELD_ARRAYS + tuple(name for name in OPTIONAL_ARRAYS if name in entries)
+        if ("majority_label" in entries) != ("label_purity" in entries):
+            raise FormatError(f"{path}: arrays 'majority_label' and 'label_purity' must come together")
         for name in names:
             _check_field_array(name, *entries[name], sizes, str(path), error=FormatError)
         expected = (num_frames, cameras.num_cameras)
@@ -358,7 +372,8 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
     field = FroxelField(
         grid=grid, cameras=cameras, num_frames=num_frames,
         frame_rate=None if frame_rate is None else float(frame_rate), color_scale=float(color_scale),
-        input_rays=input_rays, invalid_rays=invalid, reduction=reduction, info=info, **arrays,
+        input_rays=input_rays, invalid_rays=invalid, reduction=reduction, color_encoding=color_encoding, info=info,
+        **arrays,
     )
     try:
         field.check_invariants(full=True)
@@ -392,10 +407,16 @@ def load_lightfield(path: str | os.PathLike) -> LightField:
         if entries["depth"] != (np.dtype("<f4"), views):
             raise FormatError(f"{path}: array 'depth' is {entries['depth'][0].str} {entries['depth'][1]}; "
                               f"expected <f4 {views}")
+        color_encoding = _encoding(meta, default_color_encoding(color_dtype), path)
+        if "labels" in entries and entries["labels"] != (np.dtype("<i4"), views):
+            raise FormatError(f"{path}: array 'labels' is {entries['labels'][0].str} {entries['labels'][1]}; "
+                              f"expected <i4 {views}")
         color = _read_npy(zf, "color", entries["color"], path)
         depth = _read_npy(zf, "depth", entries["depth"], path)
+        labels = _read_npy(zf, "labels", entries["labels"], path) if "labels" in entries else None
     try:
-        return LightField(cameras, color, depth, frame_rate=frame_rate, name=name)
+        return LightField(cameras, color, depth, labels=labels, color_encoding=color_encoding, frame_rate=frame_rate,
+                          name=name)
     except ValueError as exc:
         raise FormatError(f"{path}: the stored light field is invalid: {exc}") from None
 
@@ -546,6 +567,14 @@ def _get(obj: dict[str, Any], key: str, kind: type | tuple[type, ...], path: str
         names = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
         raise FormatError(f"{path}: {where}.{key} must be {names}, got {value!r}"[:300])
     return value
+
+
+def _encoding(meta: dict[str, Any], default: str, path: str | os.PathLike) -> str:
+    """The metadata's ``color_encoding`` (``default`` for files written before it existed)."""
+    encoding = meta.get("color_encoding", default)
+    if encoding not in COLOR_ENCODINGS:
+        raise FormatError(f"{path}: metadata color_encoding = {encoding!r}; expected one of {COLOR_ENCODINGS}")
+    return encoding
 
 
 def _from_dict(build: Callable[[dict], Any], meta: dict[str, Any], key: str, path: str | os.PathLike) -> Any:
