@@ -525,7 +525,7 @@ def render_views(
 def to_lightfield(field: FroxelField, *, frames=None, **options) -> LightField:
     """Back-transform to the two-plane parameterisation P(s, t, u, v): all original views, all frames.
 
-    Colour comes back in the field's colour dtype (uint8 rounded from the 0–1 render); depth is the
+    Colour comes back in the field's colour dtype (uint8 rounded from the 0–1 render) and encoding; depth is the
     rendered planar depth, NaN where a pixel was not covered (marks it as an invalid ray). For a full
     field every valid ray returns to its own pixel with its own colour and depth (lossless).
     """
@@ -544,4 +544,5 @@ def to_lightfield(field: FroxelField, *, frames=None, **options) -> LightField:
                 color[a, k] = np.maximum(res.color, 0).astype(dtype)
             color[a, k][~covered] = 0
             depth[a, k][covered] = res.depth[covered]
-    return LightField(cams, color, depth, frame_rate=field.frame_rate, name="two-plane from froxels")
+    return LightField(cams, color, depth, color_encoding=field.color_encoding, frame_rate=field.frame_rate,
+                      name="two-plane from froxels")

@@ -203,3 +203,13 @@ def test_field_rejects_unknown_encoding():
     with pytest.raises(ValueError, match="FroxelField.color_encoding"):
         import dataclasses
         dataclasses.replace(field_from_rays([np.zeros((2, 3))], cameras=small_cameras()), color_encoding="xyz")
+
+
+def test_scene_material_ids_travel_as_labels():
+    from froxwarp.scenes import render_classroom
+
+    scene = render_classroom(rows=2, cols=2, width=64, height=40)
+    field = fw.froxelize(scene.labelled_lightfield(), device="cpu")
+    classes = fw.classify.classify(field, assign=False)
+    assert material_confusion(field, classes, materials=scene.materials).to_dict() == \
+        material_confusion(field, classes, scene).to_dict()

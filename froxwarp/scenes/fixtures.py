@@ -70,6 +70,11 @@ class SceneRender:
     def cameras(self) -> CameraArray:
         return self.lightfield.cameras
 
+    def labelled_lightfield(self) -> LightField:
+        """The light field with the material ids as its labels (the transform then carries each froxel's
+        majority material and its purity: ``field.majority_label``, ``field.label_purity``)."""
+        return self.lightfield.replace(labels=self.material_ids)
+
     def meshes(self, frame: int = 0, camera: int = 0) -> SceneMeshes:
         """World triangles as camera ``camera`` saw them in frame ``frame`` (its own trigger time)."""
         return self.scene.meshes(float(self.times[frame, camera]))
