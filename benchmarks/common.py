@@ -48,13 +48,27 @@ def slanted_plane_lightfield(rows: int, cols: int, width: int, height: int, *, s
     return fw.LightField(cams, color, depth, name=f"slanted-plane {rows}x{cols} {width}x{height}")
 
 
+def git_commit() -> str | None:
+    """The checkout's commit (short hash, ``+dirty`` with uncommitted changes to tracked files), or None."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True)
+    except OSError:
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
 def machine(device: str) -> dict:
-    """Description of the machine and device that produced a result."""
+    """Description of the machine, device and commit that produced a result."""
     wp.init()
     d = wp.get_device(device)
     info = {"device": str(d), "device_name": d.name, "warp": wp.__version__, "python": platform.python_version(),
             "platform": platform.platform(), "cpu": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count()}
+            "cpu_count": os.cpu_count(), "commit": git_commit()}
     try:
         model = [line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")]
         info["cpu"] = model[0] if model else info["cpu"]
