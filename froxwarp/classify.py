@@ -8,7 +8,7 @@ computed by Warp kernels (one thread per froxel, :mod:`froxwarp.kernels.classify
 * sources encoded ``linear`` (EXR renders, scene-referred) are first sRGB-encoded per channel,
   ``255 · srgb(value)`` with the IEC 61966-2-1 curve ``12.92·x`` (x ≤ 0.0031308), else
   ``1.055·x^(1/2.4) − 0.055``, continued as that power law above 1: HDR values (> 1) stay ordered and
-  distinct (1.0 → 255, 2.0 → 350, 10 → 700) instead of clipping to one white. Comparing linear values × 255
+  distinct (1.0 → 255, 2.0 → 345, 10 → 688) instead of clipping to one white. Comparing linear values × 255
   directly would make a noisy mid-grey wall look several times noisier in its shadows and flatter in its
   highlights than the same render in sRGB. The result's ``params["color_encoding"]`` names the encoding used.
 
@@ -189,7 +189,9 @@ class Classification:
 
     def __repr__(self) -> str:
         parts = ", ".join(f"{k} {v}" for k, v in self.counts.items())
-        return f"Classification({self.method}, τσ={self.std_threshold}, τz={self.z_threshold}: {parts})"
+        encoding = self.params.get("color_encoding", "srgb")
+        return (f"Classification({self.method}, τσ={self.std_threshold}, τz={self.z_threshold} on the 8-bit sRGB "
+                f"scale{' (linear colour encoded)' if encoding == 'linear' else ''}: {parts})")
 
 
 _MIN_R2 = 0.9
@@ -469,6 +471,7 @@ def classify(
         warnings.extend(_z_reachability_warnings(tally, z_max_rays, z_threshold))
     if method in ("paper", "robust"):
         warnings.extend(_noise_floor_warnings(tally, out.sigma, field.counts, std_threshold))
+    warnings.extend(_hdr_warnings(field))
     result = Classification(
         method=method, classes=out.classes, ray_outlier=out.ray_outlier, sigma=out.sigma,
         outlier_counts=out.outlier_counts, std_threshold=float(std_threshold), z_threshold=float(z_threshold),
@@ -496,6 +499,17 @@ def _noise_floor_warnings(tally: np.ndarray, sigma: wp.array, counts: wp.array, 
         f"rays (sigma = {typical:.2f} on the 8-bit scale): most of them fail the lambertian test, which suggests "
         "sensor noise; method='aware' accounts for it"
     ]
+
+
+def _hdr_warnings(field: FroxelField) -> list[str]:
+    """Linear fields with froxels brighter than display white: say how they were compared."""
+    if field.color_encoding != "linear" or not field.num_froxels:
+        return []
+    bright = int(np.count_nonzero(field.numpy("mean_color").max(axis=1) > 1.0))
+    if not bright:
+        return []
+    return [f"{bright} of {field.num_froxels} froxels are brighter than display white (linear colour > 1); they "
+            "are compared on the sRGB curve continued above 1 (1.0 → 255, 2.0 → 345), not clipped"]
 
 
 def _z_reachability_warnings(tally: np.ndarray, n_max: int, z_threshold: float) -> list[str]:

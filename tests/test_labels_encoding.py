@@ -173,6 +173,8 @@ def test_linear_field_is_classified_on_the_display_scale(dtype):
     np.testing.assert_allclose(got.sigma.numpy(), want_sigma, rtol=1e-5, atol=1e-4)
     assert got.params["color_encoding"] == "linear"
     assert got.sigma.numpy()[-1] > 2.0  # HDR ramp 5.0 … 5.75: distinct on the display scale, not clipped
+    assert any("brighter than display white" in w for w in got.warnings)
+    assert "linear colour encoded" in repr(got)
     # the same colours read as display values give other σ (the encoding matters)
     field.color_encoding = "srgb"
     naive = fw.classify.classify(field, assign=False)
