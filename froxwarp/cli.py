@@ -35,7 +35,6 @@ import json
 import math
 import os
 import platform
-import re
 import shlex
 import statistics
 import sys
@@ -58,7 +57,6 @@ __all__ = [
     "DeviceUnavailable",
     "build_parser",
     "main",
-    "read_cameras_json",
     "run_demo",
 ]
 
@@ -377,60 +375,6 @@ def _add_scene_options(p: argparse.ArgumentParser, *, defaults: dict[str, int]) 
 # Inputs: light fields, fields, cameras.json
 # =================================================================================================
 
-_CAMERA_KEYS = {"rows", "cols", "width", "height", "spacing", "fx", "fy", "cx", "cy", "hfov_deg", "positions",
-                "trigger_offsets", "pixel_pitch_m", "focal_length_m"}
-
-
-def read_cameras_json(path: str | os.PathLike):
-    """A :class:`~froxwarp.cameras.CameraArray` from a JSON file.
-
-    The file holds one object: either :meth:`CameraArray.to_dict` output (as ``froxwarp scene
-    --cameras-out`` writes it), or a short form with ``rows``, ``cols``, ``width``, ``height`` (pixels),
-    ``spacing`` (metres, one number or [x, y]) and the focal length as ``fx`` (pixels) or ``hfov_deg``
-    (horizontal field of view in degrees); optional ``fy``, ``cx``, ``cy`` (pixels, scalar or one per
-    camera), ``positions`` ((N, 3) metres, z = 0), ``trigger_offsets`` (frames in [0, 1)),
-    ``pixel_pitch_m`` and ``focal_length_m``. Cameras are numbered row-major: k = row · cols + col.
-    """
-    from .cameras import CameraArray
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such cameras file")
-    try:
-        data = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CLIError(f"{path}: not valid JSON ({exc})") from None
-    if isinstance(data, dict) and isinstance(data.get("cameras"), dict):
-        data = data["cameras"]
-    if not isinstance(data, dict):
-        raise CLIError(f"{path}: expected a JSON object describing the camera array")
-    unknown = sorted(set(data) - _CAMERA_KEYS)
-    if unknown:
-        raise CLIError(f"{path}: unknown key(s) {unknown}; allowed: {sorted(_CAMERA_KEYS)}")
-    missing = [k for k in ("rows", "cols", "width", "height") if k not in data]
-    if missing:
-        raise CLIError(f"{path}: missing key(s) {missing}")
-    kw = dict(data)
-    if "hfov_deg" in kw:
-        if "fx" in kw:
-            raise CLIError(f"{path}: give either fx (pixels) or hfov_deg (degrees), not both")
-        hfov = float(kw.pop("hfov_deg"))
-        if not 0.0 < hfov < 180.0:
-            raise CLIError(f"{path}: hfov_deg must be in (0, 180) degrees, got {hfov}")
-        kw["fx"] = (float(kw["width"]) / 2.0) / math.tan(math.radians(hfov) / 2.0)
-    if "fx" not in kw:
-        raise CLIError(f"{path}: missing the focal length: fx (pixels) or hfov_deg (degrees)")
-    if "positions" not in kw and "spacing" not in kw:
-        raise CLIError(f"{path}: missing spacing (metres) or positions")
-    if kw.get("positions") is not None:
-        kw["positions"] = np.asarray(kw["positions"], dtype=np.float64)
-    rows, cols = kw.pop("rows"), kw.pop("cols")
-    try:
-        return CameraArray(rows, cols, **kw)
-    except (TypeError, ValueError) as exc:
-        raise CLIError(f"{path}: invalid camera array: {exc}") from None
-
-
 def store_format(path: Path) -> str | None:
     """The ``format`` of a froxwarp store file (``froxwarp.FroxelField`` / ``froxwarp.LightField``), else None."""
     try:
@@ -439,24 +383,6 @@ def store_format(path: Path) -> str | None:
         return manifest.get("format") if isinstance(manifest, dict) else None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):
         return None
-
-
-def _natural_key(path: Path) -> list:
-    """Sort key comparing the digit runs of a name as numbers (``frame2`` before ``frame10``)."""
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
-
-
-def _exr_frames(folder: Path) -> list[list[Path]] | Path:
-    """Foreign EXR views: a folder of one .exr per camera, or subfolders (one per frame) of them."""
-    direct = [p for p in folder.iterdir() if p.suffix.lower() == ".exr"]
-    if direct:
-        return folder
-    subdirs = sorted((d for d in folder.iterdir() if d.is_dir()), key=_natural_key)
-    frames = [sorted((p for p in d.iterdir() if p.suffix.lower() == ".exr"), key=_natural_key) for d in subdirs]
-    frames = [f for f in frames if f]
-    if not frames:
-        raise FileNotFoundError(f"{folder}: holds no .exr files (nor subfolders of them, one per frame)")
-    return frames
 
 
 def load_lightfield_any(
@@ -468,12 +394,17 @@ def load_lightfield_any(
     depth_channel: str | None = None,
     background_depth: float | None = None,
 ):
-    """Read a light field from a ``.lightfield`` file, a froxwarp EXR folder, an HCI folder, or foreign EXRs.
+    """Read a light field: a ``.lightfield`` file, a froxwarp EXR folder, an HCI folder, a capture folder, or
+    foreign EXRs.
 
-    Foreign EXR views (Blender renders, NeRF depth maps: colour ``R, G, B`` linear 0–1, planar depth in
-    metres) need ``exr_folder`` and a ``cameras`` JSON file (see :func:`read_cameras_json`).
+    A capture folder holds EXR views and a ``cameras.json`` sidecar (``docs/CAPTURE_FORMAT.md``); ``path``
+    may also be the sidecar itself. Foreign EXR views (Blender renders, NeRF depth maps: colour linear 0–1,
+    planar depth in metres) need ``exr_folder`` (one ``.exr`` per camera, or one subfolder of them per
+    frame) and a ``cameras`` JSON file (see :func:`froxwarp.io.read_cameras_json`). ``frame_rate``,
+    ``depth_channel`` and ``background_depth`` override a sidecar's values.
     """
-    from .io import lightfield_from_exr_views, read_exr_lightfield, read_hci
+    from .io import lightfield_from_exr_views, read_cameras_json, read_capture, read_exr_lightfield, read_hci
+    from .io.capture import SIDECAR_NAME
     from .io.exr import BLENDER_BACKGROUND_DEPTH_M
     from .io.store import LIGHTFIELD_FORMAT, load_lightfield
 
@@ -485,28 +416,32 @@ def load_lightfield_any(
         folder = Path(exr_folder)
         if not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such folder of EXR views")
-        cams = read_cameras_json(cameras)
-        views = _exr_frames(folder)
         return lightfield_from_exr_views(
-            views, cams, frame_rate=frame_rate, name=folder.name, depth_channel=depth_channel,
+            folder, read_cameras_json(cameras), frame_rate=frame_rate, name=folder.name, depth_channel=depth_channel,
             background_depth=BLENDER_BACKGROUND_DEPTH_M if background_depth is None else background_depth,
         )
     if cameras is not None:
         raise CLIError("--cameras is used with --exr-folder (foreign EXR views)")
     if path is None:
-        raise CLIError("no input: give a light field (.lightfield file, EXR or HCI folder) or --exr-folder")
+        raise CLIError("no input: give a light field (.lightfield file, EXR, HCI or capture folder) or --exr-folder")
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")
+    capture = dict(frame_rate=frame_rate, depth_channel=depth_channel, background_depth=background_depth)
     if path.is_dir():
         if (path / "parameters.cfg").is_file():
             return read_hci(path, frame_rate=frame_rate)
+        if (path / SIDECAR_NAME).is_file():
+            return read_capture(path, **capture)
         if any(p.name.startswith("frame") and p.suffix == ".exr" for p in path.iterdir()):
             return read_exr_lightfield(path)
         if any(p.suffix.lower() == ".exr" for p in path.iterdir()):
-            raise CLIError(f"{path}: EXR views without froxwarp headers; read them with --exr-folder {path} "
-                           "--cameras CAMERAS.json")
-        raise CLIError(f"{path}: not a light-field folder (no parameters.cfg, no frame*_cam*.exr views)")
+            raise CLIError(f"{path}: EXR views without froxwarp headers or a {SIDECAR_NAME} capture sidecar; read them "
+                           f"with --exr-folder {path} --cameras CAMERAS.json")
+        raise CLIError(f"{path}: not a light-field folder (no parameters.cfg, no {SIDECAR_NAME}, no frame*_cam*.exr "
+                       "views)")
+    if path.suffix.lower() == ".json":
+        return read_capture(path, **capture)
     fmt = store_format(path)
     if fmt is not None and fmt != LIGHTFIELD_FORMAT:
         raise CLIError(f"{path}: is a {fmt!r} file, not a light field")

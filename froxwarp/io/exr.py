@@ -157,17 +157,19 @@ def _read_exr(path: Path, *, header_only: bool = False) -> _Exr:
         if not header_only:
             with OpenEXR.File(str(path), separate_channels=True) as f:
                 # the file object empties its channel dicts on exit: copy the pixels out now
-                read = [{name: np.array(ch.pixels) for name, ch in part.channels.items()} for part in f.parts]
+                read = {part.part_index: {name: np.array(ch.pixels) for name, ch in part.channels.items()}
+                        for part in f.parts}
     except (RuntimeError, ValueError, KeyError) as exc:
         raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from None
     if not parts:
         raise FormatError(f"{path}: not a readable OpenEXR file (no parts)")
     if not header_only:
-        if len(read) < len(parts):  # OpenEXR drops a part whose pixels it cannot read
-            bad = parts[len(read)]
-            raise FormatError(f"{path}: not a readable OpenEXR file (the pixels of part #{len(read)}"
-                              f"{f' {bad.name!r}' if bad.name else ''} are damaged or truncated)")
-        parts = [dataclasses.replace(part, channels=channels) for part, channels in zip(parts, read)]
+        lost = [i for i in range(len(parts)) if i not in read]  # OpenEXR drops a part it cannot read
+        if lost:
+            name = parts[lost[0]].name
+            raise FormatError(f"{path}: not a readable OpenEXR file (the pixels of part #{lost[0]}"
+                              f"{f' {name!r}' if name else ''} are damaged or truncated)")
+        parts = [dataclasses.replace(part, channels=read[i]) for i, part in enumerate(parts)]
     return _Exr(path, parts)
 
 
@@ -425,9 +427,8 @@ def _to_labels(exr: _Exr, name: str) -> np.ndarray:
     if values.dtype == np.uint32:
         bad = values > _INT32_MAX
     else:
-        finite = np.isfinite(values)
-        bad = ~finite | (np.abs(np.where(finite, values, 0)) > _INT32_MAX)
-        bad |= np.where(finite, values, 0) != np.rint(np.where(finite, values, 0))
+        wide = values.astype(np.float64)  # NaN and inf fail every comparison below
+        bad = ~((wide == np.rint(wide)) & (np.abs(wide) <= _INT32_MAX))
     if bad.any():
         v, u = (int(x) for x in np.argwhere(bad)[0])
         raise FormatError(f"{exr.path}: label channel {name!r} holds {values[v, u]} at pixel (u={u}, v={v}); "
