@@ -455,7 +455,7 @@ def load_field_any(ctx: Context, path: str | os.PathLike, *, grid_args=None):
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")
-    if path.is_file() and store_format(path) in (FIELD_FORMAT, None):
+    if path.is_file() and path.suffix.lower() != ".json" and store_format(path) in (FIELD_FORMAT, None):
         with ctx.stage("load", f"loading {path}"):
             return load_field(path, device=ctx.device), None
     with ctx.stage("load", f"reading light field {path}"):
@@ -497,7 +497,7 @@ def lightfield_summary(lf) -> dict[str, Any]:
         "name": lf.name, "frames": lf.num_frames, "cameras": {"rows": cams.rows, "cols": cams.cols},
         "width": lf.width, "height": lf.height, "color_dtype": str(lf.color.dtype), "rays": lf.num_rays,
         "invalid_rays": lf.num_invalid_rays, "frame_rate": lf.frame_rate, "baseline_m": cams.baseline,
-        "bytes": lf.nbytes,
+        "bytes": lf.nbytes, "color_encoding": lf.color_encoding, "labels": lf.labels is not None,
     }
 
 
@@ -1199,7 +1199,7 @@ def cmd_info(ctx: Context, args) -> dict[str, Any]:
     path = Path(args.input)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")
-    if path.is_file() and store_format(path) in (FIELD_FORMAT, None):
+    if path.is_file() and path.suffix.lower() != ".json" and store_format(path) in (FIELD_FORMAT, None):
         field = load_field(path, device="cpu")
         result = {"kind": "froxel field", "path": str(path), "field": field_summary(field),
                   "file_bytes": path.stat().st_size}

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from test_exr_blender import H, W, expected_depth, make_view, write_blender5
 
+import froxwarp as fw
 from froxwarp import CameraArray, cli
 from froxwarp.io import FormatError, read_cameras_json, read_capture
 from froxwarp.io.store import load_field
@@ -146,8 +147,18 @@ def test_cli_froxelize_capture_folder(capture, tmp_path_factory):
     code, data = run_cli(folder, "-o", out / "capture.froxel")
     assert code == 0, data
     assert data["lightfield"]["frames"] == 2 and data["field"]["rays"] == 2 * 4 * H * W
+    assert data["lightfield"]["color_encoding"] == "linear"
     field = load_field(out / "capture.froxel", device="cpu")
     field.check_invariants()
+    # labels and encoding survive reading, froxelizing, saving and loading
+    assert field.color_encoding == "linear" and field.has_labels
+    expect = fw.froxelize(read_capture(folder), device="cpu")
+    np.testing.assert_array_equal(field.numpy("majority_label"), expect.numpy("majority_label"))
+    # `froxwarp info` describes the capture from its sidecar file
+    buf = io.StringIO()
+    assert cli.main(["info", str(folder / "cameras.json"), "--json"], stdout=buf, stderr=io.StringIO()) == 0
+    info = json.loads(buf.getvalue())
+    assert info["kind"] == "light field" and info["lightfield"]["labels"] is True
     # the sidecar file itself is an input too
     code, data = run_cli(folder / "cameras.json", "-o", out / "again.froxel")
     assert code == 0, data

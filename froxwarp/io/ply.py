@@ -41,7 +41,7 @@ import os
 import numpy as np
 import warp as wp
 
-from .. import __version__
+from .._version import __version__
 from ..color import srgb_encode
 from ..field import FroxelField
 from .store import atomic_write

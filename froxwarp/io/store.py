@@ -95,7 +95,7 @@ from typing import Any, BinaryIO
 import numpy as np
 import warp as wp
 
-from .. import __version__
+from .._version import __version__
 from .._device import resolve_device, to_device
 from ..cameras import CameraArray
 from ..field import FIELD_ARRAYS, OPTIONAL_ARRAYS, FroxelField, InvariantError
