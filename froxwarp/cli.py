@@ -1544,10 +1544,12 @@ def build_parser() -> argparse.ArgumentParser:
     # froxelize
     p = add("froxelize", "light field -> froxel field (.froxel)",
             "Transform a light field into its froxel-centred representation and save it as a .froxel file. "
-            "Inputs: a .lightfield file, a froxwarp EXR folder (frame*_cam*.exr), an HCI benchmark folder, or "
-            "foreign EXR views (Blender renders, NeRF colour + planar depth in metres) with --exr-folder and "
-            "--cameras.", cmd_froxelize)
-    p.add_argument("input", nargs="?", help="light field: .lightfield file, EXR folder or HCI folder")
+            "Inputs: a .lightfield file, a froxwarp EXR folder (frame*_cam*.exr), an HCI benchmark folder, a "
+            "capture folder (EXR views + cameras.json sidecar, docs/CAPTURE_FORMAT.md: what the Blender capture "
+            "script writes), or foreign EXR views (Blender renders, NeRF colour + planar depth in metres) with "
+            "--exr-folder and --cameras.", cmd_froxelize)
+    p.add_argument("input", nargs="?",
+                   help="light field: .lightfield file, EXR folder, HCI folder, or capture folder / its cameras.json")
     p.add_argument("-o", "--output", help="output .froxel file (default: next to the input, suffix .froxel)")
     g = p.add_argument_group("foreign EXR views (depth maps produced elsewhere, e.g. by a NeRF)")
     g.add_argument("--exr-folder", metavar="DIR",
