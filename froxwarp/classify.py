@@ -547,7 +547,8 @@ class MaterialConfusion:
     e.g. :func:`view_dependence_reference` of a noise- and texture-free render of the same scene) the
     positives are only the view-dependent-kind froxels that really change colour across their rays;
     the others are not scored and counted in ``view_independent_positives``. Negatives stay all
-    froxels of view-independent kinds.
+    froxels of view-independent kinds, unless ``truth_for_negatives`` also leaves out those the truth
+    calls view-dependent (counted in ``view_dependent_negatives``).
 
     ``tpr`` = TP / (TP + FN) (view-dependent froxels found), ``tnr`` = TN / (TN + FP) (diffuse
     froxels called lambertian), ``balanced_accuracy`` = (tpr + tnr) / 2: 0.5 for a constant answer,
@@ -568,6 +569,7 @@ class MaterialConfusion:
     undetermined: int
     unscored: int
     view_independent_positives: int
+    view_dependent_negatives: int
     tpr: float
     tnr: float
     balanced_accuracy: float
@@ -656,6 +658,7 @@ def material_confusion(
     label: str | None = None,
     froxel_material: tuple[np.ndarray, np.ndarray] | None = None,
     view_dependent_truth: np.ndarray | None = None,
+    truth_for_negatives: bool = False,
 ) -> MaterialConfusion:
     """Per-material confusion and balanced accuracy of a classification (see :class:`MaterialConfusion`).
 
@@ -670,6 +673,10 @@ def material_confusion(
             classifications of one field without repeating the lookup).
         view_dependent_truth: optional bool per froxel: which froxels really are view-dependent
             (restricts the positives, see :class:`MaterialConfusion`).
+        truth_for_negatives: with ``view_dependent_truth``, also leave out of the negatives the froxels
+            of view-independent kinds that the truth calls view-dependent (a diffuse froxel whose clean
+            rays still differ — a shadow edge, an occlusion boundary — is not a clean lambertian
+            example either way); they are counted in ``view_dependent_negatives``.
     """
     if classes is None:
         if field.classes is None:
@@ -722,11 +729,15 @@ def material_confusion(
     is_neg = lut_neg[mat + 1]
     pure = purity >= min_purity
     vi_pos = np.zeros(is_pos.shape, dtype=bool)
+    vd_neg = np.zeros(is_pos.shape, dtype=bool)
     if view_dependent_truth is not None:
         truth = np.asarray(view_dependent_truth, dtype=bool)
         if truth.shape != is_pos.shape:
             raise ValueError(f"view_dependent_truth must have one entry per froxel ({is_pos.size}), got {truth.shape}")
         vi_pos = is_pos & ~truth
+        if truth_for_negatives:
+            vd_neg = is_neg & truth
+            is_neg = is_neg & ~truth
         is_pos = is_pos & truth
     determined = cls_np != FroxelClass.UNDETERMINED
     scored = (is_pos | is_neg) & pure & determined
@@ -750,6 +761,7 @@ def material_confusion(
         undetermined=int(((is_pos | is_neg) & pure & ~determined).sum()),
         unscored=int((~scored).sum()),
         view_independent_positives=int((vi_pos & pure & determined).sum()),
+        view_dependent_negatives=int((vd_neg & pure & determined).sum()),
         tpr=tpr, tnr=tnr, balanced_accuracy=0.5 * (tpr + tnr),
         tpr_rays=tpr_r, tnr_rays=tnr_r, balanced_accuracy_rays=0.5 * (tpr_r + tnr_r),
     )

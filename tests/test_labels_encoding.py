@@ -215,3 +215,17 @@ def test_scene_material_ids_travel_as_labels():
     classes = fw.classify.classify(field, assign=False)
     assert material_confusion(field, classes, materials=scene.materials).to_dict() == \
         material_confusion(field, classes, scene).to_dict()
+
+
+def test_truth_can_restrict_the_negatives():
+    lf = labelled_lightfield(frames=1)
+    field = fw.froxelize(lf, device="cpu")
+    classes = fw.classify.classify(field, assign=False)
+    materials = {i: {"name": f"m{i}", "kind": "diffuse" if i % 2 else "glossy"} for i in range(-3, 40)}
+    truth = np.random.default_rng(4).random(field.num_froxels) < 0.3
+    loose = material_confusion(field, classes, materials=materials, view_dependent_truth=truth)
+    strict = material_confusion(field, classes, materials=materials, view_dependent_truth=truth,
+                                truth_for_negatives=True)
+    assert (loose.tp, loose.fn) == (strict.tp, strict.fn)  # positives are unchanged
+    assert loose.view_dependent_negatives == 0 and strict.view_dependent_negatives > 0
+    assert (loose.tn + loose.fp) - (strict.tn + strict.fp) == strict.view_dependent_negatives
