@@ -289,9 +289,9 @@ def check_depth(
 
 def suggest_depth_scale(sigma: float, *, factor: float = 2.0, max_scale: float = 16.0) -> float:
     """A coarser depth raster for depth noise σ slices: ``s_dep = clip(factor · σ, 1, max_scale)``
-    rounded up to a power of two (1 for exact depth). Pass it as ``FroxelGrid.from_cameras(cams,
+    rounded to the nearest power of two in log scale (1 for exact depth). Pass it as ``FroxelGrid.from_cameras(cams,
     depth_scale=s_dep)``; it trades depth resolution (and rays kept) for rays staying in one froxel."""
     if not (math.isfinite(sigma) and sigma >= 0):
         raise ValueError(f"sigma must be a finite number of slices >= 0, got {sigma}")
     raw = min(max(float(factor) * float(sigma), 1.0), float(max_scale))
-    return float(2.0 ** math.ceil(math.log2(raw) - 1e-9))
+    return float(min(2.0 ** round(math.log2(raw)), float(max_scale)))
