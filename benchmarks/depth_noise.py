@@ -242,7 +242,7 @@ def markdown(payload: dict) -> str:
         "",
         f"`{payload['command']}` — {payload['date']}, commit {payload['commit']}, device {m['device']} "
         f"({m['cpu']}, {m['cpu_count']} CPU threads; Warp's CPU backend runs each launch on one core), "
-        f"Warp {m['warp']}. Whole run {payload['seconds']:.0f} s.",
+        f"Warp {m['warp']}. Whole run {payload['seconds']:.0f} s." + (f" {payload['note']}" if payload.get("note") else ""),
         "",
         "Noise is in **slices** of the native raster (one pixel of disparity across B = "
         f"{payload['baseline_m']:.3f} m; {payload['slices_per_inverse_metre']:.1f} slices per 1/m; the scene spans "
@@ -363,6 +363,7 @@ def main(argv=None) -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--name", default=None, help="result name (default depth_noise_<device>)")
     ap.add_argument("--quick", action="store_true", help="three conditions only (smoke test)")
+    ap.add_argument("--note", default=None, help="a sentence for the markdown header (with --rewrite)")
     ap.add_argument("--rewrite", action="store_true",
                     help="rewrite the markdown and figure from the result JSON (no measurement)")
     args = ap.parse_args(argv)
@@ -371,6 +372,8 @@ def main(argv=None) -> None:
 
         name = args.name or "depth_noise_cpu"
         payload = json.loads((RESULTS / f"{name}.json").read_text())
+        if args.note:
+            payload["note"] = args.note
         payload["rows"][0]["_conditions"] = payload["conditions"]
         payload["interpretation"] = interpretation(payload["rows"])
         del payload["rows"][0]["_conditions"]
