@@ -240,7 +240,7 @@ def markdown(payload: dict) -> str:
         f"# Estimated depth: froxels against depth noise, with and without remedies — classroom "
         f"{payload['size']}",
         "",
-        f"`{payload['command']}` — {payload['date']}, commit {payload['commit']}, device {m['device']} "
+        f"`{payload['command']}` — {payload.get('date_measured', payload['date'])}, commit {payload['commit']}, device {m['device']} "
         f"({m['cpu']}, {m['cpu_count']} CPU threads; Warp's CPU backend runs each launch on one core), "
         f"Warp {m['warp']}. Whole run {payload['seconds']:.0f} s." + (f" {payload['note']}" if payload.get("note") else ""),
         "",
@@ -377,8 +377,8 @@ def main(argv=None) -> None:
         payload["rows"][0]["_conditions"] = payload["conditions"]
         payload["interpretation"] = interpretation(payload["rows"])
         del payload["rows"][0]["_conditions"]
-        write_result(name, {k: v for k, v in payload.items() if k != "date"} | {"date_measured": payload["date"]},
-                     markdown(payload))
+        payload.setdefault("date_measured", payload["date"])
+        write_result(name, {k: v for k, v in payload.items() if k != "date"}, markdown(payload))
         figure(payload["rows"], RESULTS / f"{name}.png")
         return
     t_start = time.perf_counter()
