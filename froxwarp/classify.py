@@ -195,6 +195,8 @@ class Classification:
 
 
 _MIN_R2 = 0.9
+#: ``aware``: froxels with at least this many rays also fit the quadratic position terms (6 parameters).
+QUADRATIC_MIN_RAYS = 12
 
 
 def _display(field: FroxelField) -> _k.Display:
@@ -289,7 +291,7 @@ def _check_field(field: FroxelField) -> None:
 
 
 def _aware_launch(field, *, tau_sigma, tau_z, fraction, noise_var, z_alpha, fit_min_rays, ridge, estimate_only,
-                  min_r2=None):
+                  min_r2=None, quadratic_min_rays=None):
     """Run the ``aware`` kernel: (outputs, resid_var, resid_dof)."""
     dev = field.device
     coef_u, coef_v = _camera_coefficients(field)
@@ -298,7 +300,9 @@ def _aware_launch(field, *, tau_sigma, tau_z, fraction, noise_var, z_alpha, fit_
                       dtype=wp.vec2d, device=dev)
     geom = _struct(_k.RayGeometry, coef_u=coef_u, coef_v=coef_v, cam_xy=cam_xy, ray_camera=field.ray_camera,
                    ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
+    quadratic = QUADRATIC_MIN_RAYS if quadratic_min_rays is None else int(quadratic_min_rays)
     params = _struct(_k.AwareParams, noise_var=float(noise_var), z_alpha=float(z_alpha), fit_min_rays=int(fit_min_rays),
+                     quadratic_min_rays=min(quadratic, 2**31 - 1),
                      ridge=float(ridge), min_r2=float(_MIN_R2 if min_r2 is None else min_r2))
     out = _outputs(field)
     resid_var = _per_froxel(field, wp.float32)
@@ -318,6 +322,7 @@ def estimate_noise_sigma(
     *,
     quantile: float = 0.2,
     fit_min_rays: int = 6,
+    quadratic_min_rays: int = QUADRATIC_MIN_RAYS,
     ridge: float = 1e-3,
     camera_r2: float = _MIN_R2,
     min_dof: int = 3,
@@ -341,7 +346,7 @@ def estimate_noise_sigma(
         raise ValueError(f"quantile must be in (0, 1), got {quantile}")
     _, resid_var, resid_dof = _aware_launch(
         field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=fit_min_rays,
-        ridge=ridge, estimate_only=True, min_r2=camera_r2)
+        ridge=ridge, estimate_only=True, min_r2=camera_r2, quadratic_min_rays=quadratic_min_rays)
     nf = field.num_froxels
     dev = field.device
     samples = wp.empty(2 * max(1, nf), dtype=wp.float64, device=dev)  # the sort's scratch: twice the room
@@ -383,6 +388,7 @@ def classify(
     noise_sigma: float | str | None = "auto",
     alpha: float = 1e-3,
     fit_min_rays: int = 6,
+    quadratic_min_rays: int = QUADRATIC_MIN_RAYS,
     ridge: float = 1e-3,
     camera_r2: float = _MIN_R2,
     assign: bool = True,
@@ -400,6 +406,9 @@ def classify(
             the field (:func:`estimate_noise_sigma`), or None / 0 for none.
         alpha: ``aware`` only: false-alarm rate per lambertian froxel of the noise allowance.
         fit_min_rays: ``aware`` only: rays needed to fit the sub-froxel colour slope (≥ 5).
+        quadratic_min_rays: ``aware`` only: rays needed to also fit the quadratic position terms
+            (u², u·v, v²: curvature of a texture or pixel filter across the footprint; ≥ 8; a froxel also
+            needs ``fit_min_rays`` for any slope).
         ridge: ``aware`` only: ridge term of the slope fit, px² per ray.
         camera_r2: ``aware`` only: a position component whose variance the camera positions explain
             to at least this share is treated as ambiguous (texture or view?): its camera-explained
@@ -438,12 +447,16 @@ def classify(
     else:
         if int(fit_min_rays) < 5:
             raise ValueError(f"fit_min_rays must be >= 5 (3 parameters and at least 2 residual dof), got {fit_min_rays}")
+        if int(quadratic_min_rays) < 8:
+            raise ValueError(f"quadratic_min_rays must be >= 8 (6 parameters and at least 2 residual dof), got "
+                             f"{quadratic_min_rays}")
         if not 0.0 < alpha < 1.0:
             raise ValueError(f"alpha must be in (0, 1), got {alpha}")
         if isinstance(noise_sigma, str):
             if noise_sigma != "auto":
                 raise ValueError(f"noise_sigma must be a number, 'auto' or None, got {noise_sigma!r}")
-            used_noise, info = estimate_noise_sigma(field, fit_min_rays=fit_min_rays, ridge=ridge, camera_r2=camera_r2,
+            used_noise, info = estimate_noise_sigma(field, fit_min_rays=fit_min_rays,
+                                                    quadratic_min_rays=quadratic_min_rays, ridge=ridge, camera_r2=camera_r2,
                                                     return_info=True)
             params["noise_source"] = "estimated"
             params["noise_estimate"] = info
@@ -457,11 +470,12 @@ def classify(
                 raise ValueError(f"noise_sigma must be >= 0 (8-bit scale), got {noise_sigma}")
             params["noise_source"] = "given"
         z_alpha = _normal_quantile(1.0 - alpha / 3.0)
-        params.update(alpha=alpha, z_alpha=z_alpha, fit_min_rays=int(fit_min_rays), ridge=ridge, camera_r2=camera_r2)
+        params.update(alpha=alpha, z_alpha=z_alpha, fit_min_rays=int(fit_min_rays),
+                      quadratic_min_rays=int(quadratic_min_rays), ridge=ridge, camera_r2=camera_r2)
         out, _, _ = _aware_launch(
             field, tau_sigma=std_threshold, tau_z=z_threshold, fraction=max_outlier_fraction,
             noise_var=used_noise**2, z_alpha=z_alpha, fit_min_rays=fit_min_rays, ridge=ridge, estimate_only=False,
-            min_r2=camera_r2)
+            min_r2=camera_r2, quadratic_min_rays=quadratic_min_rays)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
 

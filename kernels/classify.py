@@ -330,8 +330,14 @@ class AwareParams:
     noise_var: wp.float64
     z_alpha: wp.float64
     fit_min_rays: wp.int32
+    quadratic_min_rays: wp.int32
     ridge: wp.float64
     min_r2: wp.float64
+
+
+#: The quadratic fit's regressors (u, v, u², u·v, v²) and their normal matrix.
+vec5d = wp.types.vector(length=5, dtype=wp.float64)
+mat55d = wp.types.matrix(shape=(5, 5), dtype=wp.float64)
 
 
 @wp.func
@@ -352,7 +358,9 @@ def ray_camera_xy(geom: RayGeometry, q: wp.int32) -> wp.vec2d:
 
 @wp.struct
 class PositionFit:
-    """Per-channel colour model of a froxel: ``x = mean + bu · p⊥[0] + bv · p⊥[1]``.
+    """Per-channel colour model of a froxel: ``x = mean + bu · p⊥[0] + bv · p⊥[1]`` (linear), plus
+    ``buu · (p⊥[0]² − q̄[0]) + buv · (p⊥[0]·p⊥[1] − q̄[1]) + bvv · (p⊥[1]² − q̄[2])`` (quadratic fit;
+    zero coefficients otherwise).
 
     ``p⊥ = (p − p̄) − proj · (c − c̄)`` is the ray's position inside the froxel (p, reference pixels).
     Where the camera positions (c) explain at least ``min_r2`` of a position component's variance,
@@ -367,6 +375,10 @@ class PositionFit:
     proj: wp.mat22d
     bu: wp.vec3d
     bv: wp.vec3d
+    q_mean: wp.vec3d
+    buu: wp.vec3d
+    buv: wp.vec3d
+    bvv: wp.vec3d
     m: wp.int32
     npar: wp.float64
 
@@ -393,6 +405,48 @@ def perp_position(fit: PositionFit, p: wp.vec2d, c: wp.vec2d) -> wp.vec2d:
 
 
 @wp.func
+def quadratic_terms(pp: wp.vec2d) -> wp.vec3d:
+    return wp.vec3d(pp[0] * pp[0], pp[0] * pp[1], pp[1] * pp[1])
+
+
+@wp.func
+def cholesky5(a: mat55d) -> mat55d:
+    """Lower Cholesky factor of a symmetric positive definite 5×5 matrix."""
+    lo = mat55d()
+    for j in range(5):
+        d = a[j, j]
+        for k in range(j):
+            d -= lo[j, k] * lo[j, k]
+        d = wp.sqrt(d)
+        lo[j, j] = d
+        for i in range(j + 1, 5):
+            t = a[i, j]
+            for k in range(j):
+                t -= lo[i, k] * lo[j, k]
+            lo[i, j] = t / d
+    return lo
+
+
+@wp.func
+def cholesky5_solve(lo: mat55d, b: vec5d) -> vec5d:
+    """x with (lo loᵀ) x = b."""
+    y = vec5d()
+    for i in range(5):
+        t = b[i]
+        for k in range(i):
+            t -= lo[i, k] * y[k]
+        y[i] = t / lo[i, i]
+    x = vec5d()
+    for r in range(5):
+        i = 4 - r
+        t = y[i]
+        for k in range(i + 1, 5):
+            t -= lo[k, i] * x[k]
+        x[i] = t / lo[i, i]
+    return x
+
+
+@wp.func
 def position_fit(
     ray_color: wp.array2d(dtype=Any),
     begin: wp.int32,
@@ -402,13 +456,17 @@ def position_fit(
     ray_outlier: wp.array(dtype=wp.uint8),
     skip_flagged: wp.bool,
     params: AwareParams,
+    allow_quadratic: wp.bool,
 ) -> Fitted:
     """Least-squares :class:`PositionFit` over the (unflagged) rays, as a :class:`Fitted` residual model.
 
     With fewer than ``fit_min_rays`` rays no slope is fitted (npar = 1). Otherwise the slopes are a
     ridge regression on p⊥ (``ridge · m`` px² added to the 2×2 normal matrix), and npar = 1 +
     tr(S (S + λ)⁻¹), its effective number of parameters (3 for well-spread positions, → 1 when the
-    positions are fully explained by the camera positions).
+    positions are fully explained by the camera positions). With at least ``quadratic_min_rays`` rays
+    (and ``allow_quadratic``) the regression also has the centred quadratic terms of p⊥ (u², u·v, v²;
+    a 5×5 ridge system solved by Cholesky, npar up to 6): a texture edge or a pixel filter's curvature across the froxel's
+    footprint is a function of position too, and a straight plane leaves it in the residual.
     """
     fit = PositionFit()
     zero = wp.float64(0.0)
@@ -429,6 +487,10 @@ def position_fit(
     fit.proj = wp.mat22d(zero, zero, zero, zero)
     fit.bu = wp.vec3d()
     fit.bv = wp.vec3d()
+    fit.q_mean = wp.vec3d()
+    fit.buu = wp.vec3d()
+    fit.buv = wp.vec3d()
+    fit.bvv = wp.vec3d()
     fit.m = m
     fit.npar = wp.float64(1.0)
     if m < params.fit_min_rays:
@@ -454,6 +516,10 @@ def position_fit(
     if explained[1, 1] >= params.min_r2 * s_pp0[1, 1]:
         keep_v = wp.float64(1.0)
     fit.proj = wp.mat22d(proj[0, 0] * keep_u, proj[0, 1] * keep_u, proj[1, 0] * keep_v, proj[1, 1] * keep_v)
+    lam = params.ridge * wp.float64(m)
+    if allow_quadratic and m >= params.quadratic_min_rays:
+        fit = fit_quadratic(fit, ray_color, begin, end, display, geom, ray_outlier, skip_flagged, lam)
+        return Fitted(display=display, geom=geom, fit=fit)
     # colour slopes on p⊥
     s_pp = wp.mat22d(zero, zero, zero, zero)
     suc = wp.vec3d()
@@ -465,7 +531,6 @@ def position_fit(
             s_pp += wp.outer(pp, pp)
             suc += d * pp[0]
             svc += d * pp[1]
-    lam = params.ridge * wp.float64(m)
     inv = inverse22(s_pp + wp.mat22d(lam, zero, zero, lam))
     fit.bu = suc * inv[0, 0] + svc * inv[0, 1]
     fit.bv = suc * inv[1, 0] + svc * inv[1, 1]
@@ -475,10 +540,63 @@ def position_fit(
 
 
 @wp.func
+def fit_quadratic(
+    fit: PositionFit,
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    display: Display,
+    geom: RayGeometry,
+    ray_outlier: wp.array(dtype=wp.uint8),
+    skip_flagged: wp.bool,
+    lam: wp.float64,
+) -> PositionFit:
+    """``fit`` with the ridge regression of the colour on (p⊥, centred quadratic terms of p⊥)."""
+    sq = wp.vec3d()
+    for q in range(begin, end):
+        if included(ray_outlier, q, skip_flagged):
+            sq += quadratic_terms(perp_position(fit, ray_position(geom, q), ray_camera_xy(geom, q)))
+    fit.q_mean = sq / wp.float64(fit.m)
+    s = mat55d()
+    b0 = vec5d()
+    b1 = vec5d()
+    b2 = vec5d()
+    for q in range(begin, end):
+        if included(ray_outlier, q, skip_flagged):
+            pp = perp_position(fit, ray_position(geom, q), ray_camera_xy(geom, q))
+            qq = quadratic_terms(pp) - fit.q_mean
+            z = vec5d(pp[0], pp[1], qq[0], qq[1], qq[2])
+            d = ray_value(ray_color, q, display) - fit.mean
+            s += wp.outer(z, z)
+            b0 += z * d[0]
+            b1 += z * d[1]
+            b2 += z * d[2]
+    lo = cholesky5(s + wp.identity(n=5, dtype=wp.float64) * lam)
+    x0 = cholesky5_solve(lo, b0)
+    x1 = cholesky5_solve(lo, b1)
+    x2 = cholesky5_solve(lo, b2)
+    fit.bu = wp.vec3d(x0[0], x1[0], x2[0])
+    fit.bv = wp.vec3d(x0[1], x1[1], x2[1])
+    fit.buu = wp.vec3d(x0[2], x1[2], x2[2])
+    fit.buv = wp.vec3d(x0[3], x1[3], x2[3])
+    fit.bvv = wp.vec3d(x0[4], x1[4], x2[4])
+    trace = wp.float64(0.0)  # tr(S (S + λ)⁻¹) = Σ_i ((S + λ)⁻¹ S)_ii
+    for i in range(5):
+        col = vec5d()
+        for j in range(5):
+            col[j] = s[j, i]
+        trace += cholesky5_solve(lo, col)[i]
+    fit.npar = wp.float64(1.0) + trace
+    return fit
+
+
+@wp.func
 def residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, model: Fitted) -> wp.vec3d:
     fit = model.fit
     pp = perp_position(fit, ray_position(model.geom, q), ray_camera_xy(model.geom, q))
-    return ray_value(ray_color, q, model.display) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
+    qq = quadratic_terms(pp) - fit.q_mean
+    return (ray_value(ray_color, q, model.display) - fit.mean - fit.bu * pp[0] - fit.bv * pp[1]
+            - fit.buu * qq[0] - fit.buv * qq[1] - fit.bvv * qq[2])
 
 
 @wp.func
@@ -543,7 +661,7 @@ def classify_aware(
         resid_var[f] = wp.float32(0.0)
         resid_dof[f] = wp.float32(0.0)
         return
-    model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params)
+    model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, True)
     s2, dof = residual_spread(ray_color, begin, end, model, out.ray_outlier, False)
     resid_var[f] = wp.float32((s2[0] + s2[1] + s2[2]) / wp.float64(3.0))
     resid_dof[f] = wp.float32(dof)
@@ -553,12 +671,16 @@ def classify_aware(
     if within_noise(s2, dof, th.tau_sigma, params):
         out.classes[f] = LAMBERTIAN
         return
+    # outliers are flagged on the residuals of the linear fit: curvature terms could bend towards a lone
+    # bright ray where the rays' positions take few distinct values; the refit without them may curve again
+    if n >= params.quadratic_min_rays:
+        model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, False)
     med, mad = median_mad(ray_color, begin, end, model, scratch)
     scale = wp.max(MAD_TO_SIGMA * mad, wp.sqrt(params.noise_var))
     k = flag_outliers(ray_color, begin, end, model, med, wp.max(th.tau_z * scale, th.tau_sigma), out.ray_outlier)
     accepted = False
     if few_outliers(k, n, th.max_outlier_fraction):
-        model_in = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, True, params)
+        model_in = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, True, params, True)
         s2_in, dof_in = residual_spread(ray_color, begin, end, model_in, out.ray_outlier, True)
         accepted = dof_in > wp.float64(0.5) and within_noise(s2_in, dof_in, th.tau_sigma, params)
     settle_outliers(f, begin, end, k, accepted, out)

@@ -430,3 +430,92 @@ def test_noise_floor_tally_compares_in_float64():
     got = class_tally(wp.array(np.ones(n, np.int32)), wp.array(np.full(n, 8, np.int32)),
                       sigma=wp.array(sigma), std_threshold=0.1)
     assert got[t.WELL_OBSERVED] == n and got[t.ABOVE_STD] == n
+
+
+def _aware_residuals_oracle(field, *, fit_min_rays=6, quadratic_min_rays=12, ridge=1e-3, min_r2=0.9):
+    """float64 numpy of the ``aware`` position fit: (channel-mean unbiased residual variance, dof) per froxel."""
+    u, v = _positions(field)
+    cams = field.cameras
+    cxy = (cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / cams.baseline
+    cam = field.numpy("ray_camera")
+    x8 = field.numpy("ray_color").astype(np.float64) * (255.0 / field.color_scale)
+    off = field.numpy("offsets")
+    var = np.zeros(field.num_froxels)
+    dof = np.zeros(field.num_froxels)
+    for f in range(field.num_froxels):
+        sl = slice(off[f], off[f + 1])
+        m = off[f + 1] - off[f]
+        if m < 2:
+            continue
+        y = x8[sl] - x8[sl].mean(axis=0)
+        npar = 1.0
+        if m >= fit_min_rays:
+            p = np.stack([u[sl], v[sl]], axis=1)
+            p = p - p.mean(axis=0)
+            c = cxy[cam[sl]] - cxy[cam[sl]].mean(axis=0)
+            s_pc, s_cc, s_pp0 = p.T @ c, c.T @ c, p.T @ p
+            proj = s_pc @ np.linalg.inv(s_cc + 1e-9 * m * np.eye(2))
+            explained = np.diag(proj @ s_pc.T)
+            proj = proj * (explained >= min_r2 * np.diag(s_pp0))[:, None]
+            pp = p - c @ proj.T
+            z = pp
+            if m >= quadratic_min_rays:
+                q = np.stack([pp[:, 0] ** 2, pp[:, 0] * pp[:, 1], pp[:, 1] ** 2], axis=1)
+                z = np.concatenate([pp, q - q.mean(axis=0)], axis=1)
+            s = z.T @ z
+            a = s + ridge * m * np.eye(z.shape[1])
+            y = y - z @ np.linalg.solve(a, z.T @ y)
+            npar = 1.0 + np.trace(np.linalg.solve(a, s))
+        var[f] = ((y * y).sum(axis=0) / (m - npar)).mean()
+        dof[f] = m - npar
+    return var, dof
+
+
+@each_device
+def test_aware_position_fit_matches_float64_oracle(device):
+    """The kernel's residual variance and effective dof equal the float64 definition: no slope below
+    fit_min_rays, a ridge plane on p⊥ (camera-explained components removed) up to quadratic_min_rays, the
+    plane plus centred quadratic terms above."""
+    from froxwarp import classify as c
+
+    rng = np.random.default_rng(8)
+    cams = small_cameras()
+    froxels, pixels, depths = [], [], []
+    for n in list(range(2, 17)) * 3:
+        pixels.append(np.stack([rng.integers(20, 24, n), rng.integers(10, 14, n)], axis=1))
+        depths.append(rng.uniform(1.0, 3.0, n))
+        froxels.append(np.clip(rng.normal(0.5, 0.1, (n, 3)), 0, 1))
+    field = field_from_rays(froxels, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32,
+                            device=device)
+    for quad in (12, 1 << 30):
+        _, var, dof = c._aware_launch(field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0,
+                                      fit_min_rays=6, ridge=1e-3, estimate_only=True, quadratic_min_rays=quad)
+        want_var, want_dof = _aware_residuals_oracle(field, quadratic_min_rays=quad)
+        np.testing.assert_allclose(dof.numpy(), want_dof, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(var.numpy(), want_var, rtol=1e-5, atol=1e-9)
+    assert want_dof.max() > 10 and (dof.numpy() > 0).all()
+
+
+def test_aware_absorbs_texture_curvature():
+    """A texture that curves across a froxel's footprint (a blurred line, a falloff: colour quadratic in
+    the position) is texture for the quadratic fit (lambertian); the plane alone leaves it in the residual
+    (non-lambertian)."""
+    rng = np.random.default_rng(11)
+    cams = small_cameras()
+    grid = fw.FroxelGrid.from_cameras(cams)
+    pixels, depths, colors = [], [], []
+    for f in range(30):
+        target = 10 + f + rng.uniform(-0.5, 0.5, 16)
+        pix, z = _rays_at(cams, grid, target)
+        pixels.append(pix)
+        depths.append(z)
+        t = target - (10 + f) - rng.uniform(-0.2, 0.2)
+        colors.append(0.3 + np.outer(t, rng.uniform(-20, 20, 3) / 255.0)
+                      + np.outer(t * t, rng.uniform(60, 120, 3) / 255.0))
+    field = field_from_rays(colors, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
+    curved = classify(field, method="aware", noise_sigma=0.5, assign=False).numpy()
+    plane = classify(field, method="aware", noise_sigma=0.5, quadratic_min_rays=1 << 30, assign=False).numpy()
+    assert (curved == L).mean() > 0.9
+    assert (plane == L).mean() < 0.5
+    with pytest.raises(ValueError, match="quadratic_min_rays"):
+        classify(field, method="aware", quadratic_min_rays=7)
