@@ -191,7 +191,8 @@ def markdown(payload: dict, variants: list[str]) -> str:
              "Renders: " + "; ".join(f"`{v}` {render_name(v)} ({renders[v].get('seconds')} s for 16 views)"
                                      for v in variants)
              + f"; reference: flat textures, {payload['reference_render'].get('samples')} spp, denoised "
-             f"({payload['reference_render'].get('seconds')} s).", "",
+             f"({payload['reference_render'].get('seconds')} s). Render times are the capture sidecars' own "
+             "(some were taken while other work shared the 2 cores: docs/BLENDER.md has them re-timed).", "",
              "**Truth.** Positives: froxels of glossy, metal and glass objects whose clean-reference rays differ "
              f"(paper rule at τσ = {payload['reference_threshold']} on the reference's sRGB display values). "
              "Negatives: diffuse froxels (*strict*: only those the reference also calls view-independent, i.e. "
