@@ -151,6 +151,16 @@ def votes(depth: wp.array(dtype=wp.float32), frame_base: wp.int32, cam: wp.int32
 
 
 @wp.func
+def ray_of_thread(t: wp.int32, p: ArrayParams):
+    """(camera, u, v) of ray ``t = camera · H · W + v · W + u`` of a frame (pixel centres at integers)."""
+    plane = p.width * p.height
+    cam = t / plane
+    pix = t - cam * plane
+    vi = pix / p.width
+    return cam, wp.float32(pix - vi * p.width), wp.float32(vi)
+
+
+@wp.func
 def status_of(agree: wp.int32, occluded: wp.int32, contradict: wp.int32, min_agree: wp.int32) -> wp.int32:
     if agree >= min_agree or (agree >= 1 and occluded == 0 and contradict == 0):
         return STATUS_CONSISTENT
@@ -186,14 +196,9 @@ def check_rays(
     which verifies as well as a true surface would); they become NaN only with ``flag_occluded``.
     """
     t = wp.tid()
-    plane = p.width * p.height
-    frame_base = frame * p.num_cameras * plane
+    frame_base = frame * p.num_cameras * p.width * p.height
     q = frame_base + t
-    cam = t / plane
-    pix = t - cam * plane
-    vi = pix / p.width
-    u = wp.float32(pix - vi * p.width)
-    v = wp.float32(vi)
+    cam, u, v = ray_of_thread(t, p)
     z = depth[q]
     w = inverse_depth(z)
     nan = wp.float32(wp.nan)
@@ -263,11 +268,7 @@ def disagreement_histogram(
     if t >= p.num_cameras * plane:
         return
     frame_base = frame * p.num_cameras * plane
-    cam = t / plane
-    pix = t - cam * plane
-    vi = pix / p.width
-    u = wp.float32(pix - vi * p.width)
-    v = wp.float32(vi)
+    cam, u, v = ray_of_thread(t, p)
     w = inverse_depth(depth[frame_base + t])
     if w < wp.float32(0.0):
         return
