@@ -64,6 +64,27 @@ def results(device):
                 red = reduce(field, mode, classification=c)
                 for name in ("offsets", "ray_color", "ray_depth", "ray_camera", "ray_pixel"):
                     out[f"{tag}_{mode}_{name}"] = red.numpy(name)
+    # labels through the transform; a linear (HDR) source classified on the sRGB display scale
+    video = transforms["random_video"]
+    labels = np.random.default_rng(5).integers(-2, 9, video.depth.shape)
+    field = fw.froxelize(video.replace(labels=labels), device=device)
+    out["labels_majority"] = field.numpy("majority_label")
+    out["labels_purity_float"] = field.numpy("label_purity")
+    hdr = fw.froxelize(transforms["random_hdr"], device=device)
+    for method in ("paper", "aware"):
+        c = classify(hdr, method=method, noise_sigma=1.0, assign=False)
+        out[f"linear_{method}_classes"] = c.numpy()
+        out[f"linear_{method}_sigma"] = c.sigma.numpy()
+    # the depth-consistency stage on noisy, spiky depth
+    slanted = transforms["slanted"]
+    rng = np.random.default_rng(6)
+    depth = slanted.depth * np.exp(rng.normal(0, 0.01, slanted.depth.shape)).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.01] *= np.float32(0.5)
+    noisy = slanted.replace(depth=depth)
+    for mode in ("flag", "denoise"):
+        check = fw.check_depth(noisy, mode=mode, device=device)
+        out[f"depth_{mode}_status"] = check.status
+        out[f"depth_{mode}_depth"] = check.lightfield.depth
     return out
 
 
@@ -111,8 +132,9 @@ def main():
     md = ["# CPU ↔ CUDA agreement (transform, classification, reduction)", "",
           f"CUDA results: {other_machine.get('gpu') or 'unknown GPU'} (`--dump`); recomputed here on "
           f"{here.get('gpu') or here['cpu']} ({a.device}), Warp {here['warp']}. Inputs made by numpy "
-          "(slanted plane 4×4×320×200, random 5D video, random HDR float32, noisy planes for the three "
-          "classifiers and every reduction mode).", "",
+          "(slanted plane 4×4×320×200, random 5D video with labels, random HDR float32 (linear, classified "
+          "on the sRGB scale), noisy planes for the three classifiers and every reduction mode, the "
+          "depth-consistency check on noisy, spiky depth).", "",
           f"**{summary}.** Integer arrays, classes, outlier flags and every reduced field must be bit-identical; "
           "float statistics (mean, spread, centroid, depth range, σ) within rtol/atol 1e-5."]
     if worst is not None:
