@@ -25,7 +25,7 @@ def slanted_plane_lightfield(rows: int, cols: int, width: int, height: int, *, s
     Each camera's depth and colour come from intersecting its pixel rays with the plane, so every
     scene point is consistent across cameras (colour 0–255 uint8, planar depth in metres).
     """
-    fx = 0.5 * width / np.tan(np.radians(fov_deg) / 2)
+    fx = fw.cameras.focal_from_hfov(width, fov_deg)
     cams = fw.CameraArray(rows, cols, spacing=spacing, width=width, height=height, fx=fx)
     z0, a, b = 3.5, 0.45, -0.3
     rng = np.random.default_rng(seed)

@@ -21,7 +21,16 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["Camera", "CameraArray"]
+__all__ = ["Camera", "CameraArray", "focal_from_hfov"]
+
+
+def focal_from_hfov(width: float, hfov_deg: float) -> float:
+    """Focal length in pixels of an image ``width`` pixels wide with a horizontal field of view of
+    ``hfov_deg`` degrees: ``fx = (width / 2) / tan(hfov / 2)``. Raises ``ValueError`` outside (0, 180)."""
+    hfov = float(hfov_deg)
+    if not 0.0 < hfov < 180.0:
+        raise ValueError(f"hfov_deg must be in (0, 180) degrees, got {hfov_deg}")
+    return (float(width) / 2.0) / float(np.tan(np.radians(hfov) / 2.0))
 
 
 def _as_vec(value, n: int, name: str) -> np.ndarray:

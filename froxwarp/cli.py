@@ -512,18 +512,11 @@ def field_summary(field) -> dict[str, Any]:
 # =================================================================================================
 
 
-def to_uint8(image: np.ndarray) -> np.ndarray:
-    """(H, W, 3) colour → uint8: uint8 unchanged, floats on 0–1 clipped and rounded."""
-    image = np.asarray(image)
-    if image.dtype == np.uint8:
-        return image
-    return np.clip(np.rint(image.astype(np.float32) * 255.0), 0, 255).astype(np.uint8)
-
-
 def save_png(path: str | os.PathLike, image: np.ndarray) -> Path:
     """Write an RGB (or grey) image as PNG (uint8, or float 0–1) atomically; returns the path."""
     from PIL import Image
 
+    from .color import to_uint8
     from .io.store import atomic_write
 
     path = Path(path)
@@ -749,7 +742,7 @@ def look_at_camera(eye, target, *, up=(0.0, -1.0, 0.0), width: int, height: int,
 
 def _target_camera(field, args):
     """The novel-view camera of ``render``: pose from --position/--look-at, intrinsics from the reference."""
-    from .cameras import Camera
+    from .cameras import Camera, focal_from_hfov
 
     ref = field.cameras.reference
     width, height = args.size if args.size else (ref.width, ref.height)
@@ -761,7 +754,7 @@ def _target_camera(field, args):
     elif args.hfov is not None:
         if not 0 < args.hfov < 180:
             raise CLIError(f"--hfov {args.hfov}: must be in (0, 180) degrees")
-        fx = (width / 2.0) / math.tan(math.radians(args.hfov) / 2.0)
+        fx = focal_from_hfov(width, args.hfov)
     else:
         fx = ref.fx * sx
     fy = fx * (ref.fy / ref.fx)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["srgb_encode", "srgb_decode"]
+__all__ = ["srgb_encode", "srgb_decode", "to_uint8"]
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -25,3 +25,12 @@ def srgb_decode(display: np.ndarray) -> np.ndarray:
     """Linear values of display values ≥ 0 (the inverse of :func:`srgb_encode`), float64."""
     y = np.maximum(np.asarray(display, dtype=np.float64), 0.0)
     return np.where(y <= 0.04045, y / 12.92, np.power((y + 0.055) / 1.055, 2.4))
+
+
+def to_uint8(image: np.ndarray) -> np.ndarray:
+    """Colour on 0–1 → uint8 0–255, rounded (half to even) and clipped, in the input's float precision;
+    uint8 input is returned unchanged. No transfer function is applied."""
+    image = np.asarray(image)
+    if image.dtype == np.uint8:
+        return image
+    return np.clip(np.rint(image * 255.0), 0, 255).astype(np.uint8)

@@ -63,6 +63,7 @@ import numpy as np
 import warp as wp
 
 from .cameras import Camera
+from .color import to_uint8
 from .field import FroxelField
 from .kernels import image as image_kernels
 from .kernels import project as project_kernels
@@ -207,7 +208,7 @@ class RenderResult:
 
     def color_uint8(self) -> np.ndarray:
         """Colour as 8-bit (rounded, clipped to 0–255)."""
-        return np.clip(np.rint(self.color * 255.0), 0, 255).astype(np.uint8)
+        return to_uint8(self.color)
 
     @classmethod
     def of(cls, camera: Camera, images, stages: _Stages, info: dict[str, Any]) -> RenderResult:

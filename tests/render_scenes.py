@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 import froxwarp as fw
+from froxwarp.color import to_uint8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,10 +83,6 @@ def ray_cast(camera: fw.Camera, quads) -> tuple[np.ndarray, np.ndarray, np.ndarr
         if sel.any():
             color[sel] = q.texture(best_ab[sel][:, 0], best_ab[sel][:, 1])
     return color, best_t.astype(np.float32), best_q
-
-
-def to_uint8(color: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(color * 255.0), 0, 255).astype(np.uint8)
 
 
 def lightfield_of(cameras: fw.CameraArray, quads, *, name: str = "quads") -> fw.LightField:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cameras import CameraArray
+from ..cameras import CameraArray, focal_from_hfov
 from ..lightfield import COLOR_ENCODINGS, LightField
 from . import FormatError
 from .exr import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
@@ -65,13 +65,14 @@ def _cameras_from_dict(path: Path, data: Any, where: str) -> CameraArray:
         if "fx" in kw:
             raise FormatError(f"{path}: {at}give either fx (pixels) or hfov_deg (degrees), not both")
         try:
-            hfov = float(kw.pop("hfov_deg"))
-            kw["fx"] = (float(kw["width"]) / 2.0) / math.tan(math.radians(hfov) / 2.0)
+            hfov, width = float(kw.pop("hfov_deg")), float(kw["width"])
         except (TypeError, ValueError):
             raise FormatError(f"{path}: {at}hfov_deg = {data['hfov_deg']!r} and width = {data['width']!r} must be "
                               "numbers") from None
-        if not 0.0 < hfov < 180.0:
-            raise FormatError(f"{path}: {at}hfov_deg must be in (0, 180) degrees, got {hfov}")
+        try:
+            kw["fx"] = focal_from_hfov(width, hfov)
+        except ValueError as exc:
+            raise FormatError(f"{path}: {at}{exc}") from None
     if "fx" not in kw:
         raise FormatError(f"{path}: {at}missing the focal length: fx (pixels) or hfov_deg (degrees)")
     if "positions" not in kw and "spacing" not in kw:

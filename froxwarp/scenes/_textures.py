@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..color import to_uint8
+
 __all__ = [
     "blackboard",
     "brick",
@@ -55,16 +57,11 @@ def _fractal_noise(size: int, rng: np.random.Generator, *, base_cells: int = 4, 
     return (total - lo) / max(hi - lo, 1e-12)
 
 
-def _to_uint8(rgb: np.ndarray) -> np.ndarray:
-    """Display (sRGB-encoded) colours in [0, 1] → uint8."""
-    return np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
-
-
 def plaster(seed: int, *, size: int = 256, tint=(0.82, 0.80, 0.74), contrast: float = 0.08) -> np.ndarray:
     """Painted plaster: a flat tint modulated by low-contrast fractal noise (±``contrast``)."""
     n = _fractal_noise(size, _rng(seed, f"plaster{tint}"), base_cells=8, octaves=5)
     shade = 1.0 + contrast * (n - 0.5) * 2.0
-    return _to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
+    return to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
 
 
 def brick(seed: int, *, size: int = 512, courses: int = 8, bricks_per_course: int = 4) -> np.ndarray:
@@ -92,7 +89,7 @@ def brick(seed: int, *, size: int = 512, courses: int = 8, bricks_per_course: in
     color[..., 1] += hue
     mortar = np.array([0.74, 0.71, 0.66])[None, None, :] * (0.92 + 0.16 * speck)[..., None]
     color = np.where(is_mortar[..., None], mortar, color)
-    return _to_uint8(color)
+    return to_uint8(color)
 
 
 def floor_tiles(seed: int, *, size: int = 512, tiles: int = 4) -> np.ndarray:
@@ -109,7 +106,7 @@ def floor_tiles(seed: int, *, size: int = 512, tiles: int = 4) -> np.ndarray:
     color = base * (per_tile * (0.88 + 0.24 * mottle))[..., None]
     grout = (fu < 0.03) | (fv < 0.03)
     color = np.where(grout[..., None], np.array([0.35, 0.34, 0.32]), color)
-    return _to_uint8(color)
+    return to_uint8(color)
 
 
 def wood(seed: int, *, size: int = 512, tint=(0.62, 0.42, 0.26)) -> np.ndarray:
@@ -120,7 +117,7 @@ def wood(seed: int, *, size: int = 512, tint=(0.62, 0.42, 0.26)) -> np.ndarray:
     fine = _fractal_noise(size, rng, base_cells=32, octaves=3)
     rings = 0.5 + 0.5 * np.sin(2.0 * np.pi * (6.0 * v + 1.5 * warp_field))
     shade = 0.85 + 0.22 * rings + 0.08 * (fine - 0.5)
-    return _to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
+    return to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
 
 
 def blackboard(seed: int, *, size: int = 512) -> np.ndarray:
@@ -136,7 +133,7 @@ def blackboard(seed: int, *, size: int = 512) -> np.ndarray:
         wave = v0 + 0.02 * np.sin(2 * np.pi * (u * rng.uniform(8, 14) + rng.random()))
         chalk |= (np.abs(v - wave) < 0.006) & (u > u0) & (u < u1)
     color = np.where(chalk[..., None], np.array([0.82, 0.84, 0.80]), color)
-    return _to_uint8(color)
+    return to_uint8(color)
 
 
 def fabric(seed: int, *, size: int = 256, tint=(0.25, 0.33, 0.55)) -> np.ndarray:
@@ -146,7 +143,7 @@ def fabric(seed: int, *, size: int = 256, tint=(0.25, 0.33, 0.55)) -> np.ndarray
     weave = 0.5 + 0.25 * (np.sin(2 * np.pi * 32 * u) + np.sin(2 * np.pi * 32 * v))
     soft = _fractal_noise(size, rng, base_cells=4, octaves=4)
     shade = 0.85 + 0.15 * weave + 0.12 * (soft - 0.5)
-    return _to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
+    return to_uint8(np.asarray(tint)[None, None, :] * shade[..., None])
 
 
 def globe(seed: int, *, size: int = 512) -> np.ndarray:
@@ -166,7 +163,7 @@ def globe(seed: int, *, size: int = 512) -> np.ndarray:
     color = np.where(land[..., None], land_color, ocean)
     polar = (v < 0.06) | (v > 0.94)
     color = np.where(np.broadcast_to(polar, (size, size))[..., None], np.array([0.9, 0.92, 0.95]), color)
-    return _to_uint8(color)
+    return to_uint8(color)
 
 
 def sector_disk(seed: int, *, size: int = 512, sectors: int = 8) -> np.ndarray:
@@ -190,4 +187,4 @@ def sector_disk(seed: int, *, size: int = 512, sectors: int = 8) -> np.ndarray:
     r = np.hypot(x, y)
     dark = (r > 0.94) | (r < 0.08)
     color = np.where(dark[..., None], np.array([0.12, 0.12, 0.12]), color)
-    return _to_uint8(color)
+    return to_uint8(color)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..cameras import CameraArray
+from ..cameras import CameraArray, focal_from_hfov
 from ..lightfield import LightField
 from . import _cache
 from ._render import render_scene
@@ -39,9 +39,7 @@ def default_camera_array(
         spacing: camera spacing in metres (both axes).
         hfov_deg: horizontal field of view in degrees; ``fx = fy = (width / 2) / tan(hfov / 2)``.
     """
-    if not 0.0 < hfov_deg < 180.0:
-        raise ValueError(f"hfov_deg must be in (0, 180) degrees, got {hfov_deg}")
-    fx = (width / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
+    fx = focal_from_hfov(width, hfov_deg)
     return CameraArray(rows, cols, spacing=spacing, width=width, height=height, fx=fx)
 
 
