@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 import froxwarp as fw
-from froxwarp.classify import FroxelClass, classify, material_confusion, view_dependence_reference
+from froxwarp.accuracy import material_confusion, view_dependence_reference
+from froxwarp.classification import FroxelClass, classify
 from froxwarp.color import srgb_encode
 from froxwarp.io import read_capture
 

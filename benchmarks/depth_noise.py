@@ -39,10 +39,10 @@ import froxwarp as fw
 from benchmarks.common import RESULTS, machine, write_result
 from froxwarp import depth_consistency as dc
 from froxwarp.analysis import fristogram
-from froxwarp.classify import FroxelClass, classify
+from froxwarp.classification import FroxelClass, classify
 from froxwarp.evaluate import score_view
-from froxwarp.reduce import reduce
-from froxwarp.render import render
+from froxwarp.reduction import reduce
+from froxwarp.rendering import render
 
 wp.config.log_level = 30
 

@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 import froxwarp as fw  # noqa: E402
-from froxwarp.classify import classify  # noqa: E402
-from froxwarp.reduce import MODES, reduce  # noqa: E402
+from froxwarp.classification import classify  # noqa: E402
+from froxwarp.reduction import MODES, reduce  # noqa: E402
 from handbuilt import plane_lightfield  # noqa: E402
 from test_froxelize import random_lightfield  # noqa: E402
 

@@ -146,7 +146,7 @@ def run(ctx, *, repeats: int = 20, warmup: int = 3) -> dict[str, Any]:
     out["timing"] = {"median_s": statistics.median(times), "min_s": min(times), "repeats": repeats, "warmup": warmup}
     out["coverage_alpha_gt_0.5"] = float((alpha > 0.5).mean())
     # agreement with froxwarp's one-splat-per-froxel render of the same view (sanity check, not a score)
-    from froxwarp.render import Renderer
+    from froxwarp.rendering import Renderer
 
     ref = Renderer(field).render(cam, mode="froxels")
     both = (ref.mask > 0) & (alpha > 0.5)

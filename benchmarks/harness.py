@@ -221,8 +221,8 @@ class FrameContext:
 
     def __init__(self, device, lightfield, size: str, scene: str, timings: dict[str, Any]):
         import froxwarp as fw
-        from froxwarp.classify import classify
-        from froxwarp.reduce import reduce
+        from froxwarp.classification import classify
+        from froxwarp.reduction import reduce
 
         self.device = device
         self.lightfield = lightfield
@@ -230,7 +230,7 @@ class FrameContext:
         self.scene = scene
         self.target = lightfield.cameras.reference
         self.timings = dict(timings)
-        from froxwarp.froxelize import upload
+        from froxwarp.transform import upload
 
         t0 = time.perf_counter()
         full = fw.froxelize(upload(lightfield, device))
@@ -269,7 +269,7 @@ class FrameContext:
         ``mode="froxels"``, one splat per froxel), after a warm-up."""
         if self._froxwarp is not None:
             return self._froxwarp
-        from froxwarp.render import Renderer
+        from froxwarp.rendering import Renderer
 
         repeats = repeats or (20 if self.device.is_cuda else 3)
         out: dict[str, dict[str, Any]] = {}

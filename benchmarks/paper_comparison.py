@@ -44,10 +44,10 @@ def run(device_name: str = "cpu", *, size: str = DEFAULT_SIZE, views: str = "all
     import froxwarp as fw
     from benchmarks._ssim import DeviceQuality
     from benchmarks.harness import device_of, load_scene, parse_size, summarise_quality, timed
-    from froxwarp.classify import classify
-    from froxwarp.froxelize import upload
-    from froxwarp.reduce import reduce
-    from froxwarp.render import Renderer
+    from froxwarp.classification import classify
+    from froxwarp.transform import upload
+    from froxwarp.reduction import reduce
+    from froxwarp.rendering import Renderer
 
     device = device_of(device_name)
     rows, cols, w, h = parse_size(size)

@@ -6,7 +6,7 @@ from each reduced field against the input views (paper, 4×4 at 1920×1200: one 
 8.64 % at SSIM 0.964; τσ = 2, τz = 4 keeps 28.4 % at SSIM 0.984).
 
 Then measures how well each classification method separates view-independent from view-dependent
-surfaces, with and without sensor noise (``froxwarp.classify.material_confusion``), against two truths:
+surfaces, with and without sensor noise (``froxwarp.accuracy.material_confusion``), against two truths:
 
 * ``material``: the per-pixel material kind (diffuse → should be lambertian; glossy / metal → not);
 * ``reference``: the same, but positives only where the surface really changes colour across the
@@ -47,13 +47,9 @@ from benchmarks.common import RESULTS, machine  # noqa: E402
 from froxwarp import plots  # noqa: E402
 from froxwarp._device import resolve_device  # noqa: E402
 from froxwarp.analysis import class_distribution, example_froxels, fristogram  # noqa: E402
-from froxwarp.classify import (  # noqa: E402
-    classify,
-    froxel_materials,
-    material_confusion,
-    view_dependence_reference,
-)
-from froxwarp.reduce import reduce  # noqa: E402
+from froxwarp.accuracy import froxel_materials, material_confusion, view_dependence_reference  # noqa: E402
+from froxwarp.classification import classify  # noqa: E402
+from froxwarp.reduction import reduce  # noqa: E402
 
 PAPER = {
     "rays_captured": 36_864_000,
@@ -116,7 +112,7 @@ def ssim_function():
 
 def renderer_available() -> bool:
     try:
-        from froxwarp.render import Renderer  # noqa: F401
+        from froxwarp.rendering import Renderer  # noqa: F401
 
         return True
     except ImportError:
@@ -125,7 +121,7 @@ def renderer_available() -> bool:
 
 def evaluate_views(field, reference_lf, views, ssim, device):
     """Mean / min SSIM and PSNR of the original views rendered from ``field`` against ``reference_lf``."""
-    from froxwarp.render import Renderer
+    from froxwarp.rendering import Renderer
 
     renderer = Renderer(field)
     out, pairs = [], []

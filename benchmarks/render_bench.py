@@ -42,8 +42,8 @@ from benchmarks.common import machine, write_result  # noqa: E402
 import froxwarp as fw  # noqa: E402
 from froxwarp import metrics  # noqa: E402
 from froxwarp.dibr import DibrRenderer  # noqa: E402
-from froxwarp.reduce import reduce  # noqa: E402
-from froxwarp.render import Renderer  # noqa: E402
+from froxwarp.reduction import reduce  # noqa: E402
+from froxwarp.rendering import Renderer  # noqa: E402
 
 CONFIGS = {
     "quality": {},

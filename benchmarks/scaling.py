@@ -43,10 +43,10 @@ def run_one(size: str, device_name: str, repeats: int, scene: str, resolution_sc
 
     import froxwarp as fw
     from benchmarks.harness import device_of, load_scene, memory_high_water, parse_size, peak_rss_bytes, timed
-    from froxwarp.classify import classify
-    from froxwarp.froxelize import upload
-    from froxwarp.reduce import reduce
-    from froxwarp.render import Renderer
+    from froxwarp.classification import classify
+    from froxwarp.transform import upload
+    from froxwarp.reduction import reduce
+    from froxwarp.rendering import Renderer
 
     device = device_of(device_name)
     rows, cols, w, h = parse_size(size)

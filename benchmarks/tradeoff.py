@@ -172,7 +172,7 @@ class _GridState:
         self._red: dict[tuple, Any] = {}
 
     def classification(self, which, s: Setting):
-        from froxwarp.classify import classify
+        from froxwarp.classification import classify
 
         key = (which, s.class_key)
         if key not in self._cls:
@@ -187,7 +187,7 @@ class _GridState:
 
     def reduced(self, which, s: Setting):
         """(field, reduce timing or None) for a setting; the full field itself when ``mode`` is None."""
-        from froxwarp.reduce import reduce
+        from froxwarp.reduction import reduce
 
         field = self.full if which == "all" else self.loo_full[which]
         if s.mode is None:
@@ -207,13 +207,13 @@ def run(device_name: str = "cpu", *, size: str | None = None, scene: str = "clas
         loo: str | None = None, repeats: int | None = None, settings: list[Setting] | None = None,
         quick: bool = False, timing_view: int | None = None) -> dict[str, Any]:
     """Run the sweep; returns the JSON-ready result (see module docstring)."""
-    from froxwarp.render import Renderer
+    from froxwarp.rendering import Renderer
 
     device = device_of(device_name)
     tag = "cuda" if device.is_cuda else "cpu"
     size = size or DEFAULT_SIZES[tag]
     rows_, cols_, w, h = parse_size(size)
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     lf, scene_s = load_scene(scene, rows_, cols_, w, h, cache=None if device.is_cpu else False)
     cams = lf.cameras
@@ -273,9 +273,9 @@ def _warm_up(device) -> None:
     """Load / compile every kernel once on a tiny analytic light field, so no setting pays for it."""
     import froxwarp as fw
     from benchmarks.common import slanted_plane_lightfield
-    from froxwarp.classify import classify
-    from froxwarp.reduce import reduce
-    from froxwarp.render import Renderer
+    from froxwarp.classification import classify
+    from froxwarp.reduction import reduce
+    from froxwarp.rendering import Renderer
 
     lf = slanted_plane_lightfield(2, 2, 32, 20)
     f = fw.froxelize(lf, device=device)

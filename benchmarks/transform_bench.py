@@ -3,7 +3,7 @@
 Each size runs in its own subprocess (so peak memory is per size). The input is the analytic
 slanted-plane light field (exact depth, lambertian texture, background rows), or, with ``--scene
 classroom``, the pyrender classroom. Times exclude the host→device upload (the light field is made
-resident first with :func:`froxwarp.froxelize.upload`); the upload is reported separately.
+resident first with :func:`froxwarp.transform.upload`); the upload is reported separately.
 
     python -m benchmarks.transform_bench --device cpu
     python -m benchmarks.transform_bench --device cuda --sizes 4x4x480x300,4x4x1920x1200,8x8x1920x1200
@@ -42,7 +42,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     import froxwarp as fw
     from benchmarks.common import slanted_plane_lightfield
     from benchmarks.harness import peak_rss_bytes
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     rows, cols, w, h = _parse_size(size)
     if scene == "classroom":
@@ -122,7 +122,7 @@ def _ablations(resident, repeats: int) -> dict[str, float]:
     hash tables of 1/2 and 1/4 the default slots."""
     import importlib
 
-    transform = importlib.import_module("froxwarp.froxelize")
+    transform = importlib.import_module("froxwarp.transform")
     grid = resident.native_grid
     out = {"default": statistics.median(_time_transforms(resident, repeats)) * 1e3}
     capacity = resident.workspace(grid).capacity

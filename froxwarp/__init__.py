@@ -1,37 +1,65 @@
 """froxwarp: froxel-centred light-field analysis, ray reduction and view synthesis on NVIDIA Warp.
 
-Data flow, one module per stage::
+The pipeline verbs are functions of the package; each lives in a module named for its concept::
 
     LightField ─froxelize→ FroxelField ─classify→ Classification ─reduce→ FroxelField ─render→ RenderResult
+                (transform)              (classification)        (reduction)          (rendering)
+
+    import froxwarp as fw
+    field = fw.froxelize(lightfield)
+    classes = fw.classify(field, method="aware")
+    reduced = fw.reduce(field, "adaptive", classification=classes)
+    view = fw.render(reduced, lightfield.cameras[5])
 
 * :mod:`froxwarp.cameras`, :mod:`froxwarp.lightfield`, :mod:`froxwarp.color` — the capture (planar camera array,
   colour in its encoding (sRGB / linear) + planar depth, optional per-pixel labels).
 * :mod:`froxwarp.depth_consistency` — cross-view check and repair of estimated depth before the transform.
-* :mod:`froxwarp.grid`, :mod:`froxwarp.froxelize`, :mod:`froxwarp.field` — the froxel transform.
-* :mod:`froxwarp.analysis`, :mod:`froxwarp.classify`, :mod:`froxwarp.reduce`, :mod:`froxwarp.plots` — fristograms,
-  surface classes, surface-aware ray reduction, figures.
-* :mod:`froxwarp.render`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
+* :mod:`froxwarp.grid`, :mod:`froxwarp.transform`, :mod:`froxwarp.field` — the froxel transform.
+* :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
+  :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
+  reduction, figures.
+* :mod:`froxwarp.rendering`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
   the DIBR baseline, PSNR/SSIM, evaluation protocols.
 * :mod:`froxwarp.io` (EXR incl. Blender multi-part, capture folders with a ``cameras.json`` sidecar, HCI, PFM,
-  .froxel/.lightfield, PLY), :mod:`froxwarp.scenes` (pyrender fixtures, imported on demand),
-  :mod:`froxwarp.capture` (the Blender capture script), :mod:`froxwarp.cli` (the ``froxwarp`` command).
+  .froxel/.lightfield, PLY), :mod:`froxwarp.scenes` (pyrender fixtures), :mod:`froxwarp.capture` (the
+  Blender capture script), :mod:`froxwarp.cli` (the ``froxwarp`` command).
 
-The stage modules are attributes of the package: ``froxwarp.classify.classify(field)``,
-``froxwarp.reduce.reduce(field, "adaptive")``, ``froxwarp.render.render(field, camera)``.
+Importing the package loads the core (Warp, numpy); the modules that need more (scipy, PIL, OpenEXR,
+matplotlib, pyrender) are imported when first used: ``froxwarp.io``, ``froxwarp.dibr`` … are attributes
+that load on access.
 """
 
+import importlib as _importlib
+
 from ._version import __version__
-from . import analysis, classify, depth_consistency, dibr, evaluate, io, metrics, reduce, render
 from .analysis import Fristogram, fristogram
 from .cameras import Camera, CameraArray
-from .classify import Classification, FroxelClass
-from .depth_consistency import check_depth, estimate_depth_noise
+from .classification import Classification, FroxelClass, classify
 from .field import FroxelField, InvariantError
-from .froxelize import DeviceLightField, froxelize, upload
 from .grid import FroxelGrid, KeyRangeError
 from .lightfield import LightField
-from .metrics import psnr, ssim
-from .render import Renderer, RenderResult, render_views, to_lightfield
+from .reduction import reduce
+from .rendering import Renderer, RenderResult, render, render_views, to_lightfield
+from .transform import DeviceLightField, froxelize, upload
+
+#: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
+_LAZY_MODULES = ("accuracy", "analysis", "cameras", "classification", "color", "depth_consistency", "dibr",
+                 "evaluate", "field", "grid", "io", "lightfield", "metrics", "plots", "reduction", "rendering",
+                 "scenes", "transform")
+_LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
+               "psnr": "metrics", "ssim": "metrics"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY_MODULES:
+        return _importlib.import_module(f".{name}", __name__)
+    if name in _LAZY_NAMES:
+        return getattr(_importlib.import_module(f".{_LAZY_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY_MODULES) | set(_LAZY_NAMES))
 
 
 __all__ = [
@@ -49,17 +77,11 @@ __all__ = [
     "RenderResult",
     "Renderer",
     "__version__",
-    "analysis",
     "check_depth",
     "classify",
-    "depth_consistency",
-    "dibr",
     "estimate_depth_noise",
-    "evaluate",
     "fristogram",
     "froxelize",
-    "io",
-    "metrics",
     "psnr",
     "reduce",
     "render",

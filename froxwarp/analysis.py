@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .classify import CLASS_NAMES, Classification, FroxelClass
+from .classification import CLASS_NAMES, Classification, FroxelClass
 from .field import FroxelField
 
 __all__ = ["ClassDistribution", "Fristogram", "class_distribution", "example_froxels", "fristogram"]

@@ -477,7 +477,7 @@ def make_grid(cameras, args):
 
 def froxelize_with_progress(ctx: Context, lf, grid_args=None):
     """froxelize on ``ctx.device``; a light-field video gets a per-frame progress bar."""
-    from .froxelize import froxelize
+    from .transform import froxelize
 
     grid = make_grid(lf.cameras, grid_args)
     with ctx.stage("froxelize", f"froxelizing {lf.num_rays:,} rays ({lf.num_frames} frame(s), "
@@ -624,10 +624,10 @@ def cmd_froxelize(ctx: Context, args) -> dict[str, Any]:
 
 def _classify_and_analyse(ctx: Context, field, args):
     from .analysis import class_distribution, example_froxels, fristogram
-    from .classify import classify
+    from .classification import classify
 
     with ctx.stage("classify", f"classifying {field.num_froxels:,} froxels ({args.method})"):
-        cls = classify(field, **_classify_kwargs(args))
+        cls = classify(field, assign=True, **_classify_kwargs(args))
     for w in cls.warnings:
         ctx.log(f"warning: {w}")
     fr_cam = fristogram(field, "cameras")
@@ -696,10 +696,10 @@ def cmd_stats(ctx: Context, args) -> dict[str, Any]:
 
 
 def cmd_reduce(ctx: Context, args) -> dict[str, Any]:
-    from .classify import classify
+    from .classification import classify
     from .io.ply import export_ply
     from .io.store import save_field
-    from .reduce import reduce
+    from .reduction import reduce
 
     field, _ = load_field_any(ctx, args.input, grid_args=None)
     if field.reduction is not None:
@@ -777,7 +777,7 @@ def _write_render(res, path: Path, *, exr: bool) -> dict[str, Any]:
 
 
 def cmd_render(ctx: Context, args) -> dict[str, Any]:
-    from .render import Renderer, _capture_time
+    from .rendering import Renderer, _capture_time
 
     field, _ = load_field_any(ctx, args.input, grid_args=None)
     renderer = Renderer(field)
@@ -856,7 +856,7 @@ def cmd_render(ctx: Context, args) -> dict[str, Any]:
 
 
 def _parse_modes(text: str) -> list[str]:
-    from .reduce import MODES
+    from .reduction import MODES
 
     if text in ("all", ""):
         return list(MODES)
@@ -910,7 +910,7 @@ def _evaluation_row(ev, **extra) -> dict[str, Any]:
 
 def reduce_all(ctx: Context, field, modes: Sequence[str], cls) -> dict[str, Any]:
     """``{"full": field, mode: reduced field, ...}`` (the classification is shared by the modes needing it)."""
-    from .reduce import reduce
+    from .reduction import reduce
 
     fields = {"full": field}
     with ctx.stage("reduce", f"reducing ({', '.join(modes)})" if modes else None):
@@ -949,8 +949,8 @@ def evaluate_holdout(ctx: Context, lf, holdouts: Sequence[int], args, *, modes: 
     """
     from . import evaluate
     from .dibr import DibrRenderer
-    from .reduce import reduce
-    from .render import Renderer
+    from .reduction import reduce
+    from .rendering import Renderer
 
     n = lf.num_cameras
     if n < 2:
@@ -1007,7 +1007,7 @@ def _loo_row(ev, *, rays: int) -> dict[str, Any]:
 
 
 def cmd_eval(ctx: Context, args) -> dict[str, Any]:
-    from .classify import classify
+    from .classification import classify
     from .io.store import load_field
 
     with ctx.stage("load", f"reading {args.input}"):
@@ -1083,11 +1083,11 @@ def _median_time(fn: Callable[[], Any], repeats: int, device) -> tuple[float, An
 def cmd_bench(ctx: Context, args) -> dict[str, Any]:
     if args.suite:
         return _bench_suite(ctx, args)
-    from .classify import classify
+    from .classification import classify
     from .dibr import DibrRenderer
-    from .froxelize import froxelize, upload
-    from .reduce import MODES, reduce
-    from .render import Renderer
+    from .transform import froxelize, upload
+    from .reduction import MODES, reduce
+    from .rendering import Renderer
 
     if args.input:
         with ctx.stage("load", f"reading {args.input}"):
@@ -1167,7 +1167,7 @@ def _bench_suite(ctx: Context, args) -> dict[str, Any]:
 
 
 def cmd_ply(ctx: Context, args) -> dict[str, Any]:
-    from .classify import classify
+    from .classification import classify
     from .io.ply import export_ply
 
     field, _ = load_field_any(ctx, args.input, grid_args=None)
@@ -1176,7 +1176,7 @@ def cmd_ply(ctx: Context, args) -> dict[str, Any]:
             raise CLIError(f"{args.input}: a reduced field without classes cannot be classified")
         if field.reduction is None:
             with ctx.stage("classify", f"classifying ({args.method})"):
-                classify(field, **_classify_kwargs(args))
+                classify(field, assign=True, **_classify_kwargs(args))
     out = Path(args.output) if args.output else Path(args.input).with_suffix(".ply")
     with ctx.stage("ply", f"writing {out}"):
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -1235,10 +1235,11 @@ def environment(device) -> dict[str, Any]:
 def run_demo(ctx: Context, args) -> dict[str, Any]:
     """The whole pipeline on the classroom scene into ``args.output`` (see ``froxwarp demo --help``)."""
     from . import report as rep
-    from .classify import classify, material_confusion
+    from .accuracy import material_confusion
+    from .classification import classify
     from .io.ply import export_ply
     from .io.store import save_field, save_lightfield
-    from .reduce import MODES
+    from .reduction import MODES
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise CLIError(f"-o {out}: exists and is not a folder")
@@ -1275,7 +1276,7 @@ def run_demo(ctx: Context, args) -> dict[str, Any]:
 
     field = froxelize_with_progress(ctx, lf)
     with ctx.stage("classify", f"classifying {field.num_froxels:,} froxels ({args.method})"):
-        cls = classify(field, **_classify_kwargs(args))
+        cls = classify(field, assign=True, **_classify_kwargs(args))
     for w in cls.warnings:
         ctx.log(f"warning: {w}")
     from .analysis import class_distribution, example_froxels, fristogram
@@ -1303,7 +1304,7 @@ def run_demo(ctx: Context, args) -> dict[str, Any]:
                                              out / "figures" / "material_classes.png")
     images["figures"] = {k: rep.relpath(v, out) for k, v in figs.items()}
 
-    from .render import Renderer
+    from .rendering import Renderer
 
     fields = reduce_all(ctx, field, list(MODES), cls)
     with ctx.stage("round_trip", f"round trip: {len(cams)} views x {len(fields)} fields"):
@@ -1402,7 +1403,7 @@ def demo_novel_views(ctx: Context, fields: dict[str, Any], lf, sr, out: Path, *,
     from . import report as rep
     from .cameras import CameraArray
     from .dibr import DibrRenderer
-    from .render import Renderer
+    from .rendering import Renderer
 
     with scene_rendering():
         from .scenes import render_scene

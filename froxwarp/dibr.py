@@ -4,7 +4,7 @@ What a user without froxels would reach for: take the capture views nearest to t
 pixel with its depth into the target (splatting its projected footprint, at least one pixel, plus the
 same crack-filling margin ring as the froxel renderer) through a packed (depth | source pixel)
 ``atomic_min`` z-buffer, and blend the views' colours on the front surface. Same output structure as
-:func:`froxwarp.render.render` (colour, depth, coverage mask), all in Warp kernels
+:func:`froxwarp.rendering.render` (colour, depth, coverage mask), all in Warp kernels
 (:mod:`froxwarp.kernels.dibr`) on CPU or CUDA.
 
 Defaults are chosen to make the baseline strong and comparable: 4 views with unstructured-lumigraph
@@ -24,7 +24,7 @@ from ._device import resolve_device, warp_color_dtype
 from .cameras import Camera
 from .kernels import dibr as dibr_kernels
 from .lightfield import LightField
-from .render import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection
+from .rendering import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection
 
 __all__ = ["DibrRenderer", "dibr", "view_weights"]
 
@@ -92,7 +92,7 @@ class DibrRenderer:
             depth_tolerance: relative depth band of the blend (0.02: 2 % behind the front surface).
             disparity_tolerance: additional band in pixels of disparity across the array baseline
                 (inverse depth ``disparity_tolerance / (f · B)``), the froxel raster's depth unit.
-            options: the raster options of :meth:`froxwarp.render.Renderer.render` (``fill_holes``,
+            options: the raster options of :meth:`froxwarp.rendering.Renderer.render` (``fill_holes``,
                 ``footprint_margin``, ``near``, ``time_stages``, ...).
         """
         opts = _RasterOptions.of("DibrRenderer.render", options)

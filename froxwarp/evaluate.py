@@ -24,10 +24,10 @@ import numpy as np
 from . import metrics
 from .dibr import DibrRenderer
 from .field import FroxelField
-from .froxelize import froxelize
+from .transform import froxelize
 from .grid import FroxelGrid
 from .lightfield import LightField
-from .render import HOLE, Renderer, RenderResult, _capture_time
+from .rendering import HOLE, Renderer, RenderResult, _capture_time
 
 __all__ = ["Evaluation", "ViewScore", "leave_one_out", "round_trip", "score_view"]
 
@@ -135,7 +135,7 @@ def round_trip(
         field: a full or reduced field of ``lightfield``.
         frame: which frame (each camera at its own capture time in that frame).
         cameras: camera indices (default all).
-        render_options: passed to :meth:`froxwarp.render.Renderer.render` (e.g. ``own_rays=False``).
+        render_options: passed to :meth:`froxwarp.rendering.Renderer.render` (e.g. ``own_rays=False``).
     """
     if len(field.cameras) != lightfield.num_cameras:
         raise ValueError("field and light field have different camera arrays")
@@ -172,7 +172,7 @@ def leave_one_out(
         cameras: cameras to leave out in turn (default all).
         grid_options: ``FroxelGrid.from_cameras`` keywords (``lateral_scale``, ``depth_scale``) for the
             field of the remaining cameras.
-        reduce: optionally reduce each leave-one-out field first: a :data:`froxwarp.reduce.MODES` name or
+        reduce: optionally reduce each leave-one-out field first: a :data:`froxwarp.reduction.MODES` name or
             a callable ``field → field``.
         device: Warp device for froxelize, render and DIBR.
         render_options, dibr_options: keywords of the froxel renderer and of the DIBR baseline.
@@ -223,6 +223,6 @@ def _reducer(reduce):
         return None
     if callable(reduce):
         return reduce
-    from .reduce import reduce as reduce_field
+    from .reduction import reduce as reduce_field
 
     return lambda field: reduce_field(field, reduce)

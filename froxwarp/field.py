@@ -19,7 +19,7 @@ Reduced fields (``reduction`` is not None) keep every froxel and its statistics 
 ``mean_color``, ``spread``, ``centroid_ref``, ``depth_range`` describe the froxel *before* reduction),
 while ``counts`` / ``offsets`` / ``ray_*`` hold only the kept rays. A kept ray that summarises several
 (a mean or median) is *synthetic*: ``ray_camera = -1``, ``ray_pixel = (-1, -1)``, ``ray_depth`` = the
-froxel's median depth. ``classes`` (int32 per froxel, see :mod:`froxwarp.classify`) is set once a field
+froxel's median depth. ``classes`` (int32 per froxel, see :mod:`froxwarp.classification`) is set once a field
 has been classified; None before.
 
 Optional per-froxel label arrays, present when the light field had a label image (e.g. Blender's Object
@@ -148,6 +148,15 @@ class FroxelField:
     @property
     def bytes_per_ray(self) -> float:
         return self.nbytes / max(1, self.num_rays)
+
+    # -- device scratch ---------------------------------------------------------------------------
+    def per_froxel(self, dtype) -> wp.array:
+        """An uninitialised Warp array of one ``dtype`` value per froxel, on the field's device."""
+        return wp.empty(self.num_froxels, dtype=dtype, device=self.device)
+
+    def per_ray(self, dtype, *, zeros: bool = False) -> wp.array:
+        """One ``dtype`` value per stored ray, at least one (kernel scratch, flags), on the field's device."""
+        return (wp.zeros if zeros else wp.empty)(max(1, self.num_rays), dtype=dtype, device=self.device)
 
     # -- numpy access -----------------------------------------------------------------------------
     def numpy(self, name: str) -> np.ndarray:

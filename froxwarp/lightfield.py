@@ -11,7 +11,7 @@ Array layout: colour ``(T, N, H, W, 3)`` and depth ``(T, N, H, W)``, with ``T`` 
 * Colour encoding (:data:`COLOR_ENCODINGS`): ``"srgb"`` — display-referred values (8-bit PNG, pyrender,
   the HCI benchmark); ``"linear"`` — scene-referred radiance (EXR renders; may exceed 1). The paper's
   classification thresholds are defined on the 8-bit sRGB display scale; the classifier converts
-  linear colour to it (:func:`froxwarp.classify.classify`). Default: ``srgb`` for uint8 colour,
+  linear colour to it (:func:`froxwarp.classification.classify`). Default: ``srgb`` for uint8 colour,
   ``linear`` for float colour; readers set it explicitly.
 * Labels (optional): an integer image per view and frame, ``(T, N, H, W)`` int32 — e.g. Blender's
   Object Index or Material Index pass, or any user segmentation. The transform carries them through

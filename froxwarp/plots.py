@@ -29,7 +29,8 @@ from matplotlib.patches import Rectangle  # noqa: E402
 from matplotlib.ticker import FuncFormatter, MaxNLocator  # noqa: E402
 
 from .analysis import ClassDistribution, Fristogram  # noqa: E402
-from .classify import CLASS_NAMES, Classification, FroxelClass, MaterialConfusion  # noqa: E402
+from .accuracy import MaterialConfusion  # noqa: E402
+from .classification import CLASS_NAMES, Classification, FroxelClass  # noqa: E402
 from .field import FroxelField  # noqa: E402
 
 __all__ = [

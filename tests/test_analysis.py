@@ -9,8 +9,9 @@ from handbuilt import field_from_rays, plane_lightfield, small_cameras
 import froxwarp as fw
 from froxwarp import plots
 from froxwarp.analysis import class_distribution, example_froxels, fristogram
-from froxwarp.classify import FroxelClass, classify, material_confusion
-from froxwarp.reduce import reduce
+from froxwarp.accuracy import material_confusion
+from froxwarp.classification import FroxelClass, classify
+from froxwarp.reduction import reduce
 
 U, L, O, N = (int(c) for c in FroxelClass)
 
@@ -53,7 +54,7 @@ def test_fristogram_by_rays_and_reduced_fields():
 
 def test_class_distribution_and_examples():
     field = counted_field()
-    c = classify(field, method="robust")
+    c = classify(field, method="robust", assign=True)
     np.testing.assert_array_equal(c.numpy(), [U, L, L, O, L])
     d = class_distribution(field, c, label="hand")
     assert d.froxels.shape == (20, 4)

@@ -11,15 +11,14 @@ from devices import DEVICES, each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield, small_cameras
 
 import froxwarp as fw
-from froxwarp.classify import (
+from froxwarp.accuracy import material_confusion, view_dependence_reference
+from froxwarp.classification import (
     CLASS_NAMES,
     FroxelClass,
     classify,
     estimate_noise_sigma,
-    material_confusion,
     max_z_score,
     unreachable_z_max_rays,
-    view_dependence_reference,
 )
 
 U, L, O, N = (int(c) for c in FroxelClass)
@@ -87,7 +86,8 @@ def test_known_answers(device, method):
     c = classify(field, method=method)
     want = [p if method == "paper" else r for _, p, r in items]
     np.testing.assert_array_equal(c.numpy(), want)
-    assert field.classes is c.classes  # assign=True
+    assert field.classes is None  # the field is not changed unless asked
+    assert classify(field, method=method, assign=True).classes is field.classes
     assert sum(c.counts.values()) == field.num_froxels
     assert c.ray_counts["undetermined"] == 1
     # outlier rays: flagged only in OUTLIER froxels, exactly the bright ones
@@ -191,7 +191,9 @@ def test_deterministic_and_options():
         classify(field, max_outlier_fraction=1.5)
     with pytest.raises(ValueError, match="fit_min_rays"):
         classify(field, method="aware", fit_min_rays=3)
-    assert classify(field, assign=False) is not None and field.classes is b.classes
+    assert field.classes is None
+    c = classify(field, assign=True)
+    assert field.classes is c.classes
 
 
 def _positions(field):
@@ -265,7 +267,7 @@ def test_aware_under_noise_and_noise_estimate():
 
 
 def test_reduced_field_is_rejected():
-    from froxwarp.reduce import reduce
+    from froxwarp.reduction import reduce
 
     field = field_from_rays([np.full((4, 3), 5)])
     red = reduce(field, "mean-all")
@@ -293,7 +295,7 @@ def test_material_confusion_counts():
     ids[0, :12, 0, 3] = 3        # rail (12 of 16 rays), non-lambertian → TP
     ids[0, :, 0, 4] = 2          # desk but lambertian → FN
     ids[0, :, 0, 5] = 1          # single ray → undetermined
-    c = classify(field, method="robust")
+    c = classify(field, method="robust", assign=True)
     np.testing.assert_array_equal(c.numpy(), [L, L, O, N, L, U])
     mc = material_confusion(field, c, material_ids=ids, materials=MATERIALS)
     assert (mc.tp, mc.fn, mc.tn, mc.fp, mc.undetermined) == (2, 1, 2, 0, 1)
@@ -337,7 +339,7 @@ def test_plane_lightfield_bands_and_accuracy():
             assert flat["classes"]["lambertian"] >= 0.98 * (flat["froxels"] - flat["classes"]["undetermined"])
             if method != "paper":
                 cls = c.numpy()
-                from froxwarp.classify import froxel_materials
+                from froxwarp.accuracy import froxel_materials
                 mat, _ = froxel_materials(field, band)
                 sel = full & (mat == 1)
                 assert (cls[sel] == O).mean() > 0.9
@@ -371,7 +373,7 @@ def test_cpu_and_cuda_agree(method):
 def test_class_tally_matches_numpy(device, num_froxels):
     """The device tally behind Classification.counts / ray_counts, the reduction report and the threshold
     warnings equals numpy's bincount and masks (every counter, fewer and more froxels than threads)."""
-    from froxwarp.classify import class_tally
+    from froxwarp.classification import class_tally
     from froxwarp.kernels import tally as t
 
     rng = np.random.default_rng(num_froxels)
@@ -396,7 +398,7 @@ def test_class_tally_matches_numpy(device, num_froxels):
 def test_noise_estimate_equals_its_float64_definition(device, clipped):
     """estimate_noise_sigma (device samples, radix sort, two order statistics) equals the documented
     quantile computed by numpy in float64; with every mean colour clipped it falls back to all fitted froxels."""
-    from froxwarp import classify as c
+    from froxwarp import classification as c
 
     lf, _ = plane_lightfield(noise=3.0, width=96, height=32, seed=4)
     if clipped:
@@ -422,7 +424,7 @@ def test_noise_estimate_equals_its_float64_definition(device, clipped):
 
 def test_noise_floor_tally_compares_in_float64():
     """σ is stored as float32; the threshold is a Python float: float32(0.1) > 0.1 must count as above."""
-    from froxwarp.classify import class_tally
+    from froxwarp.classification import class_tally
     from froxwarp.kernels import tally as t
 
     n = 200
@@ -476,7 +478,7 @@ def test_aware_position_fit_matches_float64_oracle(device):
     """The kernel's residual variance and effective dof equal the float64 definition: no slope below
     fit_min_rays, a ridge plane on p⊥ (camera-explained components removed) up to quadratic_min_rays, the
     plane plus centred quadratic terms above."""
-    from froxwarp import classify as c
+    from froxwarp import classification as c
 
     rng = np.random.default_rng(8)
     cams = small_cameras()

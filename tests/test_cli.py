@@ -369,12 +369,12 @@ def test_device_unavailable_exit_3(field_file):
 
 
 def test_internal_error_exit_1_with_hint(monkeypatch, field_file):
-    import froxwarp.render
+    import froxwarp.rendering
 
     def broken(*args, **kwargs):
         raise RuntimeError("simulated bug")
 
-    monkeypatch.setattr(froxwarp.render.Renderer, "render", broken)
+    monkeypatch.setattr(froxwarp.rendering.Renderer, "render", broken)
     _, _, err = run("render", field_file, "-o", Path(tempfile.gettempdir()) / "never.png", expect=1)
     assert "internal error" in err and "simulated bug" in err and "--debug" in err
     _, _, err = run("render", field_file, "--debug", "-o", Path(tempfile.gettempdir()) / "never.png", expect=1)

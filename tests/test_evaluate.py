@@ -8,8 +8,8 @@ from render_scenes import layered_planes, lightfield_of, small_array
 
 import froxwarp as fw
 from froxwarp.evaluate import Evaluation, leave_one_out, round_trip, score_view
-from froxwarp.reduce import reduce
-from froxwarp.render import render
+from froxwarp.reduction import reduce
+from froxwarp.rendering import render
 
 
 @pytest.fixture(scope="module")

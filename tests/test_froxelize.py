@@ -8,7 +8,7 @@ from oracle import reference_field, reference_keys
 
 import froxwarp as fw
 from froxwarp.field import InvariantError
-from froxwarp.froxelize import froxelize
+from froxwarp.transform import froxelize
 from froxwarp.grid import FroxelGrid, KeyRangeError
 
 INT_ARRAYS = ("keys", "counts", "offsets", "camera_counts", "ray_camera", "ray_pixel")
@@ -284,7 +284,7 @@ def test_field_moves_between_devices():
 
 @each_device
 def test_uploaded_light_field_gives_the_same_field(device):
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     lf = random_lightfield(10, frames=2)
     direct = froxelize(lf, device=device)
@@ -298,7 +298,7 @@ def test_uploaded_light_field_gives_the_same_field(device):
 def test_cached_scratch_arrays_do_not_leak_between_transforms(device):
     """Transforms of one uploaded light field reuse scratch arrays: across grids, a grown table, a
     smaller froxel count after a larger one, and after release() each result equals a fresh transform."""
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     lf = random_lightfield(11, frames=2)
     resident = upload(lf, device)
@@ -374,7 +374,7 @@ def test_thread_order_does_not_change_the_field(rows, cols):
     arrays (5D, invalid rays, uneven sizes)."""
     import importlib
 
-    transform = importlib.import_module("froxwarp.froxelize")
+    transform = importlib.import_module("froxwarp.transform")
     lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
@@ -422,7 +422,7 @@ def test_segment_sort_choice_does_not_change_the_field(device, segment_sort):
     """Every segment sort (froxelize.SEGMENT_SORTS) gives the default's arrays exactly (5D, invalid rays)."""
     import importlib
 
-    transform = importlib.import_module("froxwarp.froxelize")
+    transform = importlib.import_module("froxwarp.transform")
     lf = random_lightfield(15, frames=2)
     resident = transform.upload(lf, device)
     default = froxelize(resident)
@@ -436,7 +436,7 @@ def test_segment_sort_choice_does_not_change_the_field(device, segment_sort):
 def test_unknown_segment_sort_is_named():
     import importlib
 
-    transform = importlib.import_module("froxwarp.froxelize")
+    transform = importlib.import_module("froxwarp.transform")
     lf = random_lightfield(16)
     with pytest.raises(ValueError, match="'bogo'"):
         transform._Workspace(lf, FroxelGrid.from_cameras(lf.cameras), wp.get_device("cpu"), segment_sort="bogo")
@@ -445,7 +445,7 @@ def test_unknown_segment_sort_is_named():
 def test_failed_scratch_allocation_leaves_a_usable_workspace(monkeypatch):
     """An allocation that fails while the hash table grows (e.g. out of device memory) must not leave
     the cached workspace claiming arrays it does not have; the next transform is still exact."""
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     lf = random_lightfield(13)
     resident = upload(lf, "cpu")
@@ -468,7 +468,7 @@ def test_failed_scratch_allocation_leaves_a_usable_workspace(monkeypatch):
 
 
 def test_explicit_hash_capacity_does_not_stick_to_later_transforms():
-    from froxwarp.froxelize import upload
+    from froxwarp.transform import upload
 
     lf = random_lightfield(14)
     resident = upload(lf, "cpu")

@@ -8,7 +8,8 @@ from test_froxelize import random_lightfield
 from test_ply import read_ply
 
 import froxwarp as fw
-from froxwarp.classify import FroxelClass, froxel_materials, material_confusion
+from froxwarp.accuracy import froxel_materials, material_confusion
+from froxwarp.classification import FroxelClass
 from froxwarp.color import srgb_decode, srgb_encode
 from froxwarp.io.ply import export_ply
 from froxwarp.io.store import load_field, load_lightfield, save_field, save_lightfield
@@ -72,8 +73,8 @@ def test_labels_survive_reduction_device_copy_and_files(tmp_path):
     np.testing.assert_array_equal(back.labels, lf.labels)
     assert back.color_encoding == "srgb"
     field = fw.froxelize(back, device="cpu")
-    classes = fw.classify.classify(field)
-    reduced = fw.reduce.reduce(field, "mean-all", classification=classes)
+    classes = fw.classify(field)
+    reduced = fw.reduce(field, "mean-all", classification=classes)
     np.testing.assert_array_equal(reduced.numpy("majority_label"), field.numpy("majority_label"))
     copy = reduced.to("cpu")
     np.testing.assert_array_equal(copy.numpy("label_purity"), field.numpy("label_purity"))
@@ -106,7 +107,7 @@ def test_ply_export_has_label_columns(tmp_path):
 def test_material_confusion_reads_the_fields_labels():
     lf = labelled_lightfield(frames=1)
     field = fw.froxelize(lf, device="cpu")
-    classes = fw.classify.classify(field, assign=False)
+    classes = fw.classify(field, assign=False)
     materials = {i: {"name": f"m{i}", "kind": "diffuse" if i % 2 else "glossy"} for i in range(-3, 40)}
     from_field = material_confusion(field, classes, materials=materials)
     explicit = material_confusion(field, classes, materials=materials, material_ids=lf.labels)
@@ -168,7 +169,7 @@ def test_linear_field_is_classified_on_the_display_scale(dtype):
     linear = [np.maximum(x, 0).astype(dtype) for x in linear]
     field = field_from_rays(linear, color_dtype=dtype)
     field.color_encoding = "linear"
-    got = fw.classify.classify(field, assign=False)
+    got = fw.classify(field, assign=False)
     want_sigma = np.array([(srgb_encode(x.astype(np.float64)) * 255).std(axis=0).max() for x in linear])
     np.testing.assert_allclose(got.sigma.numpy(), want_sigma, rtol=1e-5, atol=1e-4)
     assert got.params["color_encoding"] == "linear"
@@ -177,7 +178,7 @@ def test_linear_field_is_classified_on_the_display_scale(dtype):
     assert "linear colour encoded" in repr(got)
     # the same colours read as display values give other σ (the encoding matters)
     field.color_encoding = "srgb"
-    naive = fw.classify.classify(field, assign=False)
+    naive = fw.classify(field, assign=False)
     assert not np.allclose(naive.sigma.numpy(), want_sigma, rtol=0.05)
     assert naive.params["color_encoding"] == "srgb"
 
@@ -192,9 +193,9 @@ def test_noisy_dark_wall_is_lambertian_in_srgb_not_in_linear_times_255():
     linear = [srgb_decode(d).astype(np.float32) for d in display]
     field = field_from_rays(linear, color_dtype=np.float32)
     field.color_encoding = "linear"
-    right = fw.classify.classify(field, std_threshold=2.0, assign=False).numpy()
+    right = fw.classify(field, std_threshold=2.0, assign=False).numpy()
     field.color_encoding = "srgb"  # the mistake: linear values read as display values
-    wrong = fw.classify.classify(field, std_threshold=2.0, assign=False).numpy()
+    wrong = fw.classify(field, std_threshold=2.0, assign=False).numpy()
     assert (right == FroxelClass.LAMBERTIAN).mean() > 0.95
     bright, dark = levels > 200, levels < 100
     assert (wrong[dark] == FroxelClass.LAMBERTIAN).all()  # linear shadows look flatter than they are …
@@ -212,7 +213,7 @@ def test_scene_material_ids_travel_as_labels():
 
     scene = render_classroom(rows=2, cols=2, width=64, height=40)
     field = fw.froxelize(scene.labelled_lightfield(), device="cpu")
-    classes = fw.classify.classify(field, assign=False)
+    classes = fw.classify(field, assign=False)
     assert material_confusion(field, classes, materials=scene.materials).to_dict() == \
         material_confusion(field, classes, scene).to_dict()
 
@@ -220,7 +221,7 @@ def test_scene_material_ids_travel_as_labels():
 def test_truth_can_restrict_the_negatives():
     lf = labelled_lightfield(frames=1)
     field = fw.froxelize(lf, device="cpu")
-    classes = fw.classify.classify(field, assign=False)
+    classes = fw.classify(field, assign=False)
     materials = {i: {"name": f"m{i}", "kind": "diffuse" if i % 2 else "glossy"} for i in range(-3, 40)}
     truth = np.random.default_rng(4).random(field.num_froxels) < 0.3
     loose = material_confusion(field, classes, materials=materials, view_dependent_truth=truth)

@@ -7,8 +7,8 @@ from devices import DEVICES, each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield
 
 import froxwarp as fw
-from froxwarp.classify import FroxelClass, classify
-from froxwarp.reduce import MODES, reduce
+from froxwarp.classification import FroxelClass, classify
+from froxwarp.reduction import MODES, reduce
 
 U, L, O, N = (int(c) for c in FroxelClass)
 

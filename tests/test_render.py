@@ -19,8 +19,8 @@ from render_scenes import (
 import froxwarp as fw
 from froxwarp import metrics
 from froxwarp.dibr import DibrRenderer, dibr, view_weights
-from froxwarp.reduce import reduce
-from froxwarp.render import FILLED, HOLE, SPLATTED, Renderer, render, render_views, to_lightfield
+from froxwarp.reduction import reduce
+from froxwarp.rendering import FILLED, HOLE, SPLATTED, Renderer, render, render_views, to_lightfield
 
 
 def rotation(yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: float = 0.0) -> np.ndarray:

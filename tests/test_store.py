@@ -132,8 +132,7 @@ def test_classified_reduced_field_round_trips(cpu_field, tmp_path):
 
 @pytest.mark.parametrize("mode", ["mean-all", "adaptive"])
 def test_fields_from_reduce_round_trip(cpu_field, mode, tmp_path):
-    reduce = pytest.importorskip("froxwarp.reduce")
-    reduced = reduce.reduce(cpu_field, mode)
+    reduced = fw.reduce(cpu_field, mode)
     path = tmp_path / "reduced.froxel"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the reduction report is saved whole

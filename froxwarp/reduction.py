@@ -30,7 +30,7 @@ from typing import Any
 
 import warp as wp
 
-from .classify import Classification, _per_class, _per_ray, class_tally, classify
+from .classification import Classification, class_tally, classify, tally_by_class
 from .field import FroxelField
 from .kernels import reduce as _k
 from .kernels import tally as _tally_k
@@ -55,7 +55,7 @@ def reduce(
         field: an unreduced field.
         mode: one of :data:`MODES`.
         classification: the froxel classes to use; when None, the modes that need classes run
-            :func:`~froxwarp.classify.classify` with ``classify_kwargs`` (default: the paper's rule,
+            :func:`~froxwarp.classification.classify` with ``classify_kwargs`` (default: the paper's rule,
             τσ = 2, τz = 4). ``mean-all`` / ``median-all`` need none, but store the classes when given.
 
     Returns:
@@ -102,7 +102,7 @@ def reduce(
         round_to_int = int(field.ray_color.dtype in (wp.uint8, wp.uint16, wp.int32))
         wp.launch(_k.fill_reduced, dim=nf,
                   inputs=[field.offsets, new_offsets, classes, ray_outlier, mode_id, round_to_int, field.ray_color,
-                          field.ray_depth, field.ray_camera, field.ray_pixel, _per_ray(field, wp.float32)],
+                          field.ray_depth, field.ray_camera, field.ray_pixel, field.per_ray(wp.float32)],
                   outputs=[out_color, out_depth, out_camera, out_pixel], device=dev)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
@@ -154,7 +154,7 @@ def reduction_report(
         if classification.num_froxels != full.num_froxels:
             raise ValueError(f"classification has {classification.num_froxels} froxels, the field {full.num_froxels}")
         tally = class_tally(classification.classes, full.counts, counts_after=reduced.counts)
-        b, a = _per_class(tally, _tally_k.RAYS), _per_class(tally, _tally_k.RAYS_AFTER)
+        b, a = tally_by_class(tally, _tally_k.RAYS), tally_by_class(tally, _tally_k.RAYS_AFTER)
         report["classification"] = classification.method
         report["rays_by_class"] = {name: {"before": b[name], "after": a[name]} for name in b}
     return report
