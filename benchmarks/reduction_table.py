@@ -314,7 +314,6 @@ def main(argv=None):
         for key, make in figs.items():
             fig = make()
             figures[key] = [str(p) for p in plots.save_figure(fig, fig_dir / key)]
-            plots.plt.close(fig)
 
     # -- accuracy under noise ---------------------------------------------------------------------------
     log("accuracy: untextured noise-free reference render")
@@ -362,11 +361,9 @@ def main(argv=None):
         fig = plots.plot_accuracy([r for r in acc_rows if r["method"] in ("paper", "robust", "aware")],
                                   title="Balanced accuracy, classroom")
         figures["accuracy"] = [str(p) for p in plots.save_figure(fig, fig_dir / "accuracy")]
-        plots.plt.close(fig)
         if confs:
             fig = plots.plot_material_classes(confs, titles=[f"{c.label}, σ = {args.headline_noise:g}" for c in confs])
             figures["material_classes"] = [str(p) for p in plots.save_figure(fig, fig_dir / "material_classes")]
-            plots.plt.close(fig)
     result["figures"] = figures
     result["total_seconds"] = time.perf_counter() - t0
 

@@ -1,4 +1,4 @@
-"""Paper-quality matplotlib figures for the froxel analysis (Agg backend; PNG + SVG via :func:`save_figure`).
+"""Paper-quality matplotlib figures for the froxel analysis (PNG + SVG via :func:`save_figure`).
 
 * :func:`plot_fristogram` — froxels by distinct cameras (or rays), histogram + CDF (paper fig. 5).
 * :func:`plot_class_distribution` — surface classes over rays per froxel (paper fig. 6).
@@ -8,7 +8,8 @@
 * :func:`plot_reduction` — rays kept (and SSIM, where measured) per reduction mode.
 * :func:`plot_rate_distortion` — SSIM over rays kept, one curve per mode (a threshold sweep).
 
-Every function returns a :class:`matplotlib.figure.Figure`; nothing is shown on screen.
+Every function returns a :class:`matplotlib.figure.Figure` made without pyplot: nothing is shown on
+screen, the user's matplotlib backend is left as it is, and a figure is freed when no longer referenced.
 """
 
 from __future__ import annotations
@@ -19,19 +20,15 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
-from matplotlib.ticker import FuncFormatter, MaxNLocator  # noqa: E402
-
-from .analysis import ClassDistribution, Fristogram  # noqa: E402
-from .accuracy import MaterialConfusion  # noqa: E402
-from .classification import CLASS_NAMES, Classification, FroxelClass  # noqa: E402
-from .field import FroxelField  # noqa: E402
+from .accuracy import MaterialConfusion
+from .analysis import ClassDistribution, Fristogram
+from .classification import CLASS_NAMES, Classification, FroxelClass
+from .field import FroxelField
 
 __all__ = [
     "CLASS_COLORS",
@@ -74,8 +71,14 @@ _STYLE = {
 @contextlib.contextmanager
 def paper_style():
     """The rcParams all figures here are drawn with (usable for your own figures too)."""
-    with plt.rc_context(_STYLE):
+    with matplotlib.rc_context(_STYLE):
         yield
+
+
+def _subplots(*args, figsize: tuple[float, float], **kwargs):
+    """(figure, axes) like ``pyplot.subplots``, without pyplot's global state."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def save_figure(fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png", "svg"), dpi: int = 200) -> list[Path]:
@@ -109,7 +112,7 @@ def plot_fristogram(
         raise ValueError("no fristogram to plot")
     quantity = items[0].quantity
     with paper_style():
-        fig, ax = plt.subplots(figsize=(width, width * 0.68))
+        fig, ax = _subplots(figsize=(width, width * 0.68))
         ax2 = ax.twinx()
         ax2.spines["right"].set_visible(True)
         if max_value is None:
@@ -186,7 +189,7 @@ def plot_class_distribution(
     table = d.froxels[keep].astype(np.float64)
     share = 100.0 * table / np.maximum(table.sum(axis=1, keepdims=True), 1.0)
     with paper_style():
-        fig, (ax, ax2) = plt.subplots(2, 1, figsize=(width, width * 1.05), sharex=True,
+        fig, (ax, ax2) = _subplots(2, 1, figsize=(width, width * 1.05), sharex=True,
                                       gridspec_kw={"height_ratios": [1.3, 1.0], "hspace": 0.12})
         bottom = np.zeros(x.size)
         bottom2 = np.zeros(x.size)
@@ -249,7 +252,7 @@ def plot_froxel_rays(
     with paper_style():
         ncol = len(items)
         legend: dict[str, Any] = {}
-        fig = plt.figure(figsize=(width, 3.9))
+        fig = Figure(figsize=(width, 3.9))
         gs = fig.add_gridspec(2, ncol, height_ratios=[1.0, 1.15], hspace=0.42, wspace=0.32)
         for col, (label, f) in enumerate(items):
             rays = field.froxel_rays(int(f))
@@ -328,7 +331,7 @@ def plot_accuracy(
     and ``key``.
     """
     with paper_style():
-        fig, ax = plt.subplots(figsize=(width, width * 0.72))
+        fig, ax = _subplots(figsize=(width, width * 0.72))
         series: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for r in rows:
             series.setdefault((r["method"], r.get("truth", "")), []).append((float(r["noise_sigma"]), float(r[key])))
@@ -365,7 +368,7 @@ def plot_material_classes(
     classification."""
     n = len(confusions)
     with paper_style():
-        fig, axes = plt.subplots(1, n, figsize=(width, 0.45 + 0.32 * len(kinds)), sharey=True, squeeze=False)
+        fig, axes = _subplots(1, n, figsize=(width, 0.45 + 0.32 * len(kinds)), sharey=True, squeeze=False)
         for i, (ax, conf) in enumerate(zip(axes[0], confusions)):
             present = [k for k in kinds if k in conf.kinds]
             for y, kind in enumerate(present):
@@ -393,7 +396,7 @@ def plot_reduction(rows: Sequence[Mapping[str, Any]], *, title: str | None = Non
     ``rows``: dicts with ``mode``, ``kept_percent`` and optionally ``ssim``.
     """
     with paper_style():
-        fig, ax = plt.subplots(figsize=(width, width * 0.7))
+        fig, ax = _subplots(figsize=(width, width * 0.7))
         names = [r["mode"] for r in rows]
         vals = [float(r["kept_percent"]) for r in rows]
         bars = ax.bar(range(len(rows)), vals, color=[_SERIES[i % len(_SERIES)] for i in range(len(rows))], lw=0)
@@ -421,7 +424,7 @@ def plot_rate_distortion(
     """SSIM over rays kept (% of the capture): one curve per ``series`` (points labelled with their
     ``std_threshold``), plus ``reference`` points (percent, SSIM, label), e.g. the paper's."""
     with paper_style():
-        fig, ax = plt.subplots(figsize=(width, width * 0.75))
+        fig, ax = _subplots(figsize=(width, width * 0.75))
         names = list(dict.fromkeys(r["series"] for r in rows))
         for i, name in enumerate(names):
             pts = sorted((float(r["kept_percent"]), float(r["ssim"]), r.get("std_threshold")) for r in rows

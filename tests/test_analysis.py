@@ -92,4 +92,15 @@ def test_figures_are_written(tmp_path):
         assert [p.suffix for p in paths] == [".png", ".svg"]
         assert all(p.stat().st_size > 2000 for p in paths), name
         assert paths[1].read_text().lstrip().startswith("<?xml")
-        plots.plt.close(fig)
+
+
+def test_figures_leave_the_users_matplotlib_alone():
+    """Importing and using froxwarp.plots changes neither the backend nor pyplot's list of figures."""
+    import subprocess
+    import sys
+
+    code = ("import matplotlib; matplotlib.use('svg'); import matplotlib.pyplot as plt; "
+            "import froxwarp.plots as p; fig = p.plot_reduction([{'mode': 'mean-all', 'kept_percent': 8.6}]); "
+            "print(matplotlib.get_backend(), len(plt.get_fignums()), type(fig).__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["svg", "0", "Figure"]
