@@ -43,7 +43,9 @@ Methods:
     that rays sample at different sub-pixel positions. Per froxel and channel the kernel fits
     ``x = a + b_u·(u − ū) + b_v·(v − v̄)`` by least squares, where (u, v) is each ray's scene point in
     reference-camera pixels (its position inside the froxel: a texture gradient is a function of
-    position, a view-dependent highlight a function of the camera). On a planar array the two can
+    position, a view-dependent highlight a function of the camera); froxels of at least
+    ``quadratic_min_rays`` (12) rays also fit the quadratic terms (u², u·v, v²), since a texture edge
+    or a pixel filter curves across the footprint. On a planar array the two can
     coincide — a ray's sub-pixel offset is the camera's disparity modulo one pixel, often nearly linear
     in the camera position — so where the camera positions explain ≥ ``camera_r2`` (0.9) of a position
     component's variance, only the part of it that the cameras do not explain enters the fit. The
@@ -55,9 +57,9 @@ Methods:
     σ_n = 0 and no slope the test is the paper's with ddof 1. Outliers are found on the fit residuals
     with median / MAD as in ``robust`` (scale at least σ_n), and the outlier test refits without them.
 
-Measured on the classroom scene (``benchmarks/reduction_table.py``): with sensor noise of σ = 3 the
-paper's rule calls 96 % of the diffuse froxels non-lambertian (balanced accuracy 0.52), ``aware``
-reaches 0.90 (0.95 without noise). See :class:`froxwarp.accuracy.MaterialConfusion` for how accuracy is defined.
+How accurate each method is, on rasterised scenes with sensor noise and on path-traced renders, is
+measured by ``benchmarks/reduction_table.py`` and ``benchmarks/cycles_classification.py`` (results in
+``benchmarks/results/``); :class:`froxwarp.accuracy.MaterialConfusion` defines the score.
 
 Thresholds default to the paper's τσ = 2.0 and τz = 4.0.
 """

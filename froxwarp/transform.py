@@ -51,11 +51,9 @@ _DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
 
 #: How each froxel's rays are put into canonical (ray index) order after the scatter (the shell_above
 #: argument of kernels.csr.sort_segments): a straight insertion sort up to csr.INSERTION_SORT_MAX rays,
-#: or Shell passes on every segment. On the CPU rays arrive in order and the insertion sort is one read
-#: pass (paper size: 0.10 vs 0.15 s); on CUDA 95% of the froxels arrive out of order and the Shell
-#: passes were faster at paper size on an H100 (4.69 vs 4.78 and 4.45 vs 4.52 ms per transform in two
-#: runs; equal within noise at 8×8). The Warp library's segmented sort (wp.utils.segmented_sort_pairs)
-#: took 527 ms there.
+#: or Shell passes on every segment. The per-device default (insertion on the CPU, where rays arrive in
+#: order; Shell on CUDA, where most froxels receive them out of order) is chosen by measurement:
+#: docs/DEVELOPING.md and benchmarks/results/transform_cuda.md.
 SEGMENT_SORTS = {"insertion": csr_kernels.INSERTION_SORT_MAX, "shell": 0}
 
 
@@ -68,10 +66,8 @@ def _next_pow2(n: int) -> int:
 
 
 def _default_capacity(valid_rays: int, num_cameras: int) -> int:
-    # The scenes measured hold 1.2–1.7 froxels per camera's worth of rays (valid rays / cameras): 3× that
-    # keeps the load below ~0.6. On an H100 (transform_cuda.md) this table, half the earlier
-    # 4 · rays / cameras, was faster at 4×4 and at 8×8 × 1920×1200 (4.52 vs 4.78 ms, 26.6 vs 27.0 ms);
-    # halving it again is faster at 4×4 (4.28 ms) but slower at 8×8 (31.8 ms: long probe runs).
+    # 3 slots per camera's worth of rays (valid rays / cameras) keep the table's load below ~0.6 on the
+    # scenes measured; the choice and its ablations: docs/DEVELOPING.md, benchmarks/results/transform_cuda.md.
     return _next_pow2(max(1024, 3 * valid_rays // max(1, num_cameras)))
 
 

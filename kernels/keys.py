@@ -70,9 +70,8 @@ def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
 
     With ``rows_interleaved`` (the default) consecutive threads take row v of every camera before the
     next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
-    close together in time and their hash slots and CSR positions stay in cache (H200: insert 1.30 →
-    0.89 ms, scatter 1.00 → 0.49 ms; one CPU core, 8×8 × 960×600: scatter 0.75 → 0.31 s); otherwise
-    thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
+    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and
+    CUDA: docs/DEVELOPING.md); otherwise thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
     point's row v decreases with the camera index, so that a froxel's rays arrive in camera order (on
     the CPU backend exactly, so the segment sort makes one linear pass).
     """
