@@ -95,12 +95,13 @@ __all__ = [
 
 
 class FroxelClass(enum.IntEnum):
-    """Per-froxel surface class (stored as int32 in ``FroxelField.classes``)."""
+    """Per-froxel surface class (stored as int32 in ``FroxelField.classes``); the values are the
+    kernels' (:mod:`froxwarp.kernels.classify`), defined there once."""
 
-    UNDETERMINED = 0
-    LAMBERTIAN = 1
-    OUTLIER = 2
-    NON_LAMBERTIAN = 3
+    UNDETERMINED = _k.UNDETERMINED
+    LAMBERTIAN = _k.LAMBERTIAN
+    OUTLIER = _k.OUTLIER
+    NON_LAMBERTIAN = _k.NON_LAMBERTIAN
 
 
 #: Class names in class-value order (``CLASS_NAMES[FroxelClass.OUTLIER] == "outlier"``).

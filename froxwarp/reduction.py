@@ -37,9 +37,8 @@ from .kernels import tally as _tally_k
 
 __all__ = ["MODES", "reduce", "reduction_report"]
 
-#: Reduction modes, in kernel-code order.
-MODES = ("mean-all", "median-all", "median-lambertian", "adaptive")
-_NEEDS_CLASSES = ("median-lambertian", "adaptive")
+#: Reduction modes (names of :data:`froxwarp.kernels.reduce.MODE_IDS`).
+MODES = tuple(_k.MODE_IDS)
 
 
 def reduce(
@@ -71,7 +70,7 @@ def reduce(
             raise ValueError("classification does not belong to this field (froxel counts differ)")
         if classification.ray_outlier.shape[0] != max(1, field.num_rays):
             raise ValueError("classification does not belong to this field (ray counts differ)")
-    elif mode in _NEEDS_CLASSES:
+    elif mode in _k.MODES_NEEDING_CLASSES:
         classification = classify(field, assign=False, **classify_kwargs)
     elif classify_kwargs:
         raise TypeError(f"mode {mode!r} needs no classification; unexpected arguments {sorted(classify_kwargs)}")
@@ -86,7 +85,7 @@ def reduce(
     else:
         classes = wp.zeros(max(1, nf), dtype=wp.int32, device=dev)
         ray_outlier = wp.zeros(1, dtype=wp.uint8, device=dev)
-    mode_id = MODES.index(mode)
+    mode_id = _k.MODE_IDS[mode]
     kept = wp.empty(max(1, nf), dtype=wp.int32, device=dev)
     new_offsets = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
     if nf:

@@ -51,6 +51,24 @@ def pack_key(i_biased: wp.int64, j_biased: wp.int64, k: wp.int64, t: wp.int64) -
     )
 
 
+_IJ_MASK = wp.constant(wp.uint64(IJ_LIMIT))
+_IJ_BIAS_INT = wp.constant(IJ_BIAS)
+
+
+@wp.func
+def key_lateral_cell(key: wp.uint64) -> wp.vec2i:
+    """The key's lateral cell (i, j), bias removed (reference-pixel columns and rows at lateral scale 1)."""
+    i = wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
+    j = wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
+    return wp.vec2i(i, j)
+
+
+@wp.func
+def time_slice_bound(t: wp.int64) -> wp.uint64:
+    """The smallest key of time slice ``t`` (keys sort time slice first)."""
+    return wp.uint64(t) << _T_SHIFT
+
+
 @wp.struct
 class RasterParams:
     """Per-frame raster parameters shared by every ray of one launch."""

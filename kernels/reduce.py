@@ -22,6 +22,11 @@ MEAN_ALL = wp.constant(0)
 MEDIAN_ALL = wp.constant(1)
 MEDIAN_LAMBERTIAN = wp.constant(2)
 ADAPTIVE = wp.constant(3)
+#: Reduction mode names (the host API's ``mode=``) → the kernels' mode ids above.
+MODE_IDS = {"mean-all": MEAN_ALL, "median-all": MEDIAN_ALL, "median-lambertian": MEDIAN_LAMBERTIAN,
+            "adaptive": ADAPTIVE}
+#: Modes that need the froxels' classes.
+MODES_NEEDING_CLASSES = ("median-lambertian", "adaptive")
 
 
 @wp.func

@@ -1,6 +1,6 @@
 """Froxel splatting: view-dependent selection of rays, projection, footprint and the packed z-buffer.
 
-One thread per froxel of the selected time window (host side: :mod:`froxwarp.render`). The same kernel
+One thread per froxel of the selected time window (host side: :mod:`froxwarp.rendering`). The same kernel
 runs twice: pass 0 writes the z-buffer, pass 1 (soft depth test) accumulates colour on the front
 surface; pass 1 recomputes everything pass 0 did instead of storing per-splat data.
 
@@ -34,7 +34,7 @@ from typing import Any
 import warp as wp
 
 from .image import ImageArrays
-from .keys import IJ_BIAS, IJ_BITS, K_BITS
+from .keys import key_lateral_cell, time_slice_bound
 from .project import (
     FALLBACK_FLAG,
     SPLAT_FLAG,
@@ -52,11 +52,6 @@ from .project import (
 
 wp.set_module_options({"enable_backward": False})
 
-_I_SHIFT = wp.constant(wp.uint64(K_BITS))
-_J_SHIFT = wp.constant(wp.uint64(K_BITS + IJ_BITS))
-_IJ_MASK = wp.constant(wp.uint64((1 << IJ_BITS) - 1))
-_IJ_BIAS = wp.constant(IJ_BIAS)
-_T_SHIFT = wp.constant(wp.uint64(K_BITS + 2 * IJ_BITS))
 _NO_SCORE = wp.constant(1.0e30)
 _NO_FLAGS = wp.constant(wp.uint64(0))
 
@@ -141,8 +136,9 @@ def froxel_anchor(view: SplatView, field: FieldArrays, f: wp.int32) -> wp.vec3:
     av = cen[1]
     if view.anchor == 0:
         key = field.keys[f]
-        au = wp.float32(wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
-        av = wp.float32(wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS) * view.lateral_scale
+        cell = key_lateral_cell(key)
+        au = wp.float32(cell[0]) * view.lateral_scale
+        av = wp.float32(cell[1]) * view.lateral_scale
     return wp.vec3(au, av, cen[2])
 
 
@@ -603,11 +599,10 @@ def resolve_froxels(
 def find_slice_range(keys: wp.array(dtype=wp.uint64), t_lo: wp.int64, t_hi: wp.int64, out: wp.array(dtype=wp.int32)):
     """Binary search of the sorted keys: out = [first froxel with t ≥ t_lo, first froxel with t > t_hi)."""
     n = keys.shape[0]
-    shift = _T_SHIFT
     for which in range(2):
-        bound = wp.uint64(t_lo) << shift
+        bound = time_slice_bound(t_lo)
         if which == 1:
-            bound = wp.uint64(t_hi + wp.int64(1)) << shift
+            bound = time_slice_bound(t_hi + wp.int64(1))
         lo = int(0)
         hi = n
         while lo < hi:
