@@ -120,20 +120,17 @@ def _ablations(resident, repeats: int) -> dict[str, float]:
     """Median ms of the transform with one design choice changed: threads in camera-major ray order
     (instead of rows interleaved across cameras), the other segment sorts (froxelize.SEGMENT_SORTS), and
     hash tables of 1/2 and 1/4 the default slots."""
-    import importlib
+    from froxwarp.transform import SEGMENT_SORTS
 
-    transform = importlib.import_module("froxwarp.transform")
     grid = resident.native_grid
     out = {"default": statistics.median(_time_transforms(resident, repeats)) * 1e3}
     capacity = resident.workspace(grid).capacity
     default_sort = resident.workspace(grid).segment_sort
-    variants = {"camera-major threads": {"rows_interleaved": False}}
-    variants.update({f"segment sort: {name}": {"segment_sort": name}
-                     for name in transform.SEGMENT_SORTS if name != default_sort})
+    variants = {"camera-major threads": {"thread_order": "camera"}}
+    variants.update({f"segment sort: {name}": {"segment_sort": name} for name in SEGMENT_SORTS if name != default_sort})
     for label, options in variants.items():
         resident.release()
-        resident._workspaces[grid] = transform._Workspace(resident.lightfield, grid, resident.device, **options)
-        out[label] = statistics.median(_time_transforms(resident, repeats)) * 1e3
+        out[label] = statistics.median(_time_transforms(resident, repeats, **options)) * 1e3
     for div in (2, 4):
         resident.release()
         out[f"hash table /{div} ({capacity // div} slots)"] = statistics.median(

@@ -39,7 +39,7 @@ from .kernels import labels as label_kernels
 from .kernels import stats as stats_kernels
 from .lightfield import LightField
 
-__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError"]
+__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError", "SEGMENT_SORTS", "THREAD_ORDERS"]
 
 
 class HashTableError(RuntimeError):
@@ -55,10 +55,20 @@ _DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
 #: order; Shell on CUDA, where most froxels receive them out of order) is chosen by measurement:
 #: docs/DEVELOPING.md and benchmarks/results/transform_cuda.md.
 SEGMENT_SORTS = {"insertion": csr_kernels.INSERTION_SORT_MAX, "shell": 0}
+#: Orders in which per-ray kernels walk the rays (``thread_order=``): ``"rows"`` interleaves each image row
+#: of every camera (a froxel's rays meet close in time, so hash slots and CSR positions stay in cache; the
+#: default), ``"camera"`` is camera-major (thread = ray index). Both give the same field.
+THREAD_ORDERS = ("rows", "camera")
 
 
-def _default_segment_sort(device: wp.context.Device) -> str:
-    return "shell" if device.is_cuda else "insertion"
+def _tuning(device: wp.context.Device, thread_order: str, segment_sort: str | None) -> tuple[str, str]:
+    """(thread order, segment sort) checked, with the device's default segment sort filled in."""
+    if thread_order not in THREAD_ORDERS:
+        raise ValueError(f"thread_order {thread_order!r} is not one of {THREAD_ORDERS}")
+    segment_sort = segment_sort or ("shell" if device.is_cuda else "insertion")
+    if segment_sort not in SEGMENT_SORTS:
+        raise ValueError(f"segment_sort {segment_sort!r} is not one of {sorted(SEGMENT_SORTS)}")
+    return thread_order, segment_sort
 
 
 def _next_pow2(n: int) -> int:
@@ -80,11 +90,8 @@ class _Workspace:
     host threads.
     """
 
-    def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device,
-                 rows_interleaved: bool = True, segment_sort: str | None = None):
-        segment_sort = segment_sort or _default_segment_sort(device)
-        if segment_sort not in SEGMENT_SORTS:
-            raise ValueError(f"segment_sort {segment_sort!r} is not one of {sorted(SEGMENT_SORTS)}")
+    def __init__(self, lightfield: LightField, grid: FroxelGrid, device: wp.context.Device, *,
+                 thread_order: str, segment_sort: str):
         cams = lightfield.cameras
         self.device = device
         self.lock = threading.Lock()
@@ -96,7 +103,7 @@ class _Workspace:
         self.params = key_kernels.RasterParams()
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
-        self.params.rows_interleaved = bool(rows_interleaved)
+        self.params.rows_interleaved = thread_order == "rows"
         # a scene point's row in camera c: v = (v_ref - b_v[c] - g_v[c] / z) / a_v[c]; g_v grows with c → v falls
         self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
@@ -168,10 +175,14 @@ class DeviceLightField:
         """The native froxel raster of the light field's cameras (the transform's default grid)."""
         return FroxelGrid.from_cameras(self.lightfield.cameras)
 
-    def workspace(self, grid: FroxelGrid) -> _Workspace:
-        ws = self._workspaces.get(grid)
+    def workspace(self, grid: FroxelGrid, *, thread_order: str = "rows", segment_sort: str | None = None
+                  ) -> _Workspace:
+        """The cached constants and scratch arrays of transforms on ``grid`` with these tuning choices."""
+        key = (grid, *_tuning(self.device, thread_order, segment_sort))
+        ws = self._workspaces.get(key)
         if ws is None:
-            ws = self._workspaces[grid] = _Workspace(self.lightfield, grid, self.device)
+            ws = self._workspaces[key] = _Workspace(self.lightfield, grid, self.device, thread_order=key[1],
+                                                    segment_sort=key[2])
         return ws
 
     @property
@@ -204,6 +215,8 @@ def froxelize(
     device: str | wp.context.Device | None = None,
     hash_capacity: int | None = None,
     max_probes: int = 128,
+    thread_order: str = "rows",
+    segment_sort: str | None = None,
     time_stages: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> FroxelField:
@@ -216,6 +229,9 @@ def froxelize(
         hash_capacity: initial hash-table slots (rounded up to a power of two); the table grows by 4×
             whenever an insert fails, so a tiny value is slow but never loses a ray.
         max_probes: linear-probing bound per insert before the table is grown.
+        thread_order: how per-ray kernels walk the rays, one of :data:`THREAD_ORDERS` (same field, other speed).
+        segment_sort: how each froxel's rays are put in canonical order, one of :data:`SEGMENT_SORTS`;
+            None: the device's default (insertion on the CPU, Shell on CUDA). Same field, other speed.
         time_stages: synchronise after each stage and record seconds per stage in ``field.info["timings"]``.
         progress: called as ``progress(frames_done, num_frames)`` after each frame (e.g. a progress bar).
 
@@ -242,7 +258,11 @@ def froxelize(
     if valid_total >= 2**31:
         raise ValueError(f"{valid_total} valid rays exceed 2^31 - 1; froxelize fewer frames at once")
     grid = grid or (resident.native_grid if resident is not None else FroxelGrid.from_cameras(lightfield.cameras))
-    ws = resident.workspace(grid) if resident is not None else _Workspace(lightfield, grid, device)
+    if resident is not None:
+        ws = resident.workspace(grid, thread_order=thread_order, segment_sort=segment_sort)
+    else:
+        order, sort = _tuning(device, thread_order, segment_sort)
+        ws = _Workspace(lightfield, grid, device, thread_order=order, segment_sort=sort)
     with ws.lock:
         return _transform(lightfield, grid, ws, resident, invalid, valid_total, hash_capacity=hash_capacity,
                           max_probes=max_probes, timer=StageTimer(device, time_stages), progress=progress)

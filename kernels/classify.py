@@ -9,7 +9,7 @@ spreads keep their precision (the naive Σx² − (Σx)²/n cancels there). Thre
 segment ``[begin, end)`` and write only their own froxel's outputs and their own rays' flags, so the
 results are identical run to run and on every device.
 
-Classes (``froxwarp.classify.FroxelClass``): 0 undetermined, 1 lambertian, 2 outlier, 3 non-lambertian.
+Classes (``froxwarp.classification.FroxelClass``): 0 undetermined, 1 lambertian, 2 outlier, 3 non-lambertian.
 ``ray_outlier[q] = 1`` marks the outlier rays of OUTLIER froxels (0 everywhere else).
 
 The three methods share their steps: a spread test, outlier flagging on per-ray *residuals*
@@ -46,7 +46,7 @@ class Thresholds:
 
 @wp.struct
 class Outputs:
-    """What every classification kernel writes (see ``froxwarp.classify.Classification``)."""
+    """What every classification kernel writes (see ``froxwarp.classification.Classification``)."""
 
     classes: wp.array(dtype=wp.int32)
     sigma: wp.array(dtype=wp.float32)
@@ -700,7 +700,7 @@ def noise_samples(
     samples: wp.array(dtype=wp.float64),
     used: wp.array(dtype=wp.int64),
 ):
-    """Per-froxel noise samples s² / q_ν of :func:`froxwarp.classify.estimate_noise_sigma` (+inf where a
+    """Per-froxel noise samples s² / q_ν of :func:`froxwarp.classification.estimate_noise_sigma` (+inf where a
     froxel is left out; grid-stride over ``num_froxels``, ``used[0]`` += the samples kept).
 
     Kept: ``resid_dof >= min_dof`` and every mean channel within [8, 247] on the 8-bit display scale (no

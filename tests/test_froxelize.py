@@ -372,17 +372,15 @@ def test_thread_order_does_not_change_the_field(rows, cols):
     """Per-ray kernels walk rays row-interleaved across cameras by default (kernels.keys.ray_of_thread,
     bottom-up where a point's row falls with the camera index); camera-major order must give identical
     arrays (5D, invalid rays, uneven sizes)."""
-    import importlib
-
-    transform = importlib.import_module("froxwarp.transform")
+    from froxwarp import transform
     lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
     params = resident.workspace(grid).params
     assert params.rows_interleaved and params.rows_descending == (rows > 1)
+    assert not resident.workspace(grid, thread_order="camera").params.rows_interleaved
     interleaved = froxelize(resident)
-    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, rows_interleaved=False)
-    camera_major = froxelize(resident)
+    camera_major = froxelize(resident, thread_order="camera")
     for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
         np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
 
@@ -420,26 +418,23 @@ def test_segment_sort_kernel_sorts_any_segment(device, shell_above):
 @pytest.mark.parametrize("segment_sort", ["shell", "insertion"])
 def test_segment_sort_choice_does_not_change_the_field(device, segment_sort):
     """Every segment sort (froxelize.SEGMENT_SORTS) gives the default's arrays exactly (5D, invalid rays)."""
-    import importlib
-
-    transform = importlib.import_module("froxwarp.transform")
+    from froxwarp import transform
     lf = random_lightfield(15, frames=2)
     resident = transform.upload(lf, device)
     default = froxelize(resident)
-    grid = resident.native_grid
-    resident._workspaces[grid] = transform._Workspace(lf, grid, resident.device, segment_sort=segment_sort)
-    other = froxelize(resident)
+    other = froxelize(resident, segment_sort=segment_sort)
+    assert resident.workspace(resident.native_grid, segment_sort=segment_sort).segment_sort == segment_sort
+    assert froxelize(lf, device=device, segment_sort=segment_sort).num_froxels == default.num_froxels
     for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
         np.testing.assert_array_equal(default.numpy(name), other.numpy(name), err_msg=name)
 
 
-def test_unknown_segment_sort_is_named():
-    import importlib
-
-    transform = importlib.import_module("froxwarp.transform")
+def test_unknown_tuning_is_named():
     lf = random_lightfield(16)
-    with pytest.raises(ValueError, match="'bogo'"):
-        transform._Workspace(lf, FroxelGrid.from_cameras(lf.cameras), wp.get_device("cpu"), segment_sort="bogo")
+    with pytest.raises(ValueError, match="segment_sort 'bogo'"):
+        froxelize(lf, device="cpu", segment_sort="bogo")
+    with pytest.raises(ValueError, match="thread_order 'diagonal'"):
+        froxelize(fw.upload(lf, "cpu"), thread_order="diagonal")
 
 
 def test_failed_scratch_allocation_leaves_a_usable_workspace(monkeypatch):
