@@ -405,7 +405,7 @@ def load_lightfield_any(
     """
     from .io import lightfield_from_exr_views, read_cameras_json, read_capture, read_exr_lightfield, read_hci
     from .io.capture import SIDECAR_NAME
-    from .io.exr import BLENDER_BACKGROUND_DEPTH_M
+    from .io.exr_views import BLENDER_BACKGROUND_DEPTH_M
     from .io.store import LIGHTFIELD_FORMAT, load_lightfield
 
     if exr_folder is not None:

@@ -27,14 +27,8 @@ class FormatError(ValueError):
 
 
 # The submodules import FormatError from this package, so they are imported after it is defined.
-from .exr import (  # noqa: E402
-    ExrView,
-    lightfield_from_exr_views,
-    read_exr_lightfield,
-    read_exr_passes,
-    read_exr_view,
-    write_exr_lightfield,
-)
+from .exr import read_exr_lightfield, write_exr_lightfield  # noqa: E402
+from .exr_views import ExrView, lightfield_from_exr_views, read_exr_passes, read_exr_view  # noqa: E402
 from .capture import CAPTURE_FORMAT, CAPTURE_VERSION, read_cameras_json, read_capture  # noqa: E402
 from .hci import depth_to_disparity, disparity_to_depth, read_hci, write_hci  # noqa: E402
 from .pfm import background_to_inf, read_pfm, write_pfm  # noqa: E402

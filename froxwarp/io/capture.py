@@ -23,7 +23,7 @@ import numpy as np
 from ..cameras import CameraArray, focal_from_hfov
 from ..lightfield import COLOR_ENCODINGS, LightField
 from . import FormatError
-from .exr import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
+from .exr_views import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
 
 __all__ = ["CAPTURE_FORMAT", "CAPTURE_VERSION", "SIDECAR_NAME", "read_capture", "read_cameras_json"]
 
@@ -162,7 +162,7 @@ def read_capture(
         depth_channel: the planar-depth channel; default the sidecar's ``depth.channel``, else found
             automatically (:func:`froxwarp.io.read_exr_passes`).
         background_depth: depths at or beyond this (metres) are background (``inf``); default the sidecar's
-            ``depth.background_m``, else :data:`~froxwarp.io.exr.BLENDER_BACKGROUND_DEPTH_M`.
+            ``depth.background_m``, else :data:`~froxwarp.io.exr_views.BLENDER_BACKGROUND_DEPTH_M`.
 
     Returns:
         A light field with float32 colour as stored, depth in metres (inf background), the sidecar's
