@@ -2,6 +2,7 @@
 
 * :func:`device_of` / :func:`timed`: Warp device selection and timing (CUDA events after a warm-up on a
   GPU, ``perf_counter`` on the CPU, where every Warp launch is synchronous and runs on one core).
+* :class:`DeviceQuality`: SSIM / PSNR of renders on their device against the capture views.
 * :func:`load_scene`: the classroom (pyrender, cached on disk when small) or the analytic slanted plane.
 * :class:`FrameContext`: the light field, froxel fields and froxwarp render times of one frame, shared by
   the NeRF and gsplat comparisons (one process, one device).
@@ -24,6 +25,7 @@ wp.config.log_level = 30  # warnings only: keep kernel-load chatter out of bench
 
 __all__ = [
     "DEFAULT_CACHE_RAYS",
+    "DeviceQuality",
     "FRAME_SIZES",
     "FrameContext",
     "device_of",
@@ -151,7 +153,82 @@ def memory_high_water(device: wp.context.Device) -> int | None:
     return None
 
 
-# -- image quality (scoring itself: benchmarks._ssim.DeviceQuality) ---------------------------------
+# -- image quality ------------------------------------------------------------------------------------
+
+class DeviceQuality:
+    """Scores renders against the views of one light field on the render device (``froxwarp.metrics.WarpSSIM``).
+
+    SSIM and PSNR as :mod:`froxwarp.metrics` defines them (data range 1, the render clipped to [0, 1]),
+    computed where the render lives: a GPU scores a full-size view in milliseconds, where the host path
+    would first copy it back. References are uploaded once per camera.
+
+    Args:
+        lightfield: the reference (uint8 colour; frame 0).
+        device: the Warp device renders live on.
+        use_masks: exclude reference pixels without a valid depth (as ``froxwarp.metrics`` with a mask);
+            applied only to views that have such pixels.
+    """
+
+    def __init__(self, lightfield, device: wp.context.Device, *, use_masks: bool = True):
+        from froxwarp.metrics import WarpSSIM
+
+        if lightfield.color.dtype != np.uint8:
+            raise ValueError("DeviceQuality needs an 8-bit light field")
+        self.lightfield = lightfield
+        self.device = device
+        self.use_masks = use_masks
+        shape = (lightfield.height, lightfield.width, 3)
+        self._quality = WarpSSIM(shape, device=device, data_range=1.0)
+        self._render = wp.empty(shape, dtype=wp.float64, device=device)
+        self._reference = wp.empty(shape, dtype=wp.float64, device=device)
+        self._refs: dict[int, tuple[wp.array, wp.array | None]] = {}
+        #: Largest |SSIM difference| (or relative PSNR difference) against ``froxwarp.metrics`` over the checks.
+        self.max_abs_diff_vs_reference: float = 0.0
+        self.checked = 0
+
+    def _ref(self, camera: int) -> tuple[wp.array, wp.array | None]:
+        if camera not in self._refs:
+            lf = self.lightfield
+            ref = wp.array(np.ascontiguousarray(lf.color[0, camera]), dtype=wp.vec3ub, device=self.device)
+            mask = None
+            if self.use_masks:
+                valid = lf.depth[0, camera] > 0
+                if not valid.all():
+                    mask = wp.array(valid.astype(np.uint8), dtype=wp.uint8, device=self.device)
+            self._refs[camera] = (ref, mask)
+        return self._refs[camera]
+
+    def score(self, color: wp.array, camera: int, *, check: bool = False) -> dict[str, float]:
+        """SSIM and PSNR (dB) of a render (``(H, W)`` vec3 Warp array, 0–1) against capture view ``camera``.
+
+        With ``check``, also compute ``froxwarp.metrics`` on the host and record the difference.
+        """
+        from froxwarp.kernels import ssim as ssim_kernels
+
+        ref, mask = self._ref(camera)
+        if color.shape != ref.shape:
+            raise ValueError(f"render is {color.shape}, reference view {camera} is {ref.shape}")
+        dim = self._render.shape
+        wp.launch(ssim_kernels.clipped_unit, dim=dim, inputs=[color], outputs=[self._render], device=self.device)
+        wp.launch(ssim_kernels.unit_from_uint8, dim=dim, inputs=[ref], outputs=[self._reference], device=self.device)
+        score = self._quality.score(self._reference, self._render, mask=mask)
+        out = {"ssim": score.ssim, "psnr": score.psnr}
+        if check:
+            from froxwarp import metrics
+
+            a = np.clip(color.numpy(), 0.0, 1.0)
+            b = self.lightfield.color_float(0, camera)
+            m = mask.numpy().astype(bool) if mask is not None else None
+            ref_ssim = metrics.ssim(b, a, mask=m)
+            ref_psnr = metrics.psnr(b, a, mask=m)
+            diff = abs(ref_ssim - score.ssim)
+            if np.isfinite(ref_psnr) and np.isfinite(score.psnr):
+                diff = max(diff, abs(ref_psnr - score.psnr) / max(1.0, abs(ref_psnr)))
+            self.max_abs_diff_vs_reference = max(self.max_abs_diff_vs_reference, diff)
+            self.checked += 1
+            out["reference_ssim"] = ref_ssim
+        return out
+
 
 def summarise_quality(rows: Sequence[dict[str, float]]) -> dict[str, float]:
     """Mean / min SSIM and PSNR over views (PSNR mean over finite values)."""

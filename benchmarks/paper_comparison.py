@@ -42,8 +42,7 @@ DEFAULT_SIZE = "4x4x1920x1200"
 def run(device_name: str = "cpu", *, size: str = DEFAULT_SIZE, views: str = "all", repeats: int | None = None
         ) -> dict[str, Any]:
     import froxwarp as fw
-    from benchmarks._ssim import DeviceQuality
-    from benchmarks.harness import device_of, load_scene, parse_size, summarise_quality, timed
+    from benchmarks.harness import DeviceQuality, device_of, load_scene, parse_size, summarise_quality, timed
     from froxwarp.classification import classify
     from froxwarp.transform import upload
     from froxwarp.reduction import reduce

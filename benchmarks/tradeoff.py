@@ -225,7 +225,7 @@ def run(device_name: str = "cpu", *, size: str | None = None, scene: str = "clas
     repeats = repeats or (10 if device.is_cuda else 5)
     t_repeats, t_warmup = (3, 1) if device.is_cuda else (1, 0)
     settings = settings or default_settings(quick)
-    from benchmarks._ssim import DeviceQuality
+    from benchmarks.harness import DeviceQuality
 
     quality = DeviceQuality(lf, device)
     _warm_up(device)
@@ -261,7 +261,7 @@ def run(device_name: str = "cpu", *, size: str | None = None, scene: str = "clas
         "scene": scene, "size": size, "rays": lf.num_rays, "scene_seconds": scene_s,
         "views": view_ids, "loo_cameras": loo_ids, "timing_view": timing_view, "render_repeats": repeats,
         "transform_repeats": t_repeats,
-        "quality_backend": "Warp kernels (benchmarks._ssim): froxwarp.metrics' definition (scikit-image's SSIM, "
+        "quality_backend": "Warp kernels (froxwarp.metrics.WarpSSIM): froxwarp.metrics' definition (scikit-image's SSIM, "
                            f"7x7 uniform window, float64), cross-checked against froxwarp.metrics on {quality.checked} "
                            f"renders: max difference {quality.max_abs_diff_vs_reference:.1e}",
         "sweep_seconds": time.perf_counter() - t_start, "peak_device_bytes": memory_high_water(device),

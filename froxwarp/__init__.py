@@ -24,7 +24,7 @@ The pipeline verbs are functions of the package; each lives in a module named fo
   .froxel/.lightfield, PLY), :mod:`froxwarp.scenes` (pyrender fixtures), :mod:`froxwarp.capture` (the
   Blender capture script), :mod:`froxwarp.cli` (the ``froxwarp`` command).
 
-Importing the package loads the core (Warp, numpy); the modules that need more (scipy, PIL, OpenEXR,
+Importing the package loads the core (Warp, numpy); the modules that need more (PIL, OpenEXR,
 matplotlib, pyrender) are imported when first used: ``froxwarp.io``, ``froxwarp.dibr`` … are attributes
 that load on access.
 """

@@ -31,7 +31,7 @@ def small_lf():
 
 
 def test_device_ssim_psnr_match_froxwarp_metrics(small_lf):
-    from benchmarks._ssim import DeviceQuality
+    from benchmarks.harness import DeviceQuality
     from froxwarp import metrics
 
     dev = wp.get_device("cpu")
