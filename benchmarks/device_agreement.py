@@ -27,14 +27,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 import froxwarp as fw  # noqa: E402
 from froxwarp.classification import classify  # noqa: E402
+from froxwarp.field import FIELD_ARRAYS  # noqa: E402
 from froxwarp.reduction import MODES, reduce  # noqa: E402
 from handbuilt import plane_lightfield  # noqa: E402
 from test_froxelize import random_lightfield  # noqa: E402
 
 from benchmarks.common import machine, slanted_plane_lightfield, write_result  # noqa: E402
 
-_FIELD_ARRAYS = ("keys", "counts", "offsets", "camera_counts", "ray_color", "ray_camera", "ray_pixel",
-                 "mean_color", "spread", "centroid_ref", "depth_range", "ray_depth")
+#: Per-froxel statistics, compared with a tolerance (float sums differ across devices); the rest exactly.
+_STATISTICS = ("mean_color", "spread", "centroid_ref", "depth_range")
 
 
 def results(device):
@@ -46,10 +47,8 @@ def results(device):
     }
     for tag, lf in transforms.items():
         field = fw.froxelize(lf, device=device)
-        for name in _FIELD_ARRAYS:
-            key = f"froxelize_{tag}_{name}"
-            out[key + ("_float" if name in ("mean_color", "spread", "centroid_ref", "depth_range") else "")] = (
-                field.numpy(name))
+        for name in FIELD_ARRAYS:
+            out[f"froxelize_{tag}_{name}" + ("_float" if name in _STATISTICS else "")] = field.numpy(name)
     for noise in (0.0, 2.0):
         lf, _ = plane_lightfield(noise=noise, width=96, height=32, seed=1)
         field = fw.froxelize(lf, device=device)

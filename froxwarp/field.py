@@ -29,13 +29,15 @@ Index pass): ``majority_label`` int32 (the most frequent label among the froxel'
 ``color_encoding`` is the source's colour encoding, ``"srgb"`` (display values) or ``"linear"``
 (scene-referred radiance); the classifier reads it to compare against its 8-bit sRGB thresholds.
 
-Arrays are Warp arrays on :attr:`FroxelField.device`; :meth:`numpy` and the ``np_*`` helpers give copies
+The element types and shapes of every array are one table, :data:`FIELD_SCHEMA` (the ``.froxel`` store
+and :meth:`FroxelField.check_invariants` read it). Arrays are Warp arrays on :attr:`FroxelField.device`; :meth:`numpy` and the ``np_*`` helpers give copies
 (zero-copy views on the CPU device).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -45,15 +47,73 @@ from .cameras import CameraArray
 from .grid import FroxelGrid
 from .lightfield import check_color_encoding
 
-__all__ = ["FroxelField", "FIELD_ARRAYS", "RAY_ARRAYS", "FROXEL_ARRAYS", "OPTIONAL_ARRAYS", "InvariantError"]
+__all__ = ["FroxelField", "FieldArray", "FIELD_SCHEMA", "FIELD_ARRAYS", "RAY_ARRAYS", "FROXEL_ARRAYS",
+           "OPTIONAL_ARRAYS", "InvariantError"]
 
-#: Per-froxel array names (``offsets`` has one more entry).
-FROXEL_ARRAYS = ("keys", "counts", "offsets", "camera_counts", "mean_color", "spread", "centroid_ref", "depth_range")
+
+@dataclasses.dataclass(frozen=True)
+class FieldArray:
+    """The schema of one :class:`FroxelField` array (the ``.froxel`` format stores exactly these).
+
+    Attributes:
+        name: the FroxelField attribute.
+        length: what the first dimension counts: ``"F"`` froxels, ``"F+1"`` (offsets) or ``"R"`` stored rays.
+        dtypes: little-endian numpy dtype → Warp dtype of the array, one entry per element type it may have
+            (ray colours keep their source dtype).
+        shape: the numpy shape after the first dimension (``(3,)`` for a ``vec3f`` array read as numpy).
+        optional: the field holds None when absent (classes, the label summary).
+    """
+
+    name: str
+    length: str
+    dtypes: dict[np.dtype, Any]
+    shape: tuple[int, ...] = ()
+    optional: bool = False
+
+    def numpy_shape(self, lengths: Mapping[str, int]) -> tuple[int, ...]:
+        """The numpy shape of this array in a field of ``lengths`` (``FroxelField.lengths``)."""
+        return (lengths[self.length],) + self.shape
+
+    def check(self, dtype: np.dtype, shape: tuple[int, ...], lengths: Mapping[str, int], where: str, *,
+              error: type[Exception] = ValueError) -> None:
+        """Raise ``error`` (message starting with ``where``) unless numpy ``dtype`` and ``shape`` fit the schema."""
+        expected = self.numpy_shape(lengths)
+        if np.dtype(dtype).newbyteorder("<") not in self.dtypes or tuple(shape) != expected:
+            names = " or ".join(d.str for d in self.dtypes)
+            raise error(f"{where}: array {self.name!r} is {np.dtype(dtype).str} {tuple(shape)}; expected {names} "
+                        f"{expected} (F = {lengths['F']} froxels, R = {lengths['R']} rays)")
+
+
+def _schema(*arrays: FieldArray) -> dict[str, FieldArray]:
+    return {a.name: a for a in arrays}
+
+
+_I4, _F4 = {np.dtype("<i4"): wp.int32}, np.dtype("<f4")
+#: Every array a field may hold, in the order fields list and files store them.
+FIELD_SCHEMA: dict[str, FieldArray] = _schema(
+    FieldArray("keys", "F", {np.dtype("<u8"): wp.uint64}),
+    FieldArray("counts", "F", _I4),
+    FieldArray("offsets", "F+1", _I4),
+    FieldArray("camera_counts", "F", _I4),
+    FieldArray("mean_color", "F", {_F4: wp.vec3f}, (3,)),
+    FieldArray("spread", "F", {_F4: wp.vec3f}, (3,)),
+    FieldArray("centroid_ref", "F", {_F4: wp.vec3f}, (3,)),
+    FieldArray("depth_range", "F", {_F4: wp.vec2f}, (2,)),
+    FieldArray("ray_color", "R", {np.dtype("|u1"): wp.uint8, np.dtype("<f2"): wp.float16, _F4: wp.float32}, (3,)),
+    FieldArray("ray_depth", "R", {_F4: wp.float32}),
+    FieldArray("ray_camera", "R", _I4),
+    FieldArray("ray_pixel", "R", {np.dtype("<i4"): wp.vec2i}, (2,)),
+    FieldArray("classes", "F", _I4, optional=True),
+    FieldArray("majority_label", "F", _I4, optional=True),
+    FieldArray("label_purity", "F", {_F4: wp.float32}, optional=True),
+)
+#: Per-froxel array names every field holds (``offsets`` has one more entry).
+FROXEL_ARRAYS = tuple(n for n, a in FIELD_SCHEMA.items() if a.length != "R" and not a.optional)
 #: Per-ray array names.
-RAY_ARRAYS = ("ray_color", "ray_depth", "ray_camera", "ray_pixel")
+RAY_ARRAYS = tuple(n for n, a in FIELD_SCHEMA.items() if a.length == "R" and not a.optional)
 FIELD_ARRAYS = FROXEL_ARRAYS + RAY_ARRAYS
 #: Per-froxel arrays a field may hold (None when absent): classes and the label summary.
-OPTIONAL_ARRAYS = ("classes", "majority_label", "label_purity")
+OPTIONAL_ARRAYS = tuple(n for n, a in FIELD_SCHEMA.items() if a.optional)
 
 
 class InvariantError(RuntimeError):
@@ -131,19 +191,22 @@ class FroxelField:
         return self.input_rays - self.num_invalid_rays
 
     @property
+    def lengths(self) -> dict[str, int]:
+        """The array lengths of :data:`FIELD_SCHEMA`: ``{"F": froxels, "F+1": froxels + 1, "R": stored rays}``."""
+        return {"F": self.num_froxels, "F+1": self.num_froxels + 1, "R": self.num_rays}
+
+    @property
     def nbytes(self) -> int:
         """Device memory held by the field's arrays, in bytes."""
-        return int(sum(array.capacity for array in self._arrays().values()))
+        return int(sum(array.capacity for array in self.arrays().values()))
 
     @property
     def has_labels(self) -> bool:
         return self.majority_label is not None
 
-    def _arrays(self) -> dict[str, wp.array]:
-        """Every array the field holds, optional ones included when present."""
-        arrays = {name: getattr(self, name) for name in FIELD_ARRAYS}
-        arrays.update({name: getattr(self, name) for name in OPTIONAL_ARRAYS if getattr(self, name) is not None})
-        return arrays
+    def arrays(self) -> dict[str, wp.array]:
+        """Every array the field holds, in :data:`FIELD_SCHEMA` order, optional ones when present."""
+        return {name: getattr(self, name) for name in FIELD_SCHEMA if getattr(self, name) is not None}
 
     @property
     def bytes_per_ray(self) -> float:
@@ -161,8 +224,8 @@ class FroxelField:
     # -- numpy access -----------------------------------------------------------------------------
     def numpy(self, name: str) -> np.ndarray:
         """One array as numpy (zero-copy on CPU; a copy from CUDA). ``ray_pixel`` → (R, 2) int32, vectors → (n, d)."""
-        if name not in FIELD_ARRAYS + OPTIONAL_ARRAYS:
-            raise KeyError(f"unknown field array {name!r}; choose from {FIELD_ARRAYS + OPTIONAL_ARRAYS}")
+        if name not in FIELD_SCHEMA:
+            raise KeyError(f"unknown field array {name!r}; choose from {tuple(FIELD_SCHEMA)}")
         array = getattr(self, name)
         if array is None:
             raise KeyError(f"this field has no {name!r} array")
@@ -205,7 +268,8 @@ class FroxelField:
         Always (one element read back, so cheap on CUDA): offsets[-1] = stored rays, and for a full
         (unreduced) field = valid input rays — every valid ray landed in exactly one froxel. With ``full``:
         Σ counts = offsets[-1], keys strictly increasing (canonical, unique), offsets = scan of counts,
-        every froxel non-empty, camera counts within [1, count].
+        every froxel non-empty, camera counts within [1, count], every array of its :data:`FIELD_SCHEMA` length
+        and element type.
         """
         n = self.num_froxels
         total = int(self.offsets[n : n + 1].numpy()[0])  # one element: cheap on any device
@@ -232,17 +296,19 @@ class FroxelField:
         cams = self.numpy("camera_counts")
         if np.any(cams < 1) or (self.reduction is None and np.any(cams > counts)):
             raise InvariantError("camera_counts outside [1, counts]")
-        for name in OPTIONAL_ARRAYS:
-            array = getattr(self, name)
-            if array is not None and array.shape[0] != self.num_froxels:
-                raise InvariantError(f"{name} must have one entry per froxel")
+        lengths = self.lengths
+        for name, array in self.arrays().items():
+            spec = FIELD_SCHEMA[name]
+            if array.shape[0] != lengths[spec.length] or array.dtype not in spec.dtypes.values():
+                raise InvariantError(f"{name} is {wp.types.type_repr(array.dtype)} of {array.shape[0]} entries; "
+                                     f"expected {spec.length} = {lengths[spec.length]} entries")
         if (self.majority_label is None) != (self.label_purity is None):
             raise InvariantError("majority_label and label_purity come together")
 
     # -- conversion -------------------------------------------------------------------------------
     def to(self, device: str | wp.context.Device) -> FroxelField:
         """A copy of the field on another Warp device."""
-        arrays = {name: wp.clone(array, device=device) for name, array in self._arrays().items()}
+        arrays = {name: wp.clone(array, device=device) for name, array in self.arrays().items()}
         return dataclasses.replace(self, **arrays, info=dict(self.info))
 
     def summary(self) -> dict[str, Any]:
