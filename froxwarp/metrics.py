@@ -122,7 +122,7 @@ class ImageScore:
 class WarpSSIM:
     """SSIM (and squared error) of ``(H, W, C)`` float64 Warp images of one shape on one device.
 
-    The scratch arrays (five window sums, the SSIM map, per-column sums) are allocated once and reused by
+    The scratch arrays (window sums, the SSIM map, per-column sums) are allocated once and reused by
     every call, so scoring many renders allocates nothing.
 
     Args:
@@ -146,7 +146,7 @@ class WarpSSIM:
         self.radius = (win_size - 1) // 2
         n = win_size * win_size
         self._constants = (n / (n - 1.0), (_K1 * self.data_range) ** 2, (_K2 * self.data_range) ** 2)
-        self._sums = [wp.empty(self.shape, dtype=wp.float64, device=self.device) for _ in range(5)]
+        self._sums = wp.empty(self.shape, dtype=ssim_kernels.moments, device=self.device)
         self._map = wp.empty(self.shape, dtype=wp.float64, device=self.device)
         self._columns = (wp.empty((w, c), dtype=wp.float64, device=self.device),
                          wp.empty(w, dtype=wp.float64, device=self.device),
@@ -163,9 +163,9 @@ class WarpSSIM:
         """The SSIM map of ``x`` and ``y`` (H, W, C) float64, a scratch array overwritten by the next call."""
         self._check(x, "x")
         self._check(y, "y")
-        wp.launch(ssim_kernels.window_rows, dim=self.shape, inputs=[x, y, self.radius], outputs=self._sums,
+        wp.launch(ssim_kernels.window_rows, dim=self.shape, inputs=[x, y, self.radius], outputs=[self._sums],
                   device=self.device)
-        wp.launch(ssim_kernels.ssim_map, dim=self.shape, inputs=[*self._sums, self.radius, *self._constants],
+        wp.launch(ssim_kernels.ssim_map, dim=self.shape, inputs=[self._sums, self.radius, *self._constants],
                   outputs=[self._map], device=self.device)
         return self._map
 

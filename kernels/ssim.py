@@ -23,68 +23,45 @@ def reflect(i: wp.int32, n: wp.int32) -> wp.int32:
     return i
 
 
+#: Window sums of (x, y, x², y², x·y) at one pixel and channel.
+moments = wp.types.vector(length=5, dtype=wp.float64)
+
+
 @wp.kernel
 def window_rows(
     x: wp.array3d(dtype=wp.float64), y: wp.array3d(dtype=wp.float64), radius: wp.int32,
-    sx: wp.array3d(dtype=wp.float64), sy: wp.array3d(dtype=wp.float64), sxx: wp.array3d(dtype=wp.float64),
-    syy: wp.array3d(dtype=wp.float64), sxy: wp.array3d(dtype=wp.float64),
+    sums: wp.array3d(dtype=moments),
 ):
     """Horizontal window sums of x, y, x², y² and x·y (the first pass of the separable filter)."""
     i, j, c = wp.tid()
     w = x.shape[1]
-    ax = wp.float64(0.0)
-    ay = wp.float64(0.0)
-    axx = wp.float64(0.0)
-    ayy = wp.float64(0.0)
-    axy = wp.float64(0.0)
+    acc = moments()
     for d in range(-radius, radius + 1):
         jj = reflect(j + d, w)
         a = x[i, jj, c]
         b = y[i, jj, c]
-        ax += a
-        ay += b
-        axx += a * a
-        ayy += b * b
-        axy += a * b
-    sx[i, j, c] = ax
-    sy[i, j, c] = ay
-    sxx[i, j, c] = axx
-    syy[i, j, c] = ayy
-    sxy[i, j, c] = axy
+        acc += moments(a, b, a * a, b * b, a * b)
+    sums[i, j, c] = acc
 
 
 @wp.kernel
 def ssim_map(
-    sx: wp.array3d(dtype=wp.float64), sy: wp.array3d(dtype=wp.float64), sxx: wp.array3d(dtype=wp.float64),
-    syy: wp.array3d(dtype=wp.float64), sxy: wp.array3d(dtype=wp.float64), radius: wp.int32,
-    cov_norm: wp.float64, c1: wp.float64, c2: wp.float64,
+    sums: wp.array3d(dtype=moments), radius: wp.int32, cov_norm: wp.float64, c1: wp.float64, c2: wp.float64,
     out: wp.array3d(dtype=wp.float64),
 ):
     """Vertical pass over the row sums, then the SSIM of the window centred on each pixel."""
     i, j, c = wp.tid()
-    h = sx.shape[0]
-    ux = wp.float64(0.0)
-    uy = wp.float64(0.0)
-    uxx = wp.float64(0.0)
-    uyy = wp.float64(0.0)
-    uxy = wp.float64(0.0)
+    h = sums.shape[0]
+    acc = moments()
     for d in range(-radius, radius + 1):
-        ii = reflect(i + d, h)
-        ux += sx[ii, j, c]
-        uy += sy[ii, j, c]
-        uxx += sxx[ii, j, c]
-        uyy += syy[ii, j, c]
-        uxy += sxy[ii, j, c]
+        acc += sums[reflect(i + d, h), j, c]
     side = wp.float64(2 * radius + 1)
-    n = side * side
-    ux = ux / n
-    uy = uy / n
-    uxx = uxx / n
-    uyy = uyy / n
-    uxy = uxy / n
-    vx = cov_norm * (uxx - ux * ux)
-    vy = cov_norm * (uyy - uy * uy)
-    vxy = cov_norm * (uxy - ux * uy)
+    m = acc / (side * side)
+    ux = m[0]
+    uy = m[1]
+    vx = cov_norm * (m[2] - ux * ux)
+    vy = cov_norm * (m[3] - uy * uy)
+    vxy = cov_norm * (m[4] - ux * uy)
     two = wp.float64(2.0)
     out[i, j, c] = ((two * ux * uy + c1) * (two * vxy + c2)) / ((ux * ux + uy * uy + c1) * (vx + vy + c2))
 
