@@ -24,28 +24,21 @@ from ._device import resolve_device, warp_color_dtype
 from .cameras import Camera
 from .kernels import dibr as dibr_kernels
 from .lightfield import LightField
-from .rendering import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection
+from .rendering import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection, ulr_weights
 
 __all__ = ["DibrRenderer", "dibr", "view_weights"]
 
 _FIXED_SCALE = float(1 << 20)
 
 
-def view_weights(distances: np.ndarray, k: int, *, eps: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
-    """(indices, weights) of the ``k`` nearest views with unstructured-lumigraph weights
-    ``max(0, 1 − d_i/d_k)/d_i`` normalised (``d_k``: the (k+1)-th distance); an exact match (d ≤ eps)
-    gets weight 1 alone."""
-    d = np.asarray(distances, np.float64)
-    order = np.argsort(d, kind="stable")
-    if d[order[0]] <= eps:
-        return order[:1], np.ones(1)
-    sel = order[:k]
-    thr = d[order[k]] if len(order) > k else np.inf
-    w = np.maximum(0.0, 1.0 - d[sel] / thr) / d[sel]
-    if w.sum() <= 0:
-        w = (d[sel] <= d[sel[0]]).astype(np.float64)
-    keep = w > 0
-    return sel[keep], w[keep] / w[keep].sum()
+def view_weights(distances: np.ndarray, k: int, *, eps: float = 1e-9, device=None) -> tuple[np.ndarray, np.ndarray]:
+    """(indices, weights) of the views to warp: the ``k`` nearest by ``distances`` (metres) with the
+    splatting kernels' unstructured-lumigraph weights (:func:`froxwarp.rendering.ulr_weights`: ties, and a
+    view within ``eps`` taking the target alone, as the renderer treats them), nearest first."""
+    _, w = ulr_weights(distances, k, eps=eps, device=device)
+    order = np.argsort(np.asarray(distances, np.float64), kind="stable")
+    sel = order[w[order] > 0]
+    return sel, w[sel].astype(np.float64) / float(w[sel].sum())
 
 
 class DibrRenderer:
@@ -107,7 +100,7 @@ class DibrRenderer:
         if not 1 <= views:
             raise ValueError(f"views must be >= 1, got {views}")
         dist = np.linalg.norm(cams.positions[candidates] - camera.position, axis=1)
-        sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline))
+        sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline), device=dev)
         ids = tuple(int(candidates[i]) for i in sel)
         stages = _Stages(dev, opts.time_stages)
 

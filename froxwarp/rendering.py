@@ -62,12 +62,14 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ._device import resolve_device
 from .cameras import Camera
 from .color import to_uint8
 from .field import FroxelField
 from .kernels import image as image_kernels
 from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
+from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
 
 __all__ = [
@@ -90,21 +92,18 @@ _FIXED_SCALE = float(1 << 30)  # soft-blend fixed point: weights ≤ 1 → 2^30 
 FALLBACK_WEIGHT = 1e-3
 
 
-def _global_ulr(positions_xy: np.ndarray, target_xy: np.ndarray, k: int) -> tuple[float, float, float]:
-    """(threshold, weight sum, nearest distance) of the k nearest cameras to ``target_xy``, exactly as
-    :func:`froxwarp.kernels.splat.ulr_threshold` computes them in float32 (for targets in the array plane)."""
-    d = np.sort(np.linalg.norm(positions_xy.astype(np.float32) - target_xy.astype(np.float32), axis=1)
-                .astype(np.float32))
-    d5 = np.full(5, 1e30, np.float32)
-    d5[: min(5, d.size)] = d[:5]
-    thr = d5[k]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.maximum(np.float32(1) - d5[:k] / thr, 0) / np.maximum(d5[:k], np.float32(1e-30))
-    w = w[d5[:k] < 1e30]
-    wsum = float(w.sum())
-    if wsum <= 0:
-        wsum = -float(np.count_nonzero(d5 <= d5[0] * np.float32(1.0001) + np.float32(1e-7)))
-    return float(thr), wsum, float(d5[0])
+def ulr_weights(distances: np.ndarray, k: int, *, eps: float, device=None) -> tuple[np.ndarray, np.ndarray]:
+    """Unstructured-lumigraph weights of cameras at ``distances`` (metres) from a target, by the splatting
+    kernels' rule (:mod:`froxwarp.kernels.ulr`): ((threshold, Σ, nearest distance), normalised weight per
+    camera, zero outside the ``k`` nearest; a distance ≤ ``eps`` takes that camera alone)."""
+    dev = resolve_device(device)
+    d = np.asarray(distances, dtype=np.float32).reshape(-1)
+    global_w = wp.empty(1, dtype=wp.vec3, device=dev)
+    weights = wp.empty(max(1, d.size), dtype=wp.float32, device=dev)
+    wp.launch(ulr_kernels.weights_of_distances, dim=1,
+              inputs=[wp.array(d, dtype=wp.float32, device=dev), int(k), float(eps)], outputs=[global_w, weights],
+              device=dev)
+    return global_w.numpy()[0], weights.numpy()[: d.size]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -307,6 +306,8 @@ class Renderer:
         self._accum: wp.array | None = None
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
+        self._global_ulr = wp.empty(1, dtype=wp.vec3, device=self.device)  # per render: the target's ULR threshold
+        self._camera_weights = wp.empty(len(cams), dtype=wp.float32, device=self.device)
         counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
         self._has_single = bool(np.any(counts == 1))
         self._has_multi = bool(np.any(counts > 1))
@@ -442,7 +443,10 @@ class Renderer:
         view.mode = 1 if mode == "rays" else 0
         view.color_scale_inv = 1.0 / field.color_scale
         view.fallback_weight = FALLBACK_WEIGHT
-        view.global_weights = wp.vec3(*_global_ulr(cams.positions[:, :2], camera.position[:2], int(blend)))
+        target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
+        wp.launch(ulr_kernels.weights_at_point, dim=1, inputs=[self._camera_xy, target_xy, int(blend), view.exact_eps],
+                  outputs=[self._global_ulr, self._camera_weights], device=dev)
+        view.global_ulr = self._global_ulr
         view.split_single = 1 if self._has_single else 0
         order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable").astype(np.int32)
         camera_order = wp.array(order, dtype=wp.int32, device=dev)

@@ -49,6 +49,7 @@ from .project import (
     vec5,
     zbuffer_splat,
 )
+from .ulr import distance_squared, ulr_threshold, ulr_weight
 
 wp.set_module_options({"enable_backward": False})
 
@@ -76,7 +77,7 @@ class SplatView:
     anchor: wp.int32  # 0: cell centre, 1: centroid (position of synthetic candidates)
     mode: wp.int32  # 0: one splat per froxel, 1: one splat per chosen ray
     color_scale_inv: wp.float32  # 1 / (stored value that means 1.0)
-    global_weights: wp.vec3  # (threshold, weight sum, nearest distance) of the target's K nearest cameras
+    global_ulr: wp.array(dtype=wp.vec3)  # [0]: kernels.ulr.global_weights of the target (threshold, Σ, nearest)
     fallback_weight: wp.float32  # weight factor of rays used only where no weighted camera sees a froxel
     split_single: wp.int32  # 1: one-ray froxels are left to splat_single_ray_froxels
 
@@ -150,11 +151,6 @@ def array_plane_crossing(view: SplatView, point: wp.vec3) -> wp.vec2:
     yw = view.ref_ay[0] * point[1] + view.ref_ay[1] + view.ref_ay[2] * point[2]
     den = wp.max(wp.float32(1.0) - point[2] * view.target_z, wp.float32(1.0e-6))  # ≤ 0: behind, culled later
     return wp.vec2((view.target_xy[0] - xw * view.target_z) / den, (view.target_xy[1] - yw * view.target_z) / den)
-
-
-@wp.func
-def distance_squared(cxy: wp.vec2, s: wp.vec2) -> wp.float32:
-    return (cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[1] - s[1])
 
 
 @wp.func
@@ -257,57 +253,6 @@ def draw_own_ray(view: SplatView, field: FieldArrays, q: wp.int32, zbuffer: wp.a
 
 
 @wp.func
-def tie_limit(d: wp.float32) -> wp.float32:
-    """Distances up to this count as equal to d (float32 rounding of the same geometric distance)."""
-    return d * wp.float32(1.0001) + wp.float32(1.0e-7)
-
-
-@wp.func
-def ulr_threshold(camera_xy: wp.array(dtype=wp.vec2), s: wp.vec2, k: wp.int32) -> wp.vec3:
-    """(threshold = (K+1)-th nearest distance, Σ ULR weights of the K nearest, nearest distance) of all
-    capture cameras to the array-plane point s."""
-    d = vec5(_NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE, _NO_SCORE)
-    for c in range(camera_xy.shape[0]):
-        dc = wp.sqrt(distance_squared(camera_xy[c], s))
-        if dc < d[4]:
-            j = int(4)
-            while j > 0:
-                if d[j - 1] > dc:
-                    d[j] = d[j - 1]
-                    j -= 1
-                else:
-                    break
-            d[j] = dc
-    thr = d[k]
-    wsum = wp.float32(0.0)
-    ties = wp.float32(0.0)
-    for i in range(k):
-        if d[i] < _NO_SCORE:
-            wsum += wp.max(wp.float32(1.0) - d[i] / thr, wp.float32(0.0)) / wp.max(d[i], wp.float32(1.0e-30))
-    for i in range(5):
-        if d[i] <= tie_limit(d[0]):
-            ties += wp.float32(1.0)
-    if wsum <= wp.float32(0.0):
-        wsum = -ties  # the K nearest tie with the threshold: equal weights on the nearest (see ulr_weight)
-    return wp.vec3(thr, wsum, d[0])
-
-
-@wp.func
-def ulr_weight(d: wp.float32, g: wp.vec3, eps: wp.float32) -> wp.float32:
-    """Normalised unstructured-lumigraph weight of a camera at distance d (see :func:`ulr_threshold`); a
-    target on a camera's ray (nearest distance ≤ eps) weights that camera alone."""
-    if g[2] <= eps:
-        if d <= eps:
-            return wp.float32(1.0)
-        return wp.float32(0.0)
-    if g[1] < wp.float32(0.0):  # the K nearest tie with the threshold: equal weights on the nearest
-        if d <= tie_limit(g[2]):
-            return wp.float32(-1.0) / g[1]
-        return wp.float32(0.0)
-    return wp.max(wp.float32(1.0) - d / g[0], wp.float32(0.0)) / d / g[1]
-
-
-@wp.func
 def camera_weight(view: SplatView, field: FieldArrays, cam: wp.int32, s: wp.vec2, g: wp.vec3) -> wp.float32:
     """:func:`ulr_weight` of capture camera ``cam`` for the target ray through the array-plane point s."""
     return ulr_weight(wp.sqrt(distance_squared(field.camera_xy[cam], s)), g, view.exact_eps)
@@ -367,7 +312,7 @@ def splat_froxels(
 
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)
-    g = view.global_weights
+    g = view.global_ulr[0]
     if view.mode == 1 and view.target_z != wp.float32(0.0):
         g = ulr_threshold(field.camera_xy, s, view.blend)
 
@@ -554,7 +499,7 @@ def splat_single_ray_froxels(
         draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
         return
     s = array_plane_crossing(view, point)
-    g = view.global_weights
+    g = view.global_ulr[0]
     if view.target_z != wp.float32(0.0):
         g = ulr_threshold(field.camera_xy, s, view.blend)
     gw = camera_weight(view, field, cam, s, g)
