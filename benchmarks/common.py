@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
-import platform
 import subprocess
 from pathlib import Path
 
 import numpy as np
-import warp as wp
 
 import froxwarp as fw
+from froxwarp._device import describe_machine
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -64,23 +62,7 @@ def git_commit() -> str | None:
 
 def machine(device: str) -> dict:
     """Description of the machine, device and commit that produced a result."""
-    wp.init()
-    d = wp.get_device(device)
-    info = {"device": str(d), "device_name": d.name, "warp": wp.__version__, "python": platform.python_version(),
-            "platform": platform.platform(), "cpu": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(), "commit": git_commit()}
-    try:
-        model = [line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")]
-        info["cpu"] = model[0] if model else info["cpu"]
-    except OSError:
-        pass
-    if d.is_cuda:
-        try:
-            info["gpu"] = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version",
-                                          "--format=csv,noheader"], capture_output=True, text=True).stdout.strip()
-        except OSError:
-            info["gpu"] = d.name
-    return info
+    return {**describe_machine(device), "commit": git_commit()}
 
 
 def write_result(name: str, payload: dict, markdown: str) -> tuple[Path, Path]:

@@ -1,9 +1,15 @@
-"""Warp device selection, dtype mapping and stage timing shared by the host modules."""
+"""Warp device selection, dtype mapping, stage timing and the machine description shared by the host modules."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+import platform
+import statistics
+import subprocess
 import time
+from collections.abc import Callable, Iterable
+from typing import Any, TextIO
 
 import numpy as np
 import warp as wp
@@ -38,20 +44,82 @@ def to_device(array: np.ndarray, dtype, device: wp.context.Device) -> wp.array:
 
 
 class StageTimer:
-    """Wall time per pipeline stage in seconds; synchronises the device at stage ends when enabled."""
+    """Wall seconds per pipeline stage (device synchronised at stage ends when enabled).
 
-    def __init__(self, device: wp.context.Device, enabled: bool):
+    ``log``: a text stream for one line per stage and for progress bars (None: silent). ``device`` may be
+    None (no synchronisation) and set later, once a device is chosen.
+    """
+
+    def __init__(self, device: wp.context.Device | None = None, enabled: bool = True, *, log: TextIO | None = None):
         self.device = device
         self.enabled = enabled
+        self.stream = log
         self.seconds: dict[str, float] = {}
 
+    def log(self, message: str) -> None:
+        """Write ``message`` as one line to the log stream, if any."""
+        if self.stream is not None:
+            print(message, file=self.stream, flush=True)
+
+    def progress(self, iterable: Iterable | None = None, *, desc: str, total: int | None = None, unit: str = "it"):
+        """A tqdm progress bar on the log stream (disabled without one)."""
+        from tqdm.auto import tqdm
+
+        return tqdm(iterable, desc=desc, total=total, unit=unit, disable=self.stream is None, file=self.stream,
+                    leave=False, dynamic_ncols=True)
+
     @contextlib.contextmanager
-    def stage(self, name: str):
+    def stage(self, name: str, message: str | None = None):
+        """Add the stage's wall seconds to ``seconds[name]``; log ``message`` before and with the time after."""
         if not self.enabled:
             yield
             return
-        wp.synchronize_device(self.device)
+        if message:
+            self.log(f"{message} ...")
+        self._sync()
         start = time.perf_counter()
         yield
-        wp.synchronize_device(self.device)
-        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+        self._sync()
+        seconds = time.perf_counter() - start
+        self.seconds[name] = self.seconds.get(name, 0.0) + seconds
+        if message:
+            self.log(f"{message}: {seconds:.2f} s")
+
+    def _sync(self) -> None:
+        if self.device is not None:
+            wp.synchronize_device(self.device)
+
+
+def median_seconds(fn: Callable[[], Any], repeats: int, device: wp.context.Device) -> tuple[float, Any]:
+    """Median wall seconds of ``repeats`` synchronised calls of ``fn`` and the last call's result."""
+    timer = StageTimer(device)
+    out = None
+    for i in range(repeats):
+        with timer.stage(str(i)):
+            out = fn()
+    return statistics.median(timer.seconds.values()), out
+
+
+def describe_machine(device: str | wp.context.Device | None) -> dict[str, Any]:
+    """The software, CPU and device that produced a result (versions, platform, CPU model, GPU name)."""
+    from ._version import __version__
+
+    d = resolve_device(device)
+    info: dict[str, Any] = {
+        "froxwarp": __version__, "warp": wp.__version__, "numpy": np.__version__,
+        "python": platform.python_version(), "platform": platform.platform(), "device": str(d),
+        "device_name": d.name, "cpu": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+    }
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        info["cpu"] = model[0] if model else info["cpu"]
+    except OSError:
+        pass
+    if d.is_cuda:
+        try:
+            info["gpu"] = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version",
+                                          "--format=csv,noheader"], capture_output=True, text=True).stdout.strip()
+        except OSError:
+            info["gpu"] = d.name
+    return info

@@ -8,6 +8,9 @@
     render c's pose and compare with c's captured image; the DIBR baseline forward-warps the remaining
     views into the same pose, so every number has a comparison.
 
+The workflows of ``froxwarp eval`` and ``froxwarp demo`` build on them: :func:`reduce_modes` (one field per
+reduction mode), :func:`round_trip_table` and :func:`leave_one_out_table` (summary rows per field or method).
+
 Scores are computed on the 0–1 colour scale (``data_range = 1``) over the pixels whose ground-truth
 depth is valid (see :func:`froxwarp.metrics.valid_depth_mask`).
 """
@@ -22,14 +25,26 @@ from typing import Any
 import numpy as np
 
 from . import metrics
+from ._device import StageTimer
 from .dibr import DibrRenderer
 from .field import FroxelField
 from .transform import froxelize
 from .grid import FroxelGrid
 from .lightfield import LightField
-from .rendering import HOLE, Renderer, RenderResult, _capture_time
+from .rendering import HOLE, Renderer, RenderResult, capture_time
 
-__all__ = ["Evaluation", "ViewScore", "leave_one_out", "round_trip", "score_view"]
+__all__ = [
+    "Evaluation",
+    "ViewScore",
+    "central_camera",
+    "evaluation_row",
+    "leave_one_out",
+    "leave_one_out_table",
+    "reduce_modes",
+    "round_trip",
+    "round_trip_table",
+    "score_view",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,7 +158,7 @@ def round_trip(
     ids = list(range(lightfield.num_cameras)) if cameras is None else [int(c) for c in cameras]
     out = []
     for k in ids:
-        cam, t = field.cameras[k], _capture_time(field, k, frame)
+        cam, t = field.cameras[k], capture_time(field, k, frame)
         color, depth = lightfield.view(k, frame)
         out.append(_timed_score(lambda: renderer.render(cam, time=t, **render_options), color, depth, k))
     name = method or ("froxwarp" if field.reduction is None else f"froxwarp[{field.reduction}]")
@@ -226,3 +241,128 @@ def _reducer(reduce):
     from .reduction import reduce as reduce_field
 
     return lambda field: reduce_field(field, reduce)
+
+
+# -- workflows: summary rows over reduction modes and methods ------------------------------------------
+def central_camera(cameras) -> int:
+    """The camera nearest the array centre (ties: the lowest index)."""
+    d = np.linalg.norm(cameras.positions - cameras.positions.mean(axis=0), axis=1)
+    return int(np.argmin(d))
+
+
+def evaluation_row(ev: Evaluation, **extra) -> dict[str, Any]:
+    """``ev`` as one summary row: means and minima over the views (SSIM, PSNR dB, coverage), per-view scores."""
+    seconds = [s.seconds for s in ev.scores if s.seconds is not None]
+    return {
+        **extra,
+        "views": len(ev.scores),
+        "ssim_mean": ev.mean_ssim, "ssim_min": ev.min_ssim,
+        "psnr_mean": ev.mean_psnr, "psnr_min": ev.min_psnr,
+        "coverage_mean": float(np.mean([s.coverage for s in ev.scores])) if ev.scores else float("nan"),
+        "holes": ev.total_holes,
+        "render_seconds_per_view": float(np.mean(seconds)) if seconds else None,
+        "per_view": [dataclasses.asdict(s) for s in ev.scores],
+    }
+
+
+def reduce_modes(field: FroxelField, modes: Sequence[str], classification=None, *,
+                 stages: StageTimer | None = None) -> dict[str, FroxelField]:
+    """``{"full": field, mode: reduced field, ...}``; ``classification`` serves the modes that need one."""
+    from .reduction import NEEDS_CLASSES, reduce
+
+    stages = stages or StageTimer(enabled=False)
+    fields = {"full": field}
+    with stages.stage("reduce", f"reducing ({', '.join(modes)})" if modes else None):
+        for m in modes:
+            fields[m] = reduce(field, m, classification=classification if m in NEEDS_CLASSES else None)
+    return fields
+
+
+def round_trip_table(fields: dict[str, FroxelField], lightfield: LightField, views: Sequence[int], *,
+                     frame: int = 0, stages: StageTimer | None = None) -> dict[str, dict[str, Any]]:
+    """:func:`round_trip` of every field of :func:`reduce_modes`: one :func:`evaluation_row` each, plus rays
+    and bytes kept and reduce seconds."""
+    stages = stages or StageTimer(enabled=False)
+    full = fields["full"]
+    rows: dict[str, dict[str, Any]] = {}
+    with stages.progress(desc=f"round trip ({len(views)} views per field)", total=len(fields), unit="field") as bar:
+        for name, f in fields.items():
+            ev = round_trip(f, lightfield, frame=frame, cameras=views, method=name)
+            rows[name] = evaluation_row(
+                ev, mode=name, rays=f.num_rays, froxels=f.num_froxels,
+                kept_fraction=f.num_rays / max(1, full.num_rays),
+                kept_fraction_of_capture=f.num_rays / max(1, full.input_rays),
+                bytes=f.nbytes, reduce_seconds=f.info.get("reduction", {}).get("seconds", 0.0))
+            bar.update(1)
+    return rows
+
+
+def leave_one_out_table(
+    lightfield: LightField,
+    holdouts: Sequence[int],
+    *,
+    modes: Sequence[str] = ("adaptive",),
+    classify_options: dict[str, Any] | None = None,
+    device=None,
+    keep: Callable[[str, RenderResult], None] | None = None,
+    stages: StageTimer | None = None,
+) -> dict[str, Any]:
+    """:func:`leave_one_out` for the full field, each of ``modes`` (classified with ``classify_options``) and
+    DIBR from the 4 nearest views: one row per method (SSIM, PSNR dB, coverage, rays used, render seconds).
+
+    ``keep(method, RenderResult)`` receives the renders of the first held-out camera (for report images).
+    """
+    from .reduction import NEEDS_CLASSES
+    from .reduction import reduce as reduce_field
+
+    n = lightfield.num_cameras
+    if n < 2:
+        raise ValueError("leave-one-out needs at least 2 cameras")
+    bad = [k for k in holdouts if not 0 <= k < n]
+    if bad:
+        raise ValueError(f"holdout camera {bad[0]}: the light field has cameras 0..{n - 1}")
+    stages = stages or StageTimer(enabled=False)
+    holdouts = list(holdouts)
+    first = holdouts[0]
+    options = dict(classify_options or {})
+    out: dict[str, Any] = {"camera": first, "cameras": holdouts,
+                           "position": lightfield.cameras[first].position.tolist(), "methods": {}}
+
+    def recorder(name: str, mode: str | None):
+        order = iter(holdouts)
+        rays: list[int] = []
+
+        def fn(f):
+            k = next(order)
+            if mode is not None:
+                f = reduce_field(f, mode, **(options if mode in NEEDS_CLASSES else {}))
+            rays.append(f.num_rays)
+            if keep is not None and k == first:
+                keep(name, Renderer(f).render(lightfield.cameras[k]))
+            return f
+
+        fn.__name__ = mode or "full"
+        return fn, rays
+
+    with stages.stage("holdout", f"leave-one-out: camera(s) {', '.join(map(str, holdouts))}"):
+        with stages.progress(desc="leave-one-out", total=1 + len(modes), unit="method") as bar:
+            for i, mode in enumerate([None, *modes]):
+                name = f"froxels ({mode or 'full'})"
+                fn, rays = recorder(name, mode)
+                evs = leave_one_out(lightfield, cameras=holdouts, reduce=fn, device=device, baseline=i == 0)
+                out["methods"][name] = _loo_row(evs["froxwarp"], rays=int(round(float(np.mean(rays)))))
+                if i == 0:
+                    dibr_row = _loo_row(evs["dibr"], rays=lightfield.num_rays * (n - 1) // n)
+                bar.update(1)
+        out["methods"]["DIBR (4 views)"] = dibr_row
+        if keep is not None:
+            keep("DIBR (4 views)", DibrRenderer(lightfield, device=device).render(lightfield.cameras[first],
+                                                                                  exclude=[first]))
+    return out
+
+
+def _loo_row(ev: Evaluation, *, rays: int) -> dict[str, Any]:
+    row = evaluation_row(ev, rays=rays)
+    row.update(ssim=row["ssim_mean"], psnr=row["psnr_mean"], coverage=row["coverage_mean"],
+               render_seconds=row["render_seconds_per_view"])
+    return row

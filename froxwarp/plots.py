@@ -44,6 +44,8 @@ __all__ = [
     "plot_rate_distortion",
     "plot_reduction",
     "save_figure",
+    "save_plot",
+    "write_stats_figures",
 ]
 
 #: One colour per class, in class order (colour-blind-safe palette).
@@ -89,6 +91,30 @@ def save_figure(fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png
             fig.savefig(target, dpi=dpi)
             out.append(target)
     return out
+
+
+def save_plot(fig: Figure, path: str | Path, *, dpi: int = 150) -> Path:
+    """Save ``fig`` as one PNG at ``path`` and close it; returns the path."""
+    try:
+        (png,) = save_figure(fig, path, formats=("png",), dpi=dpi)
+    finally:
+        plt.close(fig)
+    return png
+
+
+def write_stats_figures(out_dir: str | Path, field: FroxelField, fristogram_cameras: Fristogram,
+                        fristogram_rays: Fristogram, distribution: ClassDistribution, classification: Classification,
+                        examples: Mapping[str, int], *, dpi: int = 150) -> dict[str, Path]:
+    """The fristogram, rays-per-froxel, class-distribution and (with ``examples``) ray-chart figures as PNGs
+    in ``out_dir``; returns ``{name: path}``."""
+    makers = {
+        "fristogram": lambda: plot_fristogram(fristogram_cameras),
+        "fristogram_rays": lambda: plot_fristogram(fristogram_rays, title="Froxels by rays per froxel"),
+        "class_distribution": lambda: plot_class_distribution(distribution),
+    }
+    if examples:
+        makers["ray_charts"] = lambda: plot_froxel_rays(field, examples, classification=classification)
+    return {name: save_plot(make(), Path(out_dir) / f"{name}.png", dpi=dpi) for name, make in makers.items()}
 
 
 def plot_fristogram(

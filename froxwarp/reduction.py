@@ -35,11 +35,12 @@ from .field import FroxelField
 from .kernels import reduce as _k
 from .kernels import tally as _tally_k
 
-__all__ = ["MODES", "reduce", "reduction_report"]
+__all__ = ["MODES", "NEEDS_CLASSES", "reduce", "reduction_report"]
 
 #: Reduction modes, in kernel-code order.
 MODES = ("mean-all", "median-all", "median-lambertian", "adaptive")
-_NEEDS_CLASSES = ("median-lambertian", "adaptive")
+#: The modes that need a classification (the others reduce every froxel alike).
+NEEDS_CLASSES = ("median-lambertian", "adaptive")
 
 
 def reduce(
@@ -71,7 +72,7 @@ def reduce(
             raise ValueError("classification does not belong to this field (froxel counts differ)")
         if classification.ray_outlier.shape[0] != max(1, field.num_rays):
             raise ValueError("classification does not belong to this field (ray counts differ)")
-    elif mode in _NEEDS_CLASSES:
+    elif mode in NEEDS_CLASSES:
         classification = classify(field, assign=False, **classify_kwargs)
     elif classify_kwargs:
         raise TypeError(f"mode {mode!r} needs no classification; unexpected arguments {sorted(classify_kwargs)}")

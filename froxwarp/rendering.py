@@ -76,6 +76,7 @@ __all__ = [
     "SPLATTED",
     "RenderResult",
     "Renderer",
+    "capture_time",
     "homogeneous_projection",
     "render",
     "render_views",
@@ -499,7 +500,7 @@ def render(field: FroxelField, camera: Camera, *, time: float | None = None, **o
     return Renderer(field).render(camera, time=time, **options)
 
 
-def _capture_time(field: FroxelField, camera: int, frame: int) -> float:
+def capture_time(field: FroxelField, camera: int, frame: int) -> float:
     """A time (frames) whose slice is the one camera ``camera`` captured in ``frame``."""
     n = field.grid.time_subdivisions
     sub = int(np.floor(field.cameras.trigger_offsets[camera] * n + 1e-6))
@@ -519,7 +520,7 @@ def render_views(
         raise IndexError(f"frame {frame} out of range (field has {field.num_frames})")
     ids = range(len(field.cameras)) if cameras is None else cameras
     return [
-        renderer.render(field.cameras[k], time=_capture_time(field, k, frame), **options) for k in ids
+        renderer.render(field.cameras[k], time=capture_time(field, k, frame), **options) for k in ids
     ]
 
 

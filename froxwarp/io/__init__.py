@@ -8,6 +8,8 @@
 * :mod:`froxwarp.io.hci` — the HCI 4D light-field benchmark folder layout (read and write).
 * :mod:`froxwarp.io.store` — froxwarp's own versioned ``.froxel`` / ``.lightfield`` files (lossless, atomic).
 * :mod:`froxwarp.io.ply` — froxels as a PLY point cloud (MeshLab, CloudCompare).
+* :mod:`froxwarp.io.discover` — read whatever a path holds (format sniffing: what the ``froxwarp`` command reads).
+* :mod:`froxwarp.io.images` — PNG and EXR image files (renders, difference images).
 
 Every reader raises :class:`FormatError` (a ``ValueError``) naming the file and what is wrong when its
 input is broken, and ``FileNotFoundError`` naming the missing file when one is absent.
@@ -49,6 +51,8 @@ from .store import (  # noqa: E402
     save_field,
     save_lightfield,
 )
+from .discover import is_field_file, load_field_any, load_lightfield_any, store_format  # noqa: E402
+from .images import save_exr_image, save_png  # noqa: E402
 
 __all__ = [
     "FormatError",
@@ -78,4 +82,10 @@ __all__ = [
     "FIELD_FORMAT",
     "LIGHTFIELD_FORMAT",
     "export_ply",
+    "is_field_file",
+    "load_field_any",
+    "load_lightfield_any",
+    "store_format",
+    "save_png",
+    "save_exr_image",
 ]

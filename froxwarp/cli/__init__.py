@@ -1,0 +1,176 @@
+"""The ``froxwarp`` command line: one subcommand per pipeline stage, plus ``bench`` and ``demo``.
+
+::
+
+    froxwarp scene      render the classroom scene → a light field (.lightfield, EXR or HCI folder)
+    froxwarp froxelize  light field (.lightfield, EXR folder, HCI folder, foreign EXRs + cameras.json) → .froxel
+    froxwarp stats      fristogram, classes, ray charts → figures (PNG) + stats.json
+    froxwarp reduce     .froxel → reduced .froxel (mean-all, median-all, median-lambertian, adaptive)
+    froxwarp render     original views, novel poses, times of a light-field video → PNG (+ EXR colour/depth)
+    froxwarp eval       round-trip SSIM/PSNR per reduction mode; leave-one-out novel view vs DIBR
+    froxwarp bench      quick timing of transform, classification, reduction and rendering
+    froxwarp demo       all of the above on the classroom → a folder with index.html, PNGs, report.json
+    froxwarp ply        export froxels as a PLY point cloud
+    froxwarp info       describe a .froxel / .lightfield file or a light-field folder
+
+Each subcommand is a module of this package with ``add_parser(subparsers)`` and ``run(ctx, args) -> dict``;
+the work is done by the library (:mod:`froxwarp.io.discover`, :mod:`froxwarp.evaluate`, :mod:`froxwarp.bench`,
+:mod:`froxwarp.demo`, ...), this package parses, prints and maps errors to exit codes.
+
+Every subcommand takes ``--device auto|cpu|cuda|cuda:N``, ``--json`` (one JSON object on stdout, nothing
+else there), ``--quiet`` (no progress bars or log lines on stderr) and ``--debug`` (tracebacks).
+
+Exit codes: 0 success; 1 internal error (a bug: please report it with ``--debug`` output) or a system error
+(disk full, I/O error); 2 usage error or bad input (unknown option, missing or unreadable file, corrupted
+``.froxel``, invalid parameter value); 3 requested device unavailable (``--device cuda`` without a GPU, or no
+offscreen OpenGL/EGL to render the classroom scene); 130 interrupted.
+
+The entry point is :func:`main` (``froxwarp = "froxwarp.cli:main"``); ``main(argv)`` returns the exit code,
+so tests drive it in-process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+
+from ..summary import dump_json
+from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats
+from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
+                      DeviceUnavailable)
+from .options import EPILOG, HelpFormatter
+
+__all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE", "CLIError",
+           "DeviceUnavailable", "build_parser", "dump_json", "main"]
+
+#: The subcommands in help order.
+COMMANDS = (scene, froxelize, stats, reduce, render, eval, bench, demo, ply, info)
+
+_BAD_INPUT = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
+              ValueError, IndexError)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``froxwarp`` argument parser (each subcommand's ``run`` in ``func``)."""
+    from .._version import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="froxwarp",
+        description="Froxel-centred light fields on NVIDIA Warp: light field -> froxels -> classes -> "
+                    "reduced rays -> rendered views.",
+        epilog=EPILOG, formatter_class=HelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"froxwarp {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        command.add_parser(sub).set_defaults(func=command.run)
+    return parser
+
+
+def _classify_error(exc: BaseException) -> tuple[int, str]:
+    """(exit code, kind) of an exception raised by a subcommand."""
+    from ..field import InvariantError
+
+    if isinstance(exc, CLIError):
+        return exc.code, "device" if isinstance(exc, DeviceUnavailable) else "input"
+    if isinstance(exc, InvariantError):
+        return EXIT_INTERNAL, "internal"
+    if isinstance(exc, _BAD_INPUT):
+        return EXIT_USAGE, "input"
+    if isinstance(exc, OSError):  # disk full, I/O error: the system, not froxwarp or its input
+        return EXIT_INTERNAL, "system"
+    return EXIT_INTERNAL, "internal"
+
+
+def _parse(argv: list[str], stdout, stderr) -> argparse.Namespace | int:
+    """The parsed arguments, or the exit code of ``--help``, ``--version`` (0) or a usage error (2)."""
+    usage_errors = io.StringIO()
+    try:  # help and --version go to stdout, usage errors to stderr
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(usage_errors):
+            return build_parser().parse_args(argv)
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
+        text = usage_errors.getvalue()
+        stderr.write(text)
+        if code and "--json" in argv:
+            message = text.strip().splitlines()[-1] if text.strip() else "usage error"
+            print(dump_json({"ok": False, "command": next((a for a in argv if not a.startswith("-")), None),
+                             "exit_code": code, "error": message, "error_type": "UsageError", "kind": "usage"}),
+                  file=stdout)
+        return code
+
+
+def _report_error(ctx: Context, args, exc: Exception) -> int:
+    """One line (and the hint or traceback) on stderr, the JSON error object with ``--json``; the exit code."""
+    stderr = ctx.stderr
+    code, kind = _classify_error(exc)
+    message = str(exc) or type(exc).__name__
+    if kind == "internal":
+        print(f"froxwarp {args.command}: internal error: {type(exc).__name__}: {message}", file=stderr)
+        if not args.debug:
+            print("hint: this is a bug, not a problem with your input; rerun with --debug for the traceback "
+                  "and report it", file=stderr)
+    else:
+        print(f"froxwarp {args.command}: {'system error' if kind == 'system' else 'error'}: {message}", file=stderr)
+    if args.debug:
+        traceback.print_exc(file=stderr)
+    if ctx.json:
+        print(dump_json({"ok": False, "command": args.command, "exit_code": code, "error": message,
+                         "error_type": type(exc).__name__, "kind": kind}), file=ctx.stdout)
+    return code
+
+
+def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
+    """Run the command line; returns the exit code (see the module docstring)."""
+    stdout = sys.stdout if stdout is None else stdout
+    stderr = sys.stderr if stderr is None else stderr
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = _parse(argv, stdout, stderr)
+    if isinstance(args, int):
+        return args
+    args.argv = argv[1:]
+    ctx = Context(args, stdout, stderr)
+    import warp as wp
+
+    wp.config.log_level = 10 if args.debug else 30
+    start = time.perf_counter()
+    try:
+        # library prints (and Warp's) must never reach stdout in --json mode
+        with contextlib.redirect_stdout(stderr if ctx.json else stdout):
+            result = args.func(ctx, args)
+    except KeyboardInterrupt:
+        print("froxwarp: interrupted", file=stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - every error becomes an exit code and one line
+        return _report_error(ctx, args, exc)
+    if ctx.json:
+        payload = {"ok": True, "command": args.command, **(result or {}), "wall_seconds": time.perf_counter() - start,
+                   "timings": {**ctx.timings, **((result or {}).get("timings") or {})}}
+        print(dump_json(payload), file=stdout)
+    elif result and args.command not in ("eval", "bench", "info", "demo"):
+        _print_human(ctx, args.command, result)
+    return EXIT_OK
+
+
+def _print_human(ctx: Context, command: str, result: dict) -> None:
+    lines = []
+    if "output" in result:
+        lines.append(f"wrote {result['output']}")
+    if "field" in result and isinstance(result["field"], dict):
+        f = result["field"]
+        lines.append(f"  {f['froxels']:,} froxels, {f['rays']:,} rays of {f['input_rays']:,} "
+                     f"({f['invalid_rays']:,} invalid), {f['bytes'] / 2**20:.1f} MiB")
+    if "ply" in result:
+        lines.append(f"wrote {result['ply']['path']} ({result['ply']['vertices']:,} vertices)")
+    if "stats_json" in result:
+        lines.append(f"wrote {result['stats_json']}")
+        c = result["classification"]["counts"]
+        lines.append("  classes: " + ", ".join(f"{k} {v:,}" for k, v in c.items()))
+    if "images" in result and command == "render":
+        lines.append(f"  {len(result['images'])} image(s), {result['seconds_per_view'] * 1e3:.1f} ms per view")
+    print("\n".join(lines), file=ctx.stdout)

@@ -1,0 +1,67 @@
+"""``froxwarp froxelize``: light field → ``.froxel`` (optionally a PLY of the froxels)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ..summary import field_summary, lightfield_summary
+from .context import Context
+from .inputs import froxelize_with_progress, read_lightfield
+from .options import add_command, add_grid_options, positive_float
+
+
+def add_parser(subparsers):
+    p = add_command(subparsers, "froxelize", "light field -> froxel field (.froxel)",
+                    "Transform a light field into its froxel-centred representation and save it as a .froxel file. "
+                    "Inputs: a .lightfield file, a froxwarp EXR folder (frame*_cam*.exr), an HCI benchmark folder, a "
+                    "capture folder (EXR views + cameras.json sidecar, docs/CAPTURE_FORMAT.md: what the Blender "
+                    "capture script writes), or foreign EXR views (Blender renders, NeRF colour + planar depth in "
+                    "metres) with --exr-folder and --cameras.")
+    p.add_argument("input", nargs="?",
+                   help="light field: .lightfield file, EXR folder, HCI folder, or capture folder / its cameras.json")
+    p.add_argument("-o", "--output", help="output .froxel file (default: next to the input, suffix .froxel)")
+    g = p.add_argument_group("foreign EXR views (depth maps produced elsewhere, e.g. by a NeRF)")
+    g.add_argument("--exr-folder", metavar="DIR",
+                   help="one .exr per camera (sorted by name, numbers as numbers: camera k = row*cols + col), or "
+                        "one subfolder per frame of them; channels R,G,B (linear 0-1) and planar depth Z / "
+                        "Depth.Z / Depth.V in metres")
+    g.add_argument("--cameras", metavar="JSON",
+                   help="camera array JSON: {rows, cols, width, height, spacing (m), fx (px) or hfov_deg, "
+                        "[fy, cx, cy, positions, trigger_offsets]} or the output of scene --cameras-out")
+    g.add_argument("--depth-channel", help="name of the planar-depth channel (default: found automatically)")
+    g.add_argument("--background-depth", type=positive_float, default=None, metavar="M",
+                   help="depths at or beyond M metres are background (inf); default 1e9 (Blender's 1e10)")
+    g.add_argument("--frame-rate", type=positive_float, default=None, help="frames per second of a video input")
+    add_grid_options(p)
+    p.add_argument("--ply", metavar="PATH", help="also export the froxels as a PLY point cloud")
+    p.add_argument("--compress", action="store_true", help="deflate the .froxel members (smaller, slower)")
+    return p
+
+
+def run(ctx: Context, args) -> dict[str, Any]:
+    from ..io.ply import export_ply
+    from ..io.store import save_field
+
+    with ctx.stage("load", "reading the light field"):
+        lf = read_lightfield(args.input, exr_folder=args.exr_folder, cameras=args.cameras, frame_rate=args.frame_rate,
+                             depth_channel=args.depth_channel, background_depth=args.background_depth)
+    if lf.num_invalid_rays:
+        ctx.log(f"{lf.num_invalid_rays:,} of {lf.num_rays:,} rays have invalid depth (NaN or <= 0) and are not "
+                "binned")
+    field = froxelize_with_progress(ctx, lf, args)
+    if args.output:
+        out = Path(args.output)
+    elif args.input:
+        src = Path(args.input)
+        out = src.with_suffix(".froxel") if src.is_file() else src.parent / f"{src.name}.froxel"
+    else:
+        out = Path(args.exr_folder).resolve().parent / f"{Path(args.exr_folder).resolve().name}.froxel"
+    with ctx.stage("write", f"writing {out}"):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        save_field(out, field, compress=args.compress)
+    result = {"output": str(out), "lightfield": lightfield_summary(lf), "field": field_summary(field)}
+    if args.ply:
+        with ctx.stage("ply", f"writing {args.ply}"):
+            result["ply"] = {"path": args.ply, "vertices": export_ply(args.ply, field)}
+    return result

@@ -1,0 +1,164 @@
+"""``froxwarp render``: original views, novel poses or times of a light-field video → PNG (+ EXR)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from ..summary import dump_json, field_summary
+from .context import CLIError, Context
+from .inputs import load_field_input
+from .options import add_command, non_negative_float, positive_float, size, time_range, vector3
+
+
+def add_parser(subparsers):
+    p = add_command(subparsers, "render", "render original views, novel poses or times -> PNG (+EXR)",
+                    "Render views of a froxel field by splatting. Original views: --view K, a comma list or all. "
+                    "Novel views: --position X,Y,Z in metres (array frame: x right, y down, z forward; the array is "
+                    "the plane z = 0 centred at the origin), optionally --look-at and --up; intrinsics default to "
+                    "the reference camera's. Light-field video: --time T (frames) or a sequence --times "
+                    "START:STOP:STEP.")
+    p.add_argument("input", help=".froxel file (full or reduced), or a light field")
+    p.add_argument("-o", "--output", help="PNG file for one view (default render.png), folder for several "
+                                          "(default renders/)")
+    p.add_argument("--view", help="original view(s): camera index k = row*cols + col, a comma list, or 'all' "
+                                  "(default: the camera nearest the array centre)")
+    g = p.add_argument_group("novel view")
+    g.add_argument("--position", type=vector3, metavar="X,Y,Z", help="camera centre in metres")
+    g.add_argument("--look-at", type=vector3, metavar="X,Y,Z", help="point to look at (default: along +z)")
+    g.add_argument("--up", type=vector3, default="0,-1,0", metavar="X,Y,Z",
+                   help="world up direction (y is down, so up is -y)")
+    g.add_argument("--size", type=size, metavar="WxH", help="image size in pixels (default: the capture size)")
+    g.add_argument("--fx", type=positive_float, help="focal length in pixels (default: reference camera, scaled)")
+    g.add_argument("--hfov", type=positive_float, help="horizontal field of view in degrees (instead of --fx)")
+    g = p.add_argument_group("time (light-field video)")
+    g.add_argument("--time", type=float, help="time in frames (float; sub-frames for sub-framed capture)")
+    g.add_argument("--times", type=time_range, metavar="START:STOP[:STEP]",
+                   help="render a sequence of times (frames, STOP inclusive) into the output folder")
+    g.add_argument("--frame", type=int, default=0, help="frame of the original views (video fields)")
+    g = p.add_argument_group("splatting")
+    g.add_argument("--blend", type=int, choices=(1, 2, 3, 4), default=4,
+                   help="capture cameras blended per froxel (view-dependent colour)")
+    g.add_argument("--soft-depth", type=non_negative_float, default=None, metavar="R",
+                   help="soft depth test: blend splats within relative depth R of the front (e.g. 0.01)")
+    g.add_argument("--fill-holes", action="store_true", help="fill disocclusions from the surrounding background")
+    p.add_argument("--exr", action="store_true",
+                   help="also write <name>.exr: R,G,B (float, 0-1), Z (planar depth, metres, inf = none), "
+                        "A (coverage)")
+    return p
+
+
+def _target_camera(field, args):
+    """The novel-view camera: pose from --position/--look-at/--up, intrinsics from the reference camera."""
+    from ..cameras import Camera, focal_from_hfov
+
+    ref = field.cameras.reference
+    width, height = args.size if args.size else (ref.width, ref.height)
+    if args.fx is not None and args.hfov is not None:
+        raise CLIError("give --fx or --hfov, not both")
+    if args.fx is not None:
+        fx = args.fx
+    elif args.hfov is not None:
+        if not 0 < args.hfov < 180:
+            raise CLIError(f"--hfov {args.hfov}: must be in (0, 180) degrees")
+        fx = focal_from_hfov(width, args.hfov)
+    else:
+        fx = ref.fx * (width / ref.width)
+    fy = fx * (ref.fy / ref.fx)
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    if args.look_at is None:
+        return Camera(width=width, height=height, fx=fx, fy=fy, cx=cx, cy=cy, position=args.position)
+    try:
+        return Camera.look_at(args.position, args.look_at, up=args.up, width=width, height=height, fx=fx, fy=fy,
+                              cx=cx, cy=cy)
+    except ValueError as exc:
+        raise CLIError(f"--position/--look-at/--up: {exc}") from None
+
+
+def _original_cameras(field, view: str | None) -> list:
+    from ..evaluate import central_camera
+
+    n = len(field.cameras)
+    view = view if view is not None else str(central_camera(field.cameras))
+    if view == "all":
+        ids = list(range(n))
+    else:
+        try:
+            ids = [int(v) for v in view.split(",")]
+        except ValueError:
+            raise CLIError(f"--view {view!r}: expected a camera index, a comma list or 'all'") from None
+    bad = [k for k in ids if not 0 <= k < n]
+    if bad:
+        raise CLIError(f"--view {bad[0]}: the field has cameras 0..{n - 1}")
+    return [(f"view_{k:03d}", field.cameras[k]) for k in ids]
+
+
+def _jobs(field, args) -> tuple[str, list[tuple[str, Any, float | None]]]:
+    """(kind, [(file stem, camera, time in frames or None)]) of the options."""
+    from ..rendering import capture_time
+
+    if args.position is not None:
+        if args.view is not None:
+            raise CLIError("give --view (an original view) or --position (a novel pose), not both")
+        kind, base = "novel", [("novel", _target_camera(field, args))]
+    else:
+        if args.look_at is not None or args.size or args.fx is not None or args.hfov is not None:
+            raise CLIError("--look-at, --size, --fx and --hfov describe a novel view: add --position X,Y,Z")
+        kind, base = "original", _original_cameras(field, args.view)
+    if args.times is not None and args.time is not None:
+        raise CLIError("give --time or --times, not both")
+    jobs = []
+    if args.times is not None:
+        start, stop, step = args.times
+        count = int(math.floor((stop - start) / step + 1e-9)) + 1
+        if count < 1:
+            raise CLIError(f"--times {start}:{stop}:{step} is empty")
+        if count > 100000:
+            raise CLIError(f"--times {start}:{stop}:{step} gives {count} frames; at most 100000")
+        for stem, cam in base:
+            jobs += [(f"{stem}_t{i:05d}", cam, start + i * step) for i in range(count)]
+    else:
+        for stem, cam in base:
+            if args.time is not None:
+                t = args.time
+            elif kind == "original":
+                video = field.num_frames > 1 or field.grid.time_subdivisions > 1
+                t = capture_time(field, cam.index, args.frame) if video else None
+            else:
+                t = float(args.frame)
+            jobs.append((stem, cam, t))
+    if (field.num_frames > 1 or args.frame) and not 0 <= args.frame < field.num_frames:
+        raise CLIError(f"--frame {args.frame}: the field has frames 0..{field.num_frames - 1}")
+    return kind, jobs
+
+
+def run(ctx: Context, args) -> dict[str, Any]:
+    from ..io.images import save_exr_image, save_png
+    from ..rendering import Renderer
+
+    field, _ = load_field_input(ctx, args.input)
+    renderer = Renderer(field)
+    kind, jobs = _jobs(field, args)
+    single = len(jobs) == 1
+    out = Path(args.output) if args.output else (Path("render.png") if single else Path("renders"))
+    if single and out.suffix.lower() != ".png":
+        if out.suffix:
+            raise CLIError(f"-o {out}: a single view is written as PNG (use a .png name, --exr adds an .exr)")
+        out = out / f"{jobs[0][0]}.png"
+    images = []
+    with ctx.stage("render", f"rendering {len(jobs)} view(s) on {field.device}"):
+        for stem, cam, t in ctx.progress(jobs, desc="render", total=len(jobs), unit="view"):
+            res = renderer.render(cam, time=t, blend=args.blend, fill_holes=args.fill_holes,
+                                  soft_depth=args.soft_depth)
+            path = out if single else out / f"{stem}.png"
+            save_png(path, res.color)
+            entry: dict[str, Any] = {"png": str(path), "coverage": res.coverage, "holes": res.num_holes}
+            if args.exr:
+                entry["exr"] = str(save_exr_image(path.with_suffix(".exr"), res.color, res.depth, res.mask))
+            entry.update({"time": t, "camera": cam.index, "position": cam.position.tolist()})
+            images.append(entry)
+    if not single:
+        (out / "renders.json").write_text(dump_json({"images": images}, indent=1) + "\n")
+    return {"input": args.input, "kind": kind, "field": field_summary(field), "output": str(out), "images": images,
+            "seconds_per_view": ctx.timings["render"] / max(1, len(jobs))}

@@ -1,0 +1,102 @@
+"""Input discovery: read whatever light field or froxel field a path holds, sniffing its format.
+
+A path may be a ``.lightfield`` / ``.froxel`` store file, a froxwarp EXR folder (``frame*_cam*.exr``), an HCI
+benchmark folder (``parameters.cfg``), a capture folder (EXR views + ``cameras.json`` sidecar,
+``docs/CAPTURE_FORMAT.md``) or its sidecar, or, with a camera-array JSON, a folder of foreign EXR views.
+Errors are :class:`froxwarp.io.FormatError` or ``FileNotFoundError``, each naming the path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from . import FormatError
+from .capture import SIDECAR_NAME, read_cameras_json, read_capture
+from .exr import BLENDER_BACKGROUND_DEPTH_M, lightfield_from_exr_views, read_exr_lightfield
+from .hci import read_hci
+from .store import FIELD_FORMAT, LIGHTFIELD_FORMAT, load_field, load_lightfield
+
+__all__ = ["is_field_file", "load_field_any", "load_lightfield_any", "store_format"]
+
+
+def store_format(path: str | os.PathLike) -> str | None:
+    """The ``format`` of a froxwarp store file (``froxwarp.FroxelField`` / ``froxwarp.LightField``), else None."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            manifest = json.loads(zf.read("manifest.json").decode("utf-8"))
+        return manifest.get("format") if isinstance(manifest, dict) else None
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):
+        return None
+
+
+def is_field_file(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is to be read as a ``.froxel`` file: a file that is no light-field store file and no
+    JSON sidecar (unrecognised files count as fields, so that a corrupted ``.froxel`` is reported as one)."""
+    path = Path(path)
+    return path.is_file() and path.suffix.lower() != ".json" and store_format(path) in (FIELD_FORMAT, None)
+
+
+def load_lightfield_any(
+    path: str | os.PathLike,
+    *,
+    cameras: str | os.PathLike | None = None,
+    frame_rate: float | None = None,
+    depth_channel: str | None = None,
+    background_depth: float | None = None,
+):
+    """Read the light field at ``path``, whatever of the layouts above it is.
+
+    With ``cameras`` (a camera-array JSON file, :func:`froxwarp.io.read_cameras_json`), ``path`` is a folder
+    of foreign EXR views (Blender renders, NeRF depth maps: colour linear 0–1, planar depth in metres): one
+    ``.exr`` per camera, or one subfolder of them per frame. ``frame_rate`` (frames per second),
+    ``depth_channel`` and ``background_depth`` (metres) override a sidecar's values.
+    """
+    path = Path(path)
+    if cameras is not None:
+        if not path.is_dir():
+            raise FileNotFoundError(f"{path}: no such folder of EXR views")
+        return lightfield_from_exr_views(
+            path, read_cameras_json(cameras), frame_rate=frame_rate, name=path.name, depth_channel=depth_channel,
+            background_depth=BLENDER_BACKGROUND_DEPTH_M if background_depth is None else background_depth,
+        )
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    capture: dict[str, Any] = dict(frame_rate=frame_rate, depth_channel=depth_channel,
+                                   background_depth=background_depth)
+    if path.is_dir():
+        if (path / "parameters.cfg").is_file():
+            return read_hci(path, frame_rate=frame_rate)
+        if (path / SIDECAR_NAME).is_file():
+            return read_capture(path, **capture)
+        if any(p.name.startswith("frame") and p.suffix == ".exr" for p in path.iterdir()):
+            return read_exr_lightfield(path)
+        if any(p.suffix.lower() == ".exr" for p in path.iterdir()):
+            raise FormatError(f"{path}: EXR views without froxwarp headers or a {SIDECAR_NAME} capture sidecar; "
+                              f"read them with a camera-array JSON (froxwarp froxelize --exr-folder {path} "
+                              "--cameras CAMERAS.json)")
+        raise FormatError(f"{path}: not a light-field folder (no parameters.cfg, no {SIDECAR_NAME}, no "
+                          "frame*_cam*.exr views)")
+    if path.suffix.lower() == ".json":
+        return read_capture(path, **capture)
+    fmt = store_format(path)
+    if fmt is not None and fmt != LIGHTFIELD_FORMAT:
+        raise FormatError(f"{path}: is a {fmt!r} file, not a light field")
+    return load_lightfield(path)
+
+
+def load_field_any(path: str | os.PathLike, *, device=None, grid=None):
+    """A froxel field from a ``.froxel`` file, or froxelized from any light-field input (``grid``: a
+    :class:`froxwarp.FroxelGrid`, default the native raster); returns ``(field, light field or None)``."""
+    from ..transform import froxelize
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    if is_field_file(path):
+        return load_field(path, device=device), None
+    lf = load_lightfield_any(path)
+    return froxelize(lf, grid, device=device), lf
