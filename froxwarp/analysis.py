@@ -177,19 +177,25 @@ def example_froxels(
 
     Among the froxels of the class seen by the most distinct cameras (then: with the most rays), take
     the one whose colour spread is nearest the ``spread_quantile`` quantile of theirs (a clear but
-    typical example rather than the most extreme one); ties go to the lowest id. Classes without a
-    froxel are left out. ``classes`` restricts the classes (default lambertian, non-lambertian, outlier).
+    typical example rather than the most extreme one); ties go to the lowest id. Froxels whose mean
+    colour is clipped (a channel at ≥ 250 of 255 or ≤ 5, where the ray chart's channels pile up at the
+    border) are passed over while the class has others. Classes without a froxel are left out.
+    ``classes`` restricts the classes (default lambertian, non-lambertian, outlier).
     """
     cls = classification.numpy() if isinstance(classification, Classification) else np.asarray(classification)
     wanted = classes or (FroxelClass.LAMBERTIAN, FroxelClass.NON_LAMBERTIAN, FroxelClass.OUTLIER)
     cams = field.numpy("camera_counts").astype(np.int64)
     counts = field.numpy("counts").astype(np.int64)
     spread = field.numpy("spread").max(axis=1).astype(np.float64)
+    mean = field.numpy("mean_color").astype(np.float64) * 255.0
+    clipped = (mean >= 250.0).any(axis=1) | (mean <= 5.0).any(axis=1)
     out = {}
     for c in wanted:
         ids = np.flatnonzero(cls == int(c))
         if ids.size == 0:
             continue
+        if not clipped[ids].all():
+            ids = ids[~clipped[ids]]
         ids = ids[cams[ids] == cams[ids].max()]
         ids = ids[counts[ids] == counts[ids].max()]
         target = np.quantile(spread[ids], spread_quantile)

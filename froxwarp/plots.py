@@ -414,21 +414,21 @@ def plot_material_classes(
 
 
 def plot_reduction(rows: Sequence[Mapping[str, Any]], *, title: str | None = None, width: float = 3.4) -> Figure:
-    """Rays kept (% of the capture) per reduction mode; SSIM printed on the bars where given.
+    """Rays kept (% of the capture) per reduction mode, printed on the bars; the SSIM, where given, under
+    the mode's name (one label per bar: neighbouring labels never collide).
 
     ``rows``: dicts with ``mode``, ``kept_percent`` and optionally ``ssim``.
     """
     with paper_style():
         fig, ax = plt.subplots(figsize=(width, width * 0.7))
-        names = [r["mode"] for r in rows]
+        names = [r["mode"] + (f"\nSSIM {r['ssim']:.3f}" if r.get("ssim") is not None else "") for r in rows]
         vals = [float(r["kept_percent"]) for r in rows]
         bars = ax.bar(range(len(rows)), vals, color=[_SERIES[i % len(_SERIES)] for i in range(len(rows))], lw=0)
-        for b, r in zip(bars, rows):
-            s = r.get("ssim")
-            txt = f"{b.get_height():.1f} %" + (f"\nSSIM {s:.3f}" if s is not None else "")
-            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), txt, ha="center", va="bottom", fontsize=6.5)
+        for b in bars:
+            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{b.get_height():.1f} %", ha="center",
+                    va="bottom", fontsize=6.5)
         ax.set_xticks(range(len(rows)))
-        ax.set_xticklabels(names, rotation=20, ha="right")
+        ax.set_xticklabels(names, rotation=30, ha="right", rotation_mode="anchor", fontsize=6.5)
         ax.set_ylabel("rays kept [% of capture]")
         ax.set_ylim(0, max(vals + [1.0]) * 1.25)
         ax.grid(axis="y", lw=0.4, alpha=0.4)

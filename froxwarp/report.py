@@ -66,19 +66,17 @@ def _as_float01(image: np.ndarray) -> np.ndarray:
 def save_colorbar(path: str | os.PathLike, *, gain: float = 4.0) -> Path:
     """The legend of :func:`difference_image`: a horizontal colour bar from 0 to 255/gain 8-bit levels."""
     import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(4.2, 0.62), dpi=100, layout="constrained")
+    fig = Figure(figsize=(4.2, 0.62), dpi=100, layout="constrained")
+    ax = fig.add_subplot()
     norm = matplotlib.colors.Normalize(vmin=0.0, vmax=255.0 / gain)
     cb = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=DIFF_CMAP), cax=ax, orientation="horizontal")
     cb.set_label(f"|render − reference|, 8-bit levels (×{gain:g}; saturates at {255.0 / gain:.0f})", fontsize=8)
     cb.ax.tick_params(labelsize=7)
     fig.savefig(path, format="png")
-    plt.close(fig)
     return path
 
 
@@ -103,11 +101,17 @@ def _num(value: Any, digits: int = 4) -> str:
     return f"{v:.{digits}f}"
 
 
+#: PSNR (dB) from which a render counts as lossless: an RMS error below 1e-5 of the range, far below one 8-bit level.
+LOSSLESS_PSNR_DB = 100.0
+
+
 def _psnr(value: Any) -> str:
     if value is None:
         return "∞"  # JSON null: identical images
     v = float(value)
-    return "∞" if math.isinf(v) else f"{v:.2f} dB"
+    if math.isinf(v):
+        return "∞"
+    return f"{v:.0f} dB (lossless)" if v >= LOSSLESS_PSNR_DB else f"{v:.2f} dB"
 
 
 def _pct(value: Any, digits: int = 2) -> str:
@@ -303,6 +307,11 @@ def _section_froxels(r: dict) -> str:
             f"{_e(fr.get('num_cameras'))} cameras; the median froxel is seen by {_e(fr.get('median'))} cameras "
             f"(mean {_num(fr.get('mean'), 2)}) and holds {_e(frr.get('median'))} rays "
             f"(mean {_num(frr.get('mean'), 2)}).")
+    if fr.get("froxels") is not None and fr.get("froxels") == frr.get("froxels") and \
+            fr.get("values") == frr.get("values"):
+        text += (" The two histograms are identical here: no camera puts more than one ray into a froxel, so every "
+                 "froxel holds exactly one ray per camera that sees it. They part where a camera's neighbouring "
+                 "pixels share a froxel (a coarser raster, surfaces at grazing angles).")
     body = (_img(figs.get("fristogram"), "fristogram", caption="Fristogram: froxels by distinct cameras (histogram "
                                                                 "and cumulative fraction, paper fig. 5)")
             + _img(figs.get("fristogram_rays"), "rays per froxel", caption="Froxels by rays per froxel"))
@@ -390,10 +399,12 @@ def _section_reduction(r: dict) -> str:
     bar = _img(images.get("colorbar"), "difference colour bar", cls="colorbar")
     text = (f"Every original view is rendered back from the full froxel field and from each reduced field "
             f"(splatting, the capture cameras nearest to the target blended) and compared with the captured "
-            f"view ({_num(captured)} captured rays; SSIM and PSNR over all views, PSNR ∞ = identical). "
+            f"view ({_num(captured)} captured rays; SSIM and PSNR over all views, PSNR ∞ = identical, "
+            f"“lossless” = above {LOSSLESS_PSNR_DB:.0f} dB: only float rounding, far below one 8-bit level). "
             "mean-all / median-all keep one ray per froxel (paper fig. 7c), median-lambertian one ray for "
             "lambertian froxels and all others (fig. 7d), adaptive also reduces outlier froxels to their inlier "
             "median plus the outlier rays.")
+    text += _same_rows_note(r)
     text += (" For comparison, the paper's classroom (4×4 cameras at 1920×1200, 36,864,000 rays) kept 8.64 % of "
              "the rays at SSIM 0.964 with one ray per froxel and 28.4 % at SSIM 0.984 with lambertian froxels "
              "reduced (τσ = 2, τz = 4).")
@@ -402,6 +413,19 @@ def _section_reduction(r: dict) -> str:
     return (f'<section id="reduction"><h2>Reduction and round trip</h2><p class="note">{text}</p>{table}{red_fig}'
             f'<h3>Renders of camera {_e(view)} and difference images</h3><div class="modes">{"".join(cards)}</div>'
             f"{bar}</section>")
+
+
+def _same_rows_note(r: dict) -> str:
+    """Why median-lambertian and adaptive keep the same rays, when they do: no froxel is an outlier."""
+    rt = r.get("round_trip", {})
+    a, b = rt.get("median-lambertian"), rt.get("adaptive")
+    c = r.get("classification", {})
+    if not a or not b or a.get("rays") != b.get("rays") or c.get("counts", {}).get("outlier", 0):
+        return ""
+    why = [w for w in c.get("warnings", []) if "unreachable" in w]
+    return (" <b>median-lambertian and adaptive are identical here</b>: adaptive differs only on outlier froxels, "
+            "and no froxel was classified outlier"
+            + (f" (the warning under Class distribution: {_e(why[0])})" if why else "") + ".")
 
 
 def _section_novel(r: dict) -> str:

@@ -306,6 +306,31 @@ def test_bench_quick_timing(lightfield_file):
     assert "not importable" in err
 
 
+def _without_checkout_on_path(monkeypatch) -> None:
+    """sys.path as the ``froxwarp`` console script has it: no repository root, no current folder, no
+    ``benchmarks`` imported yet."""
+    root = Path(__file__).resolve().parent.parent
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", ".") and Path(p).resolve() != root])
+    for name in [m for m in sys.modules if m == "benchmarks" or m.startswith("benchmarks.")]:
+        monkeypatch.delitem(sys.modules, name)
+
+
+def test_bench_suite_found_next_to_the_package(monkeypatch):
+    """``froxwarp bench --suite`` finds the checkout's benchmarks/ without the repository root on sys.path."""
+    _without_checkout_on_path(monkeypatch)
+    data = run_json("bench", "--suite", "transform", "--device", "cpu", "--suite-args", "--one 2x2x16x10 --repeats 1")
+    assert data["suite"] == "transform_bench" and data["exit_code"] == 0
+
+
+def test_bench_suite_without_the_repository_is_one_line_exit_2(monkeypatch):
+    import froxwarp.bench
+
+    _without_checkout_on_path(monkeypatch)
+    monkeypatch.setattr(froxwarp.bench, "repository_benchmarks", lambda: None)
+    _, _, err = run("bench", "--suite", "transform", expect=2)
+    assert len(err.strip().splitlines()) == 1 and "not importable" in err and "benchmarks/" in err
+
+
 def test_ply_subcommand(work, field_file):
     data = run_json("ply", field_file, "-o", work / "classes.ply", "--classify", "--ascii")
     text = (work / "classes.ply").read_text()

@@ -8,7 +8,7 @@ from typing import Any
 from ..summary import field_summary, lightfield_summary
 from .context import CLIError, Context
 from .inputs import froxelize_with_progress, read_lightfield
-from .options import add_classify_options, add_command, classify_kwargs
+from .options import add_classify_options, add_command, camera_list, classify_kwargs
 
 
 def add_parser(subparsers):
@@ -44,19 +44,6 @@ def _parse_modes(text: str) -> list[str]:
     return modes
 
 
-def _parse_views(option: str, text: str, n: int) -> list[int]:
-    if text == "all":
-        return list(range(n))
-    try:
-        ids = [int(v) for v in text.split(",")]
-    except ValueError:
-        raise CLIError(f"{option} {text!r}: expected 'all' or a comma list of camera indices") from None
-    bad = [k for k in ids if not 0 <= k < n]
-    if bad:
-        raise CLIError(f"{option}: camera {bad[0]} is outside 0..{n - 1}")
-    return ids
-
-
 def _load_field(ctx: Context, args, lf):
     from ..io.store import load_field
 
@@ -80,7 +67,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
         lf = read_lightfield(args.input)
     field = _load_field(ctx, args, lf)
     modes = _parse_modes(args.modes)
-    views = _parse_views("--views", args.views, lf.num_cameras)
+    views = camera_list("--views", args.views, lf.num_cameras)
     cls = None
     if any(m in NEEDS_CLASSES for m in modes):
         with ctx.stage("classify", f"classifying ({args.method})"):
@@ -93,7 +80,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
         result["round_trip"] = round_trip_table(fields, lf, views, frame=args.frame, stages=ctx.stages)
     if args.holdout != "none":
         holdouts = ([central_camera(lf.cameras)] if args.holdout == "auto"
-                    else _parse_views("--holdout", args.holdout, lf.num_cameras))
+                    else camera_list("--holdout", args.holdout, lf.num_cameras))
         loo_modes = ("adaptive",) if "adaptive" in modes else tuple(modes[:1])
         lf_frame = lf if lf.num_frames == 1 else lf.frames(slice(args.frame, args.frame + 1))
         result["leave_one_out"] = leave_one_out_table(lf_frame, holdouts, modes=loo_modes,

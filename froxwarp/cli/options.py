@@ -10,9 +10,9 @@ import numpy as np
 
 from .context import CLIError
 
-__all__ = ["EPILOG", "add_classify_options", "add_command", "add_grid_options", "add_scene_options",
-           "classify_kwargs", "non_negative_float", "positive_float", "positive_int", "size", "time_range",
-           "vector3", "HelpFormatter"]
+__all__ = ["EPILOG", "HelpFormatter", "add_classify_options", "add_command", "add_grid_options", "add_scene_options",
+           "camera_list", "classify_kwargs", "non_negative_float", "positive_float", "positive_int", "size",
+           "time_range", "vector3"]
 
 EPILOG = """\
 units: metres (positions, depth, spacing), pixels (image sizes, focal lengths), frames (time),
@@ -100,6 +100,20 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{value} must be > 0")
     return value
+
+
+def camera_list(option: str, text: str, n: int) -> list[int]:
+    """``all``, a camera index or a comma list of them (cameras 0..n-1) → indices; :class:`CLIError` otherwise."""
+    if text == "all":
+        return list(range(n))
+    try:
+        ids = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise CLIError(f"{option} {text!r}: expected a camera index, a comma list or 'all'") from None
+    bad = [k for k in ids if not 0 <= k < n]
+    if bad:
+        raise CLIError(f"{option} {bad[0]}: the cameras are 0..{n - 1}")
+    return ids
 
 
 def time_range(text: str) -> tuple[float, float, float]:

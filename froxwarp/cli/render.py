@@ -9,7 +9,7 @@ from typing import Any
 from ..summary import dump_json, field_summary
 from .context import CLIError, Context
 from .inputs import load_field_input
-from .options import add_command, non_negative_float, positive_float, size, time_range, vector3
+from .options import add_command, camera_list, non_negative_float, positive_float, size, time_range, vector3
 
 
 def add_parser(subparsers):
@@ -79,19 +79,8 @@ def _target_camera(field, args):
 def _original_cameras(field, view: str | None) -> list:
     from ..evaluate import central_camera
 
-    n = len(field.cameras)
     view = view if view is not None else str(central_camera(field.cameras))
-    if view == "all":
-        ids = list(range(n))
-    else:
-        try:
-            ids = [int(v) for v in view.split(",")]
-        except ValueError:
-            raise CLIError(f"--view {view!r}: expected a camera index, a comma list or 'all'") from None
-    bad = [k for k in ids if not 0 <= k < n]
-    if bad:
-        raise CLIError(f"--view {bad[0]}: the field has cameras 0..{n - 1}")
-    return [(f"view_{k:03d}", field.cameras[k]) for k in ids]
+    return [(f"view_{k:03d}", field.cameras[k]) for k in camera_list("--view", view, len(field.cameras))]
 
 
 def _jobs(field, args) -> tuple[str, list[tuple[str, Any, float | None]]]:
