@@ -37,10 +37,10 @@ from .kernels import tally as _tally_k
 
 __all__ = ["MODES", "NEEDS_CLASSES", "reduce", "reduction_report"]
 
-#: Reduction modes, in kernel-code order.
-MODES = ("mean-all", "median-all", "median-lambertian", "adaptive")
+#: Reduction modes (names of :data:`froxwarp.kernels.reduce.MODE_IDS`).
+MODES = tuple(_k.MODE_IDS)
 #: The modes that need a classification (the others reduce every froxel alike).
-NEEDS_CLASSES = ("median-lambertian", "adaptive")
+NEEDS_CLASSES = _k.MODES_NEEDING_CLASSES
 
 
 def reduce(
@@ -87,7 +87,7 @@ def reduce(
     else:
         classes = wp.zeros(max(1, nf), dtype=wp.int32, device=dev)
         ray_outlier = wp.zeros(1, dtype=wp.uint8, device=dev)
-    mode_id = MODES.index(mode)
+    mode_id = _k.MODE_IDS[mode]
     kept = wp.empty(max(1, nf), dtype=wp.int32, device=dev)
     new_offsets = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
     if nf:

@@ -51,6 +51,24 @@ def pack_key(i_biased: wp.int64, j_biased: wp.int64, k: wp.int64, t: wp.int64) -
     )
 
 
+_IJ_MASK = wp.constant(wp.uint64(IJ_LIMIT))
+_IJ_BIAS_INT = wp.constant(IJ_BIAS)
+
+
+@wp.func
+def key_lateral_cell(key: wp.uint64) -> wp.vec2i:
+    """The key's lateral cell (i, j), bias removed (reference-pixel columns and rows at lateral scale 1)."""
+    i = wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
+    j = wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
+    return wp.vec2i(i, j)
+
+
+@wp.func
+def time_slice_bound(t: wp.int64) -> wp.uint64:
+    """The smallest key of time slice ``t`` (keys sort time slice first)."""
+    return wp.uint64(t) << _T_SHIFT
+
+
 @wp.struct
 class RasterParams:
     """Per-frame raster parameters shared by every ray of one launch."""
@@ -70,9 +88,8 @@ def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
 
     With ``rows_interleaved`` (the default) consecutive threads take row v of every camera before the
     next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
-    close together in time and their hash slots and CSR positions stay in cache (H200: insert 1.30 →
-    0.89 ms, scatter 1.00 → 0.49 ms; one CPU core, 8×8 × 960×600: scatter 0.75 → 0.31 s); otherwise
-    thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
+    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and
+    CUDA: docs/DEVELOPING.md); otherwise thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
     point's row v decreases with the camera index, so that a froxel's rays arrive in camera order (on
     the CPU backend exactly, so the segment sort makes one linear pass).
     """
