@@ -16,7 +16,8 @@ from typing import Any
 
 from . import FormatError
 from .capture import SIDECAR_NAME, read_cameras_json, read_capture
-from .exr import BLENDER_BACKGROUND_DEPTH_M, lightfield_from_exr_views, read_exr_lightfield
+from .exr import read_exr_lightfield
+from .exr_views import BLENDER_BACKGROUND_DEPTH_M, lightfield_from_exr_views
 from .hci import read_hci
 from .store import FIELD_FORMAT, LIGHTFIELD_FORMAT, load_field, load_lightfield
 
