@@ -41,6 +41,8 @@ __all__ = [
     "plot_rate_distortion",
     "plot_reduction",
     "save_figure",
+    "save_plot",
+    "write_stats_figures",
 ]
 
 #: One colour per class, in class order (colour-blind-safe palette).
@@ -92,6 +94,27 @@ def save_figure(fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png
             fig.savefig(target, dpi=dpi)
             out.append(target)
     return out
+
+
+def save_plot(fig: Figure, path: str | Path, *, dpi: int = 150) -> Path:
+    """Save ``fig`` as one PNG at ``path``; returns the path."""
+    (png,) = save_figure(fig, path, formats=("png",), dpi=dpi)
+    return png
+
+
+def write_stats_figures(out_dir: str | Path, field: FroxelField, fristogram_cameras: Fristogram,
+                        fristogram_rays: Fristogram, distribution: ClassDistribution, classification: Classification,
+                        examples: Mapping[str, int], *, dpi: int = 150) -> dict[str, Path]:
+    """The fristogram, rays-per-froxel, class-distribution and (with ``examples``) ray-chart figures as PNGs
+    in ``out_dir``; returns ``{name: path}``."""
+    makers = {
+        "fristogram": lambda: plot_fristogram(fristogram_cameras),
+        "fristogram_rays": lambda: plot_fristogram(fristogram_rays, title="Froxels by rays per froxel"),
+        "class_distribution": lambda: plot_class_distribution(distribution),
+    }
+    if examples:
+        makers["ray_charts"] = lambda: plot_froxel_rays(field, examples, classification=classification)
+    return {name: save_plot(make(), Path(out_dir) / f"{name}.png", dpi=dpi) for name, make in makers.items()}
 
 
 def plot_fristogram(
@@ -391,21 +414,21 @@ def plot_material_classes(
 
 
 def plot_reduction(rows: Sequence[Mapping[str, Any]], *, title: str | None = None, width: float = 3.4) -> Figure:
-    """Rays kept (% of the capture) per reduction mode; SSIM printed on the bars where given.
+    """Rays kept (% of the capture) per reduction mode, printed on the bars; the SSIM, where given, under
+    the mode's name (one label per bar: neighbouring labels never collide).
 
     ``rows``: dicts with ``mode``, ``kept_percent`` and optionally ``ssim``.
     """
     with paper_style():
         fig, ax = _subplots(figsize=(width, width * 0.7))
-        names = [r["mode"] for r in rows]
+        names = [r["mode"] + (f"\nSSIM {r['ssim']:.3f}" if r.get("ssim") is not None else "") for r in rows]
         vals = [float(r["kept_percent"]) for r in rows]
         bars = ax.bar(range(len(rows)), vals, color=[_SERIES[i % len(_SERIES)] for i in range(len(rows))], lw=0)
-        for b, r in zip(bars, rows):
-            s = r.get("ssim")
-            txt = f"{b.get_height():.1f} %" + (f"\nSSIM {s:.3f}" if s is not None else "")
-            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), txt, ha="center", va="bottom", fontsize=6.5)
+        for b in bars:
+            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{b.get_height():.1f} %", ha="center",
+                    va="bottom", fontsize=6.5)
         ax.set_xticks(range(len(rows)))
-        ax.set_xticklabels(names, rotation=20, ha="right")
+        ax.set_xticklabels(names, rotation=30, ha="right", rotation_mode="anchor", fontsize=6.5)
         ax.set_ylabel("rays kept [% of capture]")
         ax.set_ylim(0, max(vals + [1.0]) * 1.25)
         ax.grid(axis="y", lw=0.4, alpha=0.4)
