@@ -44,7 +44,13 @@ def to_device(array: np.ndarray, dtype, device: wp.context.Device) -> wp.array:
 
 
 class StageTimer:
-    """Wall seconds per pipeline stage (device synchronised at stage ends when enabled).
+    """Seconds per pipeline stage, two ways (both off unless ``enabled``):
+
+    * :meth:`stage` — a context manager timing wall seconds, the device synchronised at both ends (host
+      pipelines: transform, CLI stages); results in :attr:`seconds`.
+    * :meth:`mark` — a mark at the end of each stage, without synchronising: a CUDA event on a GPU, the
+      wall clock on the CPU (where launches are synchronous); :meth:`marked_seconds` reads the GPU time
+      between marks once, at the end (renderers).
 
     ``log``: a text stream for one line per stage and for progress bars (None: silent). ``device`` may be
     None (no synchronisation) and set later, once a device is chosen.
@@ -55,6 +61,33 @@ class StageTimer:
         self.enabled = enabled
         self.stream = log
         self.seconds: dict[str, float] = {}
+        self._marks: list[tuple[str, Any]] = []
+        if enabled and device is not None:
+            self.mark("start")
+
+    def mark(self, name: str) -> None:
+        """End the stage ``name`` here (see the class docstring)."""
+        if not self.enabled:
+            return
+        if self.device is not None and self.device.is_cuda:
+            event = wp.Event(self.device, enable_timing=True)
+            wp.record_event(event)
+            self._marks.append((name, event))
+        else:
+            self._marks.append((name, time.perf_counter()))
+
+    def marked_seconds(self) -> dict[str, float] | None:
+        """{stage: seconds} between the marks, plus ``total``; None when not enabled."""
+        if not self.enabled:
+            return None
+        cuda = self.device is not None and self.device.is_cuda
+        if cuda:
+            wp.synchronize_device(self.device)
+        out: dict[str, float] = {}
+        for (_, a), (name, b) in zip(self._marks, self._marks[1:]):
+            out[name] = out.get(name, 0.0) + (wp.get_event_elapsed_time(a, b) / 1000.0 if cuda else b - a)
+        out["total"] = sum(out.values())
+        return out
 
     def log(self, message: str) -> None:
         """Write ``message`` as one line to the log stream, if any."""

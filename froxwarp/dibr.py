@@ -20,11 +20,12 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._device import resolve_device, warp_color_dtype
+from ._device import StageTimer, resolve_device, warp_color_dtype
 from .cameras import Camera
 from .kernels import dibr as dibr_kernels
 from .lightfield import LightField
-from .rendering import RenderResult, _empty_images, _RasterOptions, _Stages, homogeneous_projection, ulr_weights
+from .raster import RasterOptions, empty_images
+from .rendering import RenderResult, homogeneous_projection, ulr_weights
 
 __all__ = ["DibrRenderer", "dibr", "view_weights"]
 
@@ -88,7 +89,7 @@ class DibrRenderer:
             options: the raster options of :meth:`froxwarp.rendering.Renderer.render` (``fill_holes``,
                 ``footprint_margin``, ``near``, ``time_stages``, ...).
         """
-        opts = _RasterOptions.of("DibrRenderer.render", options)
+        opts = RasterOptions.of("DibrRenderer.render", options)
         lf, dev = self.lightfield, self.device
         cams = lf.cameras
         if not 0 <= frame < lf.num_frames:
@@ -102,7 +103,7 @@ class DibrRenderer:
         dist = np.linalg.norm(cams.positions[candidates] - camera.position, axis=1)
         sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline), device=dev)
         ids = tuple(int(candidates[i]) for i in sel)
-        stages = _Stages(dev, opts.time_stages)
+        stages = StageTimer(dev, opts.time_stages)
 
         color_src, depth_src = self._stack(frame, ids)
         sources = []
@@ -117,24 +118,24 @@ class DibrRenderer:
         inv_delta = float(disparity_tolerance) / (float(cams.fx.mean()) * max(cams.baseline, 1e-12))
         raster = opts.raster(camera, inv_factor=1.0 / (1.0 + float(depth_tolerance)), inv_delta=inv_delta,
                              fixed_scale=_FIXED_SCALE)
-        stages.end("select")
+        stages.mark("select")
 
         h, w = camera.height, camera.width
         zbuffer = wp.full((h, w), value=np.uint64(0xFFFFFFFFFFFFFFFF), dtype=wp.uint64, device=dev)
         accum = wp.zeros((h, w, 4) if blend else (1, 1, 4), dtype=wp.int64, device=dev)
-        stages.end("clear")
+        stages.mark("clear")
         dims = (len(ids), lf.height, lf.width)
         wp.launch(dibr_kernels.warp_views, dim=dims, inputs=[src, raster, depth_src], outputs=[zbuffer], device=dev)
-        stages.end("warp")
+        stages.mark("warp")
         scale_inv = 1.0 / lf.color_scale
         if blend:
             wp.launch(dibr_kernels.blend_views, dim=dims,
                       inputs=[src, raster, depth_src, color_src, scale_inv, zbuffer], outputs=[accum], device=dev)
-            stages.end("blend")
-        images = _empty_images((h, w), dev)
+            stages.mark("blend")
+        images = empty_images((h, w), dev)
         wp.launch(dibr_kernels.resolve_views, dim=(h, w),
                   inputs=[zbuffer, accum, 1 if blend else 0, color_src, scale_inv], outputs=[images], device=dev)
-        stages.end("resolve")
+        stages.mark("resolve")
         images = opts.fill(images, stages, dev)
         info = {"views": ids, "weights": weights.tolist(), "blend": blend, "depth_tolerance": depth_tolerance,
                 "fill_holes": opts.fill_holes, "device": str(dev)}

@@ -56,21 +56,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time as _time
 from typing import Any
 
 import numpy as np
 import warp as wp
 
-from ._device import resolve_device
+from ._device import StageTimer, resolve_device
 from .cameras import Camera
 from .color import to_uint8
 from .field import FroxelField
-from .kernels import image as image_kernels
-from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
 from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
+from .raster import RasterOptions, empty_images
 
 __all__ = [
     "FILLED",
@@ -105,54 +103,6 @@ def ulr_weights(distances: np.ndarray, k: int, *, eps: float, device=None) -> tu
               inputs=[wp.array(d, dtype=wp.float32, device=dev), int(k), float(eps)], outputs=[global_w, weights],
               device=dev)
     return global_w.numpy()[0], weights.numpy()[: d.size]
-
-
-@dataclasses.dataclass(frozen=True)
-class _RasterOptions:
-    """The keyword options of the target raster that :meth:`Renderer.render` and the DIBR baseline
-    (:meth:`froxwarp.dibr.DibrRenderer.render`) share; documented at :meth:`Renderer.render`."""
-
-    fill_holes: bool = False
-    hole_radius: int = 16
-    hole_depth_tolerance: float = 0.05
-    footprint_margin: float = 0.5
-    filter_scale: float = 2.0
-    max_splat_radius: float = 32.0
-    near: float = 1e-3
-    time_stages: bool = False
-
-    @classmethod
-    def of(cls, caller: str, options: dict[str, Any]) -> _RasterOptions:
-        """The options of a call of ``caller``; a keyword it does not take is a TypeError, as Python words it."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in options:
-            if key not in names:
-                raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
-        return cls(**options)
-
-    def raster(self, camera: Camera, *, inv_delta: float, fixed_scale: float, inv_factor: float = 1.0):
-        """The kernels' :class:`froxwarp.kernels.project.Raster` for ``camera`` with these options and the
-        soft blend's band (``inv_factor``, ``inv_delta``) and fixed-point scale."""
-        raster = project_kernels.Raster()
-        raster.width, raster.height = camera.width, camera.height
-        raster.min_radius = 0.5
-        raster.margin = float(self.footprint_margin)
-        raster.max_radius = float(self.max_splat_radius)
-        raster.max_inv_depth = 1.0 / float(self.near)
-        raster.filter_scale = float(self.filter_scale)
-        raster.inv_factor = float(inv_factor)
-        raster.inv_delta = float(inv_delta)
-        raster.fixed_scale = float(fixed_scale)
-        return raster
-
-    def fill(self, images, stages: _Stages, device):
-        """The resolved view (:class:`froxwarp.kernels.image.ImageArrays`), hole-filled when ``fill_holes``
-        (stage ``holes``)."""
-        if not self.fill_holes:
-            return images
-        images = _fill_holes(images, self.hole_radius, self.hole_depth_tolerance, device)
-        stages.end("holes")
-        return images
 
 
 @dataclasses.dataclass(eq=False)
@@ -211,9 +161,9 @@ class RenderResult:
         return to_uint8(self.color)
 
     @classmethod
-    def of(cls, camera: Camera, images, stages: _Stages, info: dict[str, Any]) -> RenderResult:
+    def of(cls, camera: Camera, images, stages: StageTimer, info: dict[str, Any]) -> RenderResult:
         """The result of a render into ``images`` (:class:`froxwarp.kernels.image.ImageArrays`)."""
-        return cls(camera, images.color, images.depth, images.mask, timings=stages.seconds(), info=info)
+        return cls(camera, images.color, images.depth, images.mask, timings=stages.marked_seconds(), info=info)
 
 
 def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarray, target: Camera) -> np.ndarray:
@@ -241,43 +191,6 @@ def _match_capture_camera(camera: Camera, cameras) -> int:
         if np.all(np.abs(intr - mine) <= 1e-9 * np.maximum(1.0, np.abs(intr))):
             return int(k)
     return -1
-
-
-class _Stages:
-    """Per-stage timing: CUDA events on GPUs, wall clock (launches are synchronous) on the CPU."""
-
-    def __init__(self, device: wp.context.Device, enabled: bool):
-        self.device = device
-        self.enabled = enabled
-        self.marks: list[tuple[str, Any]] = []
-        if enabled:
-            self._mark("start")
-
-    def _mark(self, name: str):
-        if self.device.is_cuda:
-            ev = wp.Event(self.device, enable_timing=True)
-            wp.record_event(ev)
-            self.marks.append((name, ev))
-        else:
-            self.marks.append((name, _time.perf_counter()))
-
-    def end(self, name: str):
-        if self.enabled:
-            self._mark(name)
-
-    def seconds(self) -> dict[str, float] | None:
-        if not self.enabled:
-            return None
-        out: dict[str, float] = {}
-        if self.device.is_cuda:
-            wp.synchronize_device(self.device)
-            for (_, a), (name, b) in zip(self.marks, self.marks[1:]):
-                out[name] = out.get(name, 0.0) + wp.get_event_elapsed_time(a, b) / 1000.0
-        else:
-            for (_, a), (name, b) in zip(self.marks, self.marks[1:]):
-                out[name] = out.get(name, 0.0) + (b - a)
-        out["total"] = sum(out.values())
-        return out
 
 
 class Renderer:
@@ -391,7 +304,7 @@ class Renderer:
             near: near plane in metres; froxels closer to the target are skipped (1e-3).
             time_stages: record seconds per stage in ``RenderResult.timings`` (False).
         """
-        opts = _RasterOptions.of("Renderer.render", options)
+        opts = RasterOptions.of("Renderer.render", options)
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
         if not 1 <= int(blend) <= 4:
@@ -408,18 +321,18 @@ class Renderer:
         grid, cams = field.grid, field.cameras
         height, width = camera.height, camera.width
         soft = soft_depth is not None
-        stages = _Stages(dev, opts.time_stages)
+        stages = StageTimer(dev, opts.time_stages)
 
         window = self.time_window(time, hold)
         begin, end = self.froxel_range(window)
         count = end - begin
-        stages.end("select")
+        stages.mark("select")
 
         self._buffers(height, width, count, soft)
         self._zbuffer.fill_(np.uint64(0xFFFFFFFFFFFFFFFF))
         if soft:
             self._accum.zero_()
-        stages.end("clear")
+        stages.mark("clear")
 
         exact = _match_capture_camera(camera, cams) if own_rays else -1
         matched = exact if own_rays else _match_capture_camera(camera, cams)
@@ -463,15 +376,15 @@ class Renderer:
                 wp.launch(splat_kernels.splat_single_ray_froxels, dim=count,
                           inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
                           device=dev)
-            stages.end("splat" if pass_index == 0 else "soft")
+            stages.mark("splat" if pass_index == 0 else "soft")
 
-        images = _empty_images((height, width), dev)
+        images = empty_images((height, width), dev)
         wp.launch(
             splat_kernels.resolve_froxels, dim=(height, width),
             inputs=[buffers, field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
             outputs=[images], device=dev,
         )
-        stages.end("resolve")
+        stages.mark("resolve")
         images = opts.fill(images, stages, dev)
 
         info = {
@@ -480,23 +393,6 @@ class Renderer:
             "anchor": anchor, "mode": mode, "device": str(dev),
         }
         return RenderResult.of(camera, images, stages, info)
-
-
-def _empty_images(shape: tuple[int, int], device):
-    """A rendered view's uninitialised arrays (:class:`froxwarp.kernels.image.ImageArrays`)."""
-    images = image_kernels.ImageArrays()
-    images.color = wp.empty(shape, dtype=wp.vec3, device=device)
-    images.depth = wp.empty(shape, dtype=wp.float32, device=device)
-    images.mask = wp.empty(shape, dtype=wp.uint8, device=device)
-    return images
-
-
-def _fill_holes(images, radius, tolerance, device):
-    shape = images.mask.shape
-    out = _empty_images(shape, device)
-    wp.launch(image_kernels.fill_holes, dim=shape, inputs=[images, int(radius), float(tolerance)], outputs=[out],
-              device=device)
-    return out
 
 
 def render(field: FroxelField, camera: Camera, *, time: float | None = None, **options) -> RenderResult:
