@@ -34,6 +34,7 @@ import numpy as np
 
 import froxwarp as fw
 from froxwarp.accuracy import material_confusion, view_dependence_reference
+from froxwarp.aware import AwareOptions
 from froxwarp.classification import FroxelClass, classify
 from froxwarp.color import srgb_encode
 from froxwarp.io import read_capture
@@ -50,9 +51,9 @@ METHODS = [
     ("paper", {"method": "paper"}),
     ("robust", {"method": "robust"}),
     ("aware", {"method": "aware"}),
-    ("aware, texture first (camera_r2 > 1)", {"method": "aware", "camera_r2": 1.01}),
-    ("aware, linear position fit only", {"method": "aware", "quadratic_min_rays": 1 << 30}),
-    ("aware, no noise model", {"method": "aware", "noise_sigma": None}),
+    ("aware, texture first (camera_r2 > 1)", {"method": "aware", "aware": AwareOptions(camera_r2=1.01)}),
+    ("aware, linear position fit only", {"method": "aware", "aware": AwareOptions(quadratic_min_rays=1 << 30)}),
+    ("aware, no noise model", {"method": "aware", "aware": AwareOptions(noise_sigma=None)}),
 ]
 #: The noisy renders scored (benchmarks/blender_lab.py variants) and the clean reference.
 VARIANTS = ("noisy", "noisy256", "denoised64", "clean")

@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 import froxwarp as fw  # noqa: E402
+from froxwarp.aware import AwareOptions  # noqa: E402
 from froxwarp.classification import classify  # noqa: E402
 from froxwarp.field import FIELD_ARRAYS  # noqa: E402
 from froxwarp.reduction import MODES, reduce  # noqa: E402
@@ -71,7 +72,7 @@ def results(device):
     out["labels_purity_float"] = field.numpy("label_purity")
     hdr = fw.froxelize(transforms["random_hdr"], device=device)
     for method in ("paper", "aware"):
-        c = classify(hdr, method=method, noise_sigma=1.0, assign=False)
+        c = classify(hdr, method=method, **({"aware": AwareOptions(noise_sigma=1.0)} if method == "aware" else {}))
         out[f"linear_{method}_classes"] = c.numpy()
         out[f"linear_{method}_sigma"] = c.sigma.numpy()
     # the depth-consistency stage on noisy, spiky depth

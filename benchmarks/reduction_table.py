@@ -48,6 +48,7 @@ from froxwarp import plots  # noqa: E402
 from froxwarp._device import resolve_device  # noqa: E402
 from froxwarp.analysis import class_distribution, example_froxels, fristogram  # noqa: E402
 from froxwarp.accuracy import froxel_materials, material_confusion, view_dependence_reference  # noqa: E402
+from froxwarp.aware import AwareOptions  # noqa: E402
 from froxwarp.classification import classify  # noqa: E402
 from froxwarp.reduction import reduce  # noqa: E402
 
@@ -326,8 +327,9 @@ def main(argv=None):
         srn = sr if noise == 0 else scene(noise)
         fld = field if noise == 0 else fw.froxelize(srn.lightfield, device=device)
         fm = froxel_materials(fld, srn.material_ids)
-        variants = [("paper", {}), ("robust", {}), ("aware", {}), ("aware (σ given)", {"noise_sigma": noise}),
-                    ("aware (no position fit)", {"fit_min_rays": 1 << 30})]
+        variants = [("paper", {}), ("robust", {}), ("aware", {}),
+                    ("aware (σ given)", {"aware": AwareOptions(noise_sigma=noise)}),
+                    ("aware (no position fit)", {"aware": AwareOptions(fit_min_rays=1 << 30)})]
         cls_noise = {}
         for label, kw in variants:
             method = label.split(" ")[0]

@@ -273,6 +273,7 @@ def _warm_up(device) -> None:
     """Load / compile every kernel once on a tiny analytic light field, so no setting pays for it."""
     import froxwarp as fw
     from benchmarks.common import slanted_plane_lightfield
+    from froxwarp.aware import AwareOptions
     from froxwarp.classification import classify
     from froxwarp.reduction import reduce
     from froxwarp.rendering import Renderer
@@ -280,7 +281,7 @@ def _warm_up(device) -> None:
     lf = slanted_plane_lightfield(2, 2, 32, 20)
     f = fw.froxelize(lf, device=device)
     for method in ("paper", "robust", "aware"):
-        c = classify(f, method=method, assign=False, **({"noise_sigma": 0.0} if method == "aware" else {}))
+        c = classify(f, method=method, **({"aware": AwareOptions(noise_sigma=0.0)} if method == "aware" else {}))
     for mode in ("mean-all", "median-all", "median-lambertian", "adaptive"):
         r = reduce(f, mode, classification=c if mode in ("median-lambertian", "adaptive") else None)
     ren = Renderer(r)

@@ -34,6 +34,7 @@ import importlib as _importlib
 from ._version import __version__
 from .analysis import Fristogram, fristogram
 from .cameras import Camera, CameraArray
+from .aware import AwareOptions
 from .classification import Classification, FroxelClass, classify
 from .field import FroxelField, InvariantError
 from .grid import FroxelGrid, KeyRangeError
@@ -43,7 +44,7 @@ from .rendering import Renderer, RenderResult, render, render_views, to_lightfie
 from .transform import DeviceLightField, froxelize, upload
 
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
-_LAZY_MODULES = ("accuracy", "analysis", "cameras", "classification", "color", "depth_consistency", "dibr",
+_LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "dibr",
                  "evaluate", "field", "grid", "io", "lightfield", "metrics", "plots", "reduction", "rendering",
                  "scenes", "transform")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
@@ -63,6 +64,7 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "AwareOptions",
     "Camera",
     "CameraArray",
     "Classification",

@@ -68,13 +68,14 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import statistics
 import time
 from typing import Any
 
 import numpy as np
 import warp as wp
 
+from ._launch import display_of, new_outputs, thresholds_of
+from .aware import AwareOptions, check_full_field, estimate_noise_sigma, normal_quantile, run_aware
 from .field import FroxelField
 from .kernels import classify as _k
 from .kernels import tally as _tally_k
@@ -82,12 +83,11 @@ from .kernels import tally as _tally_k
 __all__ = [
     "CLASS_NAMES",
     "METHODS",
+    "AwareOptions",
     "Classification",
     "FroxelClass",
-    "QUADRATIC_MIN_RAYS",
     "class_tally",
     "classify",
-    "estimate_noise_sigma",
     "max_z_score",
     "tally_by_class",
     "unreachable_z_max_rays",
@@ -194,35 +194,6 @@ class Classification:
                 f"scale{' (linear colour encoded)' if encoding == 'linear' else ''}: {parts})")
 
 
-_MIN_R2 = 0.9
-#: ``aware``: froxels with at least this many rays also fit the quadratic position terms (6 parameters).
-QUADRATIC_MIN_RAYS = 12
-
-
-def _display(field: FroxelField) -> _k.Display:
-    """How the kernels bring the field's ray colours to the 8-bit sRGB display scale of the thresholds."""
-    scale = float(field.color_scale)
-    return _struct(_k.Display, to8=255.0 / scale, to_unit=1.0 / scale, linear=int(field.color_encoding == "linear"))
-
-
-def _struct(cls, **fields):
-    """An instance of the Warp struct ``cls`` with ``fields`` set."""
-    instance = cls()
-    for name, value in fields.items():
-        setattr(instance, name, value)
-    return instance
-
-
-def _outputs(field: FroxelField) -> _k.Outputs:
-    """Fresh outputs of a classification kernel (outlier flags zeroed)."""
-    return _struct(_k.Outputs, classes=field.per_froxel(wp.int32), sigma=field.per_froxel(wp.float32),
-                   outlier_counts=field.per_froxel(wp.int32), ray_outlier=field.per_ray(wp.uint8, zeros=True))
-
-
-def _thresholds(tau_sigma: float, tau_z: float, fraction: float) -> _k.Thresholds:
-    return _struct(_k.Thresholds, tau_sigma=float(tau_sigma), tau_z=float(tau_z), max_outlier_fraction=float(fraction))
-
-
 #: Froxels with at least this many rays judge whether the std threshold sits below the noise floor.
 _WELL_OBSERVED_RAYS = 8
 
@@ -264,156 +235,38 @@ def tally_by_class(tally: np.ndarray, start: int) -> dict[str, int]:
     return {CLASS_NAMES[c]: int(tally[start + c]) for c in FroxelClass}
 
 
-def _camera_coefficients(field: FroxelField) -> tuple[wp.array, wp.array]:
-    cu, cv = field.grid.camera_coefficients(field.cameras)
-    dev = field.device
-    return wp.array(cu, dtype=wp.vec3d, device=dev), wp.array(cv, dtype=wp.vec3d, device=dev)
-
-
-def _normal_quantile(p: float) -> float:
-    return statistics.NormalDist().inv_cdf(p)
-
-
-def _check_field(field: FroxelField) -> None:
-    if field.reduction is not None:
-        raise ValueError(
-            f"classify needs a full field; this one was reduced by {field.reduction!r} (its synthetic rays "
-            "are summaries, not observations). Classify the field before reducing it."
-        )
-
-
-def _aware_launch(field, *, tau_sigma, tau_z, fraction, noise_var, z_alpha, fit_min_rays, ridge, estimate_only,
-                  min_r2=None, quadratic_min_rays=None):
-    """Run the ``aware`` kernel: (outputs, resid_var, resid_dof)."""
-    dev = field.device
-    coef_u, coef_v = _camera_coefficients(field)
-    cams = field.cameras
-    cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
-                      dtype=wp.vec2d, device=dev)
-    geom = _struct(_k.RayGeometry, coef_u=coef_u, coef_v=coef_v, cam_xy=cam_xy, ray_camera=field.ray_camera,
-                   ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
-    quadratic = QUADRATIC_MIN_RAYS if quadratic_min_rays is None else int(quadratic_min_rays)
-    params = _struct(_k.AwareParams, noise_var=float(noise_var), z_alpha=float(z_alpha), fit_min_rays=int(fit_min_rays),
-                     quadratic_min_rays=min(quadratic, 2**31 - 1),
-                     ridge=float(ridge), min_r2=float(_MIN_R2 if min_r2 is None else min_r2))
-    out = _outputs(field)
-    resid_var = field.per_froxel(wp.float32)
-    resid_dof = field.per_froxel(wp.float32)
-    if field.num_froxels:
-        wp.launch(
-            _k.classify_aware, dim=field.num_froxels,
-            inputs=[field.offsets, field.ray_color, _display(field), geom, _thresholds(tau_sigma, tau_z, fraction),
-                    params, int(estimate_only), field.per_ray(wp.float32)],
-            outputs=[out, resid_var, resid_dof], device=dev,
-        )
-    return out, resid_var, resid_dof
-
-
-def estimate_noise_sigma(
-    field: FroxelField,
-    *,
-    quantile: float = 0.2,
-    fit_min_rays: int = 6,
-    quadratic_min_rays: int = QUADRATIC_MIN_RAYS,
-    ridge: float = 1e-3,
-    camera_r2: float = _MIN_R2,
-    min_dof: int = 3,
-    return_info: bool = False,
-):
-    """Estimate the per-ray colour noise σ_n (8-bit scale) of a field from its froxels.
-
-    The ``aware`` kernel's position-fit residual variance s² (unbiased, mean of the 3 channels) is, for
-    a lambertian froxel with noise σ_n, distributed as σ_n² · χ²_ν / ν with ν = 3 · dof. View-dependent
-    froxels only add variance, so the estimate uses a *low* quantile: σ_n² = the ``quantile``
-    (default 20 %) quantile of s² / q_ν, where q_ν is the same quantile of χ²_ν / ν (Wilson–Hilferty).
-    It stays close to σ_n as long as well over ``quantile`` of the froxels are lambertian. Froxels with
-    fewer than ``min_dof`` degrees of freedom or a mean colour near clipping (any channel outside
-    [8, 247] on the 8-bit scale: noise is cut off at black and white) are left out. The result includes
-    8-bit quantisation (1/12 level²) and any shading the linear fit does not model.
-
-    Returns σ_n, or (σ_n, info dict) with ``return_info``.
-    """
-    _check_field(field)
-    if not 0.0 < quantile < 1.0:
-        raise ValueError(f"quantile must be in (0, 1), got {quantile}")
-    _, resid_var, resid_dof = _aware_launch(
-        field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=fit_min_rays,
-        ridge=ridge, estimate_only=True, min_r2=camera_r2, quadratic_min_rays=quadratic_min_rays)
-    nf = field.num_froxels
-    dev = field.device
-    samples = wp.empty(2 * max(1, nf), dtype=wp.float64, device=dev)  # the sort's scratch: twice the room
-    used = wp.zeros(1, dtype=wp.int64, device=dev)
-    n_used = 0
-    if nf:
-        threads = min(nf, _tally_k.THREADS)
-        for relaxed in (False, True):  # no froxel qualifies: fall back to every froxel with a fit
-            wp.launch(_k.noise_samples, dim=threads,
-                      inputs=[resid_var, resid_dof, field.mean_color, _display(field), float(min_dof), _normal_quantile(quantile),
-                              relaxed, nf, threads], outputs=[samples, used], device=dev)
-            n_used = int(used.numpy()[0])
-            if n_used:
-                break
-    sigma = 0.0
-    if n_used:
-        wp.utils.radix_sort_pairs(samples, wp.empty(2 * nf, dtype=wp.int32, device=dev), nf)  # +inf sorts last
-        position = (n_used - 1) * quantile  # numpy's default ("linear") quantile of the n_used samples
-        below = int(np.floor(position))
-        pair = samples[below : min(below + 2, n_used)].numpy()
-        sigma = float(np.sqrt(_lerp(pair[0], pair[-1], position - below)))
-    info = {"froxels_used": n_used, "froxels": nf, "min_dof": min_dof, "quantile": quantile}
-    return (sigma, info) if return_info else sigma
-
-
-def _lerp(a: float, b: float, t: float) -> float:
-    """numpy's interpolation between two order statistics (``numpy.lib._function_base_impl._lerp``)."""
-    diff = b - a
-    return b - diff * (1.0 - t) if t >= 0.5 else a + diff * t
-
-
 def classify(
     field: FroxelField,
     *,
+    method: str = "paper",
     std_threshold: float = 2.0,
     z_threshold: float = 4.0,
-    method: str = "paper",
     max_outlier_fraction: float = 0.25,
-    noise_sigma: float | str | None = "auto",
-    alpha: float = 1e-3,
-    fit_min_rays: int = 6,
-    quadratic_min_rays: int = QUADRATIC_MIN_RAYS,
-    ridge: float = 1e-3,
-    camera_r2: float = _MIN_R2,
+    aware: AwareOptions | None = None,
     assign: bool = False,
 ) -> Classification:
     """Classify every froxel of a (full, unreduced) field; see the module docstring for the rules.
 
     Args:
         field: the froxel field (any device; the kernels run there).
-        std_threshold: τσ on the 8-bit scale (paper: 2.0).
-        z_threshold: τz (paper: 4.0).
         method: ``"paper"``, ``"robust"`` (median/MAD outliers) or ``"aware"`` (noise- and
             position-aware).
+        std_threshold: τσ on the 8-bit sRGB display scale (paper: 2.0).
+        z_threshold: τz (paper: 4.0).
         max_outlier_fraction: "a few" outliers = at most ``max(1, ⌊fraction · n⌋)`` of n rays.
-        noise_sigma: ``aware`` only: sensor noise σ_n on the 8-bit scale, ``"auto"`` to estimate it from
-            the field (:func:`estimate_noise_sigma`), or None / 0 for none.
-        alpha: ``aware`` only: false-alarm rate per lambertian froxel of the noise allowance.
-        fit_min_rays: ``aware`` only: rays needed to fit the sub-froxel colour slope (≥ 5).
-        quadratic_min_rays: ``aware`` only: rays needed to also fit the quadratic position terms
-            (u², u·v, v²: curvature of a texture or pixel filter across the footprint; ≥ 8; a froxel also
-            needs ``fit_min_rays`` for any slope).
-        ridge: ``aware`` only: ridge term of the slope fit, px² per ray.
-        camera_r2: ``aware`` only: a position component whose variance the camera positions explain
-            to at least this share is treated as ambiguous (texture or view?): its camera-explained
-            part is left out of the slope fit, so a colour change linear in the camera stays visible.
+        aware: the options of ``method="aware"`` (:class:`~froxwarp.aware.AwareOptions`; default: noise
+            estimated from the field); an error with another method.
         assign: also store the classes in ``field.classes`` (saved with the field, exported to PLY);
             by default the field is left as it was.
 
     Returns:
         a :class:`Classification` (classes on the field's device, counts, warnings).
     """
-    _check_field(field)
+    check_full_field(field)
     if method not in METHODS:
         raise ValueError(f"unknown classification method {method!r}; choose from {METHODS}")
+    if aware is not None and method != "aware":
+        raise ValueError(f"aware options are for method='aware', not {method!r}")
     for name, value in (("std_threshold", std_threshold), ("z_threshold", z_threshold)):
         if not (np.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be a finite number >= 0 (8-bit scale), got {value}")
@@ -429,46 +282,30 @@ def classify(
     wp.synchronize_device(dev)
     start = time.perf_counter()
     if method in ("paper", "robust"):
-        out = _outputs(field)
-        common = [field.offsets, field.ray_color, _display(field),
-                  _thresholds(std_threshold, z_threshold, max_outlier_fraction)]
+        out = new_outputs(field)
+        common = [field.offsets, field.ray_color, display_of(field),
+                  thresholds_of(std_threshold, z_threshold, max_outlier_fraction)]
         if nf and method == "paper":
             wp.launch(_k.classify_paper, dim=nf, inputs=common, outputs=[out], device=dev)
         elif nf:
             wp.launch(_k.classify_robust, dim=nf, inputs=common + [field.per_ray(wp.float32)], outputs=[out],
                       device=dev)
     else:
-        if int(fit_min_rays) < 5:
-            raise ValueError(f"fit_min_rays must be >= 5 (3 parameters and at least 2 residual dof), got {fit_min_rays}")
-        if int(quadratic_min_rays) < 8:
-            raise ValueError(f"quadratic_min_rays must be >= 8 (6 parameters and at least 2 residual dof), got "
-                             f"{quadratic_min_rays}")
-        if not 0.0 < alpha < 1.0:
-            raise ValueError(f"alpha must be in (0, 1), got {alpha}")
-        if isinstance(noise_sigma, str):
-            if noise_sigma != "auto":
-                raise ValueError(f"noise_sigma must be a number, 'auto' or None, got {noise_sigma!r}")
-            used_noise, info = estimate_noise_sigma(field, fit_min_rays=fit_min_rays,
-                                                    quadratic_min_rays=quadratic_min_rays, ridge=ridge, camera_r2=camera_r2,
-                                                    return_info=True)
+        options = aware or AwareOptions()
+        if options.noise_sigma == "auto":
+            used_noise, info = estimate_noise_sigma(field, options=options, return_info=True)
             params["noise_source"] = "estimated"
             params["noise_estimate"] = info
             if info["froxels_used"] < 100:
                 warnings.append(
                     f"noise level estimated from only {info['froxels_used']} froxels (σ_n = {used_noise:.3g}); "
-                    "pass noise_sigma explicitly for a field this small")
+                    "pass AwareOptions(noise_sigma=...) for a field this small")
         else:
-            used_noise = 0.0 if noise_sigma is None else float(noise_sigma)
-            if not (np.isfinite(used_noise) and used_noise >= 0):
-                raise ValueError(f"noise_sigma must be >= 0 (8-bit scale), got {noise_sigma}")
+            used_noise = 0.0 if options.noise_sigma is None else float(options.noise_sigma)
             params["noise_source"] = "given"
-        z_alpha = _normal_quantile(1.0 - alpha / 3.0)
-        params.update(alpha=alpha, z_alpha=z_alpha, fit_min_rays=int(fit_min_rays),
-                      quadratic_min_rays=int(quadratic_min_rays), ridge=ridge, camera_r2=camera_r2)
-        out, _, _ = _aware_launch(
-            field, tau_sigma=std_threshold, tau_z=z_threshold, fraction=max_outlier_fraction,
-            noise_var=used_noise**2, z_alpha=z_alpha, fit_min_rays=fit_min_rays, ridge=ridge, estimate_only=False,
-            min_r2=camera_r2, quadratic_min_rays=quadratic_min_rays)
+        params.update(options.to_dict(), z_alpha=normal_quantile(1.0 - options.alpha / 3.0))
+        out, _, _ = run_aware(field, options, tau_sigma=std_threshold, tau_z=z_threshold,
+                              fraction=max_outlier_fraction, noise_var=used_noise**2)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
 

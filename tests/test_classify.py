@@ -12,11 +12,11 @@ from handbuilt import field_from_rays, plane_lightfield, small_cameras
 
 import froxwarp as fw
 from froxwarp.accuracy import material_confusion, view_dependence_reference
+from froxwarp.aware import AwareOptions, estimate_noise_sigma, fit_residuals, normal_quantile
 from froxwarp.classification import (
     CLASS_NAMES,
     FroxelClass,
     classify,
-    estimate_noise_sigma,
     max_z_score,
     unreachable_z_max_rays,
 )
@@ -106,7 +106,7 @@ def test_known_answers(device, method):
 def test_aware_known_answers_without_noise(device):
     items = known_froxels()
     field = field_from_rays([r for r, _, _ in items], device=device)
-    c = classify(field, method="aware", noise_sigma=0.0)
+    c = classify(field, method="aware", aware=AwareOptions(noise_sigma=0.0))
     # same as robust except the σ = 1.5 froxel: its unbiased residual variance (ddof ≥ 1) is still ≤ τσ²
     np.testing.assert_array_equal(c.numpy(), [r for _, _, r in items])
 
@@ -190,7 +190,7 @@ def test_deterministic_and_options():
     with pytest.raises(ValueError, match="max_outlier_fraction"):
         classify(field, max_outlier_fraction=1.5)
     with pytest.raises(ValueError, match="fit_min_rays"):
-        classify(field, method="aware", fit_min_rays=3)
+        classify(field, method="aware", aware=AwareOptions(fit_min_rays=3))
     assert field.classes is None
     c = classify(field, assign=True)
     assert field.classes is c.classes
@@ -234,7 +234,7 @@ def test_aware_absorbs_texture_gradients_but_not_view_dependence():
     u, _ = _positions(textured)
     np.testing.assert_allclose(u, np.concatenate(targets), atol=1e-9)
     assert (classify(textured, method="paper").numpy() == N).mean() > 0.9
-    assert (classify(textured, method="aware", noise_sigma=0.0).numpy() == L).all()
+    assert (classify(textured, method="aware", aware=AwareOptions(noise_sigma=0.0)).numpy() == L).all()
     # view dependence linear in x_c at offsets that are linear in x_c as well: not absorbed
     x_c = cams.positions[np.arange(n) % cams.num_cameras, 0]
     pixels, depths, ramp = [], [], []
@@ -244,8 +244,8 @@ def test_aware_absorbs_texture_gradients_but_not_view_dependence():
         depths.append(z)
         ramp.append(0.5 + np.outer(x_c / x_c.max(), [20, 20, 20]) / 255.0)
     ramped = field_from_rays(ramp, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
-    assert (classify(ramped, method="aware", noise_sigma=0.0).numpy() == N).all()
-    assert (classify(ramped, method="aware", noise_sigma=0.0, camera_r2=1.01).numpy() == L).all()  # ablation
+    assert (classify(ramped, method="aware", aware=AwareOptions(noise_sigma=0.0)).numpy() == N).all()
+    assert (classify(ramped, method="aware", aware=AwareOptions(noise_sigma=0.0, camera_r2=1.01)).numpy() == L).all()  # ablation
 
 
 def test_aware_under_noise_and_noise_estimate():
@@ -262,7 +262,7 @@ def test_aware_under_noise_and_noise_estimate():
     assert any("below the median spread" in w for w in paper_c.warnings)
     assert (aware[:600] == L).mean() > 0.98 and (aware[600:] == N).mean() > 0.98
     assert (paper[:600] == L).mean() < 0.05
-    given = classify(field, method="aware", noise_sigma=3.0)
+    given = classify(field, method="aware", aware=AwareOptions(noise_sigma=3.0))
     assert given.noise_sigma == 3.0 and given.params["noise_source"] == "given"
 
 
@@ -360,8 +360,9 @@ def test_cpu_and_cuda_agree(method):
     lf, _ = plane_lightfield(noise=2.0, width=96, height=32)
     cpu = fw.froxelize(lf, device="cpu")
     gpu = fw.froxelize(lf, device="cuda:0")
-    a = classify(cpu, method=method, noise_sigma=2.0)
-    b = classify(gpu, method=method, noise_sigma=2.0)
+    options = {"aware": AwareOptions(noise_sigma=2.0)} if method == "aware" else {}
+    a = classify(cpu, method=method, **options)
+    b = classify(gpu, method=method, **options)
     np.testing.assert_array_equal(a.numpy(), b.numpy())
     np.testing.assert_array_equal(a.ray_outlier.numpy(), b.ray_outlier.numpy())
     np.testing.assert_allclose(a.sigma.numpy(), b.sigma.numpy(), rtol=1e-5, atol=1e-5)
@@ -398,16 +399,12 @@ def test_class_tally_matches_numpy(device, num_froxels):
 def test_noise_estimate_equals_its_float64_definition(device, clipped):
     """estimate_noise_sigma (device samples, radix sort, two order statistics) equals the documented
     quantile computed by numpy in float64; with every mean colour clipped it falls back to all fitted froxels."""
-    from froxwarp import classification as c
-
     lf, _ = plane_lightfield(noise=3.0, width=96, height=32, seed=4)
     if clipped:
         lf.color[...] = np.maximum(lf.color, 250)  # every froxel mean > 247: none passes the clipping test
     field = fw.froxelize(lf, device=device)
     sigma, info = estimate_noise_sigma(field, return_info=True)
-    _, resid_var, resid_dof = c._aware_launch(
-        field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0, fit_min_rays=6, ridge=1e-3,
-        estimate_only=True)
+    resid_var, resid_dof = fit_residuals(field)
     var = resid_var.numpy().astype(np.float64)
     dof = resid_dof.numpy().astype(np.float64)
     mean8 = field.numpy("mean_color").astype(np.float64) * 255.0
@@ -416,7 +413,7 @@ def test_noise_estimate_equals_its_float64_definition(device, clipped):
     if clipped:
         use = dof >= 1
     a = 2.0 / (9.0 * 3.0 * dof[use])
-    q_nu = np.maximum(1.0 - a + c._normal_quantile(0.2) * np.sqrt(a), 1e-3) ** 3
+    q_nu = np.maximum(1.0 - a + normal_quantile(0.2) * np.sqrt(a), 1e-3) ** 3
     expect = float(np.sqrt(np.quantile(var[use] / q_nu, 0.2)))
     assert info["froxels_used"] == int(use.sum())
     assert sigma == pytest.approx(expect, rel=1e-12)
@@ -478,8 +475,6 @@ def test_aware_position_fit_matches_float64_oracle(device):
     """The kernel's residual variance and effective dof equal the float64 definition: no slope below
     fit_min_rays, a ridge plane on p⊥ (camera-explained components removed) up to quadratic_min_rays, the
     plane plus centred quadratic terms above."""
-    from froxwarp import classification as c
-
     rng = np.random.default_rng(8)
     cams = small_cameras()
     froxels, pixels, depths = [], [], []
@@ -490,8 +485,7 @@ def test_aware_position_fit_matches_float64_oracle(device):
     field = field_from_rays(froxels, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32,
                             device=device)
     for quad in (12, 1 << 30):
-        _, var, dof = c._aware_launch(field, tau_sigma=0.0, tau_z=0.0, fraction=0.0, noise_var=0.0, z_alpha=0.0,
-                                      fit_min_rays=6, ridge=1e-3, estimate_only=True, quadratic_min_rays=quad)
+        var, dof = fit_residuals(field, AwareOptions(quadratic_min_rays=quad))
         want_var, want_dof = _aware_residuals_oracle(field, quadratic_min_rays=quad)
         np.testing.assert_allclose(dof.numpy(), want_dof, rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(var.numpy(), want_var, rtol=1e-5, atol=1e-9)
@@ -515,9 +509,11 @@ def test_aware_absorbs_texture_curvature():
         colors.append(0.3 + np.outer(t, rng.uniform(-20, 20, 3) / 255.0)
                       + np.outer(t * t, rng.uniform(60, 120, 3) / 255.0))
     field = field_from_rays(colors, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
-    curved = classify(field, method="aware", noise_sigma=0.5, assign=False).numpy()
-    plane = classify(field, method="aware", noise_sigma=0.5, quadratic_min_rays=1 << 30, assign=False).numpy()
+    curved = classify(field, method="aware", aware=AwareOptions(noise_sigma=0.5)).numpy()
+    plane = classify(field, method="aware", aware=AwareOptions(noise_sigma=0.5, quadratic_min_rays=1 << 30)).numpy()
     assert (curved == L).mean() > 0.9
     assert (plane == L).mean() < 0.5
     with pytest.raises(ValueError, match="quadratic_min_rays"):
-        classify(field, method="aware", quadratic_min_rays=7)
+        AwareOptions(quadratic_min_rays=7)
+    with pytest.raises(ValueError, match="aware options are for method='aware'"):
+        classify(field, method="paper", aware=AwareOptions())

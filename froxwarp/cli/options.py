@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..aware import AwareOptions
 from .context import CLIError
 
 __all__ = ["EPILOG", "HelpFormatter", "add_classify_options", "add_command", "add_grid_options", "add_scene_options",
@@ -179,14 +180,17 @@ def classify_kwargs(args) -> dict[str, Any]:
     """The :func:`froxwarp.classify` keywords of the classification options."""
     kw: dict[str, Any] = {"method": args.method, "std_threshold": args.std_threshold, "z_threshold": args.z_threshold}
     if args.method == "aware":
-        if str(args.noise_sigma).lower() == "auto":
-            kw["noise_sigma"] = "auto"
-        else:
+        noise: float | str = "auto"
+        if str(args.noise_sigma).lower() != "auto":
             try:
-                kw["noise_sigma"] = float(args.noise_sigma)
+                noise = float(args.noise_sigma)
             except ValueError:
                 raise CLIError(f"--noise-sigma {args.noise_sigma!r}: expected a number (8-bit levels) or 'auto'"
                                ) from None
+        try:
+            kw["aware"] = AwareOptions(noise_sigma=noise)
+        except ValueError as exc:
+            raise CLIError(f"--noise-sigma {args.noise_sigma!r}: {exc}") from None
     return kw
 
 

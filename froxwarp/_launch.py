@@ -1,0 +1,41 @@
+"""Kernel arguments of the classification launches (Warp structs filled from a field), shared by the rules.
+
+Public names of a private module: :mod:`froxwarp.classification` and :mod:`froxwarp.aware` both build their
+launches from these.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .field import FroxelField
+from .kernels import classify as _k
+
+__all__ = ["display_of", "new_outputs", "thresholds_of", "warp_struct"]
+
+
+def warp_struct(cls, **fields):
+    """An instance of the Warp struct ``cls`` with ``fields`` set."""
+    instance = cls()
+    for name, value in fields.items():
+        setattr(instance, name, value)
+    return instance
+
+
+def display_of(field: FroxelField) -> _k.Display:
+    """How the kernels bring the field's ray colours to the 8-bit sRGB display scale of the thresholds."""
+    scale = float(field.color_scale)
+    return warp_struct(_k.Display, to8=255.0 / scale, to_unit=1.0 / scale,
+                       linear=int(field.color_encoding == "linear"))
+
+
+def new_outputs(field: FroxelField) -> _k.Outputs:
+    """Fresh outputs of a classification kernel (outlier flags zeroed)."""
+    return warp_struct(_k.Outputs, classes=field.per_froxel(wp.int32), sigma=field.per_froxel(wp.float32),
+                       outlier_counts=field.per_froxel(wp.int32), ray_outlier=field.per_ray(wp.uint8, zeros=True))
+
+
+def thresholds_of(tau_sigma: float, tau_z: float, fraction: float) -> _k.Thresholds:
+    """The paper's thresholds (8-bit scale) and "a few" outliers as the kernels' struct."""
+    return warp_struct(_k.Thresholds, tau_sigma=float(tau_sigma), tau_z=float(tau_z),
+                       max_outlier_fraction=float(fraction))
