@@ -65,7 +65,9 @@ from ._device import StageTimer, resolve_device
 from .cameras import Camera
 from .color import to_uint8
 from .field import FroxelField
+from .kernels import keys as key_kernels
 from .kernels import splat as splat_kernels
+from .kernels import splat_resolve as resolve_kernels
 from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
 from .raster import RasterOptions, empty_images
@@ -250,7 +252,7 @@ class Renderer:
             rng = (0, f.num_froxels)
         else:
             out = wp.zeros(2, dtype=wp.int32, device=self.device)
-            wp.launch(splat_kernels.find_slice_range, dim=1, inputs=[f.keys, int(window[0]), int(window[1])],
+            wp.launch(key_kernels.find_slice_range, dim=1, inputs=[f.keys, int(window[0]), int(window[1])],
                       outputs=[out], device=self.device)
             b, e = (int(x) for x in out.numpy())
             rng = (b, e)
@@ -380,7 +382,7 @@ class Renderer:
 
         images = empty_images((height, width), dev)
         wp.launch(
-            splat_kernels.resolve_froxels, dim=(height, width),
+            resolve_kernels.resolve_froxels, dim=(height, width),
             inputs=[buffers, field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
             outputs=[images], device=dev,
         )

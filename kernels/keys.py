@@ -148,3 +148,22 @@ def ray_key(
     return pack_key(
         wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(camera_time[c])
     )
+
+
+@wp.kernel
+def find_slice_range(keys: wp.array(dtype=wp.uint64), t_lo: wp.int64, t_hi: wp.int64, out: wp.array(dtype=wp.int32)):
+    """Binary search of the sorted keys: out = [first froxel with t ≥ t_lo, first froxel with t > t_hi)."""
+    n = keys.shape[0]
+    for which in range(2):
+        bound = time_slice_bound(t_lo)
+        if which == 1:
+            bound = time_slice_bound(t_hi + wp.int64(1))
+        lo = int(0)
+        hi = n
+        while lo < hi:
+            mid = (lo + hi) / 2
+            if keys[mid] < bound:
+                lo = mid + 1
+            else:
+                hi = mid
+        out[which] = lo

@@ -33,8 +33,7 @@ from typing import Any
 
 import warp as wp
 
-from .image import ImageArrays
-from .keys import key_lateral_cell, time_slice_bound
+from .keys import key_lateral_cell
 from .project import (
     FALLBACK_FLAG,
     SPLAT_FLAG,
@@ -42,9 +41,6 @@ from .project import (
     blend_splat,
     culled,
     depth_bits,
-    key_id,
-    resolve_coverage,
-    resolve_front,
     splat_box,
     vec5,
     zbuffer_splat,
@@ -508,52 +504,3 @@ def splat_single_ray_froxels(
         flags = fallback_flag
         gw = view.fallback_weight
     draw_splat(view, pass_index, pixel_splat(view, field, cam, point), wp.uint64(q), flags, color, gw, buffers)
-
-
-@wp.kernel
-def resolve_froxels(
-    buffers: SplatBuffers,
-    ray_color: wp.array2d(dtype=Any),
-    ray_depth: wp.array(dtype=wp.float32),
-    color_scale_inv: wp.float32,
-    mode: wp.int32,
-    soft: wp.int32,
-    out: ImageArrays,
-):
-    """Per pixel: empty → hole (colour 0, depth inf, mask 0); priority key → the own ray's colour and
-    recorded depth; splat key → the soft blend (or the front froxel's / ray's colour) and the front's
-    depth in the target."""
-    y, x = wp.tid()
-    key = buffers.zbuffer[y, x]
-    if resolve_coverage(key, y, x, out) == 0:
-        return
-    if (key & SPLAT_FLAG) == wp.uint64(0):
-        q = key_id(key)
-        out.color[y, x] = ray_rgb(ray_color, q, color_scale_inv)
-        out.depth[y, x] = ray_depth[q]
-        return
-    if resolve_front(key, soft, buffers.accum, y, x, out) == 0:
-        return
-    if mode == 1:
-        out.color[y, x] = ray_rgb(ray_color, key_id(key), color_scale_inv)
-    else:
-        out.color[y, x] = buffers.froxel_color[key_id(key)]
-
-
-@wp.kernel
-def find_slice_range(keys: wp.array(dtype=wp.uint64), t_lo: wp.int64, t_hi: wp.int64, out: wp.array(dtype=wp.int32)):
-    """Binary search of the sorted keys: out = [first froxel with t ≥ t_lo, first froxel with t > t_hi)."""
-    n = keys.shape[0]
-    for which in range(2):
-        bound = time_slice_bound(t_lo)
-        if which == 1:
-            bound = time_slice_bound(t_hi + wp.int64(1))
-        lo = int(0)
-        hi = n
-        while lo < hi:
-            mid = (lo + hi) / 2
-            if keys[mid] < bound:
-                lo = mid + 1
-            else:
-                hi = mid
-        out[which] = lo
