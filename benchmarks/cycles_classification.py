@@ -121,8 +121,10 @@ def main(argv=None) -> int:
                     "least this share of their rays")
     ap.add_argument("--reference-threshold", type=float, default=2.0,
                     help="τσ (8-bit display) above which a reference froxel is really view-dependent")
-    ap.add_argument("--name", default="cycles_classification_cpu")
+    ap.add_argument("--device", default="cpu", help="Warp device of the transform and the classifiers")
+    ap.add_argument("--name", default=None, help="result file name (default: cycles_classification_<cpu|cuda>)")
     args = ap.parse_args(argv)
+    name = args.name or f"cycles_classification_{'cuda' if args.device.startswith('cuda') else 'cpu'}"
     from .blender_lab import lab_variant_folders
 
     variants = [v for v in args.variants.split(",") if v]
@@ -144,7 +146,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"{folders[variant]}: depth or labels differ from the reference render")
         renders[variant] = json.loads((folders[variant] / "cameras.json").read_text())["generator"]
         if ref_field is None:
-            ref_field = fw.froxelize(ref_capture, device="cpu")
+            ref_field = fw.froxelize(ref_capture, device=args.device)
             truth = view_dependence_reference(ref_field, std_threshold=args.reference_threshold)
             major, purity = ref_field.numpy("majority_label"), ref_field.numpy("label_purity")
             truth_stats = {}
@@ -156,7 +158,7 @@ def main(argv=None) -> int:
         for encoding in ENCODINGS:
             if encoding.endswith("(mistake)") and variant != variants[0]:
                 continue
-            field = fw.froxelize(encoded(lf, encoding), device="cpu")
+            field = fw.froxelize(encoded(lf, encoding), device=args.device)
             if not np.array_equal(field.numpy("keys"), ref_field.numpy("keys")):
                 raise SystemExit("render and reference fields have different froxels")
             methods = METHODS if encoding != ENCODINGS[2] else METHODS[:3]
@@ -167,11 +169,11 @@ def main(argv=None) -> int:
 
     ref_render = json.loads((reference / "cameras.json").read_text())["generator"]
     cams = ref_capture.cameras
-    payload = {"machine": machine("cpu"), "folders": {k: str(v) for k, v in folders.items()},
+    payload = {"machine": machine(args.device), "folders": {k: str(v) for k, v in folders.items()},
                "renders": renders, "reference_render": ref_render, "cameras": cams.to_dict(),
                "froxels": ref_field.num_froxels, "rays": ref_field.num_rays, "min_purity": args.min_purity,
                "reference_threshold": args.reference_threshold, "truth": truth_stats, "results": results}
-    write_result(args.name, payload, markdown(payload, variants))
+    write_result(name, payload, markdown(payload, variants))
     return 0
 
 
@@ -183,9 +185,12 @@ def markdown(payload: dict, variants: list[str]) -> str:
         g = renders[v]
         return f"{g.get('samples')} spp{' denoised' if g.get('denoise') else ''}"
 
+    m = payload["machine"]
+    where = (f"{m.get('gpu') or m['device_name']} (Warp CUDA backend)" if m["device"].startswith("cuda")
+             else f"{m['cpu']} (Warp CPU backend, one core per launch)")
     lines = ["# Classification accuracy on a path-traced light field (Cycles)", "",
-             f"`python -m benchmarks.cycles_classification` — {payload['machine']['cpu']} (Warp CPU backend, one "
-             f"core per launch), commit {payload['machine']['commit']}.", "",
+             f"`python -m benchmarks.cycles_classification --device {m['device']}` — {where}, commit "
+             f"{m['commit']}.", "",
              f"Scene: froxwarp's lab scene (`froxwarp/capture/lab_scene.py`: brick wall, checker floor, noise-textured "
              f"box — diffuse; glossy, metal and glass spheres), {cams['rows']}x{cams['cols']} cameras x "
              f"{cams['width']}x{cams['height']} px, Cycles via `benchmarks/blender_lab.py` (Blender "
