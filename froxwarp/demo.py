@@ -191,7 +191,8 @@ def _analyse(field, cls, sr, options: dict[str, Any], stages: StageTimer) -> dic
             "confusion": {}, "confusion_objects": [],
         }
         for method in ("paper", "robust", "aware"):
-            c = cls if method == options["method"] else classify(field, assign=False, **{**options, "method": method})
+            others = {k: v for k, v in options.items() if k != "aware" or method == "aware"}
+            c = cls if method == options["method"] else classify(field, **{**others, "method": method})
             mc = material_confusion(field, c, sr)
             out["confusion_objects"].append(mc)
             out["confusion"][method] = {"counts": c.counts, "balanced_accuracy": mc.balanced_accuracy, "tpr": mc.tpr,

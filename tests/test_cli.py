@@ -452,6 +452,16 @@ def demo_dir(work) -> Path:
     return out
 
 
+def test_demo_with_the_aware_method(work):
+    """The demo scores all three methods; with --method aware the aware options go to aware alone."""
+    data = run_json("demo", "-o", work / "demo_aware", *SCENE_ARGS, "--device", "cpu", "--method", "aware",
+                    "--noise-sigma", "1.5")
+    report = json.loads((work / "demo_aware" / "report.json").read_text())
+    assert Path(data["index"]).is_file()
+    assert set(report["material_confusion"]) == {"paper", "robust", "aware"}
+    assert report["classification"]["method"] == "aware" and report["classification"]["noise_sigma"] == 1.5
+
+
 def test_demo_folder_contents(demo_dir):
     report = json.loads((demo_dir / "report.json").read_text())
     assert set(report["round_trip"]) == {"full", "mean-all", "median-all", "median-lambertian", "adaptive"}
