@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from froxwarp._device import resolve_device
+
 wp.config.log_level = 30  # warnings only: keep kernel-load chatter out of benchmark logs
 
 __all__ = [
@@ -46,13 +48,15 @@ DEFAULT_CACHE_RAYS = 40_000_000
 
 
 def device_of(name: str) -> wp.context.Device:
-    """``"cpu"`` or ``"cuda"``/``"cuda:N"`` → the Warp device (``cuda`` means ``cuda:0``)."""
+    """``"cpu"`` or ``"cuda"``/``"cuda:N"`` → the Warp device (``cuda`` means ``cuda:0``); a benchmark's
+    ``--device`` that this machine lacks ends the run with one line."""
     wp.init()
-    if name.startswith("cuda"):
-        if wp.get_cuda_device_count() == 0:
-            raise SystemExit("--device cuda: Warp sees no CUDA device on this machine")
-        return wp.get_device("cuda:0" if name == "cuda" else name)
-    return wp.get_device("cpu")
+    if name.startswith("cuda") and wp.get_cuda_device_count() == 0:
+        raise SystemExit(f"--device {name}: Warp sees no CUDA device on this machine")
+    try:
+        return resolve_device("cuda:0" if name == "cuda" else name)
+    except ValueError as exc:
+        raise SystemExit(f"--device {name}: {exc}") from None
 
 
 def parse_size(text: str) -> tuple[int, int, int, int]:
@@ -125,7 +129,7 @@ def timed(fn: Callable[[], Any], device: wp.context.Device, *, repeats: int = 5,
                 t0 = time.perf_counter()
                 out = fn()
                 times.append(time.perf_counter() - t0)
-    return out, {"median_s": statistics.median(times), "min_s": min(times), "repeats": len(times)}
+    return out, {"median_s": statistics.median(times), "min_s": min(times), "repeats": len(times), "times_s": times}
 
 
 def peak_rss_bytes() -> int:

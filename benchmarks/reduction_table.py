@@ -44,6 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import froxwarp as fw  # noqa: E402
 from benchmarks.common import RESULTS, machine  # noqa: E402
+from benchmarks.harness import timed as harness_timed  # noqa: E402
 from froxwarp import plots  # noqa: E402
 from froxwarp._device import resolve_device  # noqa: E402
 from froxwarp.analysis import class_distribution, example_froxels, fristogram  # noqa: E402
@@ -165,11 +166,9 @@ def untextured_render(width, height, seed, cameras):
 
 
 def timed(fn, device):
-    wp.synchronize_device(device)
-    t = time.perf_counter()
-    out = fn()
-    wp.synchronize_device(device)
-    return out, time.perf_counter() - t
+    """(result, seconds) of one run of ``fn`` (:func:`benchmarks.harness.timed`, no warm-up)."""
+    out, stats = harness_timed(fn, device, repeats=1, warmup=0)
+    return out, stats["median_s"]
 
 
 def main(argv=None):

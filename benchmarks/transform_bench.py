@@ -93,27 +93,12 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
 
 def _time_transforms(resident, repeats: int, **options) -> list[float]:
     """Seconds per transform after a warm-up (compiles / loads kernels, touches memory): CUDA events on
-    a GPU, wall time on the CPU."""
-    import warp as wp
-
+    a GPU, wall time on the CPU (:func:`benchmarks.harness.timed`)."""
     import froxwarp as fw
 
-    fw.froxelize(resident, **options)  # warm-up
-    totals = []
-    for _ in range(repeats):
-        if resident.device.is_cuda:
-            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
-            wp.record_event(start)
-            field = fw.froxelize(resident, **options)
-            wp.record_event(end)
-            wp.synchronize_event(end)
-            totals.append(wp.get_event_elapsed_time(start, end) / 1000.0)
-        else:
-            t0 = time.perf_counter()
-            field = fw.froxelize(resident, **options)
-            totals.append(time.perf_counter() - t0)
-        del field
-    return totals
+    from .harness import timed
+
+    return timed(lambda: fw.froxelize(resident, **options), resident.device, repeats=repeats, warmup=1)[1]["times_s"]
 
 
 def _ablations(resident, repeats: int) -> dict[str, float]:
@@ -180,16 +165,11 @@ def _library_pieces(field, capacity: int, repeats: int) -> dict[str, float]:
     radix sort of the froxel keys (all 63 key bits and only the bits that vary) and the tally scan."""
     import warp as wp
 
+    from .harness import timed as timed_run
+
     def timed(fn) -> float:
-        times = []
-        for _ in range(repeats + 1):
-            start, end = wp.Event(enable_timing=True), wp.Event(enable_timing=True)
-            wp.record_event(start)
-            fn()
-            wp.record_event(end)
-            wp.synchronize_event(end)
-            times.append(wp.get_event_elapsed_time(start, end))
-        return statistics.median(times[1:])
+        """Median milliseconds of ``fn`` on the field's device (one warm-up)."""
+        return timed_run(fn, field.device, repeats=repeats, warmup=1)[1]["median_s"] * 1e3
 
     n = field.num_froxels
     keys_np = field.numpy("keys")
