@@ -202,17 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", default=None, help="ROWSxCOLSxWIDTHxHEIGHT of the scene and frame")
     parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args(argv)
-    from benchmarks.common import machine, write_result
-    from benchmarks.harness import FrameContext
+    from benchmarks.harness import FrameContext, write_frame_result
 
     ctx = FrameContext.create(args.device, args.size)
     result = run(ctx, repeats=args.repeats)
-    info = machine(str(ctx.device))
-    tag = "cuda" if ctx.device.is_cuda else "cpu"
-    jp, mp = write_result(f"gsplat_{tag}", {"machine": info, "frame": ctx.describe(), **result},
-                          markdown(result, info, ctx.describe()))
-    print(f"wrote {jp} and {mp}")
-    return 0
+    return write_frame_result("gsplat", ctx, result, markdown)
 
 
 if __name__ == "__main__":

@@ -393,3 +393,15 @@ def write_plotted(
     jp, mp = write_result(name, {"machine": info, **result, "plots": [p.split("/")[-1] for p in plots]},
                           markdown(result, info, plots))
     print(f"wrote {jp}, {mp}" + "".join(f", {p}" for p in plots))
+
+
+def write_frame_result(name: str, ctx: FrameContext, result: dict, markdown: Callable[[dict, dict, dict], str]) -> int:
+    """Write ``results/<name>_<cpu|cuda>.{json,md}`` of a frame comparison (NeRF, gsplat) and say where."""
+    from benchmarks.common import machine, write_result
+
+    info = machine(str(ctx.device))
+    tag = "cuda" if ctx.device.is_cuda else "cpu"
+    jp, mp = write_result(f"{name}_{tag}", {"machine": info, "frame": ctx.describe(), **result},
+                          markdown(result, info, ctx.describe()))
+    print(f"wrote {jp} and {mp}")
+    return 0

@@ -342,17 +342,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--precisions", default=None, help="comma list of fp32,tf32,bf16")
     parser.add_argument("--chunk", type=int, default=None, help="rays per NeRF batch")
     args = parser.parse_args(argv)
-    from benchmarks.common import machine, write_result
-    from benchmarks.harness import FrameContext
+    from benchmarks.harness import FrameContext, write_frame_result
 
     ctx = FrameContext.create(args.device, args.size)
     result = run(ctx, precisions=args.precisions.split(",") if args.precisions else None, chunk=args.chunk)
-    info = machine(str(ctx.device))
-    tag = "cuda" if ctx.device.is_cuda else "cpu"
-    jp, mp = write_result(f"nerf_{tag}", {"machine": info, "frame": ctx.describe(), **result},
-                          markdown(result, info, ctx.describe()))
-    print(f"wrote {jp} and {mp}")
-    return 0
+    return write_frame_result("nerf", ctx, result, markdown)
 
 
 if __name__ == "__main__":
