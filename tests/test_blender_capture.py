@@ -30,16 +30,20 @@ needs_bpy = pytest.mark.skipif(not HAVE_BPY, reason="bpy (Blender as a Python mo
 # ------------------------------------------------------------------------------------------------
 # pure Python, no bpy
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("path", [SCRIPT, SCRIPT.with_name("lab_scene.py")])
+@pytest.mark.parametrize("path", [SCRIPT, SCRIPT.with_name("plan.py"), SCRIPT.with_name("lab_scene.py")])
 def test_scripts_import_only_stdlib_and_blender(path):
-    allowed = set(sys.stdlib_module_names) | {"bpy", "mathutils", "addon_utils", "__future__"}
+    """The capture files run in Blender's own Python: standard library, Blender's modules, and the sibling
+    plan.py (a relative import with a by-file fallback, for `blender -P blender.py`)."""
+    allowed = set(sys.stdlib_module_names) | {"bpy", "mathutils", "addon_utils", "__future__", "plan"}
     tree = ast.parse(path.read_text())
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, f"{path.name}: relative import breaks `blender -P {path.name}`"
+            if node.level:
+                assert node.module == "plan", f"{path.name}: relative import of {node.module} breaks `blender -P`"
+                continue
             names.add(node.module.split(".")[0])
     assert names <= allowed, f"{path.name} imports {sorted(names - allowed)}"
 
@@ -117,7 +121,7 @@ def test_parse_args_after_double_dash():
     argv = ["blender", "-b", "s.blend", "-P", "blender.py", "--", "--rows", "4", "--cols", "3",
             "--baseline", "0.05", "--hfov-deg", "40", "--width", "320", "--height", "200", "--frames", "1-3",
             "--trigger-offsets", "columns", "--samples", "64", "--out", "D", "--object-index", "--center", "0,1,2"]
-    kw = fb.parse_args(fb._script_argv(argv))
+    kw = fb.parse_args(fb.script_argv(argv))
     assert kw["rows"] == 4 and kw["cols"] == 3 and kw["baseline"] == 0.05 and kw["hfov_deg"] == 40.0
     assert kw["frames"] == [1, 2, 3] and kw["trigger_offsets"] == "columns" and kw["samples"] == 64
     assert kw["object_index"] and not kw["overwrite"] and not kw["denoise"] and kw["center"] == (0.0, 1.0, 2.0)
