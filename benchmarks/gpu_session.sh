@@ -8,7 +8,11 @@
 set -u
 export PYTHONPATH=$PWD:/tmp/site:${PYTHONPATH:-} PYOPENGL_PLATFORM=egl PYGLET_HEADLESS=true PYTHONUNBUFFERED=1
 test -f /tmp/site/.complete || { echo "warp is not staged in /tmp/site on this machine"; exit 3; }
-ln -sfn ../kernels froxwarp/kernels  # pip install -e does not work there; make froxwarp.kernels importable
+# the checkout is installed editable, as everywhere (its setuptools build needs no network with
+# --no-build-isolation); only where that fails is froxwarp.kernels linked into the package by hand
+python -c "import froxwarp.kernels" 2>/dev/null \
+  || python -m pip install -q --no-deps --no-build-isolation -e . >"$OUT/editable_install.txt" 2>&1 \
+  || { echo "editable install failed (see editable_install.txt): linking froxwarp/kernels"; ln -sfn ../kernels froxwarp/kernels; }
 if ls .whl/gsplat-*.whl >/dev/null 2>&1; then
   python -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/gsplat-*.whl 2>&1 | tail -3
 fi
@@ -18,8 +22,7 @@ STEPS=${STEPS:-agree,test,transform,render,frame,suite}
 has() { [[ ",$STEPS," == *",$1,"* ]]; }
 step() { local t=$1; shift; echo "== $* (limit ${t}s)"; timeout "$t" "$@"; echo "== rc=$?"; }
 has agree && step 120 python benchmarks/device_agreement.py --dump "$OUT/cuda_dump.npz" --device cuda:0
-has test && step 150 python -m pytest -q -k cuda tests/test_froxelize.py tests/test_classify.py tests/test_reduce.py \
-  tests/test_render.py tests/test_store.py 2>&1 | tee "$OUT/pytest_cuda.txt"
+has test && step 240 python -m pytest -q -p no:cacheprovider -k cuda tests/ 2>&1 | tee "$OUT/pytest_cuda.txt"
 has transform && step 240 python -m benchmarks.transform_bench --device cuda --repeats 10 \
   --sizes ${SIZES:-4x4x640x400,4x4x1920x1200,8x8x1920x1200}
 has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
