@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from froxwarp.raster import RasterOptions
+
 from benchmarks.harness import (
     device_of,
     fmt,
@@ -81,7 +83,8 @@ class Setting:
         return {"lateral_scale": self.lateral_scale, "depth_scale": self.depth_scale,
                 "mode": self.mode or "full", "method": self.method if self.needs_classes else None,
                 "std_threshold": self.std_threshold if self.needs_classes else None,
-                "z_threshold": self.z_threshold if self.needs_classes else None, "render": dict(self.render)}
+                "z_threshold": self.z_threshold if self.needs_classes else None,
+                "render": {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in self.render}}
 
 
 def default_settings(quick: bool = False) -> list[Setting]:
@@ -114,9 +117,9 @@ def default_settings(quick: bool = False) -> list[Setting]:
             S("blend 1 camera", "render", render=(("blend", 1),)),
             S("blend 2 cameras", "render", render=(("blend", 2),)),
             S("one splat per froxel", "render", render=(("mode", "froxels"),)),
-            S("footprint margin 0.5 px", "render", render=(("footprint_margin", 0.5),)),
+            S("footprint margin 0.5 px", "render", render=(("raster", RasterOptions(footprint_margin=0.5)),)),
             S("centroid anchor", "render", render=(("anchor", "centroid"),)),
-            S("fill holes", "render", render=(("fill_holes", True),))]
+            S("fill holes", "render", render=(("raster", RasterOptions(fill_holes=True)),))]
     # fast combinations
     out += [S("fast: scale 2 + mean-all", "combo", 2.0, 2.0, mode="mean-all"),
             S("fast: scale 2 + mean-all + 1 splat/froxel", "combo", 2.0, 2.0, mode="mean-all",
@@ -285,7 +288,7 @@ def _warm_up(device) -> None:
     for mode in ("mean-all", "median-all", "median-lambertian", "adaptive"):
         r = reduce(f, mode, classification=c if mode in ("median-lambertian", "adaptive") else None)
     ren = Renderer(r)
-    for opts in ({}, {"soft_depth": None}, {"mode": "froxels"}, {"fill_holes": True}):
+    for opts in ({}, {"soft_depth": None}, {"mode": "froxels"}, {"raster": RasterOptions(fill_holes=True)}):
         ren.render(lf.cameras[0], **opts)
         ren.render(lf.cameras.reference, **opts)
 

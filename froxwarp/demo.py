@@ -18,6 +18,7 @@ import numpy as np
 from . import report as rep
 from ._device import StageTimer, describe_machine, resolve_device
 from .io.images import save_png
+from .raster import RasterOptions
 from .summary import dump_json, field_summary, lightfield_summary
 
 __all__ = ["DEMO_SIZE", "run_demo"]
@@ -260,7 +261,7 @@ def _novel_views(fields: dict[str, Any], lf, sr, out: Path, *, gain: float, devi
             methods = [(name, lambda r=r: r.render(cam)) for name, r in renderers.items()]
             if gt is None:
                 methods.append(("froxels (full, holes filled)",
-                                lambda: renderers["froxels (full)"].render(cam, fill_holes=True)))
+                                lambda: renderers["froxels (full)"].render(cam, raster=RasterOptions(fill_holes=True))))
             methods.append(("DIBR (4 views)", lambda: dibr_r.render(cam, views=4)))
             for name, fn in methods:
                 t0 = time.perf_counter()

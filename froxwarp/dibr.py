@@ -75,7 +75,8 @@ class DibrRenderer:
         blend: bool = True,
         depth_tolerance: float = 0.0,
         disparity_tolerance: float = 2.0,
-        **options,
+        raster: RasterOptions | None = None,
+        time_stages: bool = False,
     ) -> RenderResult:
         """Render ``camera`` from the ``views`` nearest capture views (not in ``exclude``) of ``frame``.
 
@@ -86,10 +87,10 @@ class DibrRenderer:
             depth_tolerance: relative depth band of the blend (0.02: 2 % behind the front surface).
             disparity_tolerance: additional band in pixels of disparity across the array baseline
                 (inverse depth ``disparity_tolerance / (f · B)``), the froxel raster's depth unit.
-            options: the raster options of :meth:`froxwarp.rendering.Renderer.render` (``fill_holes``,
-                ``footprint_margin``, ``near``, ``time_stages``, ...).
+            raster: the target raster's options (:class:`~froxwarp.raster.RasterOptions`), as for the renderer.
+            time_stages: record seconds per stage in ``RenderResult.timings``.
         """
-        opts = RasterOptions.of("DibrRenderer.render", options)
+        opts = raster or RasterOptions()
         lf, dev = self.lightfield, self.device
         cams = lf.cameras
         if not 0 <= frame < lf.num_frames:
@@ -103,7 +104,7 @@ class DibrRenderer:
         dist = np.linalg.norm(cams.positions[candidates] - camera.position, axis=1)
         sel, weights = view_weights(dist, int(views), eps=1e-9 * max(1.0, cams.baseline), device=dev)
         ids = tuple(int(candidates[i]) for i in sel)
-        stages = StageTimer(dev, opts.time_stages)
+        stages = StageTimer(dev, time_stages)
 
         color_src, depth_src = self._stack(frame, ids)
         sources = []

@@ -9,8 +9,6 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
-
 import warp as wp
 
 from ._device import StageTimer
@@ -23,8 +21,17 @@ __all__ = ["RasterOptions", "empty_images", "fill_holes"]
 
 @dataclasses.dataclass(frozen=True)
 class RasterOptions:
-    """The keyword options of the target raster that :meth:`Renderer.render` and the DIBR baseline
-    (:meth:`froxwarp.dibr.DibrRenderer.render`) share; documented at :meth:`Renderer.render`."""
+    """Options of the target raster, shared by :meth:`froxwarp.rendering.Renderer.render` and the DIBR
+    baseline (:meth:`froxwarp.dibr.DibrRenderer.render`): ``render(..., raster=RasterOptions(fill_holes=True))``.
+
+    Attributes:
+        fill_holes: fill disocclusions (mask 2) from the farthest surrounding surface.
+        hole_radius, hole_depth_tolerance: search radius in pixels and relative depth band of the fill.
+        footprint_margin: pixels added to every splat's half-size (0: exactly the projected cell).
+        filter_scale: support of the soft blend's tent in footprint half-sizes (2: linear interpolation).
+        max_splat_radius: cap on a splat's half-size in pixels (froxels very close to the target).
+        near: near plane in metres; froxels closer to the target are skipped.
+    """
 
     fill_holes: bool = False
     hole_radius: int = 16
@@ -33,16 +40,10 @@ class RasterOptions:
     filter_scale: float = 2.0
     max_splat_radius: float = 32.0
     near: float = 1e-3
-    time_stages: bool = False
 
-    @classmethod
-    def of(cls, caller: str, options: dict[str, Any]) -> RasterOptions:
-        """The options of a call of ``caller``; a keyword it does not take is a TypeError, as Python words it."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in options:
-            if key not in names:
-                raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
-        return cls(**options)
+    def __post_init__(self):
+        if not self.near > 0.0:
+            raise ValueError(f"near must be > 0 metres, got {self.near}")
 
     def raster(self, camera: Camera, *, inv_delta: float, fixed_scale: float, inv_factor: float = 1.0):
         """The kernels' :class:`froxwarp.kernels.project.Raster` for ``camera`` with these options and the

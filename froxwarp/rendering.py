@@ -282,7 +282,8 @@ class Renderer:
         own_rays: bool = True,
         anchor: str = "centroid",
         soft_depth: float | None = 2.0,
-        **options,
+        raster: RasterOptions | None = None,
+        time_stages: bool = False,
     ) -> RenderResult:
         """Render ``camera``'s view of the field.
 
@@ -296,17 +297,11 @@ class Renderer:
             soft_depth: tolerance of the soft depth test in depth slices of the field's raster (one slice =
                 one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer.
 
-        Options of the target raster (keywords; the DIBR baseline takes them too):
-            fill_holes: fill disocclusions (mask 2) from the farthest surrounding surface (default False).
-            hole_radius, hole_depth_tolerance: search radius in pixels (16) and relative depth band (0.05) of
-                the fill.
-            footprint_margin: pixels added to every splat's half-size (0: exactly the projected cell; 0.5).
-            filter_scale: support of the soft blend's tent in footprint half-sizes (2: linear interpolation).
-            max_splat_radius: cap on a splat's half-size in pixels (froxels very close to the target; 32).
-            near: near plane in metres; froxels closer to the target are skipped (1e-3).
-            time_stages: record seconds per stage in ``RenderResult.timings`` (False).
+            raster: the target raster's options (:class:`~froxwarp.raster.RasterOptions`: hole filling,
+                footprint margin, near plane, …; default ``RasterOptions()``).
+            time_stages: record seconds per stage in ``RenderResult.timings``.
         """
-        opts = RasterOptions.of("Renderer.render", options)
+        opts = raster or RasterOptions()
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
         if not 1 <= int(blend) <= 4:
@@ -317,13 +312,11 @@ class Renderer:
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):
             raise ValueError(f"soft_depth must be a relative tolerance >= 0, got {soft_depth}")
-        if not opts.near > 0.0:
-            raise ValueError(f"near must be > 0 metres, got {opts.near}")
         field, dev = self.field, self.device
         grid, cams = field.grid, field.cameras
         height, width = camera.height, camera.width
         soft = soft_depth is not None
-        stages = StageTimer(dev, opts.time_stages)
+        stages = StageTimer(dev, time_stages)
 
         window = self.time_window(time, hold)
         begin, end = self.froxel_range(window)

@@ -19,6 +19,7 @@ from render_scenes import (
 import froxwarp as fw
 from froxwarp import metrics
 from froxwarp.dibr import DibrRenderer, dibr, view_weights
+from froxwarp.raster import RasterOptions
 from froxwarp.reduction import reduce
 from froxwarp.rendering import FILLED, HOLE, SPLATTED, Renderer, render, render_views, to_lightfield
 
@@ -216,7 +217,7 @@ def test_hole_filling_marks_filled_pixels():
     cams, quads, lf = planes_scene()
     target = cams[5].with_(position=[0.14, 0.1, -0.2])
     plain = render(planes_field(), target)
-    filled = render(planes_field(), target, fill_holes=True, hole_radius=24)
+    filled = render(planes_field(), target, raster=RasterOptions(fill_holes=True, hole_radius=24))
     assert plain.num_holes > 0 and not np.any(plain.mask == FILLED)
     assert np.any(filled.mask == FILLED)
     assert filled.num_holes < plain.num_holes
@@ -251,7 +252,7 @@ def test_render_is_deterministic_and_buffers_are_reused():
 
 def test_stage_timings_are_reported():
     cams, _, _ = planes_scene()
-    res = render(planes_field(), cams[0], time_stages=True, soft_depth=2.0, fill_holes=True)
+    res = render(planes_field(), cams[0], time_stages=True, soft_depth=2.0, raster=RasterOptions(fill_holes=True))
     assert {"select", "clear", "splat", "soft", "resolve", "holes", "total"} <= set(res.timings)
     assert res.timings["total"] >= res.timings["splat"] >= 0
 
@@ -363,7 +364,7 @@ def test_cpu_and_cuda_images_agree():
     cams, quads, lf = planes_scene()
     cpu, gpu = planes_field("cpu"), planes_field("cuda:0")
     for target in list(novel_targets(cams).values()) + [cams[5]]:
-        for options in ({}, {"fill_holes": True}):
+        for options in ({}, {"raster": RasterOptions(fill_holes=True)}):
             assert_images_agree(render(cpu, target, **options), render(gpu, target, **options))
         # hard z-buffer: neighbouring froxels of one surface tie in depth to an ulp, so rounding picks the
         # winner of a few pixels differently (measured on an H100: at most 12 of 6144 pixels)

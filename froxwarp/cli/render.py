@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ..raster import RasterOptions
 from ..summary import dump_json, field_summary
 from .context import CLIError, Context
 from .inputs import load_field_input
@@ -138,8 +139,8 @@ def run(ctx: Context, args) -> dict[str, Any]:
     images = []
     with ctx.stage("render", f"rendering {len(jobs)} view(s) on {field.device}"):
         for stem, cam, t in ctx.progress(jobs, desc="render", total=len(jobs), unit="view"):
-            res = renderer.render(cam, time=t, blend=args.blend, fill_holes=args.fill_holes,
-                                  soft_depth=args.soft_depth)
+            res = renderer.render(cam, time=t, blend=args.blend, soft_depth=args.soft_depth,
+                                  raster=RasterOptions(fill_holes=args.fill_holes))
             path = out if single else out / f"{stem}.png"
             save_png(path, res.color)
             entry: dict[str, Any] = {"png": str(path), "coverage": res.coverage, "holes": res.num_holes}
