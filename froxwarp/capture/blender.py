@@ -48,26 +48,9 @@ import sys
 import time
 from collections.abc import Sequence
 
-__all__ = [
-    "FORMAT",
-    "VERSION",
-    "BACKGROUND_M",
-    "TRIGGER_PATTERNS",
-    "CaptureError",
-    "parse_frames",
-    "parse_vector",
-    "trigger_offsets",
-    "array_offsets",
-    "array_world_positions",
-    "fx_from_hfov",
-    "fx_from_blender",
-    "lens_for_fx",
-    "view_path",
-    "parse_args",
-    "script_argv",
-    "capture",
-    "main",
-]
+#: The Blender side; the planning functions (parse_frames, trigger_offsets, …) are froxwarp.capture.plan's,
+#: imported here for the script's own use.
+__all__ = ["capture", "main"]
 
 try:  # as part of the froxwarp package
     from .plan import (
