@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._device import resolve_device
+from ._device import resolve_device, to_device
 from .cameras import CameraArray
 from .grid import FroxelGrid
 from .kernels import depth_consistency as _k
@@ -141,8 +141,7 @@ class _Setup:
         self.xy = wp.array(cams.positions[:, :2].astype(np.float32), dtype=wp.vec2, device=dev)
         self.nb = wp.array(self.neighbours, dtype=wp.int32, device=dev)
         depth = np.ascontiguousarray(lightfield.depth.reshape(-1))
-        self.depth = (wp.array(depth, dtype=wp.float32, device=dev, copy=False) if dev.is_cpu
-                      else wp.array(depth, dtype=wp.float32, device=dev))
+        self.depth = to_device(depth, wp.float32, dev)
         p = _k.ArrayParams()
         p.width, p.height, p.num_cameras = lightfield.width, lightfield.height, lightfield.num_cameras
         p.num_neighbours = int(self.neighbours.shape[1])
@@ -151,6 +150,13 @@ class _Setup:
         p.min_agree = int(min_agree)
         self.params = p
         self.rays_per_frame = lightfield.num_cameras * lightfield.height * lightfield.width
+
+    def views(self) -> _k.Views:
+        """The kernels' view of the light field (depth, raster parameters, cameras, neighbours)."""
+        views = _k.Views()
+        views.depth, views.params, views.intr, views.xy, views.neighbours = (
+            self.depth, self.params, self.intr, self.xy, self.nb)
+        return views
 
 
 def estimate_depth_noise(
@@ -182,7 +188,7 @@ def estimate_depth_noise(
     threads = (s.rays_per_frame + int(stride) - 1) // int(stride)
     for frame in range(lightfield.num_frames):
         wp.launch(_k.disagreement_histogram, dim=threads,
-                  inputs=[s.depth, frame, s.params, s.intr, s.xy, s.nb, int(stride), float(_HIST_BIN)],
+                  inputs=[s.views(), frame, int(stride), float(_HIST_BIN)],
                   outputs=[hist], device=s.device)
     h = hist.numpy()
     total = int(h.sum())
@@ -269,7 +275,7 @@ def check_depth(
     start = time.perf_counter()
     for frame in range(lightfield.num_frames):
         wp.launch(_k.check_rays, dim=s.rays_per_frame,
-                  inputs=[s.depth, frame, s.params, s.intr, s.xy, s.nb, _MODE_IDS[mode], int(bool(flag_occluded)),
+                  inputs=[s.views(), frame, _MODE_IDS[mode], int(bool(flag_occluded)),
                           int(iterations), scratch],
                   outputs=[out_depth, out_status, out_votes], device=dev)
     tally = wp.zeros(len(STATUS_NAMES), dtype=wp.int64, device=dev)

@@ -56,6 +56,18 @@ class ArrayParams:
     min_agree: wp.int32
 
 
+@wp.struct
+class Views:
+    """The light field's depth (all frames, flat), its raster and camera constants, and each camera's
+    nearest neighbours (N, K): what every check reads."""
+
+    depth: wp.array(dtype=wp.float32)
+    params: ArrayParams
+    intr: wp.array(dtype=wp.vec4)
+    xy: wp.array(dtype=wp.vec2)
+    neighbours: wp.array2d(dtype=wp.int32)
+
+
 @wp.func
 def inverse_depth(z: wp.float32) -> wp.float32:
     """1/z for valid depth (0 for z = inf), −1 for invalid depth (NaN, −inf, ≤ 0)."""
@@ -115,10 +127,18 @@ def sample(depth: wp.array(dtype=wp.float32), base: wp.int32, p: ArrayParams, uv
 
 
 @wp.func
-def votes(depth: wp.array(dtype=wp.float32), frame_base: wp.int32, cam: wp.int32, u: wp.float32, v: wp.float32,
-          w: wp.float32, p: ArrayParams, intr: wp.array(dtype=wp.vec4), xy: wp.array(dtype=wp.vec2),
-          neighbours: wp.array2d(dtype=wp.int32), scratch: wp.array(dtype=wp.float32), lo: wp.int32,
-          gather: wp.int32) -> wp.vec4i:
+def neighbour_sample(views: Views, frame_base: wp.int32, cam: wp.int32, j: wp.int32, u: wp.float32, v: wp.float32,
+                     w: wp.float32) -> wp.vec3:
+    """:func:`sample` of neighbour ``j`` of camera ``cam`` where it sees the point (u, v, 1/z = w)."""
+    b = views.neighbours[cam, j]
+    uv = project(views.intr[cam], views.xy[cam], views.intr[b], views.xy[b], u, v, w)
+    p = views.params
+    return sample(views.depth, frame_base + b * p.width * p.height, p, uv, w)
+
+
+@wp.func
+def votes(views: Views, frame_base: wp.int32, cam: wp.int32, u: wp.float32, v: wp.float32, w: wp.float32,
+          scratch: wp.array(dtype=wp.float32), lo: wp.int32, gather: wp.int32) -> wp.vec4i:
     """(agree, occluded, contradict, gathered) votes of ``cam``'s neighbours on inverse depth ``w``.
 
     ``gather`` = 1: write the nearest-pixel values that agree within tolerance to ``scratch[lo:]``;
@@ -128,13 +148,11 @@ def votes(depth: wp.array(dtype=wp.float32), frame_base: wp.int32, cam: wp.int32
     occluded = wp.int32(0)
     contradict = wp.int32(0)
     n = wp.int32(0)
-    plane = p.width * p.height
+    p = views.params
     tol = p.tolerance
     spw = p.slices_per_w
     for j in range(p.num_neighbours):
-        b = neighbours[cam, j]
-        uv = project(intr[cam], xy[cam], intr[b], xy[b], u, v, w)
-        s = sample(depth, frame_base + b * plane, p, uv, w)
+        s = neighbour_sample(views, frame_base, cam, j, u, v, w)
         if s[2] > wp.float32(0.0):
             delta = (s[0] - w) * spw
             if wp.abs(delta) <= tol:
@@ -173,12 +191,8 @@ def status_of(agree: wp.int32, occluded: wp.int32, contradict: wp.int32, min_agr
 
 @wp.kernel
 def check_rays(
-    depth: wp.array(dtype=wp.float32),
+    views: Views,
     frame: wp.int32,
-    p: ArrayParams,
-    intr: wp.array(dtype=wp.vec4),
-    xy: wp.array(dtype=wp.vec2),
-    neighbours: wp.array2d(dtype=wp.int32),
     mode: wp.int32,
     flag_occluded: wp.int32,
     iterations: wp.int32,
@@ -189,17 +203,18 @@ def check_rays(
 ):
     """Votes, status and repaired depth of every ray of one frame (thread = camera · H · W + v · W + u).
 
-    ``depth`` / ``out_*`` hold all frames (T · N · H · W); ``scratch`` holds N · H · W · (K + 1) floats.
+    ``views.depth`` / ``out_*`` hold all frames (T · N · H · W); ``scratch`` holds N · H · W · (K + 1) floats.
     ``mode``: flag (inconsistent → NaN), rebin (inconsistent → verified cross-view consensus, else
     NaN), denoise (rebin, and every consistent ray → median of its own and the agreeing neighbours'
     inverse depths). Occluded-only rays are never rebinned (their neighbours' consensus is the occluder,
     which verifies as well as a true surface would); they become NaN only with ``flag_occluded``.
     """
     t = wp.tid()
+    p = views.params
     frame_base = frame * p.num_cameras * p.width * p.height
     q = frame_base + t
     cam, u, v = ray_of_thread(t, p)
-    z = depth[q]
+    z = views.depth[q]
     w = inverse_depth(z)
     nan = wp.float32(wp.nan)
     if w < wp.float32(0.0):
@@ -211,7 +226,7 @@ def check_rays(
     gather = wp.int32(0)
     if mode == MODE_DENOISE:
         gather = 1
-    c = votes(depth, frame_base, cam, u, v, w, p, intr, xy, neighbours, scratch, lo + 1, gather)
+    c = votes(views, frame_base, cam, u, v, w, scratch, lo + 1, gather)
     out_votes[q] = wp.vec3ub(wp.uint8(c[0]), wp.uint8(c[1]), wp.uint8(c[2]))
     status = status_of(c[0], c[1], c[2], p.min_agree)
     if status == STATUS_CONSISTENT or status == STATUS_NO_VOTES:
@@ -227,13 +242,13 @@ def check_rays(
         # consensus: median of the neighbours' nearest values at the current estimate, repeated
         wc = w
         for it in range(iterations):
-            g = votes(depth, frame_base, cam, u, v, wc, p, intr, xy, neighbours, scratch, lo, 2)
+            g = votes(views, frame_base, cam, u, v, wc, scratch, lo, 2)
             if g[3] > 0:
                 wc = wp.float32(segment_median(scratch, lo, g[3]))
         gather2 = wp.int32(0)
         if mode == MODE_DENOISE:
             gather2 = 1
-        check = votes(depth, frame_base, cam, u, v, wc, p, intr, xy, neighbours, scratch, lo + 1, gather2)
+        check = votes(views, frame_base, cam, u, v, wc, scratch, lo + 1, gather2)
         if check[0] >= p.min_agree:
             out_status[q] = wp.uint8(STATUS_REBINNED)
             if mode == MODE_DENOISE and check[3] > 0:
@@ -251,12 +266,8 @@ def check_rays(
 
 @wp.kernel
 def disagreement_histogram(
-    depth: wp.array(dtype=wp.float32),
+    views: Views,
     frame: wp.int32,
-    p: ArrayParams,
-    intr: wp.array(dtype=wp.vec4),
-    xy: wp.array(dtype=wp.vec2),
-    neighbours: wp.array2d(dtype=wp.int32),
     stride: wp.int32,
     bin_width: wp.float32,
     hist: wp.array(dtype=wp.int64),
@@ -264,19 +275,18 @@ def disagreement_histogram(
     """Histogram of |Δ| in slices between each sampled ray (every ``stride``-th of the frame) and its
     neighbours' nearest-pixel inverse depth; the last bin holds everything beyond the range."""
     t = wp.tid() * stride
+    p = views.params
     plane = p.width * p.height
     if t >= p.num_cameras * plane:
         return
     frame_base = frame * p.num_cameras * plane
     cam, u, v = ray_of_thread(t, p)
-    w = inverse_depth(depth[frame_base + t])
+    w = inverse_depth(views.depth[frame_base + t])
     if w < wp.float32(0.0):
         return
     bins = hist.shape[0]
     for j in range(p.num_neighbours):
-        b = neighbours[cam, j]
-        uv = project(intr[cam], xy[cam], intr[b], xy[b], u, v, w)
-        s = sample(depth, frame_base + b * plane, p, uv, w)
+        s = neighbour_sample(views, frame_base, cam, j, u, v, w)
         if s[1] >= wp.float32(0.0):
             x = wp.abs(s[1] - w) * p.slices_per_w / bin_width
             k = bins - 1
