@@ -21,7 +21,12 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["Camera", "CameraArray", "focal_from_hfov"]
+from .capture import plan as _plan
+
+__all__ = ["TRIGGER_PATTERNS", "Camera", "CameraArray", "focal_from_hfov", "trigger_pattern"]
+
+#: Named trigger patterns of :func:`trigger_pattern` (the capture planner's, one definition).
+TRIGGER_PATTERNS = _plan.TRIGGER_PATTERNS
 
 
 def focal_from_hfov(width: float, hfov_deg: float) -> float:
@@ -31,6 +36,21 @@ def focal_from_hfov(width: float, hfov_deg: float) -> float:
     if not 0.0 < hfov < 180.0:
         raise ValueError(f"hfov_deg must be in (0, 180) degrees, got {hfov_deg}")
     return (float(width) / 2.0) / float(np.tan(np.radians(hfov) / 2.0))
+
+
+def trigger_pattern(pattern: str | Sequence[float] | None, rows: int, cols: int) -> np.ndarray:
+    """Per-camera trigger offsets in frames, in [0, 1), camera order ``k = row · cols + col``: (rows · cols,).
+
+    ``"sync"`` (or None): all 0; ``"columns"``: col / cols (the paper's column groups, as
+    :meth:`CameraArray.subframe_columns`); ``"rows"``: row / rows; ``"checkerboard"``: 0 or 1/2 by the parity
+    of row + col; or rows · cols explicit offsets. Raises a one-line ``ValueError`` naming a bad value.
+    """
+    if int(rows) < 1 or int(cols) < 1:
+        raise ValueError(f"trigger_pattern needs rows, cols >= 1, got {rows}x{cols}")
+    try:
+        return np.asarray(_plan.trigger_offsets(pattern, int(rows), int(cols)), dtype=np.float64)
+    except _plan.CaptureError as err:
+        raise ValueError(f"trigger pattern: {str(err).removeprefix('--trigger-offsets: ')}") from None
 
 
 def _as_vec(value, n: int, name: str) -> np.ndarray:
@@ -356,9 +376,14 @@ class CameraArray:
         """A copy with new per-camera trigger offsets (fractions of a frame)."""
         return self._copy(trigger_offsets=np.asarray(offsets, dtype=np.float64))
 
+    def with_trigger_pattern(self, pattern: str | Sequence[float] | None) -> CameraArray:
+        """A copy triggered by :func:`trigger_pattern` (``"sync"``, ``"columns"``, ``"rows"``,
+        ``"checkerboard"`` or explicit per-camera offsets in frames)."""
+        return self.with_trigger_offsets(trigger_pattern(pattern, self.rows, self.cols))
+
     def subframe_columns(self) -> CameraArray:
         """The paper's sub-frame pattern: each array column is one group, triggered at col/cols of a frame."""
-        return self.with_trigger_offsets((np.arange(len(self)) % self.cols) / self.cols)
+        return self.with_trigger_pattern("columns")
 
     def subset(self, keep: Sequence[int]) -> CameraArray:
         """The cameras ``keep`` (e.g. for leave-one-out); grid shape is kept only in ``positions``.

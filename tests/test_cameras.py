@@ -54,6 +54,35 @@ def test_array_validation_names_the_field(kwargs, message):
         fw.CameraArray(2, 2, width=8, height=8, **kwargs)
 
 
+def test_trigger_patterns():
+    from froxwarp.cameras import TRIGGER_PATTERNS, trigger_pattern
+
+    assert TRIGGER_PATTERNS == ("sync", "columns", "rows", "checkerboard")
+    np.testing.assert_array_equal(trigger_pattern("sync", 2, 3), np.zeros(6))
+    np.testing.assert_allclose(trigger_pattern("columns", 4, 4), np.tile([0, 0.25, 0.5, 0.75], 4))
+    np.testing.assert_allclose(trigger_pattern("rows", 2, 3), [0, 0, 0, 0.5, 0.5, 0.5])
+    np.testing.assert_allclose(trigger_pattern("checkerboard", 2, 3), [0, 0.5, 0, 0.5, 0, 0.5])
+    np.testing.assert_allclose(trigger_pattern([0.1, 0.2, 0.3, 0.4], 2, 2), [0.1, 0.2, 0.3, 0.4])
+    cams = fw.CameraArray(4, 4, width=8, height=8, fx=5.0)
+    assert cams.with_trigger_pattern("columns") == cams.subframe_columns()
+    np.testing.assert_allclose(cams.with_trigger_pattern("rows").trigger_offsets, np.repeat([0, 0.25, 0.5, 0.75], 4))
+
+
+@pytest.mark.parametrize(
+    "pattern, message",
+    [
+        ("diagonal", r"unknown pattern 'diagonal'"),
+        ([0.0, 0.5], r"got 2 offsets for a 2x2 array"),
+        ([0.0, 0.5, 0.25, 1.0], r"offset of camera 3 is 1.0"),
+    ],
+)
+def test_trigger_pattern_errors_name_the_value(pattern, message):
+    from froxwarp.cameras import trigger_pattern
+
+    with pytest.raises(ValueError, match=message):
+        trigger_pattern(pattern, 2, 2)
+
+
 def test_indexing_errors():
     cams = fw.CameraArray(2, 2, width=8, height=8, fx=5.0)
     with pytest.raises(IndexError, match="camera index 4 out of range for a 2x2 array"):

@@ -332,6 +332,24 @@ def test_video_subframe_columns_render_each_camera_at_its_trigger_time(videos):
     np.testing.assert_array_equal(color[0, 0], sub.lightfield.color[0, 1])
 
 
+@pytest.mark.parametrize("pattern", ["rows", "checkerboard", [0.0, 0.25, 0.5, 0.75]])
+def test_video_trigger_patterns_render_each_camera_at_its_own_time(pattern):
+    """Each camera of a triggered video equals a synchronous (single-time) render of that camera at its
+    trigger time. pyrender differs run to run in ~1e-6 of the pixels, so at most 0.1 % may differ."""
+    fps, frames = 24.0, 2
+    video = render_classroom_video(frames=frames, frame_rate=fps, trigger_offsets=pattern, rows=2, cols=2,
+                                   width=48, height=30, progress=False)
+    offsets = video.cameras.trigger_offsets
+    assert len(np.unique(offsets)) > 1
+    scene = classroom_scene(0)
+    for k in range(4):
+        times = ((np.arange(frames) + offsets[k]) / fps)[:, None]
+        np.testing.assert_allclose(video.times[:, k], times[:, 0])
+        color, _, _ = render_scene(scene, video.cameras.subset([k]), times=times, progress=False)
+        differ = np.any(color[:, 0] != video.lightfield.color[:, k], axis=-1)
+        assert differ.mean() <= 1e-3, (k, differ.mean())
+
+
 # -- noise -------------------------------------------------------------------------------------------------
 def test_noise_has_requested_sigma_and_is_per_camera(still):
     sigma = 4.0

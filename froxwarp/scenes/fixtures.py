@@ -181,8 +181,9 @@ def render_classroom_video(
         frames: number of frames T.
         frame_rate: frames per second.
         trigger_offsets: ``None`` keeps the array's offsets (0 for :func:`default_camera_array`:
-            synchronous capture); ``"columns"`` applies :meth:`CameraArray.subframe_columns` (column j
-            triggers at j/cols of a frame); or one offset per camera in [0, 1) frames.
+            synchronous capture); a pattern of :func:`froxwarp.cameras.trigger_pattern` (``"sync"``,
+            ``"columns"``: column j triggers at j/cols of a frame, ``"rows"``, ``"checkerboard"``) or one
+            offset per camera in [0, 1) frames.
         options: the keyword arguments of :func:`render_classroom`.
     """
     _check_keywords("render_classroom_video", options)
@@ -213,12 +214,8 @@ def _render_classroom(
     still), cached as ``name``."""
     if cameras is None:
         cameras = default_camera_array(**array)
-    if isinstance(trigger_offsets, str):
-        if trigger_offsets != "columns":
-            raise ValueError(f"trigger_offsets must be None, 'columns' or a sequence, got {trigger_offsets!r}")
-        cameras = cameras.subframe_columns()
-    elif trigger_offsets is not None:
-        cameras = cameras.with_trigger_offsets(trigger_offsets)
+    if trigger_offsets is not None:
+        cameras = cameras.with_trigger_pattern(trigger_offsets)
     return _render_cached(
         name=name, scene=classroom_scene(seed), cameras=cameras, seed=seed, frames=frames, frame_rate=frame_rate,
         noise_sigma=noise_sigma, supersample=supersample, cache=cache, progress=progress,
