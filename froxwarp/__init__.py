@@ -17,7 +17,7 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 * :mod:`froxwarp.grid`, :mod:`froxwarp.transform`, :mod:`froxwarp.field` — the froxel transform.
 * :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
   :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
-  reduction, figures.
+  reduction, figures; :mod:`froxwarp.temporal` — static / changing scene points of a light-field video.
 * :mod:`froxwarp.rendering`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
   the DIBR baseline, PSNR/SSIM, evaluation protocols.
 * :mod:`froxwarp.io` (EXR incl. Blender multi-part, capture folders with a ``cameras.json`` sidecar, HCI, PFM,
@@ -46,7 +46,7 @@ from .transform import DeviceLightField, froxelize, upload
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
 _LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "dibr",
                  "evaluate", "field", "grid", "io", "lightfield", "metrics", "plots", "reduction", "rendering",
-                 "scenes", "transform")
+                 "scenes", "temporal", "transform")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
                "psnr": "metrics", "ssim": "metrics"}
 

@@ -1,0 +1,186 @@
+"""Temporal analysis per scene point (host: :mod:`froxwarp.temporal`).
+
+A *scene point* is a spatial froxel cell (i, j, k); its froxels in different time slices t share the key
+bits 0..53 (:mod:`froxwarp.kernels.keys`). Keys sort time slice first, so a point's froxels are grouped by
+radix-sorting the *rotated* key ``(spatial bits << T_BITS) | t`` (unique per froxel, so the order is the
+same on every device and run), marking where the spatial part changes and scanning the marks.
+
+Per point (one thread) the lambertian representative of each time slice is the mean colour of its
+non-outlier rays on the 8-bit display scale. With ``m_t`` the means of the ``T'`` slices of at least
+``min_rays`` such rays and ``n_t`` their ray counts, the point is **changing** when, in any channel::
+
+    Σ_t (m_t − m̄)² / (T' − 1)  >  τ² + max(σ_n², s_w²) · mean_t(1 / n_t) · χ²_{T'−1}(1 − α/3) / (T' − 1)
+
+where s_w² is the pooled within-slice variance (what a static point's slice means scatter by, together
+with the sensor noise σ_n) and τ the temporal tolerance (8-bit levels). All sums are float64, each thread
+reads only its own froxels: results are identical run to run and on every device.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .classify import LAMBERTIAN, NON_LAMBERTIAN, OUTLIER, chi2_ratio, moments
+from .display import Display
+from .keys import IJ_BITS, K_BITS, T_BITS
+
+wp.set_module_options({"enable_backward": False})
+
+#: Per-point temporal states: the first two are undetermined (and say why).
+TOO_FEW_SLICES = wp.constant(0)  # seen in fewer than min_slices time slices
+TOO_FEW_RAYS = wp.constant(1)  # fewer than min_slices of its slices have min_rays usable rays
+STATIC = wp.constant(2)
+CHANGING = wp.constant(3)
+NUM_STATES = 4
+
+#: Per-froxel classes of the paper's fig. 9 (the froxel's surface class × its point's temporal state).
+UNDETERMINED = wp.constant(0)
+LAMBERTIAN_STATIC = wp.constant(1)
+LAMBERTIAN_CHANGING = wp.constant(2)
+NON_LAMBERTIAN_STATIC = wp.constant(3)
+NON_LAMBERTIAN_CHANGING = wp.constant(4)
+NUM_CLASSES = 5
+
+_SPATIAL_BITS = K_BITS + 2 * IJ_BITS
+_SPATIAL_MASK = wp.constant(wp.uint64((1 << _SPATIAL_BITS) - 1))
+_T_SHIFT = wp.constant(wp.uint64(_SPATIAL_BITS))
+_ROTATE = wp.constant(wp.uint64(T_BITS))
+
+
+@wp.struct
+class TemporalParams:
+    tau2: wp.float64  # τ², 8-bit levels²
+    noise_var: wp.float64  # σ_n², 8-bit levels²
+    z_alpha: wp.float64  # Φ⁻¹(1 − α/3)
+    min_rays: wp.int32
+    min_slices: wp.int32
+
+
+@wp.kernel
+def rotated_keys(keys: wp.array(dtype=wp.uint64), sort_keys: wp.array(dtype=wp.int64), order: wp.array(dtype=wp.int32)):
+    """sort_keys[f] = (spatial bits of keys[f]) << T_BITS | t (sorts by point, then time); order[f] = f."""
+    f = wp.tid()
+    key = keys[f]
+    sort_keys[f] = wp.int64(((key & _SPATIAL_MASK) << _ROTATE) | (key >> _T_SHIFT))
+    order[f] = f
+
+
+@wp.kernel
+def point_marks(sort_keys: wp.array(dtype=wp.int64), marks: wp.array(dtype=wp.int32)):
+    """marks[p] = 1 where sorted position p starts a new scene point."""
+    p = wp.tid()
+    mark = 1
+    if p > 0 and (sort_keys[p] >> wp.int64(T_BITS)) == (sort_keys[p - 1] >> wp.int64(T_BITS)):
+        mark = 0
+    marks[p] = mark
+
+
+@wp.kernel
+def scatter_points(
+    marks: wp.array(dtype=wp.int32),
+    point_ids: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    point_begin: wp.array(dtype=wp.int32),
+    froxel_point: wp.array(dtype=wp.int32),
+):
+    """From the inclusive scan of the marks: each froxel's point, each point's first sorted position."""
+    p = wp.tid()
+    n = marks.shape[0]
+    pid = point_ids[p] - 1
+    froxel_point[order[p]] = pid
+    if marks[p] == 1:
+        point_begin[pid] = p
+    if p == n - 1:
+        point_begin[pid + 1] = n
+
+
+@wp.kernel
+def classify_points(
+    point_begin: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    offsets: wp.array(dtype=wp.int32),
+    ray_color: wp.array2d(dtype=Any),
+    display: Display,
+    ray_outlier: wp.array(dtype=wp.uint8),
+    params: TemporalParams,
+    point_state: wp.array(dtype=wp.int32),
+    point_slices: wp.array(dtype=wp.int32),
+    point_change: wp.array(dtype=wp.float32),
+):
+    """Per point: state (TOO_FEW_SLICES … CHANGING), slices used, RMS change of the slice means (8-bit)."""
+    pt = wp.tid()
+    first = point_begin[pt]
+    last = point_begin[pt + 1]
+    used = wp.int32(0)
+    total = wp.vec3d()
+    inv_n = wp.float64(0.0)
+    within = wp.vec3d()
+    within_rays = wp.int32(0)
+    for p in range(first, last):
+        f = order[p]
+        mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+        if m >= params.min_rays:
+            used += 1
+            total += mean
+            inv_n += wp.float64(1.0) / wp.float64(m)
+            within += var * wp.float64(m)
+            within_rays += m
+    point_slices[pt] = used
+    point_change[pt] = wp.float32(0.0)
+    if last - first < params.min_slices:
+        point_state[pt] = TOO_FEW_SLICES
+        return
+    if used < params.min_slices:
+        point_state[pt] = TOO_FEW_RAYS
+        return
+    centre = total / wp.float64(used)
+    between = wp.vec3d()
+    for p in range(first, last):
+        f = order[p]
+        mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+        if m >= params.min_rays:
+            d = mean - centre
+            between += wp.cw_mul(d, d)
+    dof = wp.float64(used - 1)
+    between = between / dof
+    s_w = wp.vec3d()
+    if within_rays > used:
+        s_w = within / wp.float64(within_rays - used)
+    allowance = inv_n / wp.float64(used) * chi2_ratio(dof, params.z_alpha)
+    state = STATIC
+    worst = wp.float64(0.0)
+    for c in range(3):
+        worst = wp.max(worst, between[c])
+        if between[c] > params.tau2 + wp.max(params.noise_var, s_w[c]) * allowance:
+            state = CHANGING
+    point_state[pt] = state
+    point_change[pt] = wp.float32(wp.sqrt(worst))
+
+
+@wp.kernel
+def froxel_classes(
+    froxel_point: wp.array(dtype=wp.int32),
+    point_state: wp.array(dtype=wp.int32),
+    classes: wp.array(dtype=wp.int32),
+    out: wp.array(dtype=wp.int32),
+):
+    """Fig. 9 class of each froxel: its surface class (outlier counts as lambertian) × its point's state."""
+    f = wp.tid()
+    state = point_state[froxel_point[f]]
+    cls = classes[f]
+    result = UNDETERMINED
+    if state == STATIC or state == CHANGING:
+        changing = 0
+        if state == CHANGING:
+            changing = 1
+        if cls == LAMBERTIAN or cls == OUTLIER:
+            result = LAMBERTIAN_STATIC + changing
+        elif cls == NON_LAMBERTIAN:
+            result = NON_LAMBERTIAN_STATIC + changing
+    out[f] = result
+
+
+@wp.kernel
+def histogram(values: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int64)):
+    """out[v] += 1 for every value (integer atomics: exact and order-free)."""
+    wp.atomic_add(out, values[wp.tid()], wp.int64(1))
