@@ -3,14 +3,15 @@
 A scene point is one spatial froxel cell (i, j, k); its froxels in the field's time slices t hold what the
 cameras saw of it over time. Each time slice's lambertian representative is the mean colour of its
 non-outlier rays (8-bit sRGB display scale, as the classifier's thresholds). A point is **changing** when
-its slice means scatter more than a static point's would: more than the tolerance ``tau_change`` plus what
+its slice means of one trigger phase (sub-frame: the same cameras, frame after frame) scatter more than a
+static point's would: more than the tolerance ``tau_change`` plus what
 the per-ray noise — the larger of σ_n (the aware rule's sensor noise) and the pooled within-slice spread —
 lets a mean of ``n_t`` rays wander with probability 1 − α (the rule: :mod:`froxwarp.kernels.temporal`).
 
 Combined with each froxel's surface class this gives the paper's fig. 9 classes (lambertian-static,
 lambertian-changing, non-lambertian-static, non-lambertian-changing; ``outlier`` froxels count as lambertian).
-Points seen in fewer than ``min_slices`` time slices, or with fewer than ``min_slices`` slices of at least
-``min_rays`` usable rays, are **undetermined** — counted and reported in ``warnings``, never guessed.
+Points seen in fewer than ``min_slices`` time slices of any one trigger phase, or with fewer than
+``min_slices`` slices of at least ``min_rays`` usable rays in every phase, are **undetermined** — counted and reported in ``warnings``, never guessed.
 Everything runs as Warp kernels on the field's device; the grouping is a radix sort, deterministic.
 """
 
@@ -68,7 +69,8 @@ class TemporalClassification:
         classes: int32 per froxel, :class:`TemporalClass` values.
         froxel_point: int32 per froxel, its scene point (points are numbered in spatial key order).
         point_state: int32 per point, :class:`TemporalState` values.
-        point_slices: int32 per point, time slices with at least ``min_rays`` usable rays.
+        point_slices: int32 per point, usable time slices (≥ ``min_rays`` rays) of the trigger phases that
+            decided it (0 where undetermined).
         point_change: float32 per point, RMS change of its slice means over time (8-bit levels, max over
             channels; 0 where undetermined).
         counts: froxels per fig. 9 class name; point_counts: points per state name.
@@ -135,7 +137,8 @@ def classify_temporal(
             estimate; 0 for ``paper`` / ``robust``).
         alpha: false-alarm rate per static point of the noise allowance.
         min_rays: usable (non-outlier) rays a time slice needs to count (≥ 1).
-        min_slices: usable time slices a point needs to be decided (≥ 2).
+        min_slices: usable time slices of one trigger phase a point needs to be decided (≥ 2; with
+            sub-framed capture that means as many frames).
     """
     if classification.num_froxels != field.num_froxels:
         raise ValueError(f"classification has {classification.num_froxels} froxels, the field {field.num_froxels}")
@@ -153,7 +156,7 @@ def classify_temporal(
     dev = field.device
     nf = field.num_froxels
     froxel_point = wp.empty(nf, dtype=wp.int32, device=dev)
-    point_begin, order = _group_points(field.keys, froxel_point)
+    point_begin, order, sort_keys = _group_points(field.keys, froxel_point)
     num_points = int(point_begin.shape[0]) - 1
     point_state = wp.empty(num_points, dtype=wp.int32, device=dev)
     point_slices = wp.empty(num_points, dtype=wp.int32, device=dev)
@@ -164,9 +167,10 @@ def classify_temporal(
               "min_slices": int(min_slices), "scale": "8-bit sRGB display values"}
     if nf:
         kparams = warp_struct(_k.TemporalParams, tau2=float(tau_change) ** 2, noise_var=sigma**2,
-                              z_alpha=params["z_alpha"], min_rays=int(min_rays), min_slices=int(min_slices))
+                              z_alpha=params["z_alpha"], min_rays=int(min_rays), min_slices=int(min_slices),
+                              subdivisions=int(field.grid.time_subdivisions))
         wp.launch(_k.classify_points, dim=num_points,
-                  inputs=[point_begin, order, field.offsets, field.ray_color, display_of(field),
+                  inputs=[point_begin, order, sort_keys, field.offsets, field.ray_color, display_of(field),
                           classification.ray_outlier, kparams],
                   outputs=[point_state, point_slices, point_change], device=dev)
         wp.launch(_k.froxel_classes, dim=nf, inputs=[froxel_point, point_state, classification.classes],
@@ -177,7 +181,7 @@ def classify_temporal(
         classes=classes, froxel_point=froxel_point, point_state=point_state, point_slices=point_slices,
         point_change=point_change, counts=counts, point_counts=point_counts, params=params,
         warnings=_undetermined_warnings(point_counts, num_points, field.grid.time_subdivisions * field.num_frames,
-                                        int(min_rays), int(min_slices)),
+                                        field.grid.time_subdivisions, int(min_rays), int(min_slices)),
     )
 
 
@@ -193,13 +197,14 @@ def _sorted_order(keys: wp.array) -> tuple[wp.array, wp.array]:
     return order, sort_keys
 
 
-def _group_points(keys: wp.array, froxel_point: wp.array) -> tuple[wp.array, wp.array]:
-    """Number the scene points and fill ``froxel_point``; returns each point's first sorted position (P + 1)
-    and the froxels in sorted order."""
+def _group_points(keys: wp.array, froxel_point: wp.array) -> tuple[wp.array, wp.array, wp.array]:
+    """Number the scene points and fill ``froxel_point``; returns each point's first sorted position (P + 1),
+    the froxels in sorted order and their rotated keys."""
     n = int(keys.shape[0])
     dev = keys.device
     if not n:
-        return wp.zeros(1, dtype=wp.int32, device=dev), wp.empty(0, dtype=wp.int32, device=dev)
+        return (wp.zeros(1, dtype=wp.int32, device=dev), wp.empty(0, dtype=wp.int32, device=dev),
+                wp.empty(0, dtype=wp.int64, device=dev))
     order, sort_keys = _sorted_order(keys)
     marks = wp.empty(n, dtype=wp.int32, device=dev)
     wp.launch(_k.point_marks, dim=n, inputs=[sort_keys[:n]], outputs=[marks], device=dev)
@@ -209,7 +214,7 @@ def _group_points(keys: wp.array, froxel_point: wp.array) -> tuple[wp.array, wp.
     point_begin = wp.empty(num_points + 1, dtype=wp.int32, device=dev)
     wp.launch(_k.scatter_points, dim=n, inputs=[marks, point_ids, order[:n]], outputs=[point_begin, froxel_point],
               device=dev)
-    return point_begin, order[:n]
+    return point_begin, order[:n], sort_keys[:n]
 
 
 def _histogram(values: wp.array, size: int) -> list[int]:
@@ -219,16 +224,17 @@ def _histogram(values: wp.array, size: int) -> list[int]:
     return [int(v) for v in out.numpy()]
 
 
-def _undetermined_warnings(point_counts: dict[str, int], num_points: int, time_slices: int, min_rays: int,
-                           min_slices: int) -> list[str]:
+def _undetermined_warnings(point_counts: dict[str, int], num_points: int, time_slices: int, subdivisions: int,
+                           min_rays: int, min_slices: int) -> list[str]:
     warnings = []
     few_slices, few_rays = point_counts["too-few-slices"], point_counts["too-few-rays"]
     if few_slices:
         warnings.append(
             f"{few_slices} of {num_points} scene points ({100.0 * few_slices / max(1, num_points):.1f} %) are seen in "
-            f"fewer than {min_slices} of the field's {time_slices} time slices: undetermined (static or changing)")
+            f"fewer than {min_slices} time slices of any one trigger phase (the field has {time_slices} time slices in "
+            f"{subdivisions} phases): undetermined (static or changing)")
     if few_rays:
         warnings.append(
             f"{few_rays} of {num_points} scene points ({100.0 * few_rays / max(1, num_points):.1f} %) have fewer than "
-            f"{min_slices} time slices with >= {min_rays} usable rays: undetermined (static or changing)")
+            f"{min_slices} time slices with >= {min_rays} usable rays in every trigger phase: undetermined (static or changing)")
     return warnings

@@ -6,10 +6,14 @@ radix-sorting the *rotated* key ``(spatial bits << T_BITS) | t`` (unique per fro
 same on every device and run), marking where the spatial part changes and scanning the marks.
 
 Per point (one thread) the lambertian representative of each time slice is the mean colour of its
-non-outlier rays on the 8-bit display scale. With ``m_t`` the means of the ``T'`` slices of at least
-``min_rays`` such rays and ``n_t`` their ray counts, the point is **changing** when, in any channel::
+non-outlier rays on the 8-bit display scale. Slices are compared within a trigger phase φ = t mod
+subdivisions (the same cameras in every frame: with sub-framed capture, slices of different phases hold
+different cameras, whose parallax and view dependence are no change in time). With ``m_t`` the means of
+the usable slices (at least ``min_rays`` such rays, ``n_t`` of them) of the phases with at least
+``min_slices`` usable slices, ``m̄_φ`` their phase means and ν = Σ_φ (T_φ − 1), the point is **changing**
+when, in any channel::
 
-    Σ_t (m_t − m̄)² / (T' − 1)  >  τ² + max(σ_n², s_w²) · mean_t(1 / n_t) · χ²_{T'−1}(1 − α/3) / (T' − 1)
+    Σ_φ Σ_t (m_t − m̄_φ)² / ν  >  τ² + max(σ_n², s_w²) · mean_t(1 / n_t) · χ²_ν(1 − α/3) / ν
 
 where s_w² is the pooled within-slice variance (what a static point's slice means scatter by, together
 with the sensor noise σ_n) and τ the temporal tolerance (8-bit levels). All sums are float64, each thread
@@ -22,7 +26,7 @@ import warp as wp
 
 from .classify import LAMBERTIAN, NON_LAMBERTIAN, OUTLIER, chi2_ratio, moments
 from .display import Display
-from .keys import IJ_BITS, K_BITS, T_BITS
+from .keys import IJ_BITS, K_BITS, T_BITS, T_LIMIT
 
 wp.set_module_options({"enable_backward": False})
 
@@ -45,6 +49,7 @@ _SPATIAL_BITS = K_BITS + 2 * IJ_BITS
 _SPATIAL_MASK = wp.constant(wp.uint64((1 << _SPATIAL_BITS) - 1))
 _T_SHIFT = wp.constant(wp.uint64(_SPATIAL_BITS))
 _ROTATE = wp.constant(wp.uint64(T_BITS))
+_T_MASK = wp.constant(wp.int64(T_LIMIT))
 
 
 @wp.struct
@@ -54,6 +59,7 @@ class TemporalParams:
     z_alpha: wp.float64  # Φ⁻¹(1 − α/3)
     min_rays: wp.int32
     min_slices: wp.int32
+    subdivisions: wp.int32  # time slices per frame (trigger phases)
 
 
 @wp.kernel
@@ -94,10 +100,17 @@ def scatter_points(
         point_begin[pid + 1] = n
 
 
+@wp.func
+def slice_phase(sort_key: wp.int64, subdivisions: wp.int32) -> wp.int32:
+    """Trigger phase (sub-frame) of a sorted froxel: its time slice t modulo the subdivisions."""
+    return wp.int32(sort_key & _T_MASK) % subdivisions
+
+
 @wp.kernel
 def classify_points(
     point_begin: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
+    sort_keys: wp.array(dtype=wp.int64),
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
     display: Display,
@@ -107,41 +120,63 @@ def classify_points(
     point_slices: wp.array(dtype=wp.int32),
     point_change: wp.array(dtype=wp.float32),
 ):
-    """Per point: state (TOO_FEW_SLICES … CHANGING), slices used, RMS change of the slice means (8-bit)."""
+    """Per point: state (TOO_FEW_SLICES … CHANGING), slices used, RMS change of the slice means (8-bit).
+
+    Slice means are compared within each trigger phase (the same cameras, frame after frame), pooled over
+    the phases that have at least ``min_slices`` usable slices."""
     pt = wp.tid()
     first = point_begin[pt]
     last = point_begin[pt + 1]
+    seen_enough = wp.bool(False)
     used = wp.int32(0)
-    total = wp.vec3d()
+    dof_sum = wp.int32(0)
     inv_n = wp.float64(0.0)
     within = wp.vec3d()
     within_rays = wp.int32(0)
-    for p in range(first, last):
-        f = order[p]
-        mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
-        if m >= params.min_rays:
-            used += 1
-            total += mean
-            inv_n += wp.float64(1.0) / wp.float64(m)
-            within += var * wp.float64(m)
-            within_rays += m
+    between = wp.vec3d()
+    for phase in range(params.subdivisions):
+        seen = wp.int32(0)
+        used_ph = wp.int32(0)
+        total = wp.vec3d()
+        inv_n_ph = wp.float64(0.0)
+        within_ph = wp.vec3d()
+        rays_ph = wp.int32(0)
+        for p in range(first, last):
+            if slice_phase(sort_keys[p], params.subdivisions) == phase:
+                seen += 1
+                f = order[p]
+                mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+                if m >= params.min_rays:
+                    used_ph += 1
+                    total += mean
+                    inv_n_ph += wp.float64(1.0) / wp.float64(m)
+                    within_ph += var * wp.float64(m)
+                    rays_ph += m
+        if seen >= params.min_slices:
+            seen_enough = True
+        if used_ph >= params.min_slices:
+            centre = total / wp.float64(used_ph)
+            for p in range(first, last):
+                if slice_phase(sort_keys[p], params.subdivisions) == phase:
+                    f = order[p]
+                    mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+                    if m >= params.min_rays:
+                        d = mean - centre
+                        between += wp.cw_mul(d, d)
+            used += used_ph
+            dof_sum += used_ph - 1
+            inv_n += inv_n_ph
+            within += within_ph
+            within_rays += rays_ph
     point_slices[pt] = used
     point_change[pt] = wp.float32(0.0)
-    if last - first < params.min_slices:
+    if not seen_enough:
         point_state[pt] = TOO_FEW_SLICES
         return
-    if used < params.min_slices:
+    if dof_sum == 0:
         point_state[pt] = TOO_FEW_RAYS
         return
-    centre = total / wp.float64(used)
-    between = wp.vec3d()
-    for p in range(first, last):
-        f = order[p]
-        mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
-        if m >= params.min_rays:
-            d = mean - centre
-            between += wp.cw_mul(d, d)
-    dof = wp.float64(used - 1)
+    dof = wp.float64(dof_sum)
     between = between / dof
     s_w = wp.vec3d()
     if within_rays > used:

@@ -61,7 +61,7 @@ def test_handbuilt_points_have_known_answers(device):
     S = TemporalState
     assert states.tolist() == [S.STATIC, S.CHANGING, S.TOO_FEW_RAYS, S.TOO_FEW_SLICES, S.STATIC, S.CHANGING,
                                S.TOO_FEW_SLICES]
-    assert result.point_slices.numpy().tolist() == [3, 3, 0, 1, 3, 3, 1]
+    assert result.point_slices.numpy().tolist() == [3, 3, 0, 0, 3, 3, 0]
     np.testing.assert_allclose(result.point_change.numpy()[1], 30.0, rtol=1e-6)  # std of 100, 130, 160
     point = result.froxel_point.numpy()
     C = TemporalClass
@@ -71,7 +71,7 @@ def test_handbuilt_points_have_known_answers(device):
     assert result.point_counts == {"too-few-slices": 2, "too-few-rays": 1, "static": 2, "changing": 2}
     assert result.counts["undetermined"] == 3 + 1 + 1 and sum(result.counts.values()) == field.num_froxels
     assert len(result.warnings) == 2
-    assert "2 of 7 scene points" in result.warnings[0] and "fewer than 2 of the field's 3 time slices" in result.warnings[0]
+    assert "2 of 7 scene points" in result.warnings[0] and "fewer than 2 time slices of any one trigger phase" in result.warnings[0]
     assert "1 of 7 scene points" in result.warnings[1]
     assert result.to_dict()["point_counts"]["changing"] == 2
     assert result.fraction("changing") == 0.5
@@ -125,10 +125,11 @@ def test_static_scene_over_frames_is_static():
     assert result.point_counts["changing"] <= 0.005 * determined
 
 
-@pytest.fixture(scope="module")
-def classroom():
-    """The animated classroom, 3×3 × 48×30, 3 frames at 6 fps (the globe moves visibly), synchronous."""
-    video = render_classroom_video(frames=3, frame_rate=6.0, rows=3, cols=3, width=48, height=30, progress=False)
+@pytest.fixture(scope="module", params=["sync", "columns", "checkerboard"])
+def classroom(request):
+    """The animated classroom, 3×3 × 48×30, 3 frames at 6 fps (the globe moves visibly), per trigger pattern."""
+    video = render_classroom_video(frames=3, frame_rate=6.0, rows=3, cols=3, width=48, height=30, progress=False,
+                                   trigger_offsets=request.param)
     field = fw.froxelize(video.labelled_lightfield(), device="cpu")
     classes = fw.classify(field, method="aware")
     return video, field, classes, classify_temporal(field, classes)
@@ -147,11 +148,15 @@ def test_classroom_moving_objects_change_and_walls_do_not(classroom):
                                                             "ceiling", "blackboard"])
     disk, n_disk = _changing_share(video, field, result, ["color_disk"])
     globe, n_globe = _changing_share(video, field, result, ["globe"])
-    # Measured (froxels of determined points): walls 0.0 % of 3115 changing, colour disk 94.4 % of 162,
-    # globe 35.3 % of 34 (its other froxels are cells it occupies in one frame only: too few slices).
+    # Measured (froxels of determined points changing; walls = walls, floor, ceiling, blackboard):
+    #   sync          walls 0.0 % of 3115, colour disk 94.4 % of 162, globe 35.3 % of 34
+    #   columns       walls 0.09 % of 6882, colour disk 95.4 % of 327, globe 24.4 % of 78
+    #   checkerboard  walls 0.0 % of 5796, colour disk 95.1 % of 306, globe 18.3 % of 60
+    # The globe's other froxels are cells it occupies in too few frames to compare (undetermined), or
+    # cells whose colour over the sphere barely changes as it moves.
     assert n_walls > 2000 and walls <= 0.01
     assert n_disk > 100 and disk >= 0.85
-    assert n_globe > 20 and globe >= 0.2
+    assert n_globe > 20 and globe >= 0.1
     assert result.counts["lambertian-changing"] > 0 and result.counts["non-lambertian-changing"] > 0
     assert result.counts["lambertian-static"] > result.counts["lambertian-changing"]
 
@@ -165,28 +170,33 @@ def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=
     color = field.numpy("ray_color").astype(np.float64) * 255.0 / field.color_scale
     keep = classes.ray_outlier.numpy() == 0
     off = field.numpy("offsets")
+    phase = field.ijkt()[3] % field.grid.time_subdivisions
     point = result.froxel_point.numpy()
     states, change = [], []
     for p in range(result.num_points):
-        means, ns, ss = [], [], []
         froxels = np.flatnonzero(point == p)
-        for f in froxels:
-            x = color[off[f]:off[f + 1]][keep[off[f]:off[f + 1]]]
-            if len(x) >= min_rays:
-                means.append(x.mean(axis=0))
-                ns.append(len(x))
-                ss.append(((x - x.mean(axis=0)) ** 2).sum(axis=0))
-        if len(froxels) < min_slices or len(means) < min_slices:
-            states.append(0 if len(froxels) < min_slices else 1)
+        seen_enough, between, dof, ns, ss = False, np.zeros(3), 0, [], []
+        for ph in range(field.grid.time_subdivisions):
+            of_phase = froxels[phase[froxels] == ph]
+            seen_enough |= len(of_phase) >= min_slices
+            rays = [color[off[f]:off[f + 1]][keep[off[f]:off[f + 1]]] for f in of_phase]
+            rays = [x for x in rays if len(x) >= min_rays]
+            if len(rays) >= min_slices:
+                m = np.array([x.mean(axis=0) for x in rays])
+                between += ((m - m.mean(axis=0)) ** 2).sum(axis=0)
+                dof += len(rays) - 1
+                ns += [len(x) for x in rays]
+                ss += [((x - x.mean(axis=0)) ** 2).sum(axis=0) for x in rays]
+        if not seen_enough or dof == 0:
+            states.append(TemporalState.TOO_FEW_SLICES if not seen_enough else TemporalState.TOO_FEW_RAYS)
             change.append(0.0)
             continue
-        m, dof = np.array(means), len(means) - 1
-        between = ((m - m.mean(axis=0)) ** 2).sum(axis=0) / dof
+        between /= dof
         s_w = np.sum(ss, axis=0) / (sum(ns) - len(ns)) if sum(ns) > len(ns) else np.zeros(3)
         a = 2.0 / (9.0 * dof)
         chi = max(1 - a + z * np.sqrt(a), 0.0) ** 3
         thr = tau**2 + np.maximum(sigma2, s_w) * np.mean(1.0 / np.array(ns)) * chi
-        states.append(3 if np.any(between > thr) else 2)
+        states.append(TemporalState.CHANGING if np.any(between > thr) else TemporalState.STATIC)
         change.append(np.sqrt(between.max()))
     return np.array(states), np.array(change)
 
