@@ -25,7 +25,7 @@ import numpy as np
 import warp as wp
 
 from ._launch import display_of, warp_struct
-from .aware import normal_quantile
+from .aware import check_full_field, normal_quantile
 from .classification import Classification
 from .field import FroxelField
 from .kernels import temporal as _k
@@ -140,6 +140,7 @@ def classify_temporal(
         min_slices: usable time slices of one trigger phase a point needs to be decided (≥ 2; with
             sub-framed capture that means as many frames).
     """
+    check_full_field(field)
     if classification.num_froxels != field.num_froxels:
         raise ValueError(f"classification has {classification.num_froxels} froxels, the field {field.num_froxels}")
     if not (np.isfinite(tau_change) and tau_change >= 0):
@@ -189,11 +190,10 @@ def _sorted_order(keys: wp.array) -> tuple[wp.array, wp.array]:
     """Froxel ids ordered by (spatial cell, time slice) and their rotated keys, radix-sorted on the device
     (arrays twice the froxel count: the sort's scratch)."""
     n = int(keys.shape[0])
-    sort_keys = wp.empty(2 * max(n, 1), dtype=wp.int64, device=keys.device)
-    order = wp.empty(2 * max(n, 1), dtype=wp.int32, device=keys.device)
-    if n:
-        wp.launch(_k.rotated_keys, dim=n, inputs=[keys], outputs=[sort_keys, order], device=keys.device)
-        wp.utils.radix_sort_pairs(sort_keys, order, n)
+    sort_keys = wp.empty(2 * n, dtype=wp.int64, device=keys.device)
+    order = wp.empty(2 * n, dtype=wp.int32, device=keys.device)
+    wp.launch(_k.rotated_keys, dim=n, inputs=[keys], outputs=[sort_keys, order], device=keys.device)
+    wp.utils.radix_sort_pairs(sort_keys, order, n)
     return order, sort_keys
 
 

@@ -103,6 +103,16 @@ def test_option_errors(kwargs, message):
         classify_temporal(field, fw.classify(field), **kwargs)
 
 
+def test_needs_a_full_field_and_its_own_classification():
+    field = _time_field([[_rays(100, 4), _rays(100, 4)]])
+    classes = fw.classify(field)
+    with pytest.raises(ValueError, match="classify needs a full field"):
+        classify_temporal(fw.reduce(field, "median-lambertian", classification=classes), classes)
+    other = _time_field([[_rays(100, 4), _rays(100, 4)], [_rays(50, 4)]])
+    with pytest.raises(ValueError, match="classification has 2 froxels, the field 3"):
+        classify_temporal(other, classes)
+
+
 def test_a_4d_field_is_undetermined_with_a_warning():
     field = _time_field([[_rays(100, 4)], [_rays(50, 4)]])
     result = classify_temporal(field, fw.classify(field))
