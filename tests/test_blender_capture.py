@@ -12,7 +12,6 @@ import ast
 import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 import pytest
 
 from froxwarp.capture import blender as fb
+from froxwarp.capture import plan as fp
 
 SCRIPT = Path(fb.__file__)
 HAVE_BPY = importlib.util.find_spec("bpy") is not None
@@ -49,43 +49,43 @@ def test_scripts_import_only_stdlib_and_blender(path):
 
 
 def test_parse_frames():
-    assert fb.parse_frames("5") == [5]
-    assert fb.parse_frames("1-3") == [1, 2, 3]
-    assert fb.parse_frames("1-3,7, 10-11") == [1, 2, 3, 7, 10, 11]
-    assert fb.parse_frames(4) == [4]
-    assert fb.parse_frames([2, 9]) == [2, 9]
+    assert fp.parse_frames("5") == [5]
+    assert fp.parse_frames("1-3") == [1, 2, 3]
+    assert fp.parse_frames("1-3,7, 10-11") == [1, 2, 3, 7, 10, 11]
+    assert fp.parse_frames(4) == [4]
+    assert fp.parse_frames([2, 9]) == [2, 9]
     for bad in ("3-1", "a", "1-3,2", "", "1..3"):
         with pytest.raises(fb.CaptureError, match="--frames"):
-            fb.parse_frames(bad)
+            fp.parse_frames(bad)
 
 
 def test_trigger_patterns():
-    assert fb.trigger_offsets("sync", 2, 3) == [0.0] * 6
-    assert fb.trigger_offsets(None, 1, 2) == [0.0, 0.0]
-    assert fb.trigger_offsets("columns", 2, 4) == [0, 0.25, 0.5, 0.75] * 2
-    assert fb.trigger_offsets("rows", 2, 2) == [0.0, 0.0, 0.5, 0.5]
-    assert fb.trigger_offsets("checkerboard", 2, 3) == [0, 0.5, 0, 0.5, 0, 0.5]
-    assert fb.trigger_offsets("0,0.1,0.2,0.3", 2, 2) == [0, 0.1, 0.2, 0.3]
-    assert fb.trigger_offsets([0.5, 0.0], 1, 2) == [0.5, 0.0]
+    assert fp.trigger_offsets("sync", 2, 3) == [0.0] * 6
+    assert fp.trigger_offsets(None, 1, 2) == [0.0, 0.0]
+    assert fp.trigger_offsets("columns", 2, 4) == [0, 0.25, 0.5, 0.75] * 2
+    assert fp.trigger_offsets("rows", 2, 2) == [0.0, 0.0, 0.5, 0.5]
+    assert fp.trigger_offsets("checkerboard", 2, 3) == [0, 0.5, 0, 0.5, 0, 0.5]
+    assert fp.trigger_offsets("0,0.1,0.2,0.3", 2, 2) == [0, 0.1, 0.2, 0.3]
+    assert fp.trigger_offsets([0.5, 0.0], 1, 2) == [0.5, 0.0]
     with pytest.raises(fb.CaptureError, match="got 3 offsets for a 2x2 array"):
-        fb.trigger_offsets("0,0.1,0.2", 2, 2)
+        fp.trigger_offsets("0,0.1,0.2", 2, 2)
     with pytest.raises(fb.CaptureError, match=r"camera 1 is 1.0.*\[0, 1\)"):
-        fb.trigger_offsets([0.0, 1.0], 1, 2)
+        fp.trigger_offsets([0.0, 1.0], 1, 2)
     with pytest.raises(fb.CaptureError, match="unknown pattern 'diagonal'"):
-        fb.trigger_offsets("diagonal", 2, 2)
+        fp.trigger_offsets("diagonal", 2, 2)
 
 
 def test_columns_pattern_matches_froxwarp():
     from froxwarp.cameras import CameraArray
 
     cams = CameraArray(3, 4, spacing=0.05, width=8, height=6, fx=10.0).subframe_columns()
-    assert fb.trigger_offsets("columns", 3, 4) == cams.trigger_offsets.tolist()
+    assert fp.trigger_offsets("columns", 3, 4) == cams.trigger_offsets.tolist()
 
 
 def test_array_layout_is_froxwarps():
     from froxwarp.cameras import CameraArray
 
-    offs = fb.array_offsets(3, 4, (0.05, 0.04))
+    offs = fp.array_offsets(3, 4, (0.05, 0.04))
     cams = CameraArray(3, 4, spacing=(0.05, 0.04), width=8, height=6, fx=10.0)
     np.testing.assert_allclose(np.array(offs), cams.positions, atol=1e-15)
     assert offs[0][0] < 0 and offs[0][1] < 0  # camera 0 = top-left: x left (−), y up (− in OpenCV)
@@ -94,39 +94,39 @@ def test_array_layout_is_froxwarps():
 def test_world_positions_follow_the_camera_image_axes():
     # identity rotation: a Blender camera looking down world −Z with image-up = world +Y
     ident = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
-    pos = fb.array_world_positions((1.0, 2.0, 3.0), ident, fb.array_offsets(2, 2, (0.2, 0.1)))
+    pos = fp.array_world_positions((1.0, 2.0, 3.0), ident, fp.array_offsets(2, 2, (0.2, 0.1)))
     np.testing.assert_allclose(pos[0], (0.9, 2.05, 3.0))  # top-left: world −X, +Y (up)
     np.testing.assert_allclose(pos[3], (1.1, 1.95, 3.0))  # bottom-right
     # camera looking along world +Y with image-up = world +Z (rotation 90° about X)
     rx = ((1, 0, 0), (0, 0, -1), (0, 1, 0))
-    pos = fb.array_world_positions((0.0, 0.0, 0.0), rx, fb.array_offsets(2, 1, (0.0, 0.1)))
+    pos = fp.array_world_positions((0.0, 0.0, 0.0), rx, fp.array_offsets(2, 1, (0.0, 0.1)))
     np.testing.assert_allclose(pos, [(0, 0, 0.05), (0, 0, -0.05)], atol=1e-15)  # row 0 above row 1
 
 
 def test_intrinsics():
-    assert fb.fx_from_hfov(90.0, 320) == pytest.approx(160.0)
+    assert fp.fx_from_hfov(90.0, 320) == pytest.approx(160.0)
     # AUTO: sensor width across the larger dimension
-    assert fb.fx_from_blender(50, 36, 24, "AUTO", 320, 200) == pytest.approx(50 / 36 * 320)
-    assert fb.fx_from_blender(50, 36, 24, "AUTO", 200, 320) == pytest.approx(50 / 36 * 320)
-    assert fb.fx_from_blender(50, 36, 24, "HORIZONTAL", 200, 320) == pytest.approx(50 / 36 * 200)
-    assert fb.fx_from_blender(50, 36, 24, "VERTICAL", 320, 200) == pytest.approx(50 / 24 * 200)
-    assert fb.lens_for_fx(50 / 36 * 320, 320, 36) == pytest.approx(50)
+    assert fp.fx_from_blender(50, 36, 24, "AUTO", 320, 200) == pytest.approx(50 / 36 * 320)
+    assert fp.fx_from_blender(50, 36, 24, "AUTO", 200, 320) == pytest.approx(50 / 36 * 320)
+    assert fp.fx_from_blender(50, 36, 24, "HORIZONTAL", 200, 320) == pytest.approx(50 / 36 * 200)
+    assert fp.fx_from_blender(50, 36, 24, "VERTICAL", 320, 200) == pytest.approx(50 / 24 * 200)
+    assert fp.lens_for_fx(50 / 36 * 320, 320, 36) == pytest.approx(50)
     with pytest.raises(fb.CaptureError, match="square pixels"):
-        fb.fx_from_blender(50, 36, 24, "AUTO", 320, 200, pixel_aspect_x=2.0)
+        fp.fx_from_blender(50, 36, 24, "AUTO", 320, 200, pixel_aspect_x=2.0)
     with pytest.raises(fb.CaptureError, match="--hfov-deg"):
-        fb.fx_from_hfov(180.0, 320)
+        fp.fx_from_hfov(180.0, 320)
 
 
 def test_parse_args_after_double_dash():
     argv = ["blender", "-b", "s.blend", "-P", "blender.py", "--", "--rows", "4", "--cols", "3",
             "--baseline", "0.05", "--hfov-deg", "40", "--width", "320", "--height", "200", "--frames", "1-3",
             "--trigger-offsets", "columns", "--samples", "64", "--out", "D", "--object-index", "--center", "0,1,2"]
-    kw = fb.parse_args(fb.script_argv(argv))
+    kw = fp.parse_args(fp.script_argv(argv))
     assert kw["rows"] == 4 and kw["cols"] == 3 and kw["baseline"] == 0.05 and kw["hfov_deg"] == 40.0
     assert kw["frames"] == [1, 2, 3] and kw["trigger_offsets"] == "columns" and kw["samples"] == 64
     assert kw["object_index"] and not kw["overwrite"] and not kw["denoise"] and kw["center"] == (0.0, 1.0, 2.0)
     assert kw["scene"] is None and kw["color_depth"] == "16"
-    assert fb.parse_args(["--rows", "1", "--cols", "2", "--baseline", "0.1,0.2", "--out", "D"])["baseline"] == (0.1, 0.2)
+    assert fp.parse_args(["--rows", "1", "--cols", "2", "--baseline", "0.1,0.2", "--out", "D"])["baseline"] == (0.1, 0.2)
 
 
 @pytest.mark.parametrize(
@@ -237,7 +237,7 @@ def _fcurves(obj):
 
 def _expected_edges(offset_x: list[float] | None = None):
     """Expected sub-pixel edge positions (u of the red step, v of the green step) per camera."""
-    pos = fb.array_offsets(ROWS, COLS, (B, B))
+    pos = fp.array_offsets(ROWS, COLS, (B, B))
     cx, cy = (W - 1) / 2, (H - 1) / 2
     us, vs = [], []
     for k, (x, y, _) in enumerate(pos):
@@ -323,7 +323,7 @@ def test_subframe_offsets_render_at_their_time(tmp_path):
                          frames="1-2", trigger_offsets="columns", out=tmp_path, quiet=True)
     data = json.loads(Path(sidecar).read_text())
     assert data["frames"] == [1, 2] and data["frame_rate"] == pytest.approx(24.0)
-    offsets = fb.trigger_offsets("columns", ROWS, COLS)
+    offsets = fp.trigger_offsets("columns", ROWS, COLS)
     assert data["cameras"]["trigger_offsets"] == offsets
     lf = read_capture(tmp_path)
     for t in range(2):

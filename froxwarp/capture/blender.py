@@ -54,16 +54,16 @@ __all__ = ["capture", "main"]
 
 try:  # as part of the froxwarp package
     from .plan import (
-        BACKGROUND_M, FORMAT, SIDECAR, TRIGGER_PATTERNS, VERSION, CaptureError, array_offsets, array_world_positions,
+        BACKGROUND_M, FORMAT, SIDECAR, VERSION, CaptureError, array_offsets, array_world_positions,
         check_int, fx_from_blender, fx_from_hfov, lens_for_fx, parse_args, parse_frames, parse_vector, planned_views,
-        parse_spacing, script_argv, trigger_offsets, view_path,
+        parse_spacing, script_argv, trigger_offsets,
     )
 except ImportError:  # run by Blender as a file (`blender -P blender.py`): plan.py lies beside it
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from plan import (  # noqa: I001
-        BACKGROUND_M, FORMAT, SIDECAR, TRIGGER_PATTERNS, VERSION, CaptureError, array_offsets, array_world_positions,
+        BACKGROUND_M, FORMAT, SIDECAR, VERSION, CaptureError, array_offsets, array_world_positions,
         check_int, fx_from_blender, fx_from_hfov, lens_for_fx, parse_args, parse_frames, parse_vector, planned_views,
-        parse_spacing, script_argv, trigger_offsets, view_path,
+        parse_spacing, script_argv, trigger_offsets,
     )
 
 _pattern_offsets = trigger_offsets  # capture() has an argument of the same name
