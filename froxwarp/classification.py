@@ -349,7 +349,11 @@ def _hdr_warnings(field: FroxelField) -> list[str]:
     """Linear fields with froxels brighter than display white: say how they were compared."""
     if field.color_encoding != "linear" or not field.num_froxels:
         return []
-    bright = int(np.count_nonzero(field.numpy("mean_color").max(axis=1) > 1.0))
+    out = wp.zeros(1, dtype=wp.int64, device=field.device)
+    threads = min(field.num_froxels, _tally_k.THREADS)
+    wp.launch(_tally_k.count_brighter, dim=threads, inputs=[field.mean_color, 1.0, threads], outputs=[out],
+              device=field.device)
+    bright = int(out.numpy()[0])  # counted on the device: one number read back
     if not bright:
         return []
     return [f"{bright} of {field.num_froxels} froxels are brighter than display white (linear colour > 1); they "

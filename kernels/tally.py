@@ -75,6 +75,19 @@ def class_tally(
 
 
 @wp.kernel
+def count_brighter(colors: wp.array(dtype=wp.vec3f), limit: wp.float32, threads: wp.int32, out: wp.array(dtype=wp.int64)):
+    """``out[0]`` += number of colours with a channel above ``limit`` (e.g. linear froxels past display white)."""
+    t = wp.tid()
+    k = wp.int64(0)
+    for i in range(t, colors.shape[0], threads):
+        c = colors[i]
+        if wp.max(c[0], wp.max(c[1], c[2])) > limit:
+            k += wp.int64(1)
+    if k != wp.int64(0):
+        wp.atomic_add(out, 0, k)
+
+
+@wp.kernel
 def count_negative(values: wp.array(dtype=wp.int32), threads: wp.int32, out: wp.array(dtype=wp.int64)):
     """``out[0]`` += number of ``values < 0`` (e.g. synthetic rays, whose camera is −1)."""
     t = wp.tid()

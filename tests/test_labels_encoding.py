@@ -174,7 +174,10 @@ def test_linear_field_is_classified_on_the_display_scale(dtype):
     np.testing.assert_allclose(got.sigma.numpy(), want_sigma, rtol=1e-5, atol=1e-4)
     assert got.params["color_encoding"] == "linear"
     assert got.sigma.numpy()[-1] > 2.0  # HDR ramp 5.0 … 5.75: distinct on the display scale, not clipped
-    assert any("brighter than display white" in w for w in got.warnings)
+    bright = int((field.numpy("mean_color").max(axis=1) > 1.0).sum())
+    assert 0 < bright < field.num_froxels
+    assert any(w.startswith(f"{bright} of {field.num_froxels} froxels are brighter than display white")
+               for w in got.warnings)
     assert "linear colour encoded" in repr(got)
     # the same colours read as display values give other σ (the encoding matters)
     field.color_encoding = "srgb"
