@@ -136,6 +136,7 @@ class FroxelField:
         classes: per-froxel classes once classified, else None.
         color_encoding: ``"srgb"`` or ``"linear"``, the source light field's colour encoding.
         majority_label, label_purity: per-froxel label summary when the source had labels, else None.
+        first_frame: recording frame of the field's frame 0 (a window of a streamed video; 0 otherwise).
         info: diagnostics (hash capacity and growths, stage timings in seconds when requested).
     """
 
@@ -163,6 +164,7 @@ class FroxelField:
     color_encoding: str = "srgb"
     majority_label: wp.array | None = None
     label_purity: wp.array | None = None
+    first_frame: int = 0
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -134,10 +134,11 @@ class FroxelGrid:
         scaled = cameras.trigger_offsets * n
         sub = np.floor(scaled + 1e-6).astype(np.int64)
         t = frame * n + sub
-        if t.max(initial=0) >= _keys.T_LIMIT or frame < 0:
+        if t.max(initial=0) >= _keys.WINDOW_SLICE or frame < 0:
             raise KeyRangeError(
                 f"frame {frame} with {n} sub-frames gives time slice {int(t.max())}, beyond the key's "
-                f"{_keys.T_BITS}-bit time field (max {_keys.T_LIMIT - 1}); froxelize fewer frames at once"
+                f"{_keys.T_BITS}-bit time field (max {_keys.WINDOW_SLICE - 1}); froxelize fewer frames at once "
+                "(froxwarp.video streams a video in windows)"
             )
         return t.astype(np.int32)
 

@@ -57,6 +57,8 @@ class LightField:
         color_encoding: ``"srgb"`` or ``"linear"`` (see the module docstring); None: ``srgb`` for
             uint8 colour, ``linear`` for float colour.
         frame_rate: frames per second of a light-field video (``None`` for a still light field).
+        first_frame: index of frame 0 of these arrays in the whole recording (a window of a streamed
+            video, :mod:`froxwarp.video`; 0 otherwise). Times (``render(..., time=)``) are in recording frames.
         name: free-form label (scene name, source folder).
         copy: copy the arrays (default: keep the caller's arrays when they already have the right
             dtype and layout, so a light field needs no more memory than its input).
@@ -75,6 +77,7 @@ class LightField:
         labels: np.ndarray | None = None,
         color_encoding: str | None = None,
         frame_rate: float | None = None,
+        first_frame: int = 0,
         name: str = "",
         copy: bool = False,
     ):
@@ -134,12 +137,15 @@ class LightField:
                           else check_color_encoding(color_encoding))
         if frame_rate is not None and not (np.isfinite(frame_rate) and frame_rate > 0):
             raise ValueError(f"frame_rate must be positive frames per second, got {frame_rate}")
+        if int(first_frame) != first_frame or first_frame < 0:
+            raise ValueError(f"first_frame must be an integer >= 0, got {first_frame}")
         self.cameras = cameras
         self.color = color
         self.depth = depth
         self.labels = labels
         self.color_encoding = color_encoding
         self.frame_rate = None if frame_rate is None else float(frame_rate)
+        self.first_frame = int(first_frame)
         self.name = str(name)
         self._invalid_counts: np.ndarray | None = None
 

@@ -45,11 +45,16 @@ Design decisions (see also the kernel docstrings):
   ``c``'s recorded rays are written to their own pixels with priority over every splat (``own_rays``):
   the camera's measurement of its pixel is the ground truth, so a full field's round trip (the
   back-transform to the two-plane parameterisation, :func:`to_lightfield`) is exact.
-* **Time (5D).** ``time`` is in frames; the selected slice is ``t = floor(time · n_sub)``. With
+* **Time (5D).** ``time`` is in frames of the recording (a window of a streamed video starts at its
+  ``first_frame``); the selected slice is ``t = floor((time − first_frame) · n_sub)``. With
   ``hold=True`` (default) the window is the last ``n_sub`` slices ending at ``t`` (clamped to the
   recording), i.e. every camera group's *latest* capture at or before ``time`` (before a group's first
   trigger: its first capture) — sample-and-hold for the columns that did not trigger at that sub-frame.
-  ``hold=False`` renders slice ``t`` alone (only the cameras that triggered then).
+  ``hold=False`` renders slice ``t`` alone (only the cameras that triggered then). ``hold="latest"``
+  renders slice ``t`` first and lets the held slices fill only the pixels it leaves uncovered: a moving
+  object is drawn where the latest cameras saw it, without the trail of the groups' older positions.
+  A 5D-reduced field's window layer (points static over the window, stored once:
+  :func:`froxwarp.temporal_reduction.reduce_temporal`) is drawn at every time.
 """
 
 from __future__ import annotations
@@ -65,6 +70,7 @@ from ._device import StageTimer, resolve_device
 from .cameras import Camera
 from .color import to_uint8
 from .field import FroxelField
+from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_resolve as resolve_kernels
@@ -218,6 +224,7 @@ class Renderer:
         arrays.coef_u, arrays.coef_v, arrays.camera_xy = self._coef_u, self._coef_v, self._camera_xy
         self._arrays = arrays
         self._ranges: dict[tuple[int, int], tuple[int, int]] = {}
+        self._window_layer = self._find_window_layer()
         self._zbuffer: wp.array | None = None
         self._accum: wp.array | None = None
         self._froxel_color: wp.array | None = None
@@ -229,16 +236,17 @@ class Renderer:
         self._has_multi = bool(np.any(counts > 1))
 
     # -- time -------------------------------------------------------------------------------------
-    def time_window(self, time: float | None, hold: bool = True) -> tuple[int, int]:
-        """Inclusive time-slice window ``(t_lo, t_hi)`` rendered for ``time`` (frames); see module doc."""
+    def time_window(self, time: float | None, hold: bool | str = True) -> tuple[int, int]:
+        """Inclusive time-slice window ``(t_lo, t_hi)`` rendered for ``time`` (recording frames; None: the
+        field's first frame); see the module doc. ``hold="latest"`` gives the held window (its fill)."""
         n = self.field.grid.time_subdivisions
         frames = self.field.num_frames
         t_max = frames * n - 1
-        t = 0.0 if time is None else float(time)
+        t = float(self.field.first_frame) if time is None else float(time)
         if not math.isfinite(t):
             raise ValueError(f"time must be a finite number of frames, got {time}")
-        t_sel = int(min(max(math.floor(t * n + 1e-6), 0), t_max))
-        if not hold:
+        t_sel = int(min(max(math.floor((t - self.field.first_frame) * n + 1e-6), 0), t_max))
+        if hold is False:
             return t_sel, t_sel
         lo = min(max(t_sel - (n - 1), 0), (frames - 1) * n)
         return lo, lo + n - 1
@@ -248,16 +256,34 @@ class Renderer:
         f = self.field
         if window in self._ranges:
             return self._ranges[window]
-        if f.num_frames == 1 and f.grid.time_subdivisions == 1:
+        if f.num_frames == 1 and f.grid.time_subdivisions == 1 and self._window_layer is None:
             rng = (0, f.num_froxels)
         else:
-            out = wp.zeros(2, dtype=wp.int32, device=self.device)
-            wp.launch(key_kernels.find_slice_range, dim=1, inputs=[f.keys, int(window[0]), int(window[1])],
-                      outputs=[out], device=self.device)
-            b, e = (int(x) for x in out.numpy())
-            rng = (b, e)
+            rng = self._find_slices(int(window[0]), int(window[1]))
         self._ranges[window] = rng
         return rng
+
+    def froxel_ranges(self, window: tuple[int, int]) -> list[tuple[int, int]]:
+        """The froxel ranges drawn for ``window``: its time slices, then the window layer (if any)."""
+        ranges = [self.froxel_range(window)]
+        if self._window_layer is not None:
+            ranges.append(self._window_layer)
+        return ranges
+
+    def _find_slices(self, t_lo: int, t_hi: int) -> tuple[int, int]:
+        out = wp.zeros(2, dtype=wp.int32, device=self.device)
+        wp.launch(key_kernels.find_slice_range, dim=1, inputs=[self.field.keys, t_lo, t_hi], outputs=[out],
+                  device=self.device)
+        b, e = (int(x) for x in out.numpy())
+        return b, e
+
+    def _find_window_layer(self) -> tuple[int, int] | None:
+        """Froxel range of the window slice (:data:`froxwarp.kernels.keys.WINDOW_SLICE`), None when empty."""
+        n = self.field.num_froxels
+        if n == 0 or self.field.reduction is None:
+            return None
+        last_t = int(self.field.grid.unpack(self.field.keys[n - 1 : n].numpy())[3][0])
+        return self._find_slices(key_kernels.WINDOW_SLICE, key_kernels.WINDOW_SLICE) if last_t == key_kernels.WINDOW_SLICE else None
 
     # -- scratch ----------------------------------------------------------------------------------
     def _buffers(self, height: int, width: int, count: int, soft: bool):
@@ -276,7 +302,7 @@ class Renderer:
         camera: Camera,
         *,
         time: float | None = None,
-        hold: bool = True,
+        hold: bool | str = True,
         mode: str = "rays",
         blend: int = 4,
         own_rays: bool = True,
@@ -289,8 +315,11 @@ class Renderer:
 
         Args:
             camera: any pinhole :class:`Camera` (pose, intrinsics and resolution free).
-            time: frames (float) for light-field video; None = frame 0. See the module doc.
-            hold: sample-and-hold the latest capture of camera groups that did not trigger at ``time``.
+            time: recording frames (float) for light-field video; None = the field's first frame. See the
+                module doc.
+            hold: ``True``: sample-and-hold the latest capture of camera groups that did not trigger at
+                ``time``; ``False``: only the slice of ``time``; ``"latest"``: that slice first, the held
+                captures only where it leaves holes.
             blend: K, how many capture cameras (with rays in a froxel) are blended, 1–4.
             own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
@@ -312,15 +341,43 @@ class Renderer:
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):
             raise ValueError(f"soft_depth must be a relative tolerance >= 0, got {soft_depth}")
+        if hold not in (True, False, "latest"):
+            raise ValueError(f"hold must be True, False or 'latest', got {hold!r}")
+        dev = self.device
+        stages = StageTimer(dev, time_stages)
+        window = self.time_window(time, hold)
+        exact = _match_capture_camera(camera, self.field.cameras) if own_rays else -1
+        matched = exact if own_rays else _match_capture_camera(camera, self.field.cameras)
+        options = dict(mode=mode, blend=int(blend), exact=exact, anchor=anchor, soft_depth=soft_depth, raster=opts)
+        latest = self.time_window(time, False)
+        if hold == "latest" and latest != window:
+            fresh, ranges = self._draw(camera, latest, stages, **options)
+            held, _ = self._draw(camera, window, stages, **options)
+            images = empty_images((camera.height, camera.width), dev)
+            wp.launch(image_kernels.composite_over, dim=(camera.height, camera.width), inputs=[fresh, held],
+                      outputs=[images], device=dev)
+            stages.mark("composite")
+        else:
+            images, ranges = self._draw(camera, window, stages, **options)
+        images = opts.fill(images, stages, dev)
+        info = {
+            "froxels": sum(e - b for b, e in ranges), "froxel_range": ranges[0], "froxel_ranges": ranges,
+            "time_window": window, "hold": hold, "capture_camera": matched,
+            "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": opts.fill_holes,
+            "anchor": anchor, "mode": mode, "device": str(dev),
+        }
+        return RenderResult.of(camera, images, stages, info)
+
+    def _draw(self, camera: Camera, window: tuple[int, int], stages: StageTimer, *, mode: str, blend: int, exact: int,
+              anchor: str, soft_depth: float | None, raster: RasterOptions):
+        """Splat and resolve the froxels of ``window`` (and the window layer) into new, unfilled images;
+        returns them with the froxel ranges drawn."""
         field, dev = self.field, self.device
         grid, cams = field.grid, field.cameras
         height, width = camera.height, camera.width
         soft = soft_depth is not None
-        stages = StageTimer(dev, time_stages)
-
-        window = self.time_window(time, hold)
-        begin, end = self.froxel_range(window)
-        count = end - begin
+        ranges = self.froxel_ranges(window)
+        count = sum(e - b for b, e in ranges)
         stages.mark("select")
 
         self._buffers(height, width, count, soft)
@@ -329,8 +386,6 @@ class Renderer:
             self._accum.zero_()
         stages.mark("clear")
 
-        exact = _match_capture_camera(camera, cams) if own_rays else -1
-        matched = exact if own_rays else _match_capture_camera(camera, cams)
         view = splat_kernels.SplatView()
         m = homogeneous_projection(
             np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64),
@@ -338,7 +393,7 @@ class Renderer:
         ).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
-        view.raster = opts.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
+        view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
         view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
         view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
         view.target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
@@ -347,13 +402,13 @@ class Renderer:
         view.lateral_scale = grid.lateral_scale
         view.exact_camera = exact
         view.exact_eps = 1e-6 * max(grid.baseline, 1e-3)
-        view.blend = int(blend)
+        view.blend = blend
         view.anchor = 0 if anchor == "cell" else 1
         view.mode = 1 if mode == "rays" else 0
         view.color_scale_inv = 1.0 / field.color_scale
         view.fallback_weight = FALLBACK_WEIGHT
         target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
-        wp.launch(ulr_kernels.weights_at_point, dim=1, inputs=[self._camera_xy, target_xy, int(blend), view.exact_eps],
+        wp.launch(ulr_kernels.weights_at_point, dim=1, inputs=[self._camera_xy, target_xy, blend, view.exact_eps],
                   outputs=[self._global_ulr, self._camera_weights], device=dev)
         view.global_ulr = self._global_ulr
         view.split_single = 1 if self._has_single else 0
@@ -363,14 +418,20 @@ class Renderer:
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
         for pass_index in (0, 1) if soft else (0,):
-            if count > 0 and self._has_multi:
-                wp.launch(splat_kernels.splat_froxels, dim=count,
-                          inputs=[view, self._arrays, field.ray_color, camera_order, begin, pass_index],
-                          outputs=[buffers], device=dev)
-            if count > 0 and self._has_single:
-                wp.launch(splat_kernels.splat_single_ray_froxels, dim=count,
-                          inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
-                          device=dev)
+            slot_base = 0
+            for begin, end in ranges:
+                view.slot_base = slot_base
+                slot_base += end - begin
+                if end == begin:
+                    continue
+                if self._has_multi:
+                    wp.launch(splat_kernels.splat_froxels, dim=end - begin,
+                              inputs=[view, self._arrays, field.ray_color, camera_order, begin, pass_index],
+                              outputs=[buffers], device=dev)
+                if self._has_single:
+                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=end - begin,
+                              inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
+                              device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images = empty_images((height, width), dev)
@@ -380,14 +441,7 @@ class Renderer:
             outputs=[images], device=dev,
         )
         stages.mark("resolve")
-        images = opts.fill(images, stages, dev)
-
-        info = {
-            "froxels": count, "froxel_range": (begin, end), "time_window": window, "capture_camera": matched,
-            "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": opts.fill_holes,
-            "anchor": anchor, "mode": mode, "device": str(dev),
-        }
-        return RenderResult.of(camera, images, stages, info)
+        return images, ranges
 
 
 def render(field: FroxelField, camera: Camera, *, time: float | None = None, **options) -> RenderResult:
@@ -396,23 +450,26 @@ def render(field: FroxelField, camera: Camera, *, time: float | None = None, **o
 
 
 def capture_time(field: FroxelField, camera: int, frame: int) -> float:
-    """A time (frames) whose slice is the one camera ``camera`` captured in ``frame``."""
+    """A time (recording frames) whose slice is the one camera ``camera`` captured in recording frame ``frame``."""
     n = field.grid.time_subdivisions
     sub = int(np.floor(field.cameras.trigger_offsets[camera] * n + 1e-6))
     return (frame * n + sub + 0.5) / n
 
 
 def render_views(
-    field: FroxelField, *, frame: int = 0, cameras=None, renderer: Renderer | None = None, **options
+    field: FroxelField, *, frame: int | None = None, cameras=None, renderer: Renderer | None = None, **options
 ) -> list[RenderResult]:
-    """Render the field's original views (capture cameras ``cameras``, default all) at ``frame``.
+    """Render the field's original views (capture cameras ``cameras``, default all) at recording frame ``frame``
+    (default: the field's first frame).
 
     Each camera is rendered at its own capture time of that frame (sub-framed arrays: its trigger slice,
     with the other groups held). Options as :meth:`Renderer.render`.
     """
     renderer = renderer or Renderer(field)
-    if not 0 <= frame < field.num_frames:
-        raise IndexError(f"frame {frame} out of range (field has {field.num_frames})")
+    first = field.first_frame
+    frame = first if frame is None else int(frame)
+    if not first <= frame < first + field.num_frames:
+        raise IndexError(f"frame {frame} out of range (field holds frames {first}..{first + field.num_frames - 1})")
     ids = range(len(field.cameras)) if cameras is None else cameras
     return [
         renderer.render(field.cameras[k], time=capture_time(field, k, frame), **options) for k in ids
@@ -420,14 +477,15 @@ def render_views(
 
 
 def to_lightfield(field: FroxelField, *, frames=None, **options) -> LightField:
-    """Back-transform to the two-plane parameterisation P(s, t, u, v): all original views, all frames.
+    """Back-transform to the two-plane parameterisation P(s, t, u, v): all original views, all frames (or the
+    recording frames ``frames``).
 
     Colour comes back in the field's colour dtype (uint8 rounded from the 0–1 render) and encoding; depth is the
     rendered planar depth, NaN where a pixel was not covered (marks it as an invalid ray). For a full
     field every valid ray returns to its own pixel with its own colour and depth (lossless).
     """
     renderer = Renderer(field)
-    frames = range(field.num_frames) if frames is None else list(frames)
+    frames = range(field.first_frame, field.first_frame + field.num_frames) if frames is None else list(frames)
     dtype = {wp.uint8: np.uint8, wp.float16: np.float16}.get(field.ray_color.dtype, np.float32)
     cams = field.cameras
     color = np.zeros((len(frames), len(cams), cams.height, cams.width, 3), dtype=dtype)
@@ -442,4 +500,4 @@ def to_lightfield(field: FroxelField, *, frames=None, **options) -> LightField:
             color[a, k][~covered] = 0
             depth[a, k][covered] = res.depth[covered]
     return LightField(cams, color, depth, color_encoding=field.color_encoding, frame_rate=field.frame_rate,
-                      name="two-plane from froxels")
+                      first_frame=frames[0] if len(frames) else 0, name="two-plane from froxels")

@@ -20,6 +20,21 @@ class ImageArrays:
     mask: wp.array2d(dtype=wp.uint8)
 
 
+@wp.kernel
+def composite_over(front: ImageArrays, back: ImageArrays, out: ImageArrays):
+    """``front`` where it is splatted (mask 1), else ``back`` (a render of the latest time slice over the held
+    capture's)."""
+    y, x = wp.tid()
+    if front.mask[y, x] == wp.uint8(1):
+        out.color[y, x] = front.color[y, x]
+        out.depth[y, x] = front.depth[y, x]
+        out.mask[y, x] = front.mask[y, x]
+    else:
+        out.color[y, x] = back.color[y, x]
+        out.depth[y, x] = back.depth[y, x]
+        out.mask[y, x] = back.mask[y, x]
+
+
 @wp.func
 def first_covered(
     mask: wp.array2d(dtype=wp.uint8), x: wp.int32, y: wp.int32, dx: wp.int32, dy: wp.int32, radius: wp.int32

@@ -5,7 +5,8 @@ Key layout (bit 63 is always 0, so keys order the same as uint64 and as int64)::
     bits  0..15  k   disparity slice, 0 .. 2^16 - 2            (0 = farthest, contains depth = inf)
     bits 16..34  i   reference-pixel column + 2^18, 0 .. 2^19 - 2
     bits 35..53  j   reference-pixel row    + 2^18, 0 .. 2^19 - 2
-    bits 54..62  t   time slice (frame · subdivisions + sub-frame), 0 .. 2^9 - 2
+    bits 54..62  t   time slice (frame · subdivisions + sub-frame), 0 .. 2^9 - 3; 2^9 - 2 is the
+                     window slice: a 5D-reduced field's points stored once for all its time slices
 
 Sorting by key therefore orders froxels by (t, j, i, k): time-major, then reference-image rows,
 columns, then depth slices from far to near (k grows with inverse depth).
@@ -31,6 +32,9 @@ IJ_BIAS = 1 << (IJ_BITS - 1)
 K_LIMIT = (1 << K_BITS) - 1  # exclusive upper bound of valid values
 IJ_LIMIT = (1 << IJ_BITS) - 1
 T_LIMIT = (1 << T_BITS) - 1
+#: The time slice of a 5D reduction's window layer (points static over the window, stored once); captured
+#: rays have t < WINDOW_SLICE.
+WINDOW_SLICE = T_LIMIT - 1
 
 _K_SHIFT = wp.constant(wp.uint64(0))
 _I_SHIFT = wp.constant(wp.uint64(K_BITS))
@@ -61,6 +65,15 @@ def key_lateral_cell(key: wp.uint64) -> wp.vec2i:
     i = wp.int32((key >> _I_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
     j = wp.int32((key >> _J_SHIFT) & _IJ_MASK) - _IJ_BIAS_INT
     return wp.vec2i(i, j)
+
+
+_SPATIAL_MASK = wp.constant(wp.uint64((1 << (K_BITS + 2 * IJ_BITS)) - 1))
+
+
+@wp.func
+def with_time_slice(key: wp.uint64, t: wp.int64) -> wp.uint64:
+    """``key`` moved to time slice ``t`` (its spatial cell kept)."""
+    return (key & _SPATIAL_MASK) | (wp.uint64(t) << _T_SHIFT)
 
 
 @wp.func

@@ -76,6 +76,7 @@ class SplatView:
     global_ulr: wp.array(dtype=wp.vec3)  # [0]: kernels.ulr.global_weights of the target (threshold, Σ, nearest)
     fallback_weight: wp.float32  # weight factor of rays used only where no weighted camera sees a froxel
     split_single: wp.int32  # 1: one-ray froxels are left to splat_single_ray_froxels
+    slot_base: wp.int32  # froxel-mode splat id of this launch's first froxel (renders of several froxel ranges)
 
 
 @wp.struct
@@ -214,10 +215,11 @@ def draw_froxel(
     color: wp.vec3,
     buffers: SplatBuffers,
 ):
-    """Froxel mode: the froxel's one splat (id = its slot, weight 1); pass 0 records its colour."""
-    if draw_splat(view, pass_index, sp, wp.uint64(slot), wp.uint64(0), color, wp.float32(1.0), buffers) != 0:
+    """Froxel mode: the froxel's one splat (id = its slot in the render, weight 1); pass 0 records its colour."""
+    render_slot = view.slot_base + slot
+    if draw_splat(view, pass_index, sp, wp.uint64(render_slot), wp.uint64(0), color, wp.float32(1.0), buffers) != 0:
         if pass_index == 0:
-            buffers.froxel_color[slot] = color
+            buffers.froxel_color[render_slot] = color
 
 
 @wp.func

@@ -41,11 +41,13 @@ from .store import (  # noqa: E402
     LIGHTFIELD_FORMAT,
     atomic_write,
     load_field,
+    lightfield_frame_count,
     load_lightfield,
     save_field,
     save_lightfield,
 )
-from .discover import is_field_file, load_field_any, load_lightfield_any, store_format  # noqa: E402
+from .discover import (  # noqa: E402
+    is_field_file, lightfield_frame_count_any, load_field_any, load_lightfield_any, store_format)
 from .images import save_exr_image, save_png  # noqa: E402
 
 __all__ = [
@@ -71,6 +73,7 @@ __all__ = [
     "load_field",
     "save_lightfield",
     "load_lightfield",
+    "lightfield_frame_count",
     "atomic_write",
     "FORMAT_VERSION",
     "FIELD_FORMAT",
@@ -79,6 +82,7 @@ __all__ = [
     "is_field_file",
     "load_field_any",
     "load_lightfield_any",
+    "lightfield_frame_count_any",
     "store_format",
     "save_png",
     "save_exr_image",

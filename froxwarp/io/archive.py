@@ -26,7 +26,8 @@ import numpy as np
 from .._version import __version__
 from . import FormatError
 
-__all__ = ["FORMAT_VERSION", "ArrayEntries", "atomic_write", "checked", "open_archive", "read_npy", "write_archive"]
+__all__ = ["FORMAT_VERSION", "ArrayEntries", "atomic_write", "checked", "open_archive", "read_npy", "read_npy_rows",
+           "write_archive"]
 
 #: Format version this module writes; it reads every version up to this one.
 FORMAT_VERSION = 1
@@ -207,10 +208,7 @@ def _array_entries(manifest: dict[str, Any], path: str | os.PathLike) -> ArrayEn
     return entries
 
 
-def read_npy(zf: zipfile.ZipFile, name: str, entry: tuple[np.dtype, tuple[int, ...]],
-              path: str | os.PathLike) -> np.ndarray:
-    """Read member ``<name>.npy`` with ``np.lib.format.read_array`` once its header (read with numpy's header
-    functions) agrees with the manifest entry and the member's size: a damaged shape cannot exhaust memory."""
+def _member(zf: zipfile.ZipFile, name: str, path: str | os.PathLike) -> zipfile.ZipInfo:
     member = f"{name}.npy"
     try:
         info = zf.getinfo(member)
@@ -219,25 +217,41 @@ def read_npy(zf: zipfile.ZipFile, name: str, entry: tuple[np.dtype, tuple[int, .
     if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
         raise FormatError(f"{path}: member {member} uses ZIP method {info.compress_type}; only stored (0) and "
                           "deflated (8) are allowed")
+    return info
+
+
+def _checked_header(fp, info: zipfile.ZipInfo, name: str, entry: tuple[np.dtype, tuple[int, ...]],
+                    path: str | os.PathLike) -> int:
+    """Read the member's ``.npy`` header, check it against the manifest entry and the member's size; return
+    the offset of the data."""
     dtype, shape = entry
+    version = np.lib.format.read_magic(fp)
+    if version == (1, 0):
+        header = np.lib.format.read_array_header_1_0(fp)
+    elif version == (2, 0):
+        header = np.lib.format.read_array_header_2_0(fp)
+    else:
+        raise FormatError(f"{path}: member {info.filename} has .npy version {version}; expected 1.0 or 2.0")
+    if header != (shape, False, dtype):
+        raise FormatError(
+            f"{path}: array {name!r} is stored as {header[2].str} {header[0]}"
+            f"{' (Fortran order)' if header[1] else ''} but the manifest says {dtype.str} {shape}"
+        )
+    data_offset = fp.tell()
+    if info.file_size != data_offset + math.prod(shape) * dtype.itemsize:
+        raise FormatError(f"{path}: member {info.filename} holds {info.file_size} bytes; its header needs "
+                          f"{data_offset + math.prod(shape) * dtype.itemsize}")
+    return data_offset
+
+
+def read_npy(zf: zipfile.ZipFile, name: str, entry: tuple[np.dtype, tuple[int, ...]],
+             path: str | os.PathLike) -> np.ndarray:
+    """Read member ``<name>.npy`` with ``np.lib.format.read_array`` once its header (read with numpy's header
+    functions) agrees with the manifest entry and the member's size: a damaged shape cannot exhaust memory."""
+    info = _member(zf, name, path)
     try:
         with zf.open(info) as fp:
-            version = np.lib.format.read_magic(fp)
-            if version == (1, 0):
-                header = np.lib.format.read_array_header_1_0(fp)
-            elif version == (2, 0):
-                header = np.lib.format.read_array_header_2_0(fp)
-            else:
-                raise FormatError(f"{path}: member {member} has .npy version {version}; expected 1.0 or 2.0")
-            if header != (shape, False, dtype):
-                raise FormatError(
-                    f"{path}: array {name!r} is stored as {header[2].str} {header[0]}"
-                    f"{' (Fortran order)' if header[1] else ''} but the manifest says {dtype.str} {shape}"
-                )
-            expected = fp.tell() + math.prod(shape) * dtype.itemsize
-            if info.file_size != expected:
-                raise FormatError(f"{path}: member {member} holds {info.file_size} bytes; its header needs "
-                                  f"{expected}")
+            _checked_header(fp, info, name, entry, path)
             fp.seek(0)  # read_array reads the header again (a few hundred bytes) and then the data in chunks
             array = np.lib.format.read_array(fp, allow_pickle=False)
             if fp.read(1):  # also reaches the end of the member, where zipfile verifies the CRC-32
@@ -247,6 +261,32 @@ def read_npy(zf: zipfile.ZipFile, name: str, entry: tuple[np.dtype, tuple[int, .
     except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:
         raise FormatError(f"{path}: array {name!r} is damaged ({exc})") from None
     return array
+
+
+def read_npy_rows(zf: zipfile.ZipFile, name: str, entry: tuple[np.dtype, tuple[int, ...]],
+                  path: str | os.PathLike, rows: range) -> np.ndarray:
+    """Rows ``rows`` (a step-1 range along the first axis) of member ``<name>.npy``, read by seeking: the
+    memory needed is that of the rows (a stored member seeks directly; a deflated one decompresses up to them).
+    The member's CRC-32 is not verified (only a read to its end does that)."""
+    info = _member(zf, name, path)
+    dtype, shape = entry
+    if rows.step != 1 or not 0 <= rows.start <= rows.stop <= shape[0]:
+        raise ValueError(f"{path}: rows {rows.start}..{rows.stop} of array {name!r} outside 0..{shape[0]}")
+    row_shape = shape[1:]
+    row_bytes = math.prod(row_shape) * dtype.itemsize
+    try:
+        with zf.open(info) as fp:
+            data_offset = _checked_header(fp, info, name, entry, path)
+            fp.seek(data_offset + rows.start * row_bytes)
+            out = np.empty((len(rows),) + row_shape, dtype=dtype)
+            got = fp.readinto(memoryview(out.reshape(-1).view(np.uint8)))
+    except FormatError:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:
+        raise FormatError(f"{path}: array {name!r} is damaged ({exc})") from None
+    if got != out.nbytes:
+        raise FormatError(f"{path}: array {name!r} ends before row {rows.stop}")
+    return out
 
 
 def checked(obj: dict[str, Any], key: str, kind: type | tuple[type, ...], path: str | os.PathLike, where: str) -> Any:

@@ -25,7 +25,8 @@ from ..lightfield import COLOR_ENCODINGS, LightField
 from . import FormatError
 from .exr_views import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
 
-__all__ = ["CAPTURE_FORMAT", "CAPTURE_VERSION", "SIDECAR_NAME", "read_capture", "read_cameras_json"]
+__all__ = ["CAPTURE_FORMAT", "CAPTURE_VERSION", "SIDECAR_NAME", "capture_frame_count", "read_capture",
+           "read_cameras_json"]
 
 #: The sidecar's ``format`` value, the newest ``version`` this froxwarp reads, and its file name.
 CAPTURE_FORMAT = "froxwarp.capture"
@@ -153,6 +154,7 @@ def read_capture(
     frame_rate: float | None = None,
     depth_channel: str | None = None,
     background_depth: float | None = None,
+    frames: range | None = None,
 ) -> LightField:
     """Read a capture folder (EXR views + ``cameras.json`` sidecar, ``docs/CAPTURE_FORMAT.md``) in one step.
 
@@ -163,6 +165,8 @@ def read_capture(
             automatically (:func:`froxwarp.io.read_exr_passes`).
         background_depth: depths at or beyond this (metres) are background (``inf``); default the sidecar's
             ``depth.background_m``, else :data:`~froxwarp.io.exr_views.BLENDER_BACKGROUND_DEPTH_M`.
+        frames: read only these entries of ``views`` (a step-1 ``range``, default all) — a window of a video
+            (:mod:`froxwarp.video`); the light field's ``first_frame`` is ``frames.start``.
 
     Returns:
         A light field with float32 colour as stored, depth in metres (inf background), the sidecar's
@@ -175,30 +179,7 @@ def read_capture(
             missing or ill-typed key, or lists a number of views other than rows x cols; or a broken view
             file. One line naming the file, the key and the value.
     """
-    path = Path(path)
-    sidecar = path / SIDECAR_NAME if path.is_dir() else path
-    data = _load_json(sidecar)
-    if not isinstance(data, dict):
-        raise FormatError(f"{sidecar}: expected a JSON object (format {CAPTURE_FORMAT!r})")
-    if data.get("format") != CAPTURE_FORMAT:
-        raise FormatError(f"{sidecar}: format is {json.dumps(data.get('format'))}, expected {CAPTURE_FORMAT!r} (a file "
-                          "holding only the camera array goes with froxwarp froxelize --exr-folder ... --cameras)")
-    version = data.get("version")
-    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise FormatError(f"{sidecar}: version = {json.dumps(version)} must be a positive integer")
-    if version > CAPTURE_VERSION:
-        raise FormatError(f"{sidecar}: {CAPTURE_FORMAT} version {version} is newer than this froxwarp reads "
-                          f"(version {CAPTURE_VERSION}); update froxwarp")
-    _check_keys(sidecar, data, _SIDECAR_KEYS, "the sidecar")
-    if "cameras" not in data:
-        raise FormatError(f"{sidecar}: missing key 'cameras' (the camera array)")
-    cameras = _cameras_from_dict(sidecar, data["cameras"], "cameras")
-    frames = _views(sidecar, data, len(cameras), cameras.rows, cameras.cols)
-    numbers = data.get("frames")
-    if numbers is not None and (not isinstance(numbers, list) or len(numbers) != len(frames)
-                                or not all(isinstance(f, int) and not isinstance(f, bool) for f in numbers)):
-        raise FormatError(f"{sidecar}: frames = {json.dumps(numbers)[:80]} must be a list of {len(frames)} integers "
-                          "(one per entry of views) or null")
+    sidecar, data, cameras, views = _sidecar_views(path)
     rate = data.get("frame_rate")
     if rate is not None and (isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0
                              or not math.isfinite(rate)):
@@ -222,11 +203,45 @@ def read_capture(
             raise FormatError(f"{sidecar}: labels.pass = {json.dumps(labels)} must be one of {list(LABEL_PASSES)}")
         label_channel = _optional_str(sidecar, spec, "channel", "labels")
     return lightfield_from_exr_views(
-        frames, cameras,
+        views, cameras,
         frame_rate=rate if frame_rate is None else frame_rate,
         name=sidecar.parent.resolve().name,
         depth_channel=channel if depth_channel is None else depth_channel,
         labels=labels, label_channel=label_channel,
         background_depth=float(background) if background_depth is None else background_depth,
-        color_encoding=encoding,
+        color_encoding=encoding, frames=frames,
     )
+
+
+def capture_frame_count(path: str | os.PathLike) -> int:
+    """Frames (entries of ``views``) of the capture folder or sidecar ``path``; reads only the sidecar."""
+    return len(_sidecar_views(path)[3])
+
+
+def _sidecar_views(path: str | os.PathLike) -> tuple[Path, dict, CameraArray, list[list[Path]]]:
+    """The sidecar's path, its checked JSON object, the camera array and the views (T lists of N paths)."""
+    path = Path(path)
+    sidecar = path / SIDECAR_NAME if path.is_dir() else path
+    data = _load_json(sidecar)
+    if not isinstance(data, dict):
+        raise FormatError(f"{sidecar}: expected a JSON object (format {CAPTURE_FORMAT!r})")
+    if data.get("format") != CAPTURE_FORMAT:
+        raise FormatError(f"{sidecar}: format is {json.dumps(data.get('format'))}, expected {CAPTURE_FORMAT!r} (a file "
+                          "holding only the camera array goes with froxwarp froxelize --exr-folder ... --cameras)")
+    version = data.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise FormatError(f"{sidecar}: version = {json.dumps(version)} must be a positive integer")
+    if version > CAPTURE_VERSION:
+        raise FormatError(f"{sidecar}: {CAPTURE_FORMAT} version {version} is newer than this froxwarp reads "
+                          f"(version {CAPTURE_VERSION}); update froxwarp")
+    _check_keys(sidecar, data, _SIDECAR_KEYS, "the sidecar")
+    if "cameras" not in data:
+        raise FormatError(f"{sidecar}: missing key 'cameras' (the camera array)")
+    cameras = _cameras_from_dict(sidecar, data["cameras"], "cameras")
+    views = _views(sidecar, data, len(cameras), cameras.rows, cameras.cols)
+    numbers = data.get("frames")
+    if numbers is not None and (not isinstance(numbers, list) or len(numbers) != len(views)
+                                or not all(isinstance(f, int) and not isinstance(f, bool) for f in numbers)):
+        raise FormatError(f"{sidecar}: frames = {json.dumps(numbers)[:80]} must be a list of {len(views)} integers "
+                          "(one per entry of views) or null")
+    return sidecar, data, cameras, views

@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from . import FormatError
-from .capture import SIDECAR_NAME, read_cameras_json, read_capture
-from .exr import read_exr_lightfield
+from .capture import SIDECAR_NAME, capture_frame_count, read_cameras_json, read_capture
+from .exr import exr_frame_count, read_exr_lightfield
 from .exr_views import BLENDER_BACKGROUND_DEPTH_M, lightfield_from_exr_views
 from .hci import read_hci
-from .store import FIELD_FORMAT, LIGHTFIELD_FORMAT, load_field, load_lightfield
+from .store import FIELD_FORMAT, LIGHTFIELD_FORMAT, lightfield_frame_count, load_field, load_lightfield
 
-__all__ = ["is_field_file", "load_field_any", "load_lightfield_any", "store_format"]
+__all__ = ["is_field_file", "lightfield_frame_count_any", "load_field_any", "load_lightfield_any", "store_format"]
 
 
 def store_format(path: str | os.PathLike) -> str | None:
@@ -48,33 +48,56 @@ def load_lightfield_any(
     frame_rate: float | None = None,
     depth_channel: str | None = None,
     background_depth: float | None = None,
+    frames: range | None = None,
 ):
     """Read the light field at ``path``, whatever of the layouts above it is.
 
     With ``cameras`` (a camera-array JSON file, :func:`froxwarp.io.read_cameras_json`), ``path`` is a folder
     of foreign EXR views (Blender renders, NeRF depth maps: colour linear 0–1, planar depth in metres): one
     ``.exr`` per camera, or one subfolder of them per frame. ``frame_rate`` (frames per second),
-    ``depth_channel`` and ``background_depth`` (metres) override a sidecar's values.
+    ``depth_channel`` and ``background_depth`` (metres) override a sidecar's values. ``frames`` (a step-1
+    ``range``) reads only those frames of a video, in their memory alone (:mod:`froxwarp.video`).
     """
+    read, _ = _reader(path, cameras=cameras, frame_rate=frame_rate, depth_channel=depth_channel,
+                      background_depth=background_depth)
+    return read(frames)
+
+
+def lightfield_frame_count_any(path: str | os.PathLike, *, cameras: str | os.PathLike | None = None) -> int:
+    """Frames of the light field at ``path`` (any layout of :func:`load_lightfield_any`), reading as little as the
+    layout allows (a manifest, a sidecar, one EXR header; foreign EXR views and HCI folders: a folder listing)."""
+    return _reader(path, cameras=cameras)[1]()
+
+
+def _reader(path: str | os.PathLike, *, cameras=None, frame_rate=None, depth_channel=None, background_depth=None):
+    """``(read(frames) -> LightField, frame_count() -> int)`` for the layout at ``path``."""
     path = Path(path)
     if cameras is not None:
         if not path.is_dir():
             raise FileNotFoundError(f"{path}: no such folder of EXR views")
-        return lightfield_from_exr_views(
-            path, read_cameras_json(cameras), frame_rate=frame_rate, name=path.name, depth_channel=depth_channel,
-            background_depth=BLENDER_BACKGROUND_DEPTH_M if background_depth is None else background_depth,
-        )
+
+        def read_views(frames):
+            return lightfield_from_exr_views(
+                path, read_cameras_json(cameras), frame_rate=frame_rate, name=path.name, depth_channel=depth_channel,
+                background_depth=BLENDER_BACKGROUND_DEPTH_M if background_depth is None else background_depth,
+                frames=frames)
+
+        def count_views():
+            direct = any(p.suffix.lower() == ".exr" for p in path.iterdir() if p.is_file())
+            return 1 if direct else sum(1 for d in path.iterdir() if d.is_dir() and any(d.glob("*.exr")))
+
+        return read_views, count_views
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file or folder")
     capture: dict[str, Any] = dict(frame_rate=frame_rate, depth_channel=depth_channel,
                                    background_depth=background_depth)
     if path.is_dir():
         if (path / "parameters.cfg").is_file():
-            return read_hci(path, frame_rate=frame_rate)
+            return _still(lambda: read_hci(path, frame_rate=frame_rate), path)
         if (path / SIDECAR_NAME).is_file():
-            return read_capture(path, **capture)
+            return (lambda frames: read_capture(path, frames=frames, **capture)), lambda: capture_frame_count(path)
         if any(p.name.startswith("frame") and p.suffix == ".exr" for p in path.iterdir()):
-            return read_exr_lightfield(path)
+            return (lambda frames: read_exr_lightfield(path, frames=frames)), lambda: exr_frame_count(path)
         if any(p.suffix.lower() == ".exr" for p in path.iterdir()):
             raise FormatError(f"{path}: EXR views without froxwarp headers or a {SIDECAR_NAME} capture sidecar; "
                               f"read them with a camera-array JSON (froxwarp froxelize --exr-folder {path} "
@@ -82,11 +105,22 @@ def load_lightfield_any(
         raise FormatError(f"{path}: not a light-field folder (no parameters.cfg, no {SIDECAR_NAME}, no "
                           "frame*_cam*.exr views)")
     if path.suffix.lower() == ".json":
-        return read_capture(path, **capture)
+        return (lambda frames: read_capture(path, frames=frames, **capture)), lambda: capture_frame_count(path)
     fmt = store_format(path)
     if fmt is not None and fmt != LIGHTFIELD_FORMAT:
         raise FormatError(f"{path}: is a {fmt!r} file, not a light field")
-    return load_lightfield(path)
+    return (lambda frames: load_lightfield(path, frames=frames)), lambda: lightfield_frame_count(path)
+
+
+def _still(read, path: Path):
+    """The reader pair of a layout that holds one frame (an HCI folder)."""
+
+    def read_frames(frames):
+        if frames is not None and frames != range(0, 1):
+            raise IndexError(f"{path}: frames {frames}: an HCI folder holds one frame")
+        return read()
+
+    return read_frames, lambda: 1
 
 
 def load_field_any(path: str | os.PathLike, *, device=None, grid=None):

@@ -35,7 +35,7 @@ from ..lightfield import COLOR_ENCODINGS, LightField
 from . import FormatError
 from .exr_file import read_exr_file
 
-__all__ = ["write_exr_lightfield", "read_exr_lightfield"]
+__all__ = ["write_exr_lightfield", "read_exr_lightfield", "exr_frame_count"]
 
 _COMPRESSION = {
     "none": OpenEXR.NO_COMPRESSION,
@@ -119,19 +119,8 @@ def write_exr_lightfield(
     return paths
 
 
-def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
-    """Read a light field written by :func:`write_exr_lightfield` (colour back in its original dtype).
-
-    The colour encoding comes from ``froxwarp.colorEncoding`` (files without it: ``srgb`` for uint8
-    colour, ``linear`` for float); labels from the ``label`` channel, when the first view has one.
-
-    Raises:
-        FileNotFoundError: the folder has no ``frame*_cam*.exr`` files, or lacks one for some frame/camera.
-        FormatError: a file is not readable, lacks the froxwarp header or an ``R, G, B, Z`` (or, when the
-            first view has labels, ``label``) channel, has the wrong image size, disagrees with the other
-            files' header, or lies outside the light field.
-    """
-    folder = Path(folder)
+def _scan(folder: Path) -> dict[tuple[int, int], Path]:
+    """The folder's ``frame*_cam*.exr`` files by (frame, camera); FileNotFoundError when there are none."""
     found = {}
     if folder.is_dir():
         for p in folder.iterdir():
@@ -140,6 +129,35 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
                 found[(int(m.group(1)), int(m.group(2)))] = p
     if not found:
         raise FileNotFoundError(f"{folder}: no light-field views (frame0000_cam000.exr, ...) found")
+    return found
+
+
+def exr_frame_count(folder: str | os.PathLike) -> int:
+    """Frames of the froxwarp EXR light field in ``folder`` (its first view's ``froxwarp.numFrames``)."""
+    found = _scan(Path(folder))
+    header = read_exr_file(found[min(found)], header_only=True).header
+    if "froxwarp.numFrames" not in header:
+        raise FormatError(f"{found[min(found)]}: not a froxwarp light-field view (header lacks froxwarp.numFrames)")
+    return int(header["froxwarp.numFrames"])
+
+
+def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = None) -> LightField:
+    """Read a light field written by :func:`write_exr_lightfield` (colour back in its original dtype).
+
+    The colour encoding comes from ``froxwarp.colorEncoding`` (files without it: ``srgb`` for uint8
+    colour, ``linear`` for float); labels from the ``label`` channel, when the first view has one.
+    ``frames`` (a step-1 ``range``, default all) reads only those frames' files — a window of a video
+    (:mod:`froxwarp.video`); the light field's ``first_frame`` is ``frames.start``.
+
+    Raises:
+        FileNotFoundError: the folder has no ``frame*_cam*.exr`` files, or lacks one for some frame/camera.
+        IndexError: ``frames`` reaches outside the recorded frames.
+        FormatError: a file is not readable, lacks the froxwarp header or an ``R, G, B, Z`` (or, when the
+            first view has labels, ``label``) channel, has the wrong image size, disagrees with the other
+            files' header, or lies outside the light field.
+    """
+    folder = Path(folder)
+    found = _scan(folder)
     first_path = found[min(found)]
     first_exr = read_exr_file(first_path, header_only=True)
     first = first_exr.header
@@ -170,12 +188,17 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
             f"{found[outside[0]]}: lies outside the light field of {num_frames} frame(s) x {n} cameras "
             f"declared by {first_path.name}"
         )
+    if frames is None:
+        frames = range(num_frames)
+    elif not isinstance(frames, range) or frames.step != 1 or not 0 <= frames.start < frames.stop <= num_frames:
+        raise IndexError(f"{folder}: frames {frames} must be a non-empty step-1 range within the {num_frames} "
+                         "recorded frame(s)")
     h, w = cameras.height, cameras.width
     wanted = ("R", "G", "B", "Z") + ((_LABEL_CHANNEL,) if _LABEL_CHANNEL in first_exr.names else ())
-    color = np.empty((num_frames, n, h, w, 3), dtype=color_dtype)
-    depth = np.empty((num_frames, n, h, w), dtype=np.float32)
-    labels = np.empty((num_frames, n, h, w), dtype=np.int32) if _LABEL_CHANNEL in wanted else None
-    for t in range(num_frames):
+    color = np.empty((len(frames), n, h, w, 3), dtype=color_dtype)
+    depth = np.empty((len(frames), n, h, w), dtype=np.float32)
+    labels = np.empty((len(frames), n, h, w), dtype=np.int32) if _LABEL_CHANNEL in wanted else None
+    for local, t in enumerate(frames):
         for k in range(n):
             path = found.get((t, k))
             if path is None:
@@ -199,13 +222,13 @@ def read_exr_lightfield(folder: str | os.PathLike) -> LightField:
             rgb = np.stack([exr.pixels(c) for c in "RGB"], axis=-1)
             if color_dtype == np.uint8:
                 rgb = np.rint(np.clip(rgb.astype(np.float32) * np.float32(255.0), 0.0, 255.0))
-            color[t, k] = rgb
-            depth[t, k] = exr.pixels("Z")
+            color[local, k] = rgb
+            depth[local, k] = exr.pixels("Z")
             if labels is not None:
                 stored = exr.pixels(_LABEL_CHANNEL)
                 if stored.dtype != np.uint32:
                     raise FormatError(f"{path}: channel {_LABEL_CHANNEL} is {stored.dtype}, expected UINT (uint32)")
-                labels[t, k] = stored.view(np.int32)
+                labels[local, k] = stored.view(np.int32)
     return LightField(cameras, color, depth, labels=labels, color_encoding=encoding, frame_rate=frame_rate,
-                      name=first["froxwarp.name"])
+                      first_frame=frames.start, name=first["froxwarp.name"])
 

@@ -226,6 +226,7 @@ def lightfield_from_exr_views(
     label_channel: str | None = None,
     background_depth: float = BLENDER_BACKGROUND_DEPTH_M,
     color_encoding: Literal["linear", "srgb"] = "linear",
+    frames: range | None = None,
 ) -> LightField:
     """Build a light field from per-camera EXR renders (e.g. Blender, or depth maps from a NeRF).
 
@@ -241,6 +242,8 @@ def lightfield_from_exr_views(
             every view must have the same channel; if not, none is read.
         color_encoding: what the stored colour values are: ``"linear"`` (scene-referred, as renderers write
             EXR) or ``"srgb"`` (display values stored in an EXR).
+        frames: read only these frames of ``views`` (a step-1 ``range``, default all) — a window of a video
+            (:mod:`froxwarp.video`); the light field's ``first_frame`` is ``frames.start``.
 
     Returns:
         A light field with float32 colour (as stored), float32 depth (metres, inf background), int32
@@ -251,6 +254,7 @@ def lightfield_from_exr_views(
         files or an image size does not fit ``cameras``.
     """
     check_color_encoding(color_encoding)
+    frames_range = frames
     n = len(cameras)
     if isinstance(views, (str, os.PathLike)):
         folder = Path(views)
@@ -275,6 +279,13 @@ def lightfield_from_exr_views(
     for t, frame in enumerate(frames):
         if len(frame) != n:
             raise FormatError(f"frame {t} lists {len(frame)} EXR files but the camera array has {n} cameras")
+    first_frame = 0
+    if frames_range is not None:
+        if (not isinstance(frames_range, range) or frames_range.step != 1
+                or not 0 <= frames_range.start < frames_range.stop <= len(frames)):
+            raise IndexError(f"frames {frames_range} must be a non-empty step-1 range within the {len(frames)} "
+                             "frame(s) of the views")
+        frames, first_frame = frames[frames_range.start:frames_range.stop], frames_range.start
     shape = (len(frames), n, cameras.height, cameras.width)
     color = np.empty((*shape, 3), dtype=np.float32)
     depth = np.empty(shape, dtype=np.float32)
@@ -299,4 +310,4 @@ def lightfield_from_exr_views(
             if label_image is not None:
                 label_image[t, k] = view.labels
     return LightField(cameras, color, depth, labels=label_image, color_encoding=color_encoding,
-                      frame_rate=frame_rate, name=name)
+                      frame_rate=frame_rate, first_frame=first_frame, name=name)

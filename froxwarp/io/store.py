@@ -40,7 +40,8 @@ Members the manifest does not name are ignored. In the shapes below ``F`` is the
     (:meth:`CameraArray.to_dict`), ``num_frames``, ``frame_rate`` (frames per second or null),
     ``color_scale`` (the stored ray colour value that means 1.0), ``input_rays``, ``reduction`` (null
     or the reduction mode), ``color_encoding`` (``"srgb"`` or ``"linear"``; files without it: ``srgb`` when
-    ``color_scale`` is 255, else ``linear``). Arrays:
+    ``color_scale`` is 255, else ``linear``), ``first_frame`` (the recording frame of the field's frame 0, for a
+    window of a streamed video; files without it: 0). Arrays:
 
     ==============  ===============  ==============================================================
     name            dtype            shape
@@ -68,7 +69,8 @@ Members the manifest does not name are ignored. In the shapes below ``F`` is the
 
 ``froxwarp.LightField``
     metadata: ``cameras`` (:meth:`CameraArray.to_dict`), ``num_frames``, ``frame_rate`` (or null),
-    ``name``, ``color_encoding`` (as for fields; without it: ``srgb`` for ``|u1`` colour, else ``linear``).
+    ``name``, ``color_encoding`` (as for fields; without it: ``srgb`` for ``|u1`` colour, else ``linear``),
+    ``first_frame`` (as for fields).
     Arrays: ``color`` (T, N, H, W, 3) ``|u1`` (0–255), ``<f2`` or ``<f4`` (0–1 nominal), ``depth``
     (T, N, H, W) ``<f4``, planar metres (``inf`` = background; NaN, −inf, ≤ 0 = invalid ray), and
     ``labels`` (T, N, H, W) ``<i4``, present only for a light field with labels.
@@ -96,7 +98,8 @@ from ..field import FIELD_ARRAYS, FIELD_SCHEMA, FroxelField, InvariantError
 from ..grid import FroxelGrid
 from ..lightfield import COLOR_ENCODINGS, LightField, default_color_encoding
 from . import FormatError
-from .archive import FORMAT_VERSION, ArrayEntries, atomic_write, checked, open_archive, read_npy, write_archive
+from .archive import (FORMAT_VERSION, ArrayEntries, atomic_write, checked, open_archive, read_npy, read_npy_rows,
+                      write_archive)
 
 __all__ = [
     "FormatError",
@@ -107,6 +110,7 @@ __all__ = [
     "load_field",
     "save_lightfield",
     "load_lightfield",
+    "lightfield_frame_count",
     "atomic_write",
 ]
 
@@ -152,6 +156,7 @@ def save_field(path: str | os.PathLike, field: FroxelField, *, compress: bool = 
         "input_rays": int(field.input_rays),
         "reduction": field.reduction,
         "color_encoding": field.color_encoding,
+        "first_frame": int(field.first_frame),
     }
     lengths = field.lengths
 
@@ -182,6 +187,7 @@ def save_lightfield(path: str | os.PathLike, lightfield: LightField, *, compress
         "frame_rate": lightfield.frame_rate,
         "name": lightfield.name,
         "color_encoding": lightfield.color_encoding,
+        "first_frame": int(lightfield.first_frame),
     }
     arrays = [("color", lambda: lightfield.color), ("depth", lambda: lightfield.depth)]
     if lightfield.labels is not None:
@@ -233,6 +239,7 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
         input_rays = checked(meta, "input_rays", int, path, "metadata")
         reduction = checked(meta, "reduction", (str, type(None)), path, "metadata")
         color_encoding = _encoding(meta, "srgb" if color_scale == 255 else "linear", path)
+        first_frame = _first_frame(meta, path)
         info = checked(manifest, "info", dict, path, "manifest")
 
         for name in FIELD_ARRAYS + ("invalid_rays",):
@@ -259,8 +266,8 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
     field = FroxelField(
         grid=grid, cameras=cameras, num_frames=num_frames,
         frame_rate=None if frame_rate is None else float(frame_rate), color_scale=float(color_scale),
-        input_rays=input_rays, invalid_rays=invalid, reduction=reduction, color_encoding=color_encoding, info=info,
-        **arrays,
+        input_rays=input_rays, invalid_rays=invalid, reduction=reduction, color_encoding=color_encoding,
+        first_frame=first_frame, info=info, **arrays,
     )
     try:
         field.check_invariants(full=True)
@@ -269,13 +276,20 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
     return field
 
 
-def load_lightfield(path: str | os.PathLike) -> LightField:
+def load_lightfield(path: str | os.PathLike, *, frames: range | None = None) -> LightField:
     """Read a light field written by :func:`save_lightfield` (arrays bit-exact, colour in its source dtype).
+
+    Args:
+        path: a ``.lightfield`` file.
+        frames: read only these frames (a step-1 ``range`` of the file's frame indices; default all) — a window
+            of a video, read by seeking, in the memory of those frames alone (:mod:`froxwarp.video`). The
+            light field's ``first_frame`` is the file's plus ``frames.start``.
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
         FormatError: naming the file and the problem (see :func:`load_field`), or stored values a
             :class:`LightField` rejects (e.g. negative colours).
+        IndexError: ``frames`` reaches outside the file's frames.
     """
     with open_archive(path, LIGHTFIELD_FORMAT, loaders=_LOADERS) as (zf, manifest, entries):
         meta = checked(manifest, "metadata", dict, path, "manifest")
@@ -283,6 +297,7 @@ def load_lightfield(path: str | os.PathLike) -> LightField:
         num_frames = checked(meta, "num_frames", int, path, "metadata")
         frame_rate = checked(meta, "frame_rate", (float, int, type(None)), path, "metadata")
         name = checked(meta, "name", str, path, "metadata")
+        first_frame = _first_frame(meta, path)
         for array_name in ("color", "depth"):
             if array_name not in entries:
                 raise FormatError(f"{path}: the manifest lists no array {array_name!r}")
@@ -298,14 +313,33 @@ def load_lightfield(path: str | os.PathLike) -> LightField:
         if "labels" in entries and entries["labels"] != (np.dtype("<i4"), views):
             raise FormatError(f"{path}: array 'labels' is {entries['labels'][0].str} {entries['labels'][1]}; "
                               f"expected <i4 {views}")
-        color = read_npy(zf, "color", entries["color"], path)
-        depth = read_npy(zf, "depth", entries["depth"], path)
-        labels = read_npy(zf, "labels", entries["labels"], path) if "labels" in entries else None
+        names = ("color", "depth") + (("labels",) if "labels" in entries else ())
+        if frames is None:
+            color, depth, *labels = (read_npy(zf, n, entries[n], path) for n in names)
+        else:
+            if not isinstance(frames, range) or frames.step != 1 or not 0 <= frames.start < frames.stop <= num_frames:
+                raise IndexError(f"{path}: frames {frames} must be a non-empty step-1 range within the file's "
+                                 f"{num_frames} frame(s)")
+            color, depth, *labels = (read_npy_rows(zf, n, entries[n], path, frames) for n in names)
+            first_frame += frames.start
     try:
-        return LightField(cameras, color, depth, labels=labels, color_encoding=color_encoding, frame_rate=frame_rate,
-                          name=name)
+        return LightField(cameras, color, depth, labels=labels[0] if labels else None, color_encoding=color_encoding,
+                          frame_rate=frame_rate, first_frame=first_frame, name=name)
     except ValueError as exc:
         raise FormatError(f"{path}: the stored light field is invalid: {exc}") from None
+
+
+def lightfield_frame_count(path: str | os.PathLike) -> int:
+    """Frames of the ``.lightfield`` file ``path`` (reads only its manifest)."""
+    with open_archive(path, LIGHTFIELD_FORMAT, loaders=_LOADERS) as (_, manifest, _entries):
+        return checked(checked(manifest, "metadata", dict, path, "manifest"), "num_frames", int, path, "metadata")
+
+
+def _first_frame(meta: dict[str, Any], path: str | os.PathLike) -> int:
+    value = meta.get("first_frame", 0)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise FormatError(f"{path}: metadata 'first_frame' = {json.dumps(value)} must be an integer >= 0")
+    return value
 
 
 def _length(entries: ArrayEntries, name: str, path: str | os.PathLike) -> int:
