@@ -8,6 +8,10 @@ static point's would: more than the tolerance ``tau_change`` plus what
 the per-ray noise — the larger of σ_n (the aware rule's sensor noise) and the pooled within-slice spread —
 lets a mean of ``n_t`` rays wander with probability 1 − α (the rule: :mod:`froxwarp.kernels.temporal`).
 
+A point whose occupancy changes — some trigger phase sees it in some frames but not in all (it appears,
+vanishes, or is hidden for a while) — is changing too (``occupancy=True``, the default; the reason is
+kept per point in ``point_flags``), so that a store-once reduction never draws it where it was not.
+
 Combined with each froxel's surface class this gives the paper's fig. 9 classes (lambertian-static,
 lambertian-changing, non-lambertian-static, non-lambertian-changing; ``outlier`` froxels count as lambertian).
 Points seen in fewer than ``min_slices`` time slices of any one trigger phase, or with fewer than
@@ -30,7 +34,12 @@ from .classification import Classification
 from .field import FroxelField
 from .kernels import temporal as _k
 
-__all__ = ["TEMPORAL_CLASS_NAMES", "TemporalClass", "TemporalClassification", "TemporalState", "classify_temporal"]
+__all__ = ["COLOR_CHANGED", "OCCUPANCY_CHANGED", "TEMPORAL_CLASS_NAMES", "TemporalClass", "TemporalClassification",
+           "TemporalState", "classify_temporal"]
+
+#: Bits of :attr:`TemporalClassification.point_flags` (the kernels' values).
+COLOR_CHANGED = int(_k.COLOR_CHANGED)
+OCCUPANCY_CHANGED = int(_k.OCCUPANCY_CHANGED)
 
 
 class TemporalState(enum.IntEnum):
@@ -73,6 +82,10 @@ class TemporalClassification:
             decided it (0 where undetermined).
         point_change: float32 per point, RMS change of its slice means over time (8-bit levels, max over
             channels; 0 where undetermined).
+        point_flags: int32 per point, why it changes: bit 0 its colour (:data:`COLOR_CHANGED`), bit 1 its
+            occupancy (:data:`OCCUPANCY_CHANGED`).
+        point_begin, point_froxels: the grouping — point p's froxels are ``point_froxels[point_begin[p] :
+            point_begin[p + 1]]``, in time-slice order (int32, P + 1 and F entries).
         counts: froxels per fig. 9 class name; point_counts: points per state name.
         params: the rule's parameters (tolerance and σ_n on the 8-bit scale, α, minimum counts).
         warnings: one line per undetermined group.
@@ -83,6 +96,9 @@ class TemporalClassification:
     point_state: wp.array
     point_slices: wp.array
     point_change: wp.array
+    point_flags: wp.array
+    point_begin: wp.array
+    point_froxels: wp.array
     counts: dict[str, int]
     point_counts: dict[str, int]
     params: dict[str, Any]
@@ -95,6 +111,13 @@ class TemporalClassification:
     @property
     def num_froxels(self) -> int:
         return int(self.classes.shape[0])
+
+    def changed_by(self) -> dict[str, int]:
+        """Changing points by reason: colour only, occupancy only, both."""
+        flags = self.point_flags.numpy()
+        return {"color": int(np.count_nonzero(flags == COLOR_CHANGED)),
+                "occupancy": int(np.count_nonzero(flags == OCCUPANCY_CHANGED)),
+                "both": int(np.count_nonzero(flags == COLOR_CHANGED | OCCUPANCY_CHANGED))}
 
     @property
     def num_undetermined_points(self) -> int:
@@ -110,7 +133,8 @@ class TemporalClassification:
 
     def to_dict(self) -> dict[str, Any]:
         return {"froxels": self.num_froxels, "points": self.num_points, "counts": dict(self.counts),
-                "point_counts": dict(self.point_counts), "params": dict(self.params), "warnings": list(self.warnings)}
+                "point_counts": dict(self.point_counts), "changed_by": self.changed_by(), "params": dict(self.params),
+                "warnings": list(self.warnings)}
 
     def __repr__(self) -> str:
         points = ", ".join(f"{k} {v}" for k, v in self.point_counts.items())
@@ -126,6 +150,7 @@ def classify_temporal(
     alpha: float = 1e-3,
     min_rays: int = 2,
     min_slices: int = 2,
+    occupancy: bool = True,
 ) -> TemporalClassification:
     """Decide static vs changing for every scene point of a (full) field and combine with the surface classes.
 
@@ -139,6 +164,8 @@ def classify_temporal(
         min_rays: usable (non-outlier) rays a time slice needs to count (≥ 1).
         min_slices: usable time slices of one trigger phase a point needs to be decided (≥ 2; with
             sub-framed capture that means as many frames).
+        occupancy: a point that a trigger phase sees in some but not all of the field's frames (at least
+            ``min_slices`` of them) is changing.
     """
     check_full_field(field)
     if classification.num_froxels != field.num_froxels:
@@ -162,25 +189,28 @@ def classify_temporal(
     point_state = wp.empty(num_points, dtype=wp.int32, device=dev)
     point_slices = wp.empty(num_points, dtype=wp.int32, device=dev)
     point_change = wp.empty(num_points, dtype=wp.float32, device=dev)
+    point_flags = wp.zeros(num_points, dtype=wp.int32, device=dev)
     classes = wp.empty(nf, dtype=wp.int32, device=dev)
     params = {"tau_change": float(tau_change), "noise_sigma": sigma, "alpha": float(alpha),
               "z_alpha": normal_quantile(1.0 - alpha / 3.0), "min_rays": int(min_rays),
-              "min_slices": int(min_slices), "scale": "8-bit sRGB display values"}
+              "min_slices": int(min_slices), "occupancy": bool(occupancy), "scale": "8-bit sRGB display values"}
     if nf:
         kparams = warp_struct(_k.TemporalParams, tau2=float(tau_change) ** 2, noise_var=sigma**2,
                               z_alpha=params["z_alpha"], min_rays=int(min_rays), min_slices=int(min_slices),
-                              subdivisions=int(field.grid.time_subdivisions))
+                              subdivisions=int(field.grid.time_subdivisions), frames=int(field.num_frames),
+                              occupancy=int(bool(occupancy)))
         wp.launch(_k.classify_points, dim=num_points,
                   inputs=[point_begin, order, sort_keys, field.offsets, field.ray_color, display_of(field),
                           classification.ray_outlier, kparams],
-                  outputs=[point_state, point_slices, point_change], device=dev)
+                  outputs=[point_state, point_slices, point_change, point_flags], device=dev)
         wp.launch(_k.froxel_classes, dim=nf, inputs=[froxel_point, point_state, classification.classes],
                   outputs=[classes], device=dev)
     counts = dict(zip(TEMPORAL_CLASS_NAMES, _histogram(classes, _k.NUM_CLASSES)))
     point_counts = dict(zip(_STATE_NAMES, _histogram(point_state, _k.NUM_STATES)))
     return TemporalClassification(
         classes=classes, froxel_point=froxel_point, point_state=point_state, point_slices=point_slices,
-        point_change=point_change, counts=counts, point_counts=point_counts, params=params,
+        point_change=point_change, point_flags=point_flags, point_begin=point_begin, point_froxels=order,
+        counts=counts, point_counts=point_counts, params=params,
         warnings=_undetermined_warnings(point_counts, num_points, field.grid.time_subdivisions * field.num_frames,
                                         field.grid.time_subdivisions, int(min_rays), int(min_slices)),
     )

@@ -15,6 +15,10 @@ when, in any channel::
 
     Σ_φ Σ_t (m_t − m̄_φ)² / ν  >  τ² + max(σ_n², s_w²) · mean_t(1 / n_t) · χ²_ν(1 − α/3) / ν
 
+A point is also **changing** when its *occupancy* changes (``occupancy`` on, the default): some trigger phase
+sees it in some frames of the field but not in all (it appears, vanishes, or is occluded for a while — what
+cannot be told apart from the froxels alone, and what a store-once reduction must not flatten).
+
 where s_w² is the pooled within-slice variance (what a static point's slice means scatter by, together
 with the sensor noise σ_n) and τ the temporal tolerance (8-bit levels). All sums are float64, each thread
 reads only its own froxels: results are identical run to run and on every device.
@@ -36,6 +40,10 @@ TOO_FEW_RAYS = wp.constant(1)  # fewer than min_slices of its slices have min_ra
 STATIC = wp.constant(2)
 CHANGING = wp.constant(3)
 NUM_STATES = 4
+
+#: Per-point reasons of a change (bit flags of ``point_flags``).
+COLOR_CHANGED = wp.constant(1)
+OCCUPANCY_CHANGED = wp.constant(2)
 
 #: Per-froxel classes of the paper's fig. 9 (the froxel's surface class × its point's temporal state).
 UNDETERMINED = wp.constant(0)
@@ -60,6 +68,8 @@ class TemporalParams:
     min_rays: wp.int32
     min_slices: wp.int32
     subdivisions: wp.int32  # time slices per frame (trigger phases)
+    frames: wp.int32  # frames of the field (time slices per phase)
+    occupancy: wp.int32  # 1: a point absent from some frames of a phase that sees it is changing
 
 
 @wp.kernel
@@ -119,8 +129,10 @@ def classify_points(
     point_state: wp.array(dtype=wp.int32),
     point_slices: wp.array(dtype=wp.int32),
     point_change: wp.array(dtype=wp.float32),
+    point_flags: wp.array(dtype=wp.int32),
 ):
-    """Per point: state (TOO_FEW_SLICES … CHANGING), slices used, RMS change of the slice means (8-bit).
+    """Per point: state (TOO_FEW_SLICES … CHANGING), slices used, RMS change of the slice means (8-bit),
+    and why it changes (COLOR_CHANGED | OCCUPANCY_CHANGED).
 
     Slice means are compared within each trigger phase (the same cameras, frame after frame), pooled over
     the phases that have at least ``min_slices`` usable slices."""
@@ -128,6 +140,7 @@ def classify_points(
     first = point_begin[pt]
     last = point_begin[pt + 1]
     seen_enough = wp.bool(False)
+    occupancy_changed = wp.bool(False)
     used = wp.int32(0)
     dof_sum = wp.int32(0)
     inv_n = wp.float64(0.0)
@@ -154,6 +167,8 @@ def classify_points(
                     rays_ph += m
         if seen >= params.min_slices:
             seen_enough = True
+        if seen > 0 and seen < params.frames:
+            occupancy_changed = True
         if used_ph >= params.min_slices:
             centre = total / wp.float64(used_ph)
             for p in range(first, last):
@@ -170,11 +185,18 @@ def classify_points(
             within_rays += rays_ph
     point_slices[pt] = used
     point_change[pt] = wp.float32(0.0)
-    if not seen_enough:
+    flags = wp.int32(0)
+    if params.occupancy != 0 and params.frames >= params.min_slices and occupancy_changed:
+        flags = OCCUPANCY_CHANGED
+    point_flags[pt] = flags
+    if flags == 0 and not seen_enough:
         point_state[pt] = TOO_FEW_SLICES
         return
-    if dof_sum == 0:
+    if flags == 0 and dof_sum == 0:
         point_state[pt] = TOO_FEW_RAYS
+        return
+    if dof_sum == 0:
+        point_state[pt] = CHANGING
         return
     dof = wp.float64(dof_sum)
     between = between / dof
@@ -183,12 +205,16 @@ def classify_points(
         s_w = within / wp.float64(within_rays - used)
     allowance = inv_n / wp.float64(used) * chi2_ratio(dof, params.z_alpha)
     state = STATIC
+    if flags != 0:
+        state = CHANGING
     worst = wp.float64(0.0)
     for c in range(3):
         worst = wp.max(worst, between[c])
         if between[c] > params.tau2 + wp.max(params.noise_var, s_w[c]) * allowance:
             state = CHANGING
+            flags = flags | COLOR_CHANGED
     point_state[pt] = state
+    point_flags[pt] = flags
     point_change[pt] = wp.float32(wp.sqrt(worst))
 
 

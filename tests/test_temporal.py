@@ -55,7 +55,7 @@ def test_handbuilt_points_have_known_answers(device):
     ]
     field = _time_field(points, device=device)
     classes = fw.classify(field, method="paper")
-    result = classify_temporal(field, classes, noise_sigma=1.0)
+    result = classify_temporal(field, classes, noise_sigma=1.0, occupancy=False)
     assert result.num_points == 7
     states = result.point_state.numpy()
     S = TemporalState
@@ -75,6 +75,20 @@ def test_handbuilt_points_have_known_answers(device):
     assert "1 of 7 scene points" in result.warnings[1]
     assert result.to_dict()["point_counts"]["changing"] == 2
     assert result.fraction("changing") == 0.5
+    assert result.changed_by() == {"color": 2, "occupancy": 0, "both": 0}
+
+    # With the occupancy rule (default), points 3 and 6 — seen in one of the field's 3 frames — change.
+    result = classify_temporal(field, classes, noise_sigma=1.0)
+    assert result.point_state.numpy().tolist() == [S.STATIC, S.CHANGING, S.TOO_FEW_RAYS, S.CHANGING, S.STATIC,
+                                                   S.CHANGING, S.CHANGING]
+    flags = fw.temporal.COLOR_CHANGED, fw.temporal.OCCUPANCY_CHANGED
+    assert result.point_flags.numpy().tolist() == [0, flags[0], 0, flags[1], 0, flags[0], flags[1]]
+    assert result.changed_by() == {"color": 2, "occupancy": 2, "both": 0}
+    assert result.counts["lambertian-changing"] == 3 + 2 and len(result.warnings) == 1
+    begin, froxels = result.point_begin.numpy(), result.point_froxels.numpy()
+    for p in range(result.num_points):  # the grouping: each point's froxels, in time order
+        members = froxels[begin[p]:begin[p + 1]]
+        assert np.all(point[members] == p) and np.all(np.diff(field.ijkt()[3][members]) > 0)
 
 
 def test_noise_and_tolerance_decide_a_small_change():
@@ -158,20 +172,21 @@ def test_classroom_moving_objects_change_and_walls_do_not(classroom):
                                                             "ceiling", "blackboard"])
     disk, n_disk = _changing_share(video, field, result, ["color_disk"])
     globe, n_globe = _changing_share(video, field, result, ["globe"])
-    # Measured (froxels of determined points changing; walls = walls, floor, ceiling, blackboard):
-    #   sync          walls 0.0 % of 3115, colour disk 94.4 % of 162, globe 35.3 % of 34
-    #   columns       walls 0.09 % of 6882, colour disk 95.4 % of 327, globe 24.4 % of 78
-    #   checkerboard  walls 0.0 % of 5796, colour disk 95.1 % of 306, globe 18.3 % of 60
-    # The globe's other froxels are cells it occupies in too few frames to compare (undetermined), or
-    # cells whose colour over the sphere barely changes as it moves.
-    assert n_walls > 2000 and walls <= 0.01
+    # Measured (froxels of determined points changing; walls = walls, floor, ceiling, blackboard), with the
+    # occupancy rule (without it: walls 0.0 / 0.09 / 0.0 %, globe 35.3 / 24.4 / 18.3 %):
+    #   sync          walls 0.38 % of 3123, colour disk 94.4 % of 162, globe 86.4 % of 44
+    #   columns       walls 1.13 % of 6900, colour disk 95.4 % of 327, globe 100 % of 102
+    #   checkerboard  walls 0.77 % of 5808, colour disk 95.1 % of 306, globe 78.0 % of 82
+    # The walls' changing froxels change occupancy (12 / 72 / 45): wall cells the moving globe hides from
+    # a trigger phase for a frame. The disk's static rest: cells whose colour barely changes as it spins.
+    assert n_walls > 2000 and walls <= 0.02
     assert n_disk > 100 and disk >= 0.85
-    assert n_globe > 20 and globe >= 0.1
+    assert n_globe > 20 and globe >= 0.7
     assert result.counts["lambertian-changing"] > 0 and result.counts["non-lambertian-changing"] > 0
     assert result.counts["lambertian-static"] > result.counts["lambertian-changing"]
 
 
-def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=2):
+def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=2, occupancy=True):
     """numpy: the rule of froxwarp.kernels.temporal for every point (states and RMS change)."""
     from statistics import NormalDist
 
@@ -186,9 +201,11 @@ def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=
     for p in range(result.num_points):
         froxels = np.flatnonzero(point == p)
         seen_enough, between, dof, ns, ss = False, np.zeros(3), 0, [], []
+        moved = False
         for ph in range(field.grid.time_subdivisions):
             of_phase = froxels[phase[froxels] == ph]
             seen_enough |= len(of_phase) >= min_slices
+            moved |= occupancy and field.num_frames >= min_slices and 0 < len(of_phase) < field.num_frames
             rays = [color[off[f]:off[f + 1]][keep[off[f]:off[f + 1]]] for f in of_phase]
             rays = [x for x in rays if len(x) >= min_rays]
             if len(rays) >= min_slices:
@@ -198,7 +215,8 @@ def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=
                 ns += [len(x) for x in rays]
                 ss += [((x - x.mean(axis=0)) ** 2).sum(axis=0) for x in rays]
         if not seen_enough or dof == 0:
-            states.append(TemporalState.TOO_FEW_SLICES if not seen_enough else TemporalState.TOO_FEW_RAYS)
+            states.append(TemporalState.CHANGING if moved else TemporalState.TOO_FEW_SLICES if not seen_enough
+                          else TemporalState.TOO_FEW_RAYS)
             change.append(0.0)
             continue
         between /= dof
@@ -206,7 +224,7 @@ def _oracle(field, classes, result, tau=2.0, alpha=1e-3, min_rays=2, min_slices=
         a = 2.0 / (9.0 * dof)
         chi = max(1 - a + z * np.sqrt(a), 0.0) ** 3
         thr = tau**2 + np.maximum(sigma2, s_w) * np.mean(1.0 / np.array(ns)) * chi
-        states.append(TemporalState.CHANGING if np.any(between > thr) else TemporalState.STATIC)
+        states.append(TemporalState.CHANGING if moved or np.any(between > thr) else TemporalState.STATIC)
         change.append(np.sqrt(between.max()))
     return np.array(states), np.array(change)
 
