@@ -17,7 +17,8 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 * :mod:`froxwarp.grid`, :mod:`froxwarp.transform`, :mod:`froxwarp.field` — the froxel transform.
 * :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
   :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
-  reduction, figures; :mod:`froxwarp.temporal` — static / changing scene points of a light-field video.
+  reduction, figures; :mod:`froxwarp.temporal` — static / changing scene points of a light-field video,
+  :mod:`froxwarp.temporal_reduction` — its 5D reduction, :mod:`froxwarp.video` — videos streamed in windows.
 * :mod:`froxwarp.rendering`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
   the DIBR baseline, PSNR/SSIM, evaluation protocols.
 * :mod:`froxwarp.io` (EXR incl. Blender multi-part, capture folders with a ``cameras.json`` sidecar, HCI, PFM,
@@ -46,9 +47,10 @@ from .transform import DeviceLightField, froxelize, upload
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
 _LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "dibr",
                  "evaluate", "field", "grid", "io", "lightfield", "metrics", "plots", "reduction", "rendering",
-                 "scenes", "temporal", "transform")
+                 "scenes", "temporal", "temporal_reduction", "transform", "video")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
-               "psnr": "metrics", "ssim": "metrics"}
+               "psnr": "metrics", "ssim": "metrics", "classify_temporal": "temporal",
+               "reduce_temporal": "temporal_reduction"}
 
 
 def __getattr__(name: str):
@@ -81,11 +83,13 @@ __all__ = [
     "__version__",
     "check_depth",
     "classify",
+    "classify_temporal",
     "estimate_depth_noise",
     "fristogram",
     "froxelize",
     "psnr",
     "reduce",
+    "reduce_temporal",
     "render",
     "render_views",
     "ssim",

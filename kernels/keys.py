@@ -77,6 +77,12 @@ def with_time_slice(key: wp.uint64, t: wp.int64) -> wp.uint64:
 
 
 @wp.func
+def key_time_slice(key: wp.uint64) -> wp.int64:
+    """The key's time slice t."""
+    return wp.int64(key >> _T_SHIFT)
+
+
+@wp.func
 def time_slice_bound(t: wp.int64) -> wp.uint64:
     """The smallest key of time slice ``t`` (keys sort time slice first)."""
     return wp.uint64(t) << _T_SHIFT

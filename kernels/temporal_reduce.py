@@ -1,0 +1,290 @@
+"""5D reduction kernels (host: :mod:`froxwarp.temporal_reduction`).
+
+Input: a full field, its 4D reduction (same froxels, fewer rays) and the temporal grouping (point p's
+froxels are ``point_froxels[point_begin[p] : point_begin[p + 1]]``, :mod:`froxwarp.kernels.temporal`).
+A point is *merged* — stored once for the window — when it is static (any surface class). The output
+holds first the other froxels unchanged (in key order, their 4D-reduced rays), then one froxel per merged
+point in the window slice (:data:`froxwarp.kernels.keys.WINDOW_SLICE`), in spatial key order, so keys stay
+strictly increasing. A merged point whose froxels were each summarised by one synthetic ray gets one (the
+mean of those rays, weighted by the froxels' ray counts before reduction, and their weighted harmonic-mean
+depth: an inverse-depth mean, so ``inf`` stays exact); any other merged point keeps the 4D-reduced rays of
+one frame: per trigger phase, those of its first froxel of that phase (a static point shows every frame the
+same).
+
+A merged froxel's statistics combine its point's froxels with the same weights: ``mean_color`` and
+``centroid_ref`` are weighted means, ``spread`` and ``camera_counts`` the largest, ``depth_range`` the
+union; its class and label are those of the froxel with the most rays (lambertian when every froxel is). One thread per
+point or froxel, sums in float64: identical run to run and on every device.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .classify import LAMBERTIAN
+from .keys import WINDOW_SLICE, key_time_slice, with_time_slice
+from .reduce import store_color
+from .temporal import STATIC
+
+wp.set_module_options({"enable_backward": False})
+
+#: How a merged point's rays are stored in the window layer.
+MEAN_RAY = wp.constant(1)
+ONE_FRAME = wp.constant(2)
+
+
+@wp.func
+def first_of_phase(point_froxels: wp.array(dtype=wp.int32), first: wp.int32, s: wp.int32,
+                   keys: wp.array(dtype=wp.uint64), subdivisions: wp.int32) -> wp.bool:
+    """Whether sorted position ``s`` is its point's first froxel of its trigger phase (t mod subdivisions)."""
+    phase = wp.int32(key_time_slice(keys[point_froxels[s]])) % subdivisions
+    for r in range(first, s):
+        if wp.int32(key_time_slice(keys[point_froxels[r]])) % subdivisions == phase:
+            return False
+    return True
+
+
+@wp.kernel
+def merged_points(
+    point_begin: wp.array(dtype=wp.int32),
+    point_froxels: wp.array(dtype=wp.int32),
+    point_state: wp.array(dtype=wp.int32),
+    keys: wp.array(dtype=wp.uint64),
+    full_counts: wp.array(dtype=wp.int32),
+    reduced_counts: wp.array(dtype=wp.int32),
+    subdivisions: wp.int32,
+    merged: wp.array(dtype=wp.int32),
+    window_mode: wp.array(dtype=wp.int32),
+    window_rays: wp.array(dtype=wp.int32),
+):
+    """merged[p] = 1 where point p is stored once for the window, with window_mode[p] = MEAN_RAY (each of its
+    froxels was summarised by one synthetic ray: one mean ray) or ONE_FRAME (its first froxel of each phase's
+    rays, real rays of one-ray froxels included), and window_rays[p] the rays it keeps there."""
+    p = wp.tid()
+    first = point_begin[p]
+    last = point_begin[p + 1]
+    ok = int(0)
+    mode = int(0)
+    rays = int(0)
+    if point_state[p] == STATIC:
+        ok = int(1)
+        mode = MEAN_RAY
+        for s in range(first, last):
+            f = point_froxels[s]
+            if reduced_counts[f] != 1 or full_counts[f] == 1:
+                mode = ONE_FRAME
+        if mode == MEAN_RAY:
+            rays = int(1)
+        else:
+            for s in range(first, last):
+                if first_of_phase(point_froxels, first, s, keys, subdivisions):
+                    rays += reduced_counts[point_froxels[s]]
+    merged[p] = ok
+    window_mode[p] = mode
+    window_rays[p] = rays
+
+
+@wp.kernel
+def kept_froxels(froxel_point: wp.array(dtype=wp.int32), merged: wp.array(dtype=wp.int32),
+                 kept: wp.array(dtype=wp.int32)):
+    """kept[f] = 1 where froxel f stays in its time slice (its point is not merged)."""
+    f = wp.tid()
+    kept[f] = 1 - merged[froxel_point[f]]
+
+
+@wp.struct
+class FroxelArrays:
+    """The per-froxel arrays of a field (optional ones: length-1 placeholders when absent)."""
+
+    keys: wp.array(dtype=wp.uint64)
+    counts: wp.array(dtype=wp.int32)  # rays stored (the 4D-reduced field's: its ray counts)
+    camera_counts: wp.array(dtype=wp.int32)
+    mean_color: wp.array(dtype=wp.vec3f)
+    spread: wp.array(dtype=wp.vec3f)
+    centroid_ref: wp.array(dtype=wp.vec3f)
+    depth_range: wp.array(dtype=wp.vec2f)
+    classes: wp.array(dtype=wp.int32)
+    majority_label: wp.array(dtype=wp.int32)
+    label_purity: wp.array(dtype=wp.float32)
+
+
+@wp.func
+def copy_froxel(src: FroxelArrays, f: wp.int32, dst: FroxelArrays, g: wp.int32, labels: wp.int32):
+    dst.keys[g] = src.keys[f]
+    dst.counts[g] = src.counts[f]
+    dst.camera_counts[g] = src.camera_counts[f]
+    dst.mean_color[g] = src.mean_color[f]
+    dst.spread[g] = src.spread[f]
+    dst.centroid_ref[g] = src.centroid_ref[f]
+    dst.depth_range[g] = src.depth_range[f]
+    dst.classes[g] = src.classes[f]
+    if labels != 0:
+        dst.majority_label[g] = src.majority_label[f]
+        dst.label_purity[g] = src.label_purity[f]
+
+
+@wp.kernel
+def fill_kept_froxels(
+    kept: wp.array(dtype=wp.int32),
+    kept_index: wp.array(dtype=wp.int32),  # exclusive scan of kept
+    src: FroxelArrays,
+    labels: wp.int32,
+    dst: FroxelArrays,
+):
+    f = wp.tid()
+    if kept[f] != 0:
+        copy_froxel(src, f, dst, kept_index[f], labels)
+
+
+@wp.kernel
+def fill_window_froxels(
+    merged: wp.array(dtype=wp.int32),
+    merged_index: wp.array(dtype=wp.int32),  # exclusive scan of merged
+    first_window: wp.int32,  # output id of the first window-layer froxel (= kept froxels)
+    point_begin: wp.array(dtype=wp.int32),
+    point_froxels: wp.array(dtype=wp.int32),
+    full_counts: wp.array(dtype=wp.int32),  # rays per froxel before reduction (the weights)
+    window_rays: wp.array(dtype=wp.int32),
+    src: FroxelArrays,
+    labels: wp.int32,
+    dst: FroxelArrays,
+):
+    """One froxel per merged point: its statistics combined over the point's froxels (module docstring)."""
+    p = wp.tid()
+    if merged[p] == 0:
+        return
+    g = first_window + merged_index[p]
+    first = point_begin[p]
+    last = point_begin[p + 1]
+    f0 = point_froxels[first]
+    total = wp.float64(0.0)
+    mean = wp.vec3d()
+    centroid = wp.vec3d()
+    spread = wp.vec3f()
+    cams = int(0)
+    z_lo = src.depth_range[f0][0]
+    z_hi = src.depth_range[f0][1]
+    best = f0
+    all_lambertian = int(1)
+    for s in range(first, last):
+        f = point_froxels[s]
+        w = wp.float64(full_counts[f])
+        total += w
+        mean += w * wp.vec3d(src.mean_color[f])
+        centroid += w * wp.vec3d(src.centroid_ref[f])
+        for c in range(3):
+            spread[c] = wp.max(spread[c], src.spread[f][c])
+        cams = wp.max(cams, src.camera_counts[f])
+        z_lo = wp.min(z_lo, src.depth_range[f][0])
+        z_hi = wp.max(z_hi, src.depth_range[f][1])
+        if full_counts[f] > full_counts[best]:
+            best = f
+        if src.classes[f] != LAMBERTIAN:
+            all_lambertian = int(0)
+    dst.keys[g] = with_time_slice(src.keys[f0], wp.int64(WINDOW_SLICE))
+    dst.counts[g] = window_rays[p]
+    dst.camera_counts[g] = cams
+    dst.mean_color[g] = wp.vec3f(mean / total)
+    dst.spread[g] = spread
+    dst.centroid_ref[g] = wp.vec3f(centroid / total)
+    dst.depth_range[g] = wp.vec2f(z_lo, z_hi)
+    cls = src.classes[best]
+    if all_lambertian == 1:
+        cls = LAMBERTIAN
+    dst.classes[g] = cls
+    if labels != 0:
+        dst.majority_label[g] = src.majority_label[best]
+        dst.label_purity[g] = src.label_purity[best]
+
+
+@wp.kernel
+def copy_kept_rays(
+    kept: wp.array(dtype=wp.int32),
+    kept_index: wp.array(dtype=wp.int32),
+    src_offsets: wp.array(dtype=wp.int32),
+    dst_offsets: wp.array(dtype=wp.int32),
+    ray_color: wp.array2d(dtype=Any),
+    ray_depth: wp.array(dtype=wp.float32),
+    ray_camera: wp.array(dtype=wp.int32),
+    ray_pixel: wp.array(dtype=wp.vec2i),
+    out_color: wp.array2d(dtype=Any),
+    out_depth: wp.array(dtype=wp.float32),
+    out_camera: wp.array(dtype=wp.int32),
+    out_pixel: wp.array(dtype=wp.vec2i),
+):
+    """The rays of every kept froxel, unchanged (one thread per source froxel)."""
+    f = wp.tid()
+    if kept[f] == 0:
+        return
+    o = dst_offsets[kept_index[f]]
+    for q in range(src_offsets[f], src_offsets[f + 1]):
+        for c in range(3):
+            out_color[o, c] = ray_color[q, c]
+        out_depth[o] = ray_depth[q]
+        out_camera[o] = ray_camera[q]
+        out_pixel[o] = ray_pixel[q]
+        o += 1
+
+
+@wp.kernel
+def write_window_rays(
+    merged: wp.array(dtype=wp.int32),
+    window_mode: wp.array(dtype=wp.int32),
+    merged_index: wp.array(dtype=wp.int32),
+    first_window: wp.int32,
+    point_begin: wp.array(dtype=wp.int32),
+    point_froxels: wp.array(dtype=wp.int32),
+    full_counts: wp.array(dtype=wp.int32),
+    keys: wp.array(dtype=wp.uint64),
+    subdivisions: wp.int32,
+    src_offsets: wp.array(dtype=wp.int32),  # the 4D-reduced field's
+    ray_color: wp.array2d(dtype=Any),
+    ray_depth: wp.array(dtype=wp.float32),
+    ray_camera: wp.array(dtype=wp.int32),
+    ray_pixel: wp.array(dtype=wp.vec2i),
+    dst_offsets: wp.array(dtype=wp.int32),
+    round_to_int: wp.int32,
+    out_color: wp.array2d(dtype=Any),
+    out_depth: wp.array(dtype=wp.float32),
+    out_camera: wp.array(dtype=wp.int32),
+    out_pixel: wp.array(dtype=wp.vec2i),
+):
+    """The rays of every merged point (module docstring): one synthetic mean ray, or one frame's rays."""
+    p = wp.tid()
+    if merged[p] == 0:
+        return
+    first = point_begin[p]
+    last = point_begin[p + 1]
+    g = first_window + merged_index[p]
+    o = dst_offsets[g]
+    if window_mode[p] == ONE_FRAME:
+        for s in range(first, last):
+            f = point_froxels[s]
+            if first_of_phase(point_froxels, first, s, keys, subdivisions):
+                for q in range(src_offsets[f], src_offsets[f + 1]):
+                    for c in range(3):
+                        out_color[o, c] = ray_color[q, c]
+                    out_depth[o] = ray_depth[q]
+                    out_camera[o] = ray_camera[q]
+                    out_pixel[o] = ray_pixel[q]
+                    o += 1
+        return
+    total = wp.float64(0.0)
+    color = wp.vec3d()
+    inv_depth = wp.float64(0.0)
+    for s in range(first, last):
+        f = point_froxels[s]
+        q = src_offsets[f]
+        w = wp.float64(full_counts[f])
+        total += w
+        for c in range(3):
+            color[c] += w * wp.float64(ray_color[q, c])
+        inv_depth += w / wp.float64(ray_depth[q])
+    for c in range(3):
+        store_color(out_color, o, c, color[c] / total, round_to_int)
+    depth = wp.float32(wp.inf)  # every ray from the background
+    if inv_depth > wp.float64(0.0):
+        depth = wp.float32(total / inv_depth)
+    out_depth[o] = depth
+    out_camera[o] = -1
+    out_pixel[o] = wp.vec2i(-1, -1)
