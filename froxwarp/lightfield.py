@@ -230,9 +230,14 @@ class LightField:
         return self.color[frame, camera], self.depth[frame, camera]
 
     def frames(self, frames: Sequence[int] | slice) -> LightField:
-        """The light field restricted to some frames (views, no copy for a slice)."""
+        """The light field restricted to some of its frames (indices 0 … T − 1 of these arrays; views, no copy
+        for a slice). Its ``first_frame`` is the recording frame of the first one kept."""
+        index = np.arange(self.num_frames)[frames]
+        if index.size == 0:
+            raise IndexError(f"frames {frames} selects none of the light field's {self.num_frames} frame(s)")
         return LightField(self.cameras, self.color[frames], self.depth[frames],
-                          labels=None if self.labels is None else self.labels[frames], **self._metadata())
+                          labels=None if self.labels is None else self.labels[frames],
+                          **dict(self._metadata(), first_frame=self.first_frame + int(np.atleast_1d(index)[0])))
 
     def without_camera(self, camera: int) -> LightField:
         """Leave-one-out: the light field without camera ``camera`` (copies the remaining views)."""
@@ -259,7 +264,8 @@ class LightField:
                           **self._metadata())
 
     def _metadata(self) -> dict:
-        return {"color_encoding": self.color_encoding, "frame_rate": self.frame_rate, "name": self.name}
+        return {"color_encoding": self.color_encoding, "frame_rate": self.frame_rate, "first_frame": self.first_frame,
+                "name": self.name}
 
     def __repr__(self) -> str:
         kind = "5D" if self.is_video else "4D"

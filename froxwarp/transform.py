@@ -405,6 +405,7 @@ def _transform(
         cameras=lightfield.cameras,
         num_frames=lightfield.num_frames,
         frame_rate=lightfield.frame_rate,
+        first_frame=lightfield.first_frame,
         color_scale=float(lightfield.color_scale),
         input_rays=lightfield.num_rays,
         invalid_rays=invalid.copy(),

@@ -234,6 +234,7 @@ def render_scene(
     noise_sigma: float = 0.0,
     noise_seed: int = 0,
     progress: bool | None = None,
+    first_frame: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render every (frame, camera) view of ``scene``.
 
@@ -245,6 +246,7 @@ def render_scene(
             light; depth and material id: median sample per block, see :func:`_reduce_supersampled`).
         noise_sigma: standard deviation of additive Gaussian sensor noise on the 8-bit scale (0 = none).
         noise_seed: seed of the noise (combined with frame and camera indices).
+        first_frame: the recording frame of ``times[0]`` (seeds the noise of frame f as frame ``first_frame + f``).
         progress: show a tqdm bar (default: when there are more than 4 views).
 
     Returns:
@@ -277,6 +279,6 @@ def render_scene(
             if s > 1:
                 rgb, z, mat = _reduce_supersampled(rgb, z, mat, s)
             if noise_sigma > 0:
-                rgb = _add_noise(rgb, noise_sigma, noise_seed, f, c)
+                rgb = _add_noise(rgb, noise_sigma, noise_seed, first_frame + f, c)
             color[f, c], depth[f, c], ids[f, c] = rgb, z, mat
     return color, depth, ids

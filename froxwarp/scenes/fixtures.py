@@ -95,11 +95,11 @@ class SceneRender:
         raise KeyError(f"no material named {name!r}")
 
 
-def _capture_times(cameras: CameraArray, frames: int, frame_rate: float | None) -> np.ndarray:
-    """(T, N) seconds: ``(frame + trigger_offset) / frame_rate``; zeros for a still (frame_rate None)."""
+def _capture_times(cameras: CameraArray, frames: int, frame_rate: float | None, first_frame: int = 0) -> np.ndarray:
+    """(T, N) seconds: ``(frame + trigger_offset) / frame_rate`` for frames ``first_frame …``; zeros for a still."""
     if frame_rate is None:
         return np.zeros((1, len(cameras)))
-    return (np.arange(frames)[:, None] + cameras.trigger_offsets[None, :]) / float(frame_rate)
+    return (first_frame + np.arange(frames)[:, None] + cameras.trigger_offsets[None, :]) / float(frame_rate)
 
 
 def _render_cached(
@@ -114,8 +114,9 @@ def _render_cached(
     supersample: int,
     cache: bool,
     progress: bool | None,
+    first_frame: int = 0,
 ) -> SceneRender:
-    times = _capture_times(cameras, frames, frame_rate)
+    times = _capture_times(cameras, frames, frame_rate, first_frame)
     key = {
         "scene": name,
         "version": SCENE_VERSION,
@@ -135,7 +136,7 @@ def _render_cached(
     else:
         color, depth, ids = render_scene(
             scene, cameras, times=times, supersample=supersample, noise_sigma=noise_sigma,
-            noise_seed=seed, progress=progress,
+            noise_seed=seed, progress=progress, first_frame=first_frame,
         )
         if cache:
             meta = {
@@ -143,7 +144,7 @@ def _render_cached(
                 "materials": {str(i): dataclasses.asdict(m) for i, m in materials.items()},
             }
             _cache.store(path, {"color": color, "depth": depth, "material_ids": ids, "times": times}, meta)
-    lf = LightField(cameras, color, depth, frame_rate=frame_rate, name=scene.name)
+    lf = LightField(cameras, color, depth, frame_rate=frame_rate, first_frame=first_frame, name=scene.name)
     return SceneRender(lf, ids, materials, times, scene, cached=entry is not None)
 
 
@@ -170,6 +171,7 @@ def render_classroom_video(
     frames: int = 4,
     frame_rate: float = 24.0,
     trigger_offsets: str | Sequence[float] | None = None,
+    first_frame: int = 0,
     **options,
 ) -> SceneRender:
     """Render the animated classroom (spinning colour disk, moving globe): a 5D light field of T frames.
@@ -184,6 +186,8 @@ def render_classroom_video(
             synchronous capture); a pattern of :func:`froxwarp.cameras.trigger_pattern` (``"sync"``,
             ``"columns"``: column j triggers at j/cols of a frame, ``"rows"``, ``"checkerboard"``) or one
             offset per camera in [0, 1) frames.
+        first_frame: the recording frame of the first rendered frame (render a window of a long video:
+            frames ``first_frame … first_frame + frames − 1``; the light field's ``first_frame``).
         options: the keyword arguments of :func:`render_classroom`.
     """
     _check_keywords("render_classroom_video", options)
@@ -191,7 +195,10 @@ def render_classroom_video(
         raise ValueError(f"frames must be >= 1, got {frames}")
     if not (np.isfinite(frame_rate) and frame_rate > 0):
         raise ValueError(f"frame_rate must be positive frames per second, got {frame_rate}")
-    return _render_classroom("classroom_video", int(frames), float(frame_rate), trigger_offsets, **options)
+    if int(first_frame) < 0:
+        raise ValueError(f"first_frame must be >= 0, got {first_frame}")
+    return _render_classroom("classroom_video", int(frames), float(frame_rate), trigger_offsets,
+                             first_frame=int(first_frame), **options)
 
 
 def _render_classroom(
@@ -207,6 +214,7 @@ def _render_classroom(
     supersample: int = 1,
     cache: bool = True,
     progress: bool | None = None,
+    first_frame: int = 0,
     **array,
 ) -> SceneRender:
     """The classroom seen by ``cameras`` (default: ``default_camera_array(**array)``) with the trigger offsets
@@ -218,7 +226,7 @@ def _render_classroom(
         cameras = cameras.with_trigger_pattern(trigger_offsets)
     return _render_cached(
         name=name, scene=classroom_scene(seed), cameras=cameras, seed=seed, frames=frames, frame_rate=frame_rate,
-        noise_sigma=noise_sigma, supersample=supersample, cache=cache, progress=progress,
+        noise_sigma=noise_sigma, supersample=supersample, cache=cache, progress=progress, first_frame=first_frame,
     )
 
 

@@ -1,0 +1,323 @@
+"""Light-field video streamed in windows: memory bounded by the window, not the video's length.
+
+A :class:`VideoSource` hands out frames of a light-field video: from a file or folder (froxwarp's EXR
+layout, a capture folder — e.g. a Blender EXR sequence with its ``cameras.json`` — a ``.lightfield`` file,
+foreign EXR views with a camera-array JSON; each read frame range by frame range, see
+:func:`froxwarp.io.load_lightfield_any`), from a :class:`~froxwarp.lightfield.LightField` in memory, or from
+an iterator of frames (a renderer, a camera driver). :func:`windows` cuts it into windows of ``window``
+frames every ``step`` frames (``step < window``: overlapping; ``step == window``: abutting, the default).
+Each window is a light field whose ``first_frame`` is its recording frame, so times stay those of the
+recording (``fw.render(field, camera, time=t)``).
+
+:func:`stream` runs the video pipeline per window — froxelize, classify, temporal classes, 5D reduction
+(:func:`froxwarp.reduce_temporal`) — and yields a :class:`WindowResult` per window, whose ``report`` holds
+rays kept (5D against the 4D reduction frame by frame), seconds per stage and bytes per stage. A window's
+working set is released before the next window is read, so memory is bounded by the window, not the video:
+
+* the light field: 7 bytes per ray (uint8 RGB + float32 depth; 15 with float32 colour; +4 with labels);
+* the field: 19 bytes per stored ray (uint8 colour 3, depth 4, camera 4, pixel 8) and 64 bytes per froxel
+  (72 with labels; :data:`froxwarp.field.FIELD_SCHEMA`), plus the transform's scratch while it runs (hash table, CSR);
+* classification, temporal classes and the 5D reduction: per-ray flags and per-froxel arrays, and the
+  reduced field itself.
+
+Measured peak memory against video length (flat in the window, not the frame count):
+``benchmarks/results/video_cpu.md`` (``python -m benchmarks.run --suite video``).
+
+:class:`WindowedVideo` keeps the reduced windows (what a player needs) and renders any (pose, time).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import time as _time
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+from ._device import resolve_device
+from .cameras import Camera, CameraArray
+from .classification import Classification, classify
+from .field import FroxelField
+from .lightfield import LightField
+from .rendering import Renderer, RenderResult
+from .temporal import TemporalClassification, classify_temporal
+from .temporal_reduction import reduce_temporal
+from .transform import froxelize
+
+__all__ = ["VideoSource", "WindowResult", "WindowedVideo", "open_video", "stream", "window_ranges", "windows"]
+
+
+class VideoSource:
+    """Frames of a light-field video (build one with :func:`open_video`).
+
+    Attributes:
+        cameras: the capture array; num_frames: frames available (None: an iterator of unknown length);
+        name: a label. ``read(frames)`` returns the frames ``frames`` (a step-1 range of recording frames) as
+        a light field; an iterator source reads forward only.
+    """
+
+    def __init__(self, read: Callable[[range], LightField], *, cameras: CameraArray, num_frames: int | None,
+                 name: str = "", sequential: bool = False):
+        self._read = read
+        self.cameras = cameras
+        self.num_frames = num_frames
+        self.name = name
+        self.sequential = sequential
+
+    def read(self, frames: range) -> LightField:
+        if self.num_frames is not None and not (0 <= frames.start < frames.stop <= self.num_frames):
+            raise IndexError(f"{self.name or 'video'}: frames {frames.start}..{frames.stop - 1} outside the "
+                             f"{self.num_frames} frame(s)")
+        return self._read(frames)
+
+    def __repr__(self) -> str:
+        n = "?" if self.num_frames is None else self.num_frames
+        return f"VideoSource({self.name!r}, {n} frame(s), {self.cameras.rows}x{self.cameras.cols} cameras)"
+
+
+def open_video(source: str | os.PathLike | LightField | Iterable[LightField], *,
+               cameras: str | os.PathLike | None = None, num_frames: int | None = None,
+               **read_options: Any) -> VideoSource:
+    """A :class:`VideoSource` for ``source``.
+
+    Args:
+        source: a path (any layout :func:`froxwarp.io.load_lightfield_any` reads; only the frames of a window are
+            read at a time), a :class:`LightField` (windows are views of its arrays), or an iterable of
+            one-frame light fields in recording order (each ``first_frame`` must follow the last; e.g. a
+            renderer's output), read forward as the windows need them.
+        cameras: with a folder of foreign EXR views, the camera-array JSON (as ``load_lightfield_any``).
+        num_frames: with an iterable, its length if known (else windows run until it ends).
+        read_options: ``frame_rate``, ``depth_channel``, ``background_depth`` of ``load_lightfield_any``.
+    """
+    if isinstance(source, LightField):
+        lf = source
+
+        def read_memory(frames: range) -> LightField:
+            return lf.frames(slice(frames.start - lf.first_frame, frames.stop - lf.first_frame))
+
+        if lf.first_frame != 0:
+            raise ValueError(f"open_video: the light field starts at frame {lf.first_frame}; pass a whole recording")
+        return VideoSource(read_memory, cameras=lf.cameras, num_frames=lf.num_frames, name=lf.name)
+    if isinstance(source, (str, os.PathLike)):
+        from .io import lightfield_frame_count_any, load_lightfield_any
+
+        path = Path(source)
+        total = lightfield_frame_count_any(path, cameras=cameras)
+        first = load_lightfield_any(path, cameras=cameras, frames=range(0, 1), **read_options)
+
+        def read_path(frames: range) -> LightField:
+            return load_lightfield_any(path, cameras=cameras, frames=frames, **read_options)
+
+        return VideoSource(read_path, cameras=first.cameras, num_frames=total, name=path.name)
+    return _iterator_source(iter(source), num_frames)
+
+
+def _iterator_source(frames_iter: Iterator[LightField], num_frames: int | None) -> VideoSource:
+    """A forward-only source over one-frame light fields; keeps only the frames a later window still needs."""
+    try:
+        head = next(frames_iter)
+    except StopIteration:
+        raise ValueError("open_video: the frame iterator is empty") from None
+    buffer: collections.OrderedDict[int, LightField] = collections.OrderedDict()
+    state = {"next": 0, "pending": head}
+
+    def pull() -> LightField | None:
+        if state["pending"] is not None:
+            frame, state["pending"] = state["pending"], None
+        else:
+            frame = next(frames_iter, None)
+            if frame is None:
+                return None
+        if not isinstance(frame, LightField) or frame.num_frames != 1:
+            raise TypeError(f"open_video: the iterator must yield one-frame LightFields, got {frame!r}")
+        if frame.first_frame != state["next"]:
+            raise ValueError(f"open_video: frame {state['next']} expected, the iterator gave frame {frame.first_frame}")
+        if frame.cameras.to_dict() != head.cameras.to_dict():
+            raise ValueError(f"open_video: frame {frame.first_frame} has another camera array than frame 0")
+        state["next"] += 1
+        return frame
+
+    def read_iter(frames: range) -> LightField:
+        for old in [f for f in buffer if f < frames.start]:
+            del buffer[old]  # windows move forward: earlier frames are never read again
+        if buffer and frames.start < next(iter(buffer)):
+            raise IndexError(f"frames {frames.start}.. were already released (an iterator source reads forward)")
+        while state["next"] < frames.stop:
+            frame = pull()
+            if frame is None:
+                break
+            if frame.first_frame >= frames.start:
+                buffer[frame.first_frame] = frame
+        present = [buffer[f] for f in frames if f in buffer]
+        if not present:
+            raise EOFError(f"the frame iterator ended before frame {frames.start}")
+        if len(present) == 1:
+            return present[0]
+        return _concat(present)
+
+    return VideoSource(read_iter, cameras=head.cameras, num_frames=num_frames, name=head.name, sequential=True)
+
+
+def _concat(frames: list[LightField]) -> LightField:
+    first = frames[0]
+    labels = None if first.labels is None else np.concatenate([f.labels for f in frames])
+    return LightField(first.cameras, np.concatenate([f.color for f in frames]), np.concatenate([f.depth for f in frames]),
+                      labels=labels, color_encoding=first.color_encoding, frame_rate=first.frame_rate,
+                      first_frame=first.first_frame, name=first.name)
+
+
+def window_ranges(num_frames: int, *, window: int, step: int | None = None, frames: range | None = None) -> list[range]:
+    """The windows of ``frames`` (default all ``num_frames``): ``window`` frames every ``step`` (default
+    ``window``); the last window ends at the last frame (it may overlap its predecessor more)."""
+    step = int(window) if step is None else int(step)
+    if int(window) < 1 or step < 1:
+        raise ValueError(f"window and step must be >= 1 frames, got window={window}, step={step}")
+    if step > window:
+        raise ValueError(f"step {step} > window {window} would skip frames")
+    frames = range(num_frames) if frames is None else frames
+    if len(frames) == 0 or frames.step != 1 or frames.start < 0 or frames.stop > num_frames:
+        raise ValueError(f"frames {frames} must be a non-empty step-1 range within 0..{num_frames - 1}")
+    w = min(int(window), len(frames))
+    starts = list(range(frames.start, frames.stop - w + 1, step))
+    if starts[-1] + w < frames.stop:
+        starts.append(frames.stop - w)
+    return [range(s, s + w) for s in starts]
+
+
+def windows(source: VideoSource, *, window: int, step: int | None = None,
+            frames: range | None = None) -> Iterator[LightField]:
+    """The light fields of the windows of ``source`` (see :func:`window_ranges`); an iterator source of unknown
+    length runs until its frames end."""
+    if source.num_frames is not None:
+        for rng in window_ranges(source.num_frames, window=window, step=step, frames=frames):
+            yield source.read(rng)
+        return
+    step = int(window) if step is None else int(step)
+    start = 0 if frames is None else frames.start
+    while True:
+        try:
+            lf = source.read(range(start, start + int(window)))
+        except EOFError:
+            return
+        yield lf
+        if lf.num_frames < window:
+            return
+        start += step
+
+
+@dataclasses.dataclass(eq=False)
+class WindowResult:
+    """One window of :func:`stream`: its fields (on the device) and report (JSON-ready)."""
+
+    frames: range
+    field: FroxelField | None
+    classification: Classification | None
+    temporal: TemporalClassification | None
+    reduced: FroxelField
+    report: dict[str, Any]
+
+
+def stream(
+    source: VideoSource,
+    *,
+    window: int,
+    step: int | None = None,
+    frames: range | None = None,
+    device: str | wp.context.Device | None = None,
+    grid=None,
+    classify_options: dict[str, Any] | None = None,
+    temporal_options: dict[str, Any] | None = None,
+    mode: str = "median-lambertian",
+    keep_full: bool = False,
+) -> Iterator[WindowResult]:
+    """The video pipeline per window: froxelize → classify → classify_temporal → reduce_temporal.
+
+    Args:
+        source: from :func:`open_video`.
+        window, step, frames: the windows (:func:`window_ranges`).
+        device: Warp device; grid: the froxel raster (default native).
+        classify_options: keywords of :func:`froxwarp.classify` (default ``method="aware"``).
+        temporal_options: keywords of :func:`froxwarp.classify_temporal`.
+        mode: the 4D reduction inside the 5D one.
+        keep_full: keep each window's full field, classification and temporal classes in its result (more
+            memory); by default only the reduced field and the report stay.
+    """
+    dev = resolve_device(device)
+    options = dict(grid=grid, classify_options={"method": "aware", **(classify_options or {})},
+                   temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full)
+    it = windows(source, window=window, step=step, frames=frames)
+    while (lf := next(it, None)) is not None:
+        result = _run_window(lf, dev, **options)
+        lf = None  # release this window's light field before the next one is read
+        yield result
+
+
+def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full) -> WindowResult:
+    """One window through the pipeline; only what the result keeps outlives the call."""
+    seconds: dict[str, float] = {}
+
+    def timed(name, fn, *args, **kwargs):
+        wp.synchronize_device(dev)
+        t0 = _time.perf_counter()
+        out = fn(*args, **kwargs)
+        wp.synchronize_device(dev)
+        seconds[name] = _time.perf_counter() - t0
+        return out
+
+    field = timed("transform", froxelize, lf, grid, device=dev)
+    classes = timed("classify", classify, field, assign=False, **classify_options)
+    temporal = timed("temporal", classify_temporal, field, classes, **temporal_options)
+    reduced = timed("reduce", reduce_temporal, field, temporal, classes, mode=mode)
+    rng = range(lf.first_frame, lf.first_frame + lf.num_frames)
+    red = reduced.info["reduction"]
+    report = {
+        "frames": [rng.start, rng.stop - 1], "rays": lf.num_rays, "valid_rays": field.num_rays,
+        "froxels": field.num_froxels, "rays_4d": red["rays_4d"], "rays_5d": reduced.num_rays,
+        "froxels_5d": reduced.num_froxels, "window_froxels": red["window_froxels"],
+        "kept_5d_vs_4d": reduced.num_rays / max(1, red["rays_4d"]),
+        "points": temporal.point_counts, "classes": temporal.counts, "changed_by": temporal.changed_by(),
+        "seconds": seconds,
+        "bytes": {"lightfield": lf.nbytes, "field": field.nbytes, "reduced": reduced.nbytes},
+    }
+    if keep_full:
+        return WindowResult(rng, field, classes, temporal, reduced, report)
+    return WindowResult(rng, None, None, None, reduced, report)
+
+
+class WindowedVideo:
+    """Reduced windows of a video (e.g. from :func:`stream`), rendered at any (pose, time).
+
+    ``render(camera, time=t)`` uses the window whose frames hold ``t`` and whose centre is nearest to it
+    (with overlapping windows: the one that sees most of ``t``'s neighbourhood).
+    """
+
+    def __init__(self, fields: Iterable[FroxelField]):
+        self.fields = sorted(fields, key=lambda f: f.first_frame)
+        if not self.fields:
+            raise ValueError("WindowedVideo needs at least one field")
+        self._renderers: dict[int, Renderer] = {}
+
+    @property
+    def frames(self) -> range:
+        return range(self.fields[0].first_frame, max(f.first_frame + f.num_frames for f in self.fields))
+
+    def field_at(self, time: float) -> FroxelField:
+        """The window used for ``time`` (recording frames)."""
+        holding = [f for f in self.fields if f.first_frame <= time < f.first_frame + f.num_frames]
+        if not holding:
+            raise ValueError(f"time {time} is outside the video's frames {self.frames.start}..{self.frames.stop}")
+        return min(holding, key=lambda f: (abs(f.first_frame + f.num_frames / 2 - time), f.first_frame))
+
+    def render(self, camera: Camera, *, time: float, **options: Any) -> RenderResult:
+        field = self.field_at(time)
+        renderer = self._renderers.setdefault(id(field), Renderer(field))
+        return renderer.render(camera, time=time, **options)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(f.nbytes for f in self.fields)
