@@ -50,9 +50,10 @@ Design decisions (see also the kernel docstrings):
   ``hold=True`` (default) the window is the last ``n_sub`` slices ending at ``t`` (clamped to the
   recording), i.e. every camera group's *latest* capture at or before ``time`` (before a group's first
   trigger: its first capture) — sample-and-hold for the columns that did not trigger at that sub-frame.
-  ``hold=False`` renders slice ``t`` alone (only the cameras that triggered then). ``hold="latest"``
-  renders slice ``t`` first and lets the held slices fill only the pixels it leaves uncovered: a moving
-  object is drawn where the latest cameras saw it, without the trail of the groups' older positions.
+  ``hold="latest"`` (default) renders slice ``t`` first and lets the held slices fill only the pixels it
+  leaves uncovered: a moving object is drawn where the latest cameras saw it, without the trail of the
+  groups' older positions. ``hold=True`` draws the whole held window alike; ``hold=False`` renders slice
+  ``t`` alone (only the cameras that triggered then). Synchronous capture (one slice per frame): all equal.
   A 5D-reduced field's window layer (points static over the window, stored once:
   :func:`froxwarp.temporal_reduction.reduce_temporal`) is drawn at every time.
 """
@@ -302,7 +303,7 @@ class Renderer:
         camera: Camera,
         *,
         time: float | None = None,
-        hold: bool | str = True,
+        hold: bool | str = "latest",
         mode: str = "rays",
         blend: int = 4,
         own_rays: bool = True,
@@ -317,9 +318,10 @@ class Renderer:
             camera: any pinhole :class:`Camera` (pose, intrinsics and resolution free).
             time: recording frames (float) for light-field video; None = the field's first frame. See the
                 module doc.
-            hold: ``True``: sample-and-hold the latest capture of camera groups that did not trigger at
-                ``time``; ``False``: only the slice of ``time``; ``"latest"``: that slice first, the held
-                captures only where it leaves holes.
+            hold: ``"latest"`` (default): the slice of ``time`` first, the held captures of the other camera
+                groups only where it leaves holes; ``True``: sample-and-hold all of them alike; ``False``: only
+                the slice of ``time``. Measured on the animated classroom (``benchmarks/results/subframing_cpu.md``):
+                ``"latest"`` puts a moving object 3–5× closer to the truth at sub-frame times.
             blend: K, how many capture cameras (with rays in a froxel) are blended, 1–4.
             own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
