@@ -11,6 +11,8 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
               (:mod:`benchmarks.nerf_timing`)
 ``gsplat``    gsplat's ``rasterization`` with one Gaussian per froxel vs froxwarp, same process and device
               (:mod:`benchmarks.gsplat_timing`; CUDA only, skipped on the CPU)
+``video``     the windowed light-field video pipeline on the animated classroom: seconds per frame and stage,
+              5D vs 4D rays, SSIM, peak memory against frame count (:mod:`benchmarks.video_bench`)
 
 ``nerf`` and ``gsplat`` share one light field, froxel fields and froxwarp render timings (one run, one
 card). Every suite writes ``benchmarks/results/<suite>_<cpu|cuda>.json`` and ``.md`` naming the CPU or GPU,
@@ -35,7 +37,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "video")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -45,6 +47,8 @@ QUICK = {
                 "resolution_base": "2x2x48x30", "resolution_scales": "0.5,1", "repeats": 2},
     "paper": {"size": "4x4x48x30", "views": "0,5", "repeats": 2},
     "frame": {"size": "4x4x16x10"},
+    "video": {"size": "2x2x48x30", "frames": 4, "window": 2, "views": "0,3", "memory_frames": "2",
+              "memory_size": "2x2x32x20"},
 }
 
 
@@ -120,6 +124,14 @@ def main(argv: list[str] | None = None) -> int:
                 res = paper_comparison.run(dev_name, **kw)
                 res["seconds"] = time.perf_counter() - t1
                 paper_comparison.write(res, dev_name)
+            elif suite == "video":
+                from benchmarks import video_bench
+
+                kw = dict(QUICK["video"]) if args.quick else {}
+                if device.is_cuda:
+                    kw.setdefault("size", "4x4x1920x1200")
+                    kw.setdefault("memory_size", "4x4x960x600")
+                video_bench.write(video_bench.run(dev_name, **kw), dev_name)
             elif suite in ("nerf", "gsplat"):
                 from benchmarks.harness import FrameContext
 

@@ -212,7 +212,8 @@ def windows(source: VideoSource, *, window: int, step: int | None = None,
 
 @dataclasses.dataclass(eq=False)
 class WindowResult:
-    """One window of :func:`stream`: its fields (on the device) and report (JSON-ready)."""
+    """One window of :func:`stream`: its fields (on the device) and report (JSON-ready); ``lightfield`` is the
+    window's input when asked for (``keep_lightfield=True``)."""
 
     frames: range
     field: FroxelField | None
@@ -220,6 +221,7 @@ class WindowResult:
     temporal: TemporalClassification | None
     reduced: FroxelField
     report: dict[str, Any]
+    lightfield: LightField | None = None
 
 
 def stream(
@@ -234,6 +236,7 @@ def stream(
     temporal_options: dict[str, Any] | None = None,
     mode: str = "median-lambertian",
     keep_full: bool = False,
+    keep_lightfield: bool = False,
 ) -> Iterator[WindowResult]:
     """The video pipeline per window: froxelize → classify → classify_temporal → reduce_temporal.
 
@@ -246,10 +249,12 @@ def stream(
         mode: the 4D reduction inside the 5D one.
         keep_full: keep each window's full field, classification and temporal classes in its result (more
             memory); by default only the reduced field and the report stay.
+        keep_lightfield: keep each window's input light field in its result (to score renders against it).
     """
     dev = resolve_device(device)
     options = dict(grid=grid, classify_options={"method": "aware", **(classify_options or {})},
-                   temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full)
+                   temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full,
+                   keep_lightfield=keep_lightfield)
     it = windows(source, window=window, step=step, frames=frames)
     while (lf := next(it, None)) is not None:
         result = _run_window(lf, dev, **options)
@@ -257,7 +262,8 @@ def stream(
         yield result
 
 
-def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full) -> WindowResult:
+def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full,
+                keep_lightfield) -> WindowResult:
     """One window through the pipeline; only what the result keeps outlives the call."""
     seconds: dict[str, float] = {}
 
@@ -284,9 +290,10 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
         "seconds": seconds,
         "bytes": {"lightfield": lf.nbytes, "field": field.nbytes, "reduced": reduced.nbytes},
     }
+    kept = lf if keep_lightfield else None
     if keep_full:
-        return WindowResult(rng, field, classes, temporal, reduced, report)
-    return WindowResult(rng, None, None, None, reduced, report)
+        return WindowResult(rng, field, classes, temporal, reduced, report, kept)
+    return WindowResult(rng, None, None, None, reduced, report, kept)
 
 
 class WindowedVideo:

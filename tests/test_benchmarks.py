@@ -190,3 +190,14 @@ def test_transform_bench_runs_and_merges_per_size_files(tmp_path, monkeypatch):
     (tmp_path / "other.json").write_text(json.dumps(other))
     with pytest.raises(SystemExit, match="Some Other CPU"):
         transform_bench.main(["--merge", str(tmp_path / "merged.json"), str(tmp_path / "other.json")])
+
+
+def test_video_suite_quick(tmp_path):
+    from benchmarks import run
+
+    assert run.main(["--device", "cpu", "--suite", "video", "--quick", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "video_cpu.json").read_text())
+    assert set(data["seconds_per_frame"]) == {"transform", "classify", "temporal", "reduce"}
+    assert data["rays_5d"] < data["rays_4d"] < data["rays"] and 0.5 < data["ssim"]["min"] <= 1
+    assert [m["frames"] for m in data["memory"]] == [2] and data["memory"][0]["peak_rss_mib"] > 0
+    assert data["machine"]["commit"] and (tmp_path / "video_cpu.md").read_text().startswith("# Light-field video")
