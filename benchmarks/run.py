@@ -11,6 +11,8 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
               (:mod:`benchmarks.nerf_timing`)
 ``gsplat``    gsplat's ``rasterization`` with one Gaussian per froxel vs froxwarp, same process and device
               (:mod:`benchmarks.gsplat_timing`; CUDA only, skipped on the CPU)
+``subframing`` synchronous vs staggered capture of the same animation: moving-object error at sub-frame
+              times against rays per froxel per time slice (:mod:`benchmarks.subframing`)
 ``video``     the windowed light-field video pipeline on the animated classroom: seconds per frame and stage,
               5D vs 4D rays, SSIM, peak memory against frame count (:mod:`benchmarks.video_bench`)
 
@@ -37,7 +39,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "video")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "video", "subframing")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -49,6 +51,7 @@ QUICK = {
     "frame": {"size": "4x4x16x10"},
     "video": {"size": "2x2x48x30", "frames": 4, "window": 2, "views": "0,3", "memory_frames": "2",
               "memory_size": "2x2x32x20"},
+    "subframing": {"size": "4x4x48x30", "patterns": ("sync", "columns"), "samples": 2, "frames": 2},
 }
 
 
@@ -132,6 +135,13 @@ def main(argv: list[str] | None = None) -> int:
                     kw.setdefault("size", "4x4x1920x1200")
                     kw.setdefault("memory_size", "4x4x960x600")
                 video_bench.write(video_bench.run(dev_name, **kw), dev_name)
+            elif suite == "subframing":
+                from benchmarks import subframing
+
+                kw = dict(QUICK["subframing"]) if args.quick else {}
+                if device.is_cuda:
+                    kw.setdefault("size", "4x4x1920x1200")
+                subframing.write(subframing.run(dev_name, **kw), dev_name)
             elif suite in ("nerf", "gsplat"):
                 from benchmarks.harness import FrameContext
 

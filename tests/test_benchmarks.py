@@ -201,3 +201,15 @@ def test_video_suite_quick(tmp_path):
     assert data["rays_5d"] < data["rays_4d"] < data["rays"] and 0.5 < data["ssim"]["min"] <= 1
     assert [m["frames"] for m in data["memory"]] == [2] and data["memory"][0]["peak_rss_mib"] > 0
     assert data["machine"]["commit"] and (tmp_path / "video_cpu.md").read_text().startswith("# Light-field video")
+
+
+def test_subframing_suite_quick(tmp_path):
+    from benchmarks import run
+
+    assert run.main(["--device", "cpu", "--suite", "subframing", "--quick", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "subframing_cpu.json").read_text())
+    rows = {r["pattern"]: r for r in data["results"]}
+    assert rows["sync"]["slices_per_frame"] == 1 and rows["columns"]["slices_per_frame"] == 4
+    assert rows["columns"]["rays_per_froxel"] < rows["sync"]["rays_per_froxel"]
+    for name in ("trade", "fig. 10 comparison", "fig. 9 timelines"):
+        assert (tmp_path / data["figures"][name]).stat().st_size > 0, name
