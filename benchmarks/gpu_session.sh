@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU-machine session of froxwarp's CUDA checks and benchmarks, in priority order, each step
-# time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite). Results come back as
+# time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite,video,subframing). Results come back as
 # $OUT/cuda_dump.npz (device agreement), $OUT/results_cuda.tgz (benchmarks/results/*cuda*) and logs.
 # Needs Warp staged in /tmp/site (docs/DEVELOPING.md: .device/a, then .device/b + install-warp.sh);
 # the NeRF/gsplat step also needs .whl/gsplat-*.whl carried. SUITES picks the suites of the `suite` step;
@@ -28,5 +28,7 @@ has transform && step 240 python -m benchmarks.transform_bench --device cuda --r
 has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
 has frame && MAX_JOBS=16 step "${FRAME_LIMIT:-300}" python -m benchmarks.run --device cuda --suite frame
 has suite && step "${SUITE_LIMIT:-400}" python -m benchmarks.run --device cuda --suite "${SUITES:-tradeoff,scaling,paper}"
+has video && step "${VIDEO_LIMIT:-400}" python -m benchmarks.run --device cuda --suite video
+has subframing && step "${SUBFRAMING_LIMIT:-200}" python -m benchmarks.run --device cuda --suite subframing
 (cd benchmarks/results && tar czf "$OUT/results_cuda.tgz" *cuda* 2>/dev/null)
 ls -la "$OUT"
