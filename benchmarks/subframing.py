@@ -26,31 +26,26 @@ PATTERNS = ("sync", "rows", "columns", "checkerboard")
 def run(device: str = "cpu", *, size: str = "4x4x320x200", frame_rate: float = 12.0, frames: int = 3,
         patterns: tuple[str, ...] = PATTERNS, samples: int = 8) -> dict[str, Any]:
     import froxwarp as fw
-    from froxwarp.cameras import CameraArray
-    from froxwarp.motion import mask_error, object_lightfield, rendered_mask
+    from froxwarp.motion import moving_object_errors
     from froxwarp.scenes import render_classroom_video
-    from froxwarp.scenes._render import render_scene
 
     rows, cols, width, height = (int(x) for x in size.split("x"))
     times = [1.0 + (j + 0.5) / samples for j in range(samples)]
+    show = samples // 2
     results, renders, extras = [], {}, {}
     truth = None
     for pattern in patterns:
         t0 = time.perf_counter()
         video = render_classroom_video(frames=frames, frame_rate=frame_rate, rows=rows, cols=cols, width=width,
                                        height=height, trigger_offsets=pattern, progress=False)
-        globe = video.material_id("globe")
         field = fw.froxelize(video.labelled_lightfield(), device=device)
-        mask_field = fw.froxelize(object_lightfield(video.lightfield, video.material_ids, [globe]), device=device)
-        ref = video.cameras.reference
-        target = ref.with_(position=np.zeros(3))
+        target = video.cameras.reference.with_(position=np.zeros(3))
         if truth is None:  # the same scene and times for every pattern
-            gt_cams = CameraArray(1, 1, width=ref.width, height=ref.height, fx=ref.fx, fy=ref.fy, cx=ref.cx,
-                                  cy=ref.cy, positions=np.zeros((1, 3)))
-            color, _, ids = render_scene(video.scene, gt_cams, times=np.array([[t / frame_rate] for t in times]),
-                                         progress=False)
-            truth = (color[:, 0].astype(np.float32) / 255.0, ids[:, 0] == globe)
-        color_r, mask_r = fw.Renderer(field), fw.Renderer(mask_field)
+            color, _, ids = video.truth(target, times)
+            truth = (color.astype(np.float32) / 255.0, ids == video.material_id("globe"))
+        holds = ("latest", True)
+        errors = moving_object_errors(video, ["globe"], target, times, holds=holds, device=device)
+        color_r = fw.Renderer(field)
         row: dict[str, Any] = {
             "pattern": pattern, "slices_per_frame": field.grid.time_subdivisions,
             "temporal_resolution_hz": frame_rate * field.grid.time_subdivisions,
@@ -58,21 +53,18 @@ def run(device: str = "cpu", *, size: str = "4x4x320x200", frame_rate: float = 1
             "froxels": field.num_froxels, "rays": field.num_rays,
             "rays_per_froxel": field.num_rays / max(1, field.num_froxels),
         }
-        for hold, suffix in (("latest", ""), (True, "_hold")):
-            errs, ious, ssims, seconds = [], [], [], []
+        for hold, suffix in zip(holds, ("", "_hold")):
+            ssims, seconds = [], []
             for a, t in enumerate(times):
                 s0 = time.perf_counter()
                 image = color_r.render(target, time=t, hold=hold)
                 ssims.append(fw.ssim(image.color, truth[0][a]))
                 seconds.append(time.perf_counter() - s0)
-                err = mask_error(rendered_mask(mask_r.render(target, time=t, hold=hold).color), truth[1][a])
-                errs.append(err["centroid_px"])
-                ious.append(err["iou"])
-                if hold == "latest" and a == samples // 2:
+                if hold == "latest" and a == show:
                     renders[pattern] = image.color
-            row["centroid_px" + suffix] = float(np.mean(errs))
-            row["centroid_px_max" + suffix] = float(np.max(errs))
-            row["iou" + suffix] = float(np.mean(ious))
+            row["centroid_px" + suffix] = float(np.mean([e["centroid_px"] for e in errors[hold]]))
+            row["centroid_px_max" + suffix] = float(np.max([e["centroid_px"] for e in errors[hold]]))
+            row["iou" + suffix] = float(np.mean([e["iou"] for e in errors[hold]]))
             row["ssim" + suffix] = float(np.mean(ssims))
             row["render_seconds" + suffix] = float(np.median(seconds))
         row["seconds"] = time.perf_counter() - t0
@@ -84,8 +76,8 @@ def run(device: str = "cpu", *, size: str = "4x4x320x200", frame_rate: float = 1
               f"{row['rays_per_froxel']:.2f} rays/froxel/slice, {row['seconds']:.1f} s", flush=True)
     return {"inputs": {"size": size, "frame_rate": frame_rate, "frames": frames, "times": times,
                        "target": "array centre (novel view)", "object": "globe"},
-            "results": results, "_renders": renders, "_truth": truth[0][samples // 2],
-            "_truth_mask": truth[1][samples // 2], "_extras": extras}
+            "results": results, "_renders": renders, "_truth": truth[0][show], "_truth_mask": truth[1][show],
+            "_extras": extras}
 
 
 def _timeline_points(field, temporal, video) -> dict[str, int]:

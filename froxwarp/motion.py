@@ -8,6 +8,8 @@ synchronously or with staggered trigger groups, rendered at sub-frame times, com
   objects' mask as every froxel sees it (same splats, same time slices), so the mask shows where the
   renderer draws them.
 * :func:`mask_error` — centroid distance (pixels) and intersection over union of a rendered and a true mask.
+* :func:`moving_object_errors` — both, for a rendered animation (:class:`froxwarp.scenes.SceneRender`) seen
+  from any camera at any times, against pyrender's truth at those times.
 
 Masks are (H, W) bool. A rendered mask pixel is set where the rendered mask colour exceeds one half.
 """
@@ -21,7 +23,7 @@ import numpy as np
 
 from .lightfield import LightField
 
-__all__ = ["mask_error", "object_lightfield", "rendered_mask"]
+__all__ = ["mask_error", "moving_object_errors", "object_lightfield", "rendered_mask"]
 
 
 def object_lightfield(lightfield: LightField, labels: np.ndarray, objects: Sequence[int]) -> LightField:
@@ -53,6 +55,22 @@ def mask_error(rendered: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
     if rendered.any() and truth.any():
         distance = float(np.linalg.norm(_centroid(rendered) - _centroid(truth)))
     return {"centroid_px": distance, "iou": float(iou), "rendered_px": int(rendered.sum()), "truth_px": int(truth.sum())}
+
+
+def moving_object_errors(video, objects: Sequence[str], target, times: Sequence[float], *,
+                         holds: Sequence[bool | str] = ("latest",), device=None) -> dict[Any, list[dict[str, Any]]]:
+    """Where ``target`` (a :class:`~froxwarp.cameras.Camera`) sees the objects named ``objects`` of the
+    animation ``video`` (a :class:`froxwarp.scenes.SceneRender`) at recording times ``times`` (frames), rendered
+    from its capture with each ``hold`` mode, against pyrender's truth: ``{hold: [mask_error per time]}``."""
+    from .rendering import Renderer
+    from .transform import froxelize
+
+    ids = [video.material_id(name) for name in objects]
+    field = froxelize(object_lightfield(video.lightfield, video.material_ids, ids), device=device)
+    _, _, truth_ids = video.truth(target, times)
+    renderer = Renderer(field)
+    return {hold: [mask_error(rendered_mask(renderer.render(target, time=t, hold=hold).color),
+                              np.isin(truth_ids[a], ids)) for a, t in enumerate(times)] for hold in holds}
 
 
 def _centroid(mask: np.ndarray) -> np.ndarray:

@@ -4,11 +4,8 @@ capture of the same animation (same array, same frame rate), measured against py
 import numpy as np
 import pytest
 
-import froxwarp as fw
-from froxwarp.cameras import CameraArray
-from froxwarp.motion import mask_error, object_lightfield, rendered_mask
+from froxwarp.motion import moving_object_errors
 from froxwarp.scenes import render_classroom_video
-from froxwarp.scenes._render import render_scene
 
 FRAME_RATE = 6.0
 TIMES = [1.0 + (j + 0.5) / 4 for j in range(4)]
@@ -18,17 +15,8 @@ def _globe_errors(pattern):
     """{hold: per-time mask errors} of the array-centre view for a capture with trigger pattern ``pattern``."""
     video = render_classroom_video(frames=2, frame_rate=FRAME_RATE, rows=4, cols=4, width=96, height=60,
                                    trigger_offsets=pattern, progress=False)
-    globe = video.material_id("globe")
-    field = fw.froxelize(object_lightfield(video.lightfield, video.material_ids, [globe]), device="cpu")
-    ref = video.cameras.reference
-    truth_cams = CameraArray(1, 1, width=ref.width, height=ref.height, fx=ref.fx, fy=ref.fy, cx=ref.cx, cy=ref.cy,
-                             positions=np.zeros((1, 3)))
-    _, _, ids = render_scene(video.scene, truth_cams, times=np.array([[t / FRAME_RATE] for t in TIMES]),
-                             progress=False)
-    renderer = fw.Renderer(field)
-    target = ref.with_(position=np.zeros(3))  # the array centre: a novel view
-    return {hold: [mask_error(rendered_mask(renderer.render(target, time=t, hold=hold).color), ids[a, 0] == globe)
-                   for a, t in enumerate(TIMES)] for hold in ("latest", True)}
+    target = video.cameras.reference.with_(position=np.zeros(3))  # the array centre: a novel view
+    return moving_object_errors(video, ["globe"], target, TIMES, holds=("latest", True), device="cpu")
 
 
 @pytest.fixture(scope="module")

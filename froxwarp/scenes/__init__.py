@@ -18,7 +18,7 @@ os.environ.setdefault("PYGLET_HEADLESS", "true")
 
 from ._cache import cache_dir  # noqa: E402
 from ._geometry import MeshData  # noqa: E402
-from ._render import ViewRenderer, disable_msaa, msaa_disabled, render_scene  # noqa: E402
+from ._render import ViewRenderer, disable_msaa, msaa_disabled, render_camera, render_scene  # noqa: E402
 from ._scene import MATERIAL_KINDS, Light, MaterialInfo, MaterialSpec, Scene, SceneMeshes, SceneObject  # noqa: E402
 from .classroom import SCENE_VERSION, classroom_scene  # noqa: E402
 from .fixtures import SceneRender, default_camera_array, render_classroom, render_classroom_video  # noqa: E402
@@ -38,6 +38,7 @@ __all__ = [
     "SceneRender",
     "ViewRenderer",
     "cache_dir",
+    "render_camera",
     "classroom_scene",
     "default_camera_array",
     "disable_msaa",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import weakref
+from collections.abc import Sequence
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("PYGLET_HEADLESS", "true")
@@ -282,3 +283,23 @@ def render_scene(
                 rgb = _add_noise(rgb, noise_sigma, noise_seed, first_frame + f, c)
             color[f, c], depth[f, c], ids[f, c] = rgb, z, mat
     return color, depth, ids
+
+
+def render_camera(scene: Scene, camera: Camera, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Render one camera (any pose and intrinsics) at each of ``times`` seconds: the ground truth of a novel
+    view of an animation. Returns colour (T, H, W, 3) uint8, planar depth (T, H, W) float32 metres (``inf``:
+    nothing hit) and material ids (T, H, W) uint16 (0 = background), as :func:`render_scene`."""
+    count = len(times)
+    color = np.empty((count, camera.height, camera.width, 3), dtype=np.uint8)
+    depth = np.empty((count, camera.height, camera.width), dtype=np.float32)
+    ids = np.empty((count, camera.height, camera.width), dtype=np.uint16)
+    pr_scene = _PyrenderScene(scene)
+    with ViewRenderer(camera.width, camera.height) as renderer:
+        for a, t in enumerate(times):
+            pr_scene.set_time(float(t))
+            color[a], depth[a] = renderer.render(pr_scene.pr, camera)
+            seg, _ = renderer.render(pr_scene.pr, camera, flags=pyrender.RenderFlags.SEG,
+                                     seg_node_map=pr_scene.seg_node_map)
+            ids[a] = seg[..., 0].astype(np.uint16) + 256 * seg[..., 1].astype(np.uint16)
+    return color, depth, ids
+

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..cameras import CameraArray, focal_from_hfov
+from ..cameras import Camera, CameraArray, focal_from_hfov
 from ..lightfield import LightField
 from . import _cache
-from ._render import render_scene
+from ._render import render_camera, render_scene
 from ._scene import MATERIAL_KINDS, MaterialInfo, Scene, SceneMeshes
 from .classroom import SCENE_VERSION, classroom_scene
 
@@ -76,6 +76,13 @@ class SceneRender:
     def meshes(self, frame: int = 0, camera: int = 0) -> SceneMeshes:
         """World triangles as camera ``camera`` saw them in frame ``frame`` (its own trigger time)."""
         return self.scene.meshes(float(self.times[frame, camera]))
+
+    def truth(self, camera: Camera, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """pyrender's ground truth for any camera at recording times ``times`` (frames; sub-frames allowed):
+        colour (T, H, W, 3) uint8, planar depth (T, H, W) metres, material ids (T, H, W)."""
+        rate = self.lightfield.frame_rate
+        seconds = [0.0 for _ in times] if rate is None else [float(t) / rate for t in times]
+        return render_camera(self.scene, camera, seconds)
 
     def material_ids_of_kind(self, kind: str) -> np.ndarray:
         """Sorted material ids whose kind is ``kind`` (one of :data:`MATERIAL_KINDS`)."""
