@@ -80,24 +80,6 @@ def run(device: str = "cpu", *, size: str = "4x4x320x200", frame_rate: float = 1
             "_extras": extras}
 
 
-def _timeline_points(field, temporal, video) -> dict[str, int]:
-    """A static wall point, a changing disk point and a changing globe point with the most rays each."""
-    from froxwarp.temporal import TemporalState
-
-    label = field.numpy("majority_label")
-    counts = field.numpy("counts")
-    point = temporal.froxel_point.numpy()
-    state = temporal.point_state.numpy()[point]
-    chosen = {}
-    for name, material, want in (("back wall", "wall_back", TemporalState.STATIC),
-                                 ("colour disk", "color_disk", TemporalState.CHANGING),
-                                 ("globe", "globe", TemporalState.CHANGING)):
-        sel = np.flatnonzero((label == video.material_id(material)) & (state == want))
-        if sel.size:
-            chosen[name] = int(point[sel[np.argmax(counts[sel])]])
-    return chosen
-
-
 def markdown(res: dict[str, Any], info: dict[str, Any], figures: dict[str, str]) -> str:
     i = res["inputs"]
     lines = [f"# The sub-framing trade ({info.get('gpu') or info['cpu']}, {info['device']})", "",
@@ -121,7 +103,7 @@ def markdown(res: dict[str, Any], info: dict[str, Any], figures: dict[str, str])
 def write(res: dict[str, Any], device: str) -> None:
     from benchmarks import common
     from froxwarp.plots import save_figure
-    from froxwarp.video_plots import plot_capture_comparison, plot_point_timelines, plot_subframing_trade
+    from froxwarp.video_plots import example_points, plot_capture_comparison, plot_point_timelines, plot_subframing_trade
 
     info = common.machine(device)
     tag = "cuda" if "cuda" in device else "cpu"
@@ -138,7 +120,7 @@ def write(res: dict[str, Any], device: str) -> None:
                                                 f"{base}_fig10", formats=("png",))[0].name
     if "timelines" in res["_extras"]:
         field, temporal, video = res["_extras"]["timelines"]
-        points = _timeline_points(field, temporal, video)
+        points = example_points(field, temporal, video)
         if points:
             figures["fig. 9 timelines"] = save_figure(plot_point_timelines(field, temporal, points), f"{base}_fig9",
                                                       formats=("png",))[0].name

@@ -45,6 +45,7 @@ def run_demo(
     holdout: int | None = None,
     diff_gain: float = 4.0,
     save_data: bool = False,
+    frames: int = 1,
     device=None,
     stages: StageTimer | None = None,
     command: str = "froxwarp demo",
@@ -60,6 +61,8 @@ def run_demo(
             leave-one-out camera (default ``view``).
         diff_gain: difference images show |render − input| × gain.
         save_data: also write ``data/classroom.lightfield``, ``.froxel`` and ``.ply``.
+        frames: with 2 or more, add the light-field video section (:mod:`froxwarp.demo_video`): the animated
+            classroom over ``frames`` frames — temporal classes, the 5D reduction, sub-framed vs synchronous capture.
         stages: stage timings, log lines and progress bars (default: silent).
     """
     from . import plots
@@ -140,6 +143,13 @@ def run_demo(
     novel = _novel_views(fields, lf, sr, out, gain=gain, device=dev, stages=stages)
     images["novel"] = novel.pop("images")
     data_files = _save_data(out, lf, field, stages) if save_data else {}
+    video = None
+    if frames > 1:
+        from .demo_video import run_video_demo
+
+        video, images["video"] = run_video_demo(
+            out, frames=frames, rows=rows, cols=cols, width=width, height=height, spacing=spacing, hfov_deg=hfov_deg,
+            seed=seed, cache=cache, classify_options=options, device=dev, stages=stages)
     report = {
         "title": "froxwarp demo: the classroom light field",
         "scene": {**lightfield_summary(lf), "seed": seed, "noise_sigma": noise_sigma, "cached": sr.cached,
@@ -154,7 +164,7 @@ def run_demo(
         "classification": cls.to_dict(), "class_distribution": analysis["dist"].to_dict(),
         "example_froxels": analysis["examples"], "material_confusion": analysis["confusion"],
         "round_trip": round_trip, "leave_one_out": loo, "novel_views": novel,
-        "diff_gain": gain, "images": images, "data": data_files,
+        "diff_gain": gain, "images": images, "data": data_files, "video": video,
         "timings": dict(stages.seconds), "total_seconds": time.perf_counter() - wall0,
         "environment": describe_machine(dev), "command": command,
     }
@@ -172,7 +182,7 @@ def _prepare_folder(out: Path) -> Path:
     if out.is_dir() and any(out.iterdir()) and not (out / "report.json").is_file():
         raise FileExistsError(f"{out}: is a non-empty folder that holds no froxwarp report; choose a new or empty "
                               "folder")
-    for sub in ("inputs", "figures", "renders", "novel"):  # images of an earlier run (e.g. a larger array)
+    for sub in ("inputs", "figures", "renders", "novel", "video"):  # images of an earlier run (e.g. a larger array)
         for old in (out / sub).glob("*.png") if (out / sub).is_dir() else ():
             old.unlink()
     out.mkdir(parents=True, exist_ok=True)

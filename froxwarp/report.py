@@ -209,6 +209,7 @@ def write_report(folder: str | os.PathLike, report: dict[str, Any], *, filename:
         _section_ray_charts(report),
         _section_reduction(report),
         _section_novel(report),
+        _section_video(report),
         _section_environment(report),
     ]
     title = report.get("title", "froxwarp report")
@@ -220,7 +221,8 @@ def write_report(folder: str | os.PathLike, report: dict[str, Any], *, filename:
                 f"{_ms(report.get('total_seconds'))} in all")
     nav = "".join(f'<a href="#{a}">{t}</a>' for a, t in (
         ("summary", "Summary"), ("inputs", "Input views"), ("froxels", "Fristogram"), ("classes", "Classes"),
-        ("raycharts", "Ray charts"), ("reduction", "Reduction"), ("novel", "Novel views"), ("env", "Environment")))
+        ("raycharts", "Ray charts"), ("reduction", "Reduction"), ("novel", "Novel views"))
+        + ((("video", "Video"),) if report.get("video") else ()) + (("env", "Environment"),))
     generated = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     page = f"""<!DOCTYPE html>
 <html lang="en">
@@ -482,6 +484,30 @@ def _section_novel(r: dict) -> str:
                      + (_table(["method", "SSIM", "PSNR", "coverage"], rows) if gt else "")
                      + f'<div class="modes">{"".join(cards)}</div>')
     return f'<section id="novel"><h2>Novel views</h2>{"".join(parts)}</section>'
+
+
+def _section_video(r: dict) -> str:
+    v = r.get("video")
+    if not v:
+        return ""
+    imgs = r.get("images", {}).get("video", {})
+    sub = v["subframing"]
+    text = (f"The animated classroom over {v['frames']} frames at {v['frame_rate']:g} fps, captured with column-"
+            f"group sub-framing and streamed in windows of {v['window']} frames. Scene points: "
+            + ", ".join(f"{_e(k)} {n:,}" for k, n in v["points"].items())
+            + f". Rays: {v['rays']:,} captured, {v['rays_4d']:,} after the 4D reduction frame by frame, "
+            f"{v['rays_5d']:,} after the 5D reduction (static points stored once per window). Original views at "
+            f"every frame: SSIM min {_num(v['ssim_original_views']['min'])}, mean "
+            f"{_num(v['ssim_original_views']['mean'])}.")
+    rows = [(_e(p), _num(sub[p]["centroid_px"], 2), _num(sub[p]["iou"], 3)) for p in ("sync", "columns") if p in sub]
+    table = _table(("capture", "globe centroid error (px)", "IoU"), rows)
+    figs = "".join(_img(imgs.get(k), k, caption=c) for k, c in (
+        ("timelines", "Ray colour per camera over time (paper fig. 9)"),
+        ("comparison", "The same sub-frame time, synchronous vs sub-framed capture (paper fig. 10)")))
+    note = (f"The moving globe seen from the array centre at {len(sub['times'])} sub-frame times, against "
+            "pyrender's truth (lower error is better).")
+    return (f'<section id="video"><h2>Light-field video</h2><p class="note">{text}</p><p class="note">{note}</p>'
+            f'{table}<div class="figs">{figs}</div></section>')
 
 
 def _section_environment(r: dict) -> str:

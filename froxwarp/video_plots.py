@@ -22,12 +22,29 @@ from .field import FroxelField
 from .plots import _SERIES, _subplots, paper_style
 from .temporal import TEMPORAL_CLASS_NAMES, TemporalClassification
 
-__all__ = ["plot_capture_comparison", "plot_point_timelines", "plot_subframing_trade", "point_of_froxel"]
+__all__ = ["example_points", "plot_capture_comparison", "plot_point_timelines", "plot_subframing_trade"]
 
 
-def point_of_froxel(temporal: TemporalClassification, froxel: int) -> int:
-    """The scene point of froxel ``froxel`` (for choosing the points to plot)."""
-    return int(temporal.froxel_point.numpy()[froxel])
+def example_points(field: FroxelField, temporal: TemporalClassification, video) -> dict[str, int]:
+    """Scene points of the animated classroom for :func:`plot_point_timelines` (the paper's fig. 9 choice): a
+    static back-wall point, a changing colour-disk point and a changing globe point, each the one with the most
+    rays. ``field`` must carry the material ids as labels (``video.labelled_lightfield()``)."""
+    from .temporal import TemporalState
+
+    if field.majority_label is None:
+        raise ValueError("example_points needs a field with labels (froxelize video.labelled_lightfield())")
+    label = field.numpy("majority_label")
+    counts = field.numpy("counts")
+    point = temporal.froxel_point.numpy()
+    state = temporal.point_state.numpy()[point]
+    chosen = {}
+    for name, material, want in (("back wall", "wall_back", TemporalState.STATIC),
+                                 ("colour disk", "color_disk", TemporalState.CHANGING),
+                                 ("globe", "globe", TemporalState.CHANGING)):
+        sel = np.flatnonzero((label == video.material_id(material)) & (state == want))
+        if sel.size:
+            chosen[name] = int(point[sel[np.argmax(counts[sel])]])
+    return chosen
 
 
 def plot_point_timelines(field: FroxelField, temporal: TemporalClassification, points: Mapping[str, int], *,
