@@ -6,9 +6,9 @@ through :func:`froxwarp.video.stream` in abutting windows — froxelize, classif
 5D reduction — then every chosen original view rendered at its capture time of every frame from the 5D
 field. Recorded: seconds per frame for each stage (pyrender's time excluded), rays kept by the 5D reduction
 against the 4D reduction frame by frame, SSIM of the rendered original views against the input, and the
-peak memory of whole runs of 4, 16 and 64 frames (each in a fresh process, at a smaller size: peak RSS on
-the CPU, Warp's mempool high-water mark on CUDA) — flat in the frame count when memory is bounded by the
-window. Results: ``benchmarks/results/video_<cpu|cuda>.json`` / ``.md``.
+peak memory of whole runs of 4, 16 and 64 frames (each in a fresh process streaming the frames from one
+``.lightfield`` file, at a smaller size: peak RSS above the post-import baseline on the CPU, Warp's mempool
+high-water mark on CUDA) — flat in the frame count when memory is bounded by the window. Results: ``benchmarks/results/video_<cpu|cuda>.json`` / ``.md``.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def _frames(size: str, frames: int, pattern: str, frame_rate: float, seconds: di
 
 def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, window: int = 4,
         pattern: str = "columns", frame_rate: float = 24.0, views: str = "0,5,10,15",
-        memory_frames: str = "4,16,64", memory_size: str = "4x4x160x100") -> dict[str, Any]:
+        memory_frames: str = "4,16,64", memory_size: str = "4x4x320x200") -> dict[str, Any]:
     import froxwarp as fw
     from froxwarp import video as fv
     from froxwarp.rendering import capture_time
@@ -68,7 +68,8 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, win
                 ssim.append(fw.ssim(image.color, truth))
         windows.append(result.report)
         del result, renderer
-    memory = [probe(device, memory_size, int(n), window, pattern, frame_rate) for n in memory_frames.split(",")]
+    memory = memory_runs(device, memory_size, [int(n) for n in memory_frames.split(",")], window, pattern,
+                         frame_rate)
     rays_4d = sum(w["rays_4d"] for w in windows)
     rays_5d = sum(w["rays_5d"] for w in windows)
     return {
@@ -84,30 +85,79 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, win
     }
 
 
-def probe(device: str, size: str, frames: int, window: int, pattern: str, frame_rate: float) -> dict[str, Any]:
-    """Peak memory of a whole streamed run of ``frames`` frames, measured in a fresh process."""
-    cmd = [sys.executable, "-m", "benchmarks.video_bench", "--probe", "--device", device, "--size", size,
-           "--frames", str(frames), "--window", str(window), "--pattern", pattern, "--frame-rate", str(frame_rate)]
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def memory_runs(device: str, size: str, counts: list[int], window: int, pattern: str,
+                frame_rate: float) -> list[dict[str, Any]]:
+    """Peak memory of whole streamed runs of each frame count, each in a fresh process reading the frames
+    window by window from one ``.lightfield`` file (frame f: the classroom's frame 0 with its colours rolled by
+    f pixels, so every frame differs and the scene needs no re-rendering)."""
+    import tempfile
+
+    from froxwarp.io import save_lightfield
+    from froxwarp.scenes import render_classroom_video
+
+    rows, cols, width, height = (int(x) for x in size.split("x"))
+    base = render_classroom_video(frames=1, frame_rate=frame_rate, rows=rows, cols=cols, width=width, height=height,
+                                  trigger_offsets=pattern, progress=False).lightfield
+    n = max(counts)
+    color = np.stack([np.roll(base.color[0], f, axis=2) for f in range(n)])
+    video = fw_lightfield(base, color, np.repeat(base.depth, n, axis=0))
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "video.lightfield"
+        save_lightfield(path, video)
+        del video, color
+        for count in counts:
+            cmd = [sys.executable, "-m", "benchmarks.video_bench", "--probe", str(path), "--device", device,
+                   "--frames", str(count), "--window", str(window)]
+            run_ = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=True)
+            out.append({**json.loads(run_.stdout.strip().splitlines()[-1]), "size": size})
+    return out
+
+
+def fw_lightfield(base, color, depth):
+    import froxwarp as fw
+
+    return fw.LightField(base.cameras, color, depth, frame_rate=base.frame_rate, name="memory probe")
+
+
+def _current_rss_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 
 def _probe_main(args) -> None:
+    """One memory run (``--probe PATH``): stream ``--frames`` frames of the file; print memory as JSON. A thread
+    samples the resident set every 5 ms (the process's high-water mark would also hold Warp's start-up)."""
+    import threading
+
     import warp as wp
 
     from froxwarp import video as fv
     from froxwarp._device import resolve_device
 
     dev = resolve_device(args.device)
-    seconds: dict[str, float] = {}
-    source = fv.open_video(_frames(args.size, args.frames, args.pattern, args.frame_rate, seconds),
-                           num_frames=args.frames)
-    rays = 0
-    for result in fv.stream(source, window=args.window, device=dev):
-        rays += result.report["rays"]
+    source = fv.open_video(args.probe)
     wp.synchronize_device(dev)
-    out = {"frames": args.frames, "window": args.window, "size": args.size, "rays": rays,
-           "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+    baseline = _current_rss_mib()
+    peak = [baseline]
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.wait(0.005):
+            peak[0] = max(peak[0], _current_rss_mib())
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    rays = 0
+    for result in fv.stream(source, window=args.window, frames=range(args.frames), device=dev):
+        rays += result.report["rays"]
+        del result
+    wp.synchronize_device(dev)
+    done.set()
+    sampler.join()
+    peak[0] = max(peak[0], _current_rss_mib())
+    out = {"frames": args.frames, "window": args.window, "rays": rays, "baseline_rss_mib": baseline,
+           "peak_rss_mib": peak[0], "pipeline_rss_mib": peak[0] - baseline}
     if dev.is_cuda:
         out["device_peak_mib"] = wp.get_mempool_used_mem_high(dev) / 2**20
     print(json.dumps(out))
@@ -136,12 +186,15 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
     for w in res["windows"]:
         lines.append(f"| {w['frames'][0]}–{w['frames'][1]} | {w['rays']:,} | {w['rays_4d']:,} | {w['rays_5d']:,} | "
                      f"{100 * w['kept_5d_vs_4d']:.1f} % | {w['points']['static']:,} | {w['points']['changing']:,} |")
-    lines += ["", f"Peak memory of whole runs (fresh process each; {res['memory'][0]['size']}, windows of "
-              f"{res['memory'][0]['window']}):", "", "| frames | rays | peak RSS (MiB) | device peak (MiB) |",
-              "|---:|---:|---:|---:|"]
+    lines += ["", f"Peak memory of whole runs (fresh process each, frames read window by window from one "
+              f".lightfield file; {res['memory'][0]['size']}, windows of {res['memory'][0]['window']}; RSS after the "
+              "imports is the baseline):", "",
+              "| frames | rays | baseline RSS (MiB) | peak RSS (MiB) | pipeline (peak − baseline, MiB) | device peak (MiB) |",
+              "|---:|---:|---:|---:|---:|---:|"]
     for m in res["memory"]:
         dev = f"{m['device_peak_mib']:.1f}" if "device_peak_mib" in m else "—"
-        lines.append(f"| {m['frames']} | {m['rays']:,} | {m['peak_rss_mib']:.1f} | {dev} |")
+        lines.append(f"| {m['frames']} | {m['rays']:,} | {m['baseline_rss_mib']:.1f} | {m['peak_rss_mib']:.1f} | "
+                     f"{m['pipeline_rss_mib']:.1f} | {dev} |")
     return "\n".join(lines)
 
 
@@ -163,15 +216,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frame-rate", type=float, default=24.0)
     parser.add_argument("--views", default="0,5,10,15")
     parser.add_argument("--memory-frames", default="4,16,64")
-    parser.add_argument("--memory-size", default=None, help="size of the memory runs (default 4x4x160x100; CUDA 4x4x960x600)")
-    parser.add_argument("--probe", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--memory-size", default=None, help="size of the memory runs (default 4x4x320x200; CUDA 4x4x960x600)")
+    parser.add_argument("--probe", metavar="PATH", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     cuda = "cuda" in args.device
     if args.probe:
         _probe_main(args)
         return 0
     size = args.size or ("4x4x1920x1200" if cuda else "4x4x640x400")
-    memory_size = args.memory_size or ("4x4x960x600" if cuda else "4x4x160x100")
+    memory_size = args.memory_size or ("4x4x960x600" if cuda else "4x4x320x200")
     device = "cuda:0" if cuda else "cpu"
     res = run(device, size=size, frames=args.frames, window=args.window, pattern=args.pattern,
               frame_rate=args.frame_rate, views=args.views, memory_frames=args.memory_frames, memory_size=memory_size)

@@ -260,6 +260,28 @@ def stream(
         result = _run_window(lf, dev, **options)
         lf = None  # release this window's light field before the next one is read
         yield result
+        result = None
+        if not dev.is_cuda:
+            _return_freed_memory()
+
+
+def _return_freed_memory() -> None:
+    """Hand the heap's freed pages back to the OS (glibc ``malloc_trim``): without it glibc keeps the high-water
+    mark of earlier windows mapped and the resident set creeps up (measured: 532 → 771 MiB over 8 windows of
+    4×4 × 320×200 × 4 frames, flat at ~260 MiB with it). A no-op where there is no glibc."""
+    global _MALLOC_TRIM
+    if _MALLOC_TRIM is None:
+        try:
+            import ctypes
+
+            _MALLOC_TRIM = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _MALLOC_TRIM = False
+    if _MALLOC_TRIM:
+        _MALLOC_TRIM(0)
+
+
+_MALLOC_TRIM = None
 
 
 def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full,

@@ -199,7 +199,7 @@ def test_video_suite_quick(tmp_path):
     data = json.loads((tmp_path / "video_cpu.json").read_text())
     assert set(data["seconds_per_frame"]) == {"transform", "classify", "temporal", "reduce"}
     assert data["rays_5d"] < data["rays_4d"] < data["rays"] and 0.5 < data["ssim"]["min"] <= 1
-    assert [m["frames"] for m in data["memory"]] == [2] and data["memory"][0]["peak_rss_mib"] > 0
+    assert [m["frames"] for m in data["memory"]] == [2] and data["memory"][0]["pipeline_rss_mib"] >= 0
     assert data["machine"]["commit"] and (tmp_path / "video_cpu.md").read_text().startswith("# Light-field video")
 
 
