@@ -84,3 +84,62 @@ def load_result(name: str, folder: Path | None = None) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+
+
+def hci_like_lightfield(rows: int = 9, cols: int = 9, size: int = 512, *, background_fraction: float = 0.7,
+                        background_depth: float = 1e11, baseline: float = 0.03, focus_distance: float = 3.5,
+                        seed: int = 0) -> fw.LightField:
+    """An exact analytic light field in the HCI benchmark's layout: ``rows × cols`` views of ``size²``
+    pixels, 8-bit colour, f = 100 mm on a 35 mm sensor, sensors shifted so that ``focus_distance`` metres
+    has zero disparity, ``baseline`` metres between neighbours (numpy-made, no renderer).
+
+    The scene: a textured ground plane sloping from 2.4 to ~4.6 m that fills the bottom
+    ``1 − background_fraction`` of the centre view, a textured box face at 2.0–2.3 m in front of it
+    (occluding it), and background at planar depth ``background_depth`` metres (HCI stores 1e11; ``inf``
+    is the same froxel slice) everywhere else. Depth and colour come from intersecting each camera's
+    pixel rays with the surfaces, so every scene point is consistent across the views.
+    """
+    fx = 100.0 * size / 35.0
+    k = np.arange(rows * cols)
+    xs = (k % cols - (cols - 1) / 2.0) * baseline
+    ys = (k // cols - (rows - 1) / 2.0) * baseline
+    c0 = (size - 1) / 2.0
+    cams = fw.CameraArray(rows, cols, spacing=baseline, width=size, height=size, fx=fx,
+                          cx=c0 + fx * xs / focus_distance, cy=c0 + fx * ys / focus_distance)
+    rng = np.random.default_rng(seed)
+    freqs = rng.uniform(6.0, 30.0, (2, 3, 2))
+    phases = rng.uniform(0, 2 * np.pi, (2, 3))
+    # ground plane z = z0 + b·Y (Y down): its top edge at the centre view's row (1 − fraction)·size
+    y_edge = ((1.0 - background_fraction) - 0.5) * size / fx  # dy of the edge row
+    y_edge = -y_edge if False else ((background_fraction * size) - c0) / fx
+    z_top, slope = 4.6, -6.0  # z falls towards the bottom of the image (Y grows downwards)
+    Y_top = y_edge * z_top
+    color = np.empty((len(cams), size, size, 3), np.uint8)
+    depth = np.empty((len(cams), size, size), np.float32)
+    v, u = np.mgrid[0:size, 0:size].astype(np.float64)
+    for c in range(len(cams)):
+        dx, dy = (u - cams.cx[c]) / fx, (v - cams.cy[c]) / fx
+        # plane z = z_top + slope·(Y − Y_top), Y = ys[c] + dy·z  →  z (1 − slope·dy) = z_top + slope(ys − Y_top)
+        zp = (z_top + slope * (ys[c] - Y_top)) / (1.0 - slope * dy)
+        Yp = ys[c] + dy * zp
+        plane = (zp > 0) & (Yp >= Y_top)
+        # box face: z = 2.0 + 0.3·(X + 0.2)/0.4 on X ∈ [−0.2, 0.2], Y ∈ [Y_top − 0.1, Y_top + 0.35]
+        sx = 0.3 / 0.4
+        zb = (2.0 + sx * (xs[c] + 0.2)) / (1.0 - sx * dx)
+        Xb, Yb = xs[c] + dx * zb, ys[c] + dy * zb
+        box = (np.abs(Xb) <= 0.2) & (Yb >= Y_top - 0.1) & (Yb <= Y_top + 0.35)
+        z = np.full((size, size), background_depth, np.float64)
+        rgb = np.empty((size, size, 3))
+        X = xs[c] + dx * zp
+        for ch in range(3):
+            rgb[..., ch] = 127.5 + 110 * np.sin(freqs[0, ch, 0] * X + freqs[0, ch, 1] * Yp + phases[0, ch])
+        z = np.where(plane, zp, z)
+        box_rgb = np.stack([127.5 + 110 * np.sin(freqs[1, ch, 0] * Xb + freqs[1, ch, 1] * Yb + phases[1, ch])
+                            for ch in range(3)], axis=-1)
+        rgb = np.where(box[..., None], box_rgb, rgb)
+        z = np.where(box, zb, z)
+        sky = ~(plane | box)
+        rgb[sky] = (np.array([200.0, 215.0, 235.0]) - 40.0 * (v[sky] / size)[:, None])
+        color[c] = np.clip(rgb, 0, 255).astype(np.uint8)
+        depth[c] = z.astype(np.float32)
+    return fw.LightField(cams, color, depth, name=f"hci-like {rows}x{cols} {size}x{size}")

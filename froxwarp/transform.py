@@ -39,15 +39,16 @@ from .kernels import labels as label_kernels
 from .kernels import stats as stats_kernels
 from .lightfield import LightField
 
-__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError", "SEGMENT_SORTS", "THREAD_ORDERS"]
+__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError", "SEGMENT_SORTS", "THREAD_ORDERS",
+           "forget_learned_capacities"]
 
 
 class HashTableError(RuntimeError):
     """The hash table could not hold the froxels even after growing to its maximum size."""
 
 
-_MAX_CAPACITY = 1 << 31  # slots are int32
-_DIAGNOSTICS = 6  # insert_rays [0..3], collect_totals [4..5]
+_MAX_CAPACITY = 1 << 30  # main-table slots; with the stash below 2^31 (slots are int32)
+_DIAGNOSTICS = 7  # insert_rays [0..3] and [6], collect_totals [4..5]
 
 #: How each froxel's rays are put into canonical (ray index) order after the scatter (the shell_above
 #: argument of kernels.csr.sort_segments): a straight insertion sort up to csr.INSERTION_SORT_MAX rays,
@@ -75,10 +76,64 @@ def _next_pow2(n: int) -> int:
     return 1 << max(0, int(n - 1).bit_length())
 
 
+#: Hash-table sizes that default transforms had to grow to, per (grid, width, height, cameras, device,
+#: max_probes): the next default transform of that layout starts there (a plain ``froxelize(lf)`` builds a
+#: new workspace every call, so without this every call would grow the table again). Bounded; oldest out.
+_LEARNED_CAPACITY: dict[tuple, int] = {}
+_LEARNED_MAX = 64
+_LEARNED_LOCK = threading.Lock()
+
+
+def _learned(key: tuple) -> int:
+    with _LEARNED_LOCK:
+        return _LEARNED_CAPACITY.get(key, 0)
+
+
+def _learn(key: tuple, capacity: int) -> None:
+    with _LEARNED_LOCK:
+        if capacity > _LEARNED_CAPACITY.get(key, 0):
+            _LEARNED_CAPACITY.pop(key, None)
+            _LEARNED_CAPACITY[key] = capacity
+            while len(_LEARNED_CAPACITY) > _LEARNED_MAX:
+                _LEARNED_CAPACITY.pop(next(iter(_LEARNED_CAPACITY)))
+
+
+def forget_learned_capacities() -> None:
+    """Forget the hash-table sizes that earlier default transforms grew to (they start from the default again)."""
+    with _LEARNED_LOCK:
+        _LEARNED_CAPACITY.clear()
+
+
+def _stash_slots(capacity: int) -> int:
+    """Slots of the stash behind a main table of ``capacity`` slots (kernels/hashtable.insert_rays):
+    1/16 of it, at least 64."""
+    return max(64, capacity // 16)
+
+
 def _default_capacity(valid_rays: int, num_cameras: int) -> int:
     # 3 slots per camera's worth of rays (valid rays / cameras) keep the table's load below ~0.6 on the
     # scenes measured; the choice and its ablations: docs/DEVELOPING.md, benchmarks/results/transform_cuda.md.
     return _next_pow2(max(1024, 3 * valid_rays // max(1, num_cameras)))
+
+
+def _cell_window(coef_u: np.ndarray, coef_v: np.ndarray, width: int, height: int, lateral_scale: float
+                 ) -> tuple[int, int, int, int]:
+    """The lateral cells of the reference image and of every camera's image at infinity, as (i0, j0)
+    (biased, as in the key), cells per row and rows: the window the hash table shares out
+    (kernels/hashtable.py). Shifted sensors (HCI) widen it: their backgrounds land beside the reference
+    image. Nearer points that parallax moves outside fall on other cells' lines, which costs probes,
+    never correctness (a window widened by the nearest depth's parallax overflowed more often on the
+    classroom: docs/DEVELOPING.md).
+    """
+    def span(coef: np.ndarray, size: int) -> tuple[int, int]:
+        ends = np.concatenate([coef[:, 1], coef[:, 0] * (size - 1) + coef[:, 1], [0.0, size - 1.0]])
+        cells = np.floor(ends / lateral_scale + 0.5)
+        return int(cells.min()), int(cells.max())
+
+    i_lo, i_hi = span(coef_u, width)
+    j_lo, j_hi = span(coef_v, height)
+    bias = key_kernels.IJ_BIAS
+    return i_lo + bias, j_lo + bias, i_hi - i_lo + 1, j_hi - j_lo + 1
 
 
 class _Workspace:
@@ -108,9 +163,9 @@ class _Workspace:
         self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
-        # locality-preserving hash layout: groups of lines per lateral cell, `pitch` groups per cell row
-        self.pitch = _next_pow2(int(np.ceil(lightfield.width / grid.lateral_scale)) + 1)
-        self.cell_rows = _next_pow2(int(np.ceil(lightfield.height / grid.lateral_scale)) + 1)
+        # locality-preserving hash layout (kernels/hashtable.py): the window of lateral cells shares out the lines
+        self.i0, self.j0, self.pitch, self.cell_rows = _cell_window(coef_u, coef_v, lightfield.width,
+                                                                    lightfield.height, grid.lateral_scale)
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
         self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
@@ -119,7 +174,16 @@ class _Workspace:
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
+        self.layout = (grid, lightfield.width, lightfield.height, lightfield.num_cameras, str(device))
         self.froxel_room = 0
+
+    def line_mul(self, capacity: int) -> int:
+        """The home slot's fixed-point lines per window cell for a table of ``capacity`` slots: at least one
+        (a table of fewer lines than window cells wraps the cell rows around it, so a line's cells come
+        from rows far apart and dense and sparse parts of the image share the table evenly)."""
+        lines = max(1, capacity // 8)
+        one = 1 << hash_kernels.LINE_MUL_BITS
+        return max(one, lines * one // (self.pitch * self.cell_rows))
 
     def table(self, capacity: int) -> None:
         """Make the hash-table arrays ``capacity`` slots long (the old ones are freed first; the size is
@@ -226,9 +290,13 @@ def froxelize(
         lightfield: colour + planar depth of a planar camera array (4D or 5D), or its :func:`upload`.
         grid: the froxel raster; default: native raster of ``lightfield.cameras``.
         device: Warp device (``"cpu"``, ``"cuda:0"``); default CUDA when present, else CPU.
-        hash_capacity: initial hash-table slots (rounded up to a power of two); the table grows by 4×
-            whenever an insert fails, so a tiny value is slow but never loses a ray.
-        max_probes: linear-probing bound per insert before the table is grown.
+        hash_capacity: initial hash-table slots (rounded up to a power of two; a stash of 1/16 more takes
+            the keys of crowded patches); the table grows by 4× whenever an insert fails in both, so a
+            tiny value is slow but never loses a ray. Default: 3 slots per camera's worth of valid rays,
+            or the size an earlier default transform of this image size, camera count, grid and device
+            had to grow to (kept in this process; :func:`forget_learned_capacities` clears it).
+        max_probes: linear-probing bound per insert, in the main table and again in the stash, before
+            the table is grown.
         thread_order: how per-ray kernels walk the rays, one of :data:`THREAD_ORDERS` (same field, other speed).
         segment_sort: how each froxel's rays are put in canonical order, one of :data:`SEGMENT_SORTS`;
             None: the device's default (insertion on the CPU, Shell on CUDA). Same field, other speed.
@@ -237,7 +305,7 @@ def froxelize(
 
     Raises:
         KeyRangeError: a ray's froxel does not fit the key (names the camera, pixel and depth).
-        HashTableError: the table would exceed 2^31 slots.
+        HashTableError: the table would exceed 2^30 slots (plus its stash).
     """
     if isinstance(lightfield, DeviceLightField):
         if device is not None and resolve_device(device) != lightfield.device:
@@ -289,6 +357,7 @@ def _transform(
     capacity = _next_pow2(hash_capacity) if hash_capacity else None
     frame_parts: list[dict[str, wp.array]] = []
     growths = 0
+    stashed = 0
     ray_base = 0
     for frame in range(lightfield.num_frames):
         with timer.stage("upload"):
@@ -303,29 +372,32 @@ def _transform(
         # 1. keys, hash insert and slot tally; one read-back (the table grows and the pass repeats on overflow)
         with timer.stage("insert"):
             if capacity is None:
-                capacity = max(_default_capacity(frame_valid, lightfield.num_cameras), ws.default_capacity)
+                capacity = max(_default_capacity(frame_valid, lightfield.num_cameras), ws.default_capacity,
+                               _learned((*ws.layout, max_probes)))
             while True:
-                ws.table(capacity)
-                wp.launch(hash_kernels.clear_table, dim=capacity, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
+                stash = _stash_slots(capacity)
+                slots = capacity + stash
+                ws.table(slots)
+                wp.launch(hash_kernels.clear_table, dim=slots, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
                           device=device)
                 wp.launch(hash_kernels.insert_rays, dim=rays_per_frame,
                           inputs=[depth, ws.params, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
-                                  wp.uint64(ws.pitch),
-                                  wp.uint64(max(0, (capacity // (8 * ws.pitch * ws.cell_rows)).bit_length() - 1)),
-                                  wp.uint64(capacity - 1), int(min(max_probes, capacity))],
+                                  wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
+                                  wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
                           outputs=[ws.slot_counts, ws.ray_slot, ws.ray_rank, ws.diagnostics], device=device)
-                wp.launch(hash_kernels.tally_slots, dim=capacity, inputs=[ws.keys, ws.slot_counts],
+                wp.launch(hash_kernels.tally_slots, dim=slots, inputs=[ws.keys, ws.slot_counts],
                           outputs=[ws.tally], device=device)
                 wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
                 wp.launch(hash_kernels.collect_totals, dim=1, inputs=[ws.tally], outputs=[ws.diagnostics],
                           device=device)
                 if ray_color is None:  # allocated here so that the host work overlaps the first insert
                     ray_color, ray_depth, ray_camera, ray_pixel = _new_ray_arrays(valid_total, color_dtype, device)
-                n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted = (
+                n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted, n_stashed = (
                     int(x) for x in ws.diagnostics.numpy())
                 if n_range:
                     _raise_key_range(lightfield, grid, frame, first_bad, n_range)
                 if n_failed == 0:
+                    stashed += n_stashed
                     break
                 if capacity * 4 > _MAX_CAPACITY:
                     raise HashTableError(f"hash table cannot grow beyond {capacity} slots for frame {frame}")
@@ -339,7 +411,7 @@ def _transform(
         # 2. compact + canonical order
         with timer.stage("compact"):
             ws.froxels(num_froxels)
-            wp.launch(hash_kernels.compact_slots, dim=capacity, inputs=[ws.keys, ws.tally],
+            wp.launch(hash_kernels.compact_slots, dim=slots, inputs=[ws.keys, ws.tally],
                       outputs=[ws.sort_keys, ws.sort_slots], device=device)
             wp.utils.radix_sort_pairs(ws.sort_keys, ws.sort_slots, num_froxels, 0, 63)
             sorted_slots = ws.sort_slots[:num_froxels]
@@ -394,6 +466,8 @@ def _transform(
         frame_parts.append(part)
         if hash_capacity is None:  # later default transforms start from the table this one needed
             ws.default_capacity = max(ws.default_capacity, capacity)
+            if growths:
+                _learn((*ws.layout, max_probes), capacity)
         ray_base += frame_valid
         if progress is not None:
             progress(frame + 1, lightfield.num_frames)
@@ -413,7 +487,8 @@ def _transform(
         ray_depth=ray_depth,
         ray_camera=ray_camera,
         ray_pixel=ray_pixel,
-        info={"hash_capacity": capacity, "hash_growths": growths},  # growths during this call
+        # growths during this call; rays that found their froxel in the stash (kernels/hashtable.py)
+        info={"hash_capacity": capacity, "hash_growths": growths, "hash_stash_rays": stashed},
         **froxel_arrays,
     )
     with timer.stage("check"):

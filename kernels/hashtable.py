@@ -1,13 +1,24 @@
-"""Open-addressing hash table of uint64 froxel keys (linear probing, atomic CAS).
+"""Open-addressing hash table of uint64 froxel keys (linear probing, atomic CAS), with a stash.
 
-The table has a power-of-two capacity; an empty slot holds ``EMPTY_KEY`` (all ones, never a valid
-key). The home slot is **locality preserving**: every lateral cell (i, j) owns a group of ``2^g`` lines
-of 8 slots (64 bytes each) at group ``i + j · pitch`` (modulo the table), and its depth / time slices
-hash within that group, spilling into the next lines by linear probing. ``g`` grows with the table, so
-scenes with many depth slices per cell (noisy or volumetric depth) spread out when the table grows. One camera's rays arrive in row-major pixel
-order, so they walk the table almost sequentially instead of missing the cache on every insert
-(measured on one CPU core: 41 → 12 ns per ray for a 4×4 × 1920×1200 light field). Insertion is bounded: a ray that finds no slot within ``max_probes`` is counted as a failure
-and the host grows the table and inserts again, so no ray is ever dropped.
+The main table has a power-of-two number of slots; an empty slot holds ``EMPTY_KEY`` (all ones, never
+a valid key). The home slot is **locality preserving**: the lateral cells (i, j) of the light field's
+window (the reference image and every camera's image at infinity: ``pitch`` cells per row from
+``(i0, j0)``, computed by the host) are numbered row by row, ``g = (i − i0) + (j − j0) · pitch``, and
+handed lines of 8 slots (64 bytes each) in that order:
+
+* a table of ``L`` lines at least as many as the window's ``C`` cells gives cell g the lines
+  ``[g · L / C, (g + 1) · L / C)`` (``line_mul = L · 2^24 / C``, fixed point); its depth / time slices
+  hash among them, so noisy or volumetric depth spreads out as the table grows;
+* a smaller table (the default at paper size) gives cell g the line ``g mod L``: the cell rows wrap
+  around the table, so the cells sharing a line lie ``L / pitch`` rows apart, and dense and sparse
+  bands of the image share the table evenly (``line_mul = 2^24``).
+
+Keys spill into the next lines by linear probing. One camera's rays arrive in row-major pixel order, so
+they walk the table almost sequentially instead of missing the cache on every insert. A key that finds
+no slot within ``max_probes`` (a dense patch: many depth slices per cell over many neighbouring
+cells, or parallax beyond the window) goes to the **stash** behind the main table, at a random home
+slot (splitmix64 of the key); only a key that fails there too makes the host grow the table and insert
+again, so no ray is ever dropped. Measurements behind the layout: docs/DEVELOPING.md.
 """
 
 import warp as wp
@@ -19,6 +30,11 @@ wp.set_module_options({"enable_backward": False})
 _M1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
 _M2 = wp.constant(wp.uint64(0x94D049BB133111EB))
 _LINE_BITS = wp.constant(wp.uint64(3))
+_FRACTION_BITS = wp.constant(wp.uint64(12))  # hash bits that place a key among its cell's lines
+_FRACTION_MASK = wp.constant(wp.uint64((1 << 12) - 1))
+_MUL_SHIFT = wp.constant(wp.uint64(12 + 24))  # fraction bits + fixed-point bits of line_mul
+#: Fixed-point bits of the host's ``line_mul`` (lines per window cell · 2^LINE_MUL_BITS).
+LINE_MUL_BITS = 24
 _FIELD19 = wp.constant(wp.uint64((1 << 19) - 1))
 _K_MASK = wp.constant(wp.uint64((1 << 16) - 1))
 
@@ -34,14 +50,46 @@ def mix64(x: wp.uint64) -> wp.uint64:
 
 
 @wp.func
-def home_slot(key: wp.uint64, pitch: wp.uint64, group_bits: wp.uint64, mask: wp.uint64) -> wp.uint64:
-    """First slot probed for ``key``: group (i + j · pitch), line and slot within it by hashing (k, t)."""
+def home_slot(key: wp.uint64, i0: wp.uint64, j0: wp.uint64, pitch: wp.uint64, line_mul: wp.uint64,
+              mask: wp.uint64) -> wp.uint64:
+    """First slot probed for ``key``: a line among those of its lateral cell (module docstring), the slot
+    within the line and the line among the cell's by hashing (k, t). ``i0``, ``j0``: the window's first
+    cell (biased, as in the key); ``mask`` = slots − 1.
+
+    For window cells ``g < C`` the product stays below 2^64 (``L · 2^36`` with at most 2^28 lines when
+    ``L ≥ C``, else ``C · 2^36`` for fewer than 2^28 cells); cells outside the window wrap modulo 2^64,
+    which only moves their home slot.
+    """
     i = (key >> wp.uint64(16)) & _FIELD19
     j = (key >> wp.uint64(35)) & _FIELD19
     h = mix64((key & _K_MASK) | ((key >> wp.uint64(54)) << wp.uint64(16)))
-    group = i + j * pitch
-    line = (group << group_bits) | ((h >> wp.uint64(3)) & ((wp.uint64(1) << group_bits) - wp.uint64(1)))
+    group = (i - i0) + (j - j0) * pitch
+    line = (((group << _FRACTION_BITS) | ((h >> _LINE_BITS) & _FRACTION_MASK)) * line_mul) >> _MUL_SHIFT
     return ((line << _LINE_BITS) | (h & wp.uint64(7))) & mask
+
+
+@wp.func
+def probe_insert(table: wp.array(dtype=wp.uint64), key: wp.uint64, start: wp.uint64, base: wp.uint64,
+                 mask: wp.uint64, max_probes: wp.int32) -> wp.int64:
+    """Find or claim ``key``'s slot by linear probing from ``base + start`` within the region
+    ``[base, base + mask + 1)``; the slot, or −1 when ``max_probes`` slots hold other keys.
+
+    Slots only ever go from empty to a key, so when one ray of a key finds its probe sequence full,
+    every ray of that key does: a key lives wholly in one region (main table or stash).
+    """
+    empty = EMPTY_KEY
+    h = start
+    for _probe in range(max_probes):
+        s = wp.int64(base + h)
+        current = table[s]
+        if current == empty:
+            current = wp.atomic_cas(table, s, empty, key)
+            if current == empty:
+                current = key
+        if current == key:
+            return s
+        h = (h + wp.uint64(1)) & mask
+    return wp.int64(-1)
 
 
 @wp.kernel
@@ -52,9 +100,12 @@ def insert_rays(
     coef_v: wp.array(dtype=wp.vec3d),
     camera_time: wp.array(dtype=wp.int32),
     table: wp.array(dtype=wp.uint64),
+    i0: wp.uint64,
+    j0: wp.uint64,
     pitch: wp.uint64,
-    group_bits: wp.uint64,
+    line_mul: wp.uint64,
     mask: wp.uint64,
+    stash_mask: wp.uint64,
     max_probes: wp.int32,
     slot_counts: wp.array(dtype=wp.int32),
     ray_slot: wp.array(dtype=wp.int32),
@@ -63,11 +114,17 @@ def insert_rays(
 ):
     """Back-project each ray of one frame to its froxel key and insert it (one thread per ray).
 
+    The table holds ``mask + 1`` slots of the locality-preserving layout (:func:`home_slot`) followed by a
+    **stash** of ``stash_mask + 1`` slots: a key whose ``max_probes`` slots in the main table are taken
+    (a dense patch of the image: many depth slices per cell over many neighbouring cells) goes to the
+    stash at a random home slot (:func:`mix64` of the key), so a few crowded patches do not make the host
+    grow and refill the whole table.
+
     ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted) and ``ray_rank[r]`` = its arrival rank
     within the slot (the CSR scatter position; timing-dependent on CUDA). ``diagnostics``: [0] invalid
     rays (NaN / <= 0 depth), [1] rays outside the key's range, [2] the smallest such ray index, [3] rays
-    that found no slot within ``max_probes`` (the host grows the table and inserts again); [4] and [5]
-    are filled by :func:`collect_totals`.
+    that found no slot in the main table nor the stash within ``max_probes`` each (the host grows the
+    table and inserts again), [6] rays placed in the stash; [4] and [5] are filled by :func:`collect_totals`.
     """
     r = ray_of_thread(wp.tid(), params)
     key = ray_key(r, depth, params, coef_u, coef_v, camera_time)
@@ -80,21 +137,17 @@ def insert_rays(
         wp.atomic_add(diagnostics, 1, wp.int64(1))
         wp.atomic_min(diagnostics, 2, wp.int64(r))
         return
-    h = home_slot(key, pitch, group_bits, mask)
-    for _probe in range(max_probes):
-        current = table[wp.int64(h)]
-        if current == EMPTY_KEY:
-            current = wp.atomic_cas(table, wp.int64(h), EMPTY_KEY, key)
-            if current == EMPTY_KEY:
-                current = key
-        if current == key:
-            slot = wp.int32(h)
-            ray_slot[r] = slot
-            ray_rank[r] = wp.atomic_add(slot_counts, slot, 1)
-            return
-        h = (h + wp.uint64(1)) & mask
-    ray_slot[r] = -1
-    wp.atomic_add(diagnostics, 3, wp.int64(1))
+    slot = probe_insert(table, key, home_slot(key, i0, j0, pitch, line_mul, mask), wp.uint64(0), mask, max_probes)
+    if slot < wp.int64(0):
+        slot = probe_insert(table, key, mix64(key) & stash_mask, mask + wp.uint64(1), stash_mask, max_probes)
+        if slot >= wp.int64(0):
+            wp.atomic_add(diagnostics, 6, wp.int64(1))
+    if slot < wp.int64(0):
+        ray_slot[r] = -1
+        wp.atomic_add(diagnostics, 3, wp.int64(1))
+        return
+    ray_slot[r] = wp.int32(slot)
+    ray_rank[r] = wp.atomic_add(slot_counts, wp.int32(slot), 1)
 
 
 @wp.kernel
