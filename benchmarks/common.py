@@ -87,16 +87,17 @@ def load_result(name: str, folder: Path | None = None) -> dict | None:
 
 
 def hci_like_lightfield(rows: int = 9, cols: int = 9, size: int = 512, *, background_fraction: float = 0.7,
-                        background_depth: float = 1e11, baseline: float = 0.03, focus_distance: float = 3.5,
+                        background_depth: float = 1e11, baseline: float = 0.05, focus_distance: float = 3.5,
                         seed: int = 0) -> fw.LightField:
     """An exact analytic light field in the HCI benchmark's layout: ``rows × cols`` views of ``size²``
     pixels, 8-bit colour, f = 100 mm on a 35 mm sensor, sensors shifted so that ``focus_distance`` metres
     has zero disparity, ``baseline`` metres between neighbours (numpy-made, no renderer).
 
-    The scene: a textured ground plane sloping from 2.4 to ~4.6 m that fills the bottom
-    ``1 − background_fraction`` of the centre view, a textured box face at 2.0–2.3 m in front of it
-    (occluding it), and background at planar depth ``background_depth`` metres (HCI stores 1e11; ``inf``
-    is the same froxel slice) everywhere else. Depth and colour come from intersecting each camera's
+    The scene: a textured ground plane from 4.6 m (its far edge) to ~3.2 m (the bottom of the view) that
+    fills the bottom ``1 − background_fraction`` of the centre view, a slanted textured box face at 2.0–2.3 m
+    standing on it (occluding it), and background at planar depth ``background_depth`` metres (HCI stores
+    1e11; ``inf`` is the same froxel slice) everywhere else. At the defaults (9×9 × 512², 5 cm) it has
+    21.2 M rays, 70 % background and about 489 k froxels. Depth and colour come from intersecting each camera's
     pixel rays with the surfaces, so every scene point is consistent across the views.
     """
     fx = 100.0 * size / 35.0
@@ -109,11 +110,9 @@ def hci_like_lightfield(rows: int = 9, cols: int = 9, size: int = 512, *, backgr
     rng = np.random.default_rng(seed)
     freqs = rng.uniform(6.0, 30.0, (2, 3, 2))
     phases = rng.uniform(0, 2 * np.pi, (2, 3))
-    # ground plane z = z0 + b·Y (Y down): its top edge at the centre view's row (1 − fraction)·size
-    y_edge = ((1.0 - background_fraction) - 0.5) * size / fx  # dy of the edge row
-    y_edge = -y_edge if False else ((background_fraction * size) - c0) / fx
-    z_top, slope = 4.6, -6.0  # z falls towards the bottom of the image (Y grows downwards)
-    Y_top = y_edge * z_top
+    # ground plane z = z_top + slope·(Y − Y_top) (Y down), its far edge on the centre view's row fraction·size
+    z_top, slope = 4.6, -6.0  # z falls towards the bottom of the image
+    Y_top = (background_fraction * size - c0) / fx * z_top
     color = np.empty((len(cams), size, size, 3), np.uint8)
     depth = np.empty((len(cams), size, size), np.float32)
     v, u = np.mgrid[0:size, 0:size].astype(np.float64)
