@@ -281,7 +281,7 @@ class Renderer:
         blend: int = 4,
         own_rays: bool = True,
         anchor: str = "centroid",
-        soft_depth: float | None = 2.0,
+        soft_depth: float | None | str = "auto",
         raster: RasterOptions | None = None,
         time_stages: bool = False,
     ) -> RenderResult:
@@ -295,7 +295,8 @@ class Renderer:
             own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
             soft_depth: tolerance of the soft depth test in depth slices of the field's raster (one slice =
-                one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer.
+                one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer;
+                ``"auto"`` (default): 2.0 for ``mode="rays"``, None for ``mode="froxels"`` (the paper's scheme).
 
             raster: the target raster's options (:class:`~froxwarp.raster.RasterOptions`: hole filling,
                 footprint margin, near plane, …; default ``RasterOptions()``).
@@ -308,6 +309,8 @@ class Renderer:
             raise ValueError(f"blend must be 1..4 cameras, got {blend}")
         if mode not in ("rays", "froxels"):
             raise ValueError(f"mode must be 'rays' or 'froxels', got {mode!r}")
+        if isinstance(soft_depth, str) and soft_depth == "auto":
+            soft_depth = 2.0 if mode == "rays" else None
         if anchor not in ("cell", "centroid"):
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):
