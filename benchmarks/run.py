@@ -11,6 +11,9 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
               (:mod:`benchmarks.nerf_timing`)
 ``gsplat``    gsplat's ``rasterization`` with one Gaussian per froxel vs froxwarp, same process and device
               (:mod:`benchmarks.gsplat_timing`; CUDA only, skipped on the CPU)
+``seed``      the seed paper's design (numba typed-dict transform, nearest-froxel render) vs froxwarp on
+              one CPU core, interleaved in one process: HCI-style 9×9 × 512² and the 4×4 classroom
+              (:mod:`benchmarks.seed_comparison`; CPU only, needs numba: the ``bench`` extra)
 
 ``nerf`` and ``gsplat`` share one light field, froxel fields and froxwarp render timings (one run, one
 card). Every suite writes ``benchmarks/results/<suite>_<cpu|cuda>.json`` and ``.md`` naming the CPU or GPU,
@@ -35,7 +38,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -45,6 +48,7 @@ QUICK = {
                 "resolution_base": "2x2x48x30", "resolution_scales": "0.5,1", "repeats": 2},
     "paper": {"size": "4x4x48x30", "views": "0,5", "repeats": 2},
     "frame": {"size": "4x4x16x10"},
+    "seed": {"hci_size": "3x3x64x64", "classroom_size": "2x2x48x30", "repeats": 2},
 }
 
 
@@ -120,6 +124,17 @@ def main(argv: list[str] | None = None) -> int:
                 res = paper_comparison.run(dev_name, **kw)
                 res["seconds"] = time.perf_counter() - t1
                 paper_comparison.write(res, dev_name)
+            elif suite == "seed":
+                from benchmarks import seed_comparison
+
+                if device.is_cuda:
+                    print("  seed: CPU only (the seed design is a CPU design); skipped on CUDA", flush=True)
+                else:
+                    kw = dict(QUICK["seed"]) if args.quick else {}
+                    t1 = time.perf_counter()
+                    res = seed_comparison.run(dev_name, **kw)
+                    res["seconds"] = time.perf_counter() - t1
+                    seed_comparison.write(res)
             elif suite in ("nerf", "gsplat"):
                 from benchmarks.harness import FrameContext
 
@@ -191,9 +206,10 @@ def write_summary(folder: Path) -> Path:
         p = load_result(f"paper_{tag}", folder)
         n = load_result(f"nerf_{tag}", folder)
         g = load_result(f"gsplat_{tag}", folder)
-        if not any((t, s, p, n, g)):
+        sd = load_result(f"seed_comparison_{tag}", folder)
+        if not any((t, s, p, n, g, sd)):
             continue
-        first = next(x for x in (t, s, p, n, g) if x)
+        first = next(x for x in (t, s, p, n, g, sd) if x)
         lines += [f"## {tag.upper()}: {_device_label(first)}", ""]
         rows = []
         if p:
@@ -259,6 +275,14 @@ def write_summary(folder: Path) -> Path:
                              f"{rat['full']:.2f}"])
             else:
                 rows.append(["gsplat", f"[gsplat_{tag}.md](gsplat_{tag}.md)", f"skipped: {g.get('skipped')}"])
+        for sc in (sd or {}).get("scenes", []):
+            sp, sr, R = sc["transform_speedup_over_seed"], sc["render_time_over_seed"], sc["render"]
+            one = 'one ray per froxel, mode="froxels"'
+            rows.append([f"seed design: {sc['scene']} {sc['size']}", f"[seed_comparison_{tag}.md](seed_comparison_{tag}.md)",
+                         f"transform: plain froxelize {sp['froxelize(lf)']:.2f}× the seed's speed, uploaded "
+                         f"{sp['froxelize(upload(lf)), workspace reused']:.2f}×; render one ray per froxel "
+                         f"{sr[one]:.2f}× the seed's time (SSIM {R[one]['ssim']:.4f} vs {R['seed design']['ssim']:.4f}), "
+                         f"full field default {sr['full field, default render']:.2f}×"])
         lines += md_table(["what", "details", "result"], rows) + [""]
     path = folder / "SUMMARY.md"
     path.write_text("\n".join(lines).rstrip() + "\n")
