@@ -85,10 +85,10 @@ def _scene(name: str, size: str):
         if w != h:
             raise ValueError(f"the HCI-style scene has square views, got {size}")
         lf = hci_like_lightfield(rows, cols, w)
-        how = "numpy-made (benchmarks.common.hci_like_lightfield)"
+        how = "made by numpy (benchmarks.common.hci_like_lightfield)"
     elif name == "classroom":
         lf, _ = load_scene("classroom", rows, cols, w, h, memo=False)
-        how = "pyrender (froxwarp.scenes.render_classroom, fixture cache)"
+        how = "rendered by pyrender (froxwarp.scenes.render_classroom, fixture cache)"
     else:
         raise ValueError(f"unknown scene {name!r}; choose hci or classroom")
     lf.invalid_counts()
@@ -190,8 +190,9 @@ def markdown(result: dict[str, Any], info: dict[str, Any]) -> str:
         seed_t, seed_r = T["seed design"], R["seed design"]
         lines += [f"## {s['scene']} {s['size']}", "",
                   f"{s['rays']:,} rays ({s['background_percent']:.1f} % background), {s['froxels']:,} froxels; "
-                  f"made by {s['made_by']}. Render: original view {s['view']} at {s['render_size'][0]}×"
-                  f"{s['render_size'][1]}, SSIM against the captured view.", ""]
+                  f"light field {s['made_by']}. Render: original view {s['view']} at {s['render_size'][0]}×"
+                  f"{s['render_size'][1]}, SSIM against the captured view (full-field renders of an original view "
+                  "write that camera's own rays to their pixels, hence SSIM 1).", ""]
         rows = [[f"transform, {k}", f"{seed_t['median_s']:.3f} s", f"{v['median_s']:.3f} s",
                  f"{sp[k]:.2f}× faster" if sp[k] >= 1 else f"{1 / sp[k]:.2f}× slower"]
                 for k, v in T.items() if k != "seed design"]
