@@ -7,6 +7,7 @@
     froxwarp stats      fristogram, classes, ray charts → figures (PNG) + stats.json
     froxwarp reduce     .froxel → reduced .froxel (mean-all, median-all, median-lambertian, adaptive)
     froxwarp render     original views, novel poses, times of a light-field video → PNG (+ EXR colour/depth)
+    froxwarp video      light-field video streamed in windows → 5D-reduced .froxel windows + video.json
     froxwarp eval       round-trip SSIM/PSNR per reduction mode; leave-one-out novel view vs DIBR
     froxwarp bench      quick timing of transform, classification, reduction and rendering
     froxwarp demo       all of the above on the classroom → a folder with index.html, PNGs, report.json
@@ -40,7 +41,7 @@ import traceback
 from collections.abc import Sequence
 
 from ..summary import dump_json
-from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats
+from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
                       DeviceUnavailable)
 from .options import EPILOG, HelpFormatter
@@ -49,7 +50,7 @@ __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_
            "DeviceUnavailable", "build_parser", "dump_json", "main"]
 
 #: The subcommands in help order.
-COMMANDS = (scene, froxelize, stats, reduce, render, eval, bench, demo, ply, info)
+COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info)
 
 _BAD_INPUT = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
               ValueError, IndexError)

@@ -37,7 +37,11 @@ def add_parser(subparsers):
     g.add_argument("--time", type=float, help="time in frames (float; sub-frames for sub-framed capture)")
     g.add_argument("--times", type=time_range, metavar="START:STOP[:STEP]",
                    help="render a sequence of times (frames, STOP inclusive) into the output folder")
-    g.add_argument("--frame", type=int, default=0, help="frame of the original views (video fields)")
+    g.add_argument("--frame", type=int, default=None,
+                   help="recording frame of the original views (video fields; default: the field's first)")
+    g.add_argument("--hold", choices=("latest", "all", "none"), default="latest",
+                   help="sub-framed video: latest = the slice of the time first, the other camera groups' last "
+                        "captures fill its holes; all = every group's last capture alike; none = that slice only")
     g = p.add_argument_group("splatting")
     g.add_argument("--blend", type=int, choices=(1, 2, 3, 4), default=4,
                    help="capture cameras blended per froxel (view-dependent colour)")
@@ -48,6 +52,10 @@ def add_parser(subparsers):
                    help="also write <name>.exr: R,G,B (float, 0-1), Z (planar depth, metres, inf = none), "
                         "A (coverage)")
     return p
+
+
+#: ``--hold`` → :meth:`froxwarp.Renderer.render`'s ``hold``.
+_HOLD = {"latest": "latest", "all": True, "none": False}
 
 
 def _target_camera(field, args):
@@ -98,6 +106,10 @@ def _jobs(field, args) -> tuple[str, list[tuple[str, Any, float | None]]]:
         kind, base = "original", _original_cameras(field, args.view)
     if args.times is not None and args.time is not None:
         raise CLIError("give --time or --times, not both")
+    first, last = field.first_frame, field.first_frame + field.num_frames - 1
+    frame = first if args.frame is None else args.frame
+    if not first <= frame <= last:
+        raise CLIError(f"--frame {args.frame}: the field holds frames {first}..{last}")
     jobs = []
     if args.times is not None:
         start, stop, step = args.times
@@ -114,12 +126,10 @@ def _jobs(field, args) -> tuple[str, list[tuple[str, Any, float | None]]]:
                 t = args.time
             elif kind == "original":
                 video = field.num_frames > 1 or field.grid.time_subdivisions > 1
-                t = capture_time(field, cam.index, args.frame) if video else None
+                t = capture_time(field, cam.index, frame) if video else None
             else:
-                t = float(args.frame)
+                t = float(frame)
             jobs.append((stem, cam, t))
-    if (field.num_frames > 1 or args.frame) and not 0 <= args.frame < field.num_frames:
-        raise CLIError(f"--frame {args.frame}: the field has frames 0..{field.num_frames - 1}")
     return kind, jobs
 
 
@@ -139,7 +149,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
     images = []
     with ctx.stage("render", f"rendering {len(jobs)} view(s) on {field.device}"):
         for stem, cam, t in ctx.progress(jobs, desc="render", total=len(jobs), unit="view"):
-            res = renderer.render(cam, time=t, blend=args.blend, soft_depth=args.soft_depth,
+            res = renderer.render(cam, time=t, blend=args.blend, soft_depth=args.soft_depth, hold=_HOLD[args.hold],
                                   raster=RasterOptions(fill_holes=args.fill_holes))
             path = out if single else out / f"{stem}.png"
             save_png(path, res.color)

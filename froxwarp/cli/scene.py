@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ..cameras import TRIGGER_PATTERNS
 from ..demo import DEMO_SIZE
 from ..summary import dump_json, lightfield_summary
 from .context import Context, scene_rendering
@@ -27,8 +28,9 @@ def add_parser(subparsers):
     g = p.add_argument_group("light-field video (5D)")
     g.add_argument("--frames", type=positive_int, default=1, help="frames of the animated classroom (1 = still)")
     g.add_argument("--frame-rate", type=positive_float, default=24.0, help="frames per second")
-    g.add_argument("--subframes", choices=("none", "columns"), default="none",
-                   help="columns: camera column j triggers at j/cols of a frame (the paper's sub-framing)")
+    g.add_argument("--trigger", "--subframes", dest="trigger", choices=("none",) + TRIGGER_PATTERNS,
+                   default="sync", help="trigger pattern: sync (none) = every camera at once; columns: camera column "
+                                        "j triggers at j/cols of a frame (the paper's sub-framing); rows; checkerboard")
     p.add_argument("--compress", action="store_true", help="deflate the .lightfield members (smaller, slower)")
     p.add_argument("--overwrite", action="store_true", help="replace views already in an EXR output folder")
     p.add_argument("--cameras-out", metavar="JSON", help="also write the camera array as JSON (for --cameras)")
@@ -54,10 +56,10 @@ def run(ctx: Context, args) -> dict[str, Any]:
         with scene_rendering():
             from .. import scenes
 
-            if args.frames > 1 or args.subframes != "none":
+            trigger = "sync" if args.trigger == "none" else args.trigger
+            if args.frames > 1 or trigger != "sync":
                 sr = scenes.render_classroom_video(frames=args.frames, frame_rate=args.frame_rate,
-                                                   trigger_offsets="columns" if args.subframes == "columns" else None,
-                                                   **common)
+                                                   trigger_offsets=None if trigger == "sync" else trigger, **common)
             else:
                 sr = scenes.render_classroom(**common)
     lf = sr.lightfield

@@ -1,0 +1,149 @@
+"""``froxwarp video``: a light-field video streamed in windows → 5D-reduced ``.froxel`` windows + video.json,
+and optionally frames rendered at any times (:mod:`froxwarp.video`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..summary import dump_json
+from .context import CLIError, Context
+from .options import add_classify_options, add_command, classify_kwargs, positive_int, time_range, vector3
+
+#: The manifest of an output folder.
+MANIFEST = "video.json"
+
+
+def frame_span(text: str) -> range:
+    """``FIRST:LAST`` (recording frames, LAST included) → a range."""
+    try:
+        first, last = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST:LAST (recording frames, LAST included)") from None
+    if first < 0 or last < first:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 0 <= FIRST <= LAST")
+    return range(first, last + 1)
+
+
+def add_parser(subparsers):
+    from ..reduction import MODES
+
+    p = add_command(subparsers, "video", "light-field video -> 5D-reduced windows (.froxel) + video.json",
+                    "Stream a light-field video (a .lightfield file, a froxwarp EXR folder, a capture folder such as "
+                    "a Blender EXR sequence with cameras.json) in windows of --window frames: froxelize, classify, "
+                    "static/changing per scene point, 5D reduction (static points stored once per window). Only one "
+                    "window is in memory at a time. Writes one .froxel per window and video.json (per-window rays, "
+                    "classes and timings) into the output folder; --render-times renders frames from them.")
+    p.add_argument("input", help="light-field video: .lightfield file, EXR folder or capture folder")
+    p.add_argument("-o", "--output", required=True, help="output folder (created; must be new or empty unless "
+                                                         "--overwrite)")
+    p.add_argument("--window", type=positive_int, default=8, help="frames per window")
+    p.add_argument("--step", type=positive_int, default=None,
+                   help="frames between window starts (default: --window, abutting; smaller: overlapping)")
+    p.add_argument("--frames", type=frame_span, default=None, metavar="FIRST:LAST",
+                   help="only these recording frames (LAST included)")
+    p.add_argument("--mode", choices=MODES, default="median-lambertian", help="the 4D reduction inside the 5D one")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier video output in the folder")
+    add_classify_options(p)
+    p.set_defaults(method="aware")
+    g = p.add_argument_group("rendering frames from the windows")
+    g.add_argument("--render-times", type=time_range, metavar="START:STOP[:STEP]",
+                   help="render these times (recording frames, STOP included) into OUTPUT/frames/")
+    g.add_argument("--render-view", type=int, default=None, help="original view rendered (default: nearest the centre)")
+    g.add_argument("--render-position", type=vector3, metavar="X,Y,Z",
+                   help="render a novel view at this position (metres, looking along +z) instead")
+    return p
+
+
+def _output_folder(out: Path, source: Path, overwrite: bool) -> Path:
+    if out.resolve() == source.resolve() or source.resolve() in out.resolve().parents:
+        raise CLIError(f"-o {out}: is the input or inside it; choose another folder")
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"-o {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / MANIFEST).is_file():
+            raise CLIError(f"-o {out}: is a non-empty folder without {MANIFEST}; choose a new or empty folder")
+        if not overwrite:
+            raise CLIError(f"-o {out}: holds an earlier video output; pass --overwrite to replace it")
+        for old in [*out.glob("window_*.froxel"), *(out / "frames").glob("*.png")]:
+            old.unlink()
+    if not out.parent.exists():
+        raise CLIError(f"-o {out}: the parent folder {out.parent} does not exist")
+    out.mkdir(exist_ok=True)
+    return out
+
+
+def run(ctx: Context, args) -> dict[str, Any]:
+    from ..io.images import save_png
+    from ..io.store import save_field
+    from ..video import WindowedVideo, open_video, stream, window_ranges
+
+    source_path = Path(args.input)
+    if not source_path.exists():
+        raise CLIError(f"{source_path}: no such file or folder")
+    if args.step is not None and args.step > args.window:
+        raise CLIError(f"--step {args.step} > --window {args.window} would skip frames")
+    with ctx.stage("open", f"opening {source_path}"):
+        source = open_video(source_path)
+    if args.frames is not None and args.frames.stop > source.num_frames:
+        raise CLIError(f"--frames {args.frames.start}:{args.frames.stop - 1}: the video has frames "
+                       f"0..{source.num_frames - 1}")
+    planned = window_ranges(source.num_frames, window=args.window, step=args.step, frames=args.frames)
+    if args.render_times is not None:  # checked before any work
+        start, stop, _ = args.render_times
+        if start < planned[0].start or stop >= planned[-1].stop:
+            raise CLIError(f"--render-times {start:g}:{stop:g}: the windows hold times {planned[0].start} to "
+                           f"< {planned[-1].stop}")
+        if args.render_view is not None and not 0 <= args.render_view < len(source.cameras):
+            raise CLIError(f"--render-view {args.render_view}: the cameras are 0..{len(source.cameras) - 1}")
+    out = _output_folder(Path(args.output), source_path, args.overwrite)
+    windows, fields = [], []
+    with ctx.stage("stream", f"{len(planned)} window(s) of {min(args.window, len(planned[0]))} frames on {ctx.device}"):
+        results = stream(source, window=args.window, step=args.step, frames=args.frames, device=ctx.device,
+                         classify_options=classify_kwargs(args), mode=args.mode)
+        for result in ctx.progress(results, desc="windows", total=len(planned), unit="window"):
+            name = f"window_{result.frames.start:06d}-{result.frames.stop - 1:06d}.froxel"
+            save_field(out / name, result.reduced)
+            windows.append({"file": name, **result.report})
+            if args.render_times is not None:
+                fields.append(result.reduced)
+    totals = {k: sum(w[k] for w in windows) for k in ("rays", "rays_4d", "rays_5d")}
+    manifest = {"format": "froxwarp.video-windows", "version": 1, "source": str(source_path),
+                "frames": [planned[0].start, planned[-1].stop - 1], "window": args.window,
+                "step": args.step or args.window, "mode": args.mode, "classify": args.method, **totals,
+                "windows": windows}
+    (out / MANIFEST).write_text(dump_json(manifest, indent=1) + "\n")
+    result: dict[str, Any] = {"output": str(out), "manifest": str(out / MANIFEST), "windows": len(windows), **totals}
+    if args.render_times is not None:
+        result["frames"] = _render(ctx, args, WindowedVideo(fields), out / "frames", save_png)
+    if not ctx.json:
+        print(f"{len(windows)} window(s) -> {out}: {totals['rays']:,} rays, {totals['rays_4d']:,} after the 4D "
+              f"reduction, {totals['rays_5d']:,} after the 5D one", file=ctx.stdout)
+    return result
+
+
+def _render(ctx: Context, args, player, folder: Path, save_png) -> list[dict[str, Any]]:
+    import math
+
+    import numpy as np
+
+    from ..evaluate import central_camera
+
+    start, stop, step = args.render_times
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    cams = player.fields[0].cameras
+    if args.render_position is not None:
+        camera = cams.reference.with_(position=np.asarray(args.render_position, dtype=np.float64))
+    else:
+        camera = cams[central_camera(cams) if args.render_view is None else args.render_view]
+    folder.mkdir(exist_ok=True)
+    out = []
+    with ctx.stage("render", f"rendering {count} time(s)"):
+        for i in ctx.progress(range(count), desc="render", total=count, unit="frame"):
+            t = start + i * step
+            image = player.render(camera, time=t)
+            path = folder / f"t{i:05d}.png"
+            save_png(path, image.color)
+            out.append({"time": t, "png": str(path), "coverage": image.coverage})
+    return out
