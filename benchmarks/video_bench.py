@@ -42,7 +42,7 @@ def _frames(size: str, frames: int, pattern: str, frame_rate: float, seconds: di
 
 
 def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, window: int = 4,
-        pattern: str = "columns", frame_rate: float = 24.0, views: str = "0,5,10,15",
+        pattern: str = "columns", frame_rate: float = 24.0, views: str = "all",
         memory_frames: str = "4,16,64", memory_size: str = "4x4x320x200") -> dict[str, Any]:
     import froxwarp as fw
     from froxwarp import video as fv
@@ -56,10 +56,10 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, win
         for name, sec in result.report["seconds"].items():
             stage[name] = stage.get(name, 0.0) + sec
         renderer = fw.Renderer(result.reduced)
+        renderer.render(result.reduced.cameras[view_ids[0]], time=result.frames.start)  # warm (compiles once)
         for frame in result.frames:
             for k in view_ids:
                 cam = result.reduced.cameras[k]
-                renderer.render(cam, time=capture_time(result.reduced, k, frame))  # warm (compiles once)
                 t0 = time.perf_counter()
                 image = renderer.render(cam, time=capture_time(result.reduced, k, frame))
                 _ = image.color  # synchronises: the copy waits for the device
@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window", type=int, default=4)
     parser.add_argument("--pattern", default="columns")
     parser.add_argument("--frame-rate", type=float, default=24.0)
-    parser.add_argument("--views", default="0,5,10,15")
+    parser.add_argument("--views", default="all", help="original views scored at every frame: all or a comma list")
     parser.add_argument("--memory-frames", default="4,16,64")
     parser.add_argument("--memory-size", default=None, help="size of the memory runs (default 4x4x320x200; CUDA 4x4x960x600)")
     parser.add_argument("--probe", metavar="PATH", help=argparse.SUPPRESS)
