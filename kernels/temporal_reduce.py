@@ -197,6 +197,32 @@ def fill_window_froxels(
         dst.label_purity[g] = src.label_purity[best]
 
 
+@wp.func
+def copy_rays(
+    begin: wp.int32,
+    end: wp.int32,
+    o: wp.int32,
+    ray_color: wp.array2d(dtype=Any),
+    ray_depth: wp.array(dtype=wp.float32),
+    ray_camera: wp.array(dtype=wp.int32),
+    ray_pixel: wp.array(dtype=wp.vec2i),
+    out_color: wp.array2d(dtype=Any),
+    out_depth: wp.array(dtype=wp.float32),
+    out_camera: wp.array(dtype=wp.int32),
+    out_pixel: wp.array(dtype=wp.vec2i),
+) -> wp.int32:
+    """Rays ``[begin, end)`` copied unchanged to positions ``o …``; returns the next free position."""
+    out = o
+    for q in range(begin, end):
+        for c in range(3):
+            out_color[out, c] = ray_color[q, c]
+        out_depth[out] = ray_depth[q]
+        out_camera[out] = ray_camera[q]
+        out_pixel[out] = ray_pixel[q]
+        out += 1
+    return out
+
+
 @wp.kernel
 def copy_kept_rays(
     kept: wp.array(dtype=wp.int32),
@@ -216,14 +242,8 @@ def copy_kept_rays(
     f = wp.tid()
     if kept[f] == 0:
         return
-    o = dst_offsets[kept_index[f]]
-    for q in range(src_offsets[f], src_offsets[f + 1]):
-        for c in range(3):
-            out_color[o, c] = ray_color[q, c]
-        out_depth[o] = ray_depth[q]
-        out_camera[o] = ray_camera[q]
-        out_pixel[o] = ray_pixel[q]
-        o += 1
+    copy_rays(src_offsets[f], src_offsets[f + 1], dst_offsets[kept_index[f]], ray_color, ray_depth, ray_camera,
+              ray_pixel, out_color, out_depth, out_camera, out_pixel)
 
 
 @wp.kernel
@@ -261,13 +281,8 @@ def write_window_rays(
         for s in range(first, last):
             f = point_froxels[s]
             if first_of_phase(point_froxels, first, s, keys, subdivisions):
-                for q in range(src_offsets[f], src_offsets[f + 1]):
-                    for c in range(3):
-                        out_color[o, c] = ray_color[q, c]
-                    out_depth[o] = ray_depth[q]
-                    out_camera[o] = ray_camera[q]
-                    out_pixel[o] = ray_pixel[q]
-                    o += 1
+                o = copy_rays(src_offsets[f], src_offsets[f + 1], o, ray_color, ray_depth, ray_camera, ray_pixel,
+                              out_color, out_depth, out_camera, out_pixel)
         return
     total = wp.float64(0.0)
     color = wp.vec3d()
