@@ -13,6 +13,7 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
               (:mod:`benchmarks.gsplat_timing`; CUDA only, skipped on the CPU)
 ``subframing`` synchronous vs staggered capture of the same animation: moving-object error at sub-frame
               times against rays per froxel per time slice (:mod:`benchmarks.subframing`)
+``gaussians`` froxels exported as 3D Gaussians: PLY size and SH fit error per degree (:mod:`benchmarks.gaussian_export`)
 ``video``     the windowed light-field video pipeline on the animated classroom: seconds per frame and stage,
               5D vs 4D rays, SSIM, peak memory against frame count (:mod:`benchmarks.video_bench`)
 ``seed``      the seed paper's design (numba typed-dict transform, nearest-froxel render) vs froxwarp on
@@ -42,7 +43,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "subframing")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "subframing", "gaussians")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -55,6 +56,7 @@ QUICK = {
     "video": {"size": "2x2x48x30", "frames": 4, "window": 2, "views": "0,3", "memory_frames": "2",
               "memory_size": "2x2x32x20"},
     "subframing": {"size": "4x4x48x30", "patterns": ("sync", "columns"), "samples": 2, "frames": 2},
+    "gaussians": {"size": "2x2x48x30"},
     "seed": {"hci_size": "3x3x64x64", "classroom_size": "2x2x48x30", "repeats": 2},
 }
 
@@ -139,6 +141,11 @@ def main(argv: list[str] | None = None) -> int:
                     kw.setdefault("size", "4x4x1920x1200")
                     kw.setdefault("memory_size", "4x4x960x600")
                 video_bench.write(video_bench.run(dev_name, **kw), dev_name)
+            elif suite == "gaussians":
+                from benchmarks import gaussian_export
+
+                kw = dict(QUICK["gaussians"]) if args.quick else {}
+                gaussian_export.write(gaussian_export.run(dev_name, **kw), dev_name)
             elif suite == "subframing":
                 from benchmarks import subframing
 

@@ -35,7 +35,8 @@ from .classification import Classification, FroxelClass, classify
 from .field import FroxelField
 from .kernels import sh as _k
 
-__all__ = ["GaussianScene", "froxels_to_gaussians", "read_3dgs_ply", "sh_degree_report", "write_3dgs_ply"]
+__all__ = ["GaussianScene", "froxels_to_gaussians", "ply_size", "read_3dgs_ply", "sh_degree_report", "split_by_degree",
+           "write_3dgs_ply"]
 
 #: The SH constant of degree 0 (``colour = SH_C0 · f_dc + 0.5``).
 SH_C0 = 0.28209479177387814
@@ -188,12 +189,28 @@ def sh_degree_report(field: FroxelField, classification: Classification | None =
     for label, kwargs in [*((str(d), {"degree": d}) for d in degrees), ("by class", {"max_degree": max(degrees)})]:
         scene = froxels_to_gaussians(field, classification, ridge=ridge, **kwargs)
         nl = non_lambertian[scene.froxel]
+        split = sum(ply_size(len(part), d) for d, part in split_by_degree(scene).items())
         rows.append({"degree": label, "gaussians": len(scene), "ply_bytes": ply_size(len(scene), scene.degree),
+                     "ply_bytes_split_by_degree": split,
                      "rms": float(np.sqrt(np.mean(scene.fit_rms.astype(np.float64) ** 2))),
                      "rms_non_lambertian": float(np.sqrt(np.mean(scene.fit_rms[nl].astype(np.float64) ** 2)))
                      if nl.any() else None,
                      "degree_histogram": np.bincount(scene.froxel_degree, minlength=4).tolist()})
     return rows
+
+
+def split_by_degree(scene: GaussianScene) -> dict[int, GaussianScene]:
+    """The scene as one scene per fitted degree, each storing only its (d + 1)² coefficients (a 3DGS PLY has
+    one degree for all its Gaussians: split, the lambertian majority is stored at degree 0)."""
+    out = {}
+    for d in np.unique(scene.froxel_degree):
+        sel = scene.froxel_degree == d
+        k = (int(d) + 1) ** 2
+        out[int(d)] = dataclasses.replace(
+            scene, means=scene.means[sel], scales=scene.scales[sel], quats=scene.quats[sel],
+            opacities=scene.opacities[sel], sh=scene.sh[sel, :k], degree=int(d), froxel=scene.froxel[sel],
+            froxel_degree=scene.froxel_degree[sel], fit_rms=scene.fit_rms[sel])
+    return out
 
 
 # -- the 3DGS PLY ------------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ import pytest
 
 import froxwarp as fw
 from froxwarp.gaussians import (SH_C0, froxels_to_gaussians, read_3dgs_ply, sh_basis_numpy, sh_degree_report,
-                                write_3dgs_ply)
+                                split_by_degree, write_3dgs_ply)
 
 
 def _sh_lightfield(coeffs, *, n=5, width=24, height=16, depth=1.5):
@@ -65,6 +65,11 @@ def test_degrees_follow_the_classes_and_the_cameras():
     # Measured: non-lambertian RMS 0.0137 at degree 0, 0.0028 at degree 1 (the rest: froxels of 2–3 cameras,
     # held at degree 0); the PLY grows from 17 to 62 floats per Gaussian.
     assert rms["0"] > 3 * rms["1"] and report[0]["ply_bytes"] < report[1]["ply_bytes"] < report[3]["ply_bytes"]
+    by_class = report[-1]
+    assert by_class["ply_bytes_split_by_degree"] < by_class["ply_bytes"]
+    parts = split_by_degree(scene)
+    assert sum(len(p) for p in parts.values()) == len(scene) and all(p.sh.shape[1] == (d + 1) ** 2
+                                                                      for d, p in parts.items())
 
 
 def test_3dgs_ply_round_trips_every_attribute(tmp_path):
