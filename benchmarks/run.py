@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
                 kw = dict(QUICK["video"]) if args.quick else {}
                 if device.is_cuda:
                     kw.setdefault("size", "4x4x1920x1200")
-                    kw.setdefault("memory_size", "4x4x960x600")
+                    kw.setdefault("memory_size", "4x4x640x400")
                 video_bench.write(video_bench.run(dev_name, **kw), dev_name)
             elif suite == "gaussians":
                 from benchmarks import gaussian_export

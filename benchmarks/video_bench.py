@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frame-rate", type=float, default=24.0)
     parser.add_argument("--views", default="all", help="original views scored at every frame: all or a comma list")
     parser.add_argument("--memory-frames", default="4,16,64")
-    parser.add_argument("--memory-size", default=None, help="size of the memory runs (default 4x4x320x200; CUDA 4x4x960x600)")
+    parser.add_argument("--memory-size", default=None, help="size of the memory runs (default 4x4x320x200; CUDA 4x4x640x400)")
     parser.add_argument("--probe", metavar="PATH", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     cuda = "cuda" in args.device
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         _probe_main(args)
         return 0
     size = args.size or ("4x4x1920x1200" if cuda else "4x4x640x400")
-    memory_size = args.memory_size or ("4x4x960x600" if cuda else "4x4x320x200")
+    memory_size = args.memory_size or ("4x4x640x400" if cuda else "4x4x320x200")
     device = "cuda:0" if cuda else "cpu"
     res = run(device, size=size, frames=args.frames, window=args.window, pattern=args.pattern,
               frame_rate=args.frame_rate, views=args.views, memory_frames=args.memory_frames, memory_size=memory_size)
