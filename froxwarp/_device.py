@@ -52,14 +52,17 @@ class StageTimer:
       wall clock on the CPU (where launches are synchronous); :meth:`marked_seconds` reads the GPU time
       between marks once, at the end (renderers).
 
-    ``log``: a text stream for one line per stage and for progress bars (None: silent). ``device`` may be
-    None (no synchronisation) and set later, once a device is chosen.
+    ``log``: a text stream for one line per stage and for progress bars (None: silent). ``bars``: draw
+    progress bars on it (default: only when it is a terminal, so redirected logs get the stage lines without
+    bar redraws). ``device`` may be None (no synchronisation) and set later, once a device is chosen.
     """
 
-    def __init__(self, device: wp.context.Device | None = None, enabled: bool = True, *, log: TextIO | None = None):
+    def __init__(self, device: wp.context.Device | None = None, enabled: bool = True, *, log: TextIO | None = None,
+                 bars: bool | None = None):
         self.device = device
         self.enabled = enabled
         self.stream = log
+        self.bars = log is not None and (_is_terminal(log) if bars is None else bool(bars))
         self.seconds: dict[str, float] = {}
         self._marks: list[tuple[str, Any]] = []
         if enabled and device is not None:
@@ -95,10 +98,10 @@ class StageTimer:
             print(message, file=self.stream, flush=True)
 
     def progress(self, iterable: Iterable | None = None, *, desc: str, total: int | None = None, unit: str = "it"):
-        """A tqdm progress bar on the log stream (disabled without one)."""
+        """A tqdm progress bar on the log stream (disabled without one, or unless :attr:`bars`)."""
         from tqdm.auto import tqdm
 
-        return tqdm(iterable, desc=desc, total=total, unit=unit, disable=self.stream is None, file=self.stream,
+        return tqdm(iterable, desc=desc, total=total, unit=unit, disable=not self.bars, file=self.stream,
                     leave=False, dynamic_ncols=True)
 
     @contextlib.contextmanager
@@ -121,6 +124,13 @@ class StageTimer:
     def _sync(self) -> None:
         if self.device is not None:
             wp.synchronize_device(self.device)
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 def median_seconds(fn: Callable[[], Any], repeats: int, device: wp.context.Device) -> tuple[float, Any]:

@@ -366,6 +366,8 @@ def _z_reachability_warnings(tally: np.ndarray, n_max: int, z_threshold: float) 
     n_tested = int(tally[_tally_k.TESTED])
     n_aff = int(tally[_tally_k.UNREACHABLE])
     all_small = int(tally[_tally_k.SMALL])
+    if n_aff == 0:  # no froxel that reached the z test was too small for it: nothing to say ("0 of the 0")
+        return []
     return [
         f"z threshold {z_threshold:g} unreachable for froxels with n <= {n_max} rays (max z = (n-1)/sqrt(n) = "
         f"{max_z_score(n_max):.3f} at n = {n_max}): {n_aff} of the {n_tested} froxels that failed the std test "

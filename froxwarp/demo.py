@@ -21,10 +21,12 @@ from .io.images import save_png
 from .raster import RasterOptions
 from .summary import dump_json, field_summary, lightfield_summary
 
-__all__ = ["DEMO_SIZE", "run_demo"]
+__all__ = ["DEMO_SIZE", "MIN_SIDE", "check_demo_options", "run_demo"]
 
 #: Default size of the demo light field: 4×4 cameras at 320×200 px (16:10 like the paper's 1920×1200).
 DEMO_SIZE = {"rows": 4, "cols": 4, "width": 320, "height": 200}
+#: Smallest image side the demo scores: SSIM's 7×7 window (:mod:`froxwarp.metrics`).
+MIN_SIDE = 7
 
 
 def run_demo(
@@ -70,6 +72,7 @@ def run_demo(
     from .scenes import render_classroom
     from .transform import froxelize
 
+    check_demo_options(rows=rows, cols=cols, width=width, height=height, view=view, holdout=holdout)
     out = _prepare_folder(Path(out_dir))
     stages = stages or StageTimer(enabled=False)
     stages.device = dev = resolve_device(device)
@@ -78,14 +81,11 @@ def run_demo(
     with stages.stage("scene", f"rendering the classroom ({rows}x{cols} cameras, {width}x{height} px)"):
         sr = render_classroom(rows=rows, cols=cols, width=width, height=height, spacing=spacing, hfov_deg=hfov_deg,
                               seed=seed, noise_sigma=noise_sigma, supersample=supersample, cache=cache,
-                              progress=stages.stream is not None)
+                              progress=stages.bars)
     lf = sr.lightfield
     cams = lf.cameras
     view = central_camera(cams) if view is None else view
     holdout = view if holdout is None else holdout
-    for name, k in (("view", view), ("holdout", holdout)):
-        if not 0 <= k < len(cams):
-            raise ValueError(f"{name} {k}: the array has cameras 0..{len(cams) - 1}")
 
     images: dict[str, Any] = {}
     with stages.stage("images"):
@@ -163,6 +163,21 @@ def run_demo(
         report["index"] = str(rep.write_report(out, report))
     report["timings"] = dict(stages.seconds)
     return report
+
+
+def check_demo_options(*, rows: int, cols: int, width: int, height: int, view: int | None = None,
+                       holdout: int | None = None) -> None:
+    """``ValueError`` (naming the parameter and its valid range) for options the demo cannot run with,
+    before anything is rendered or written: images below :data:`MIN_SIDE` px, cameras outside the array, an
+    array of fewer than 2 cameras (leave-one-out needs one to keep)."""
+    if rows < 1 or cols < 1 or rows * cols < 2:
+        raise ValueError(f"rows x cols = {rows}x{cols}: the demo needs at least 2 cameras (leave-one-out)")
+    if min(width, height) < MIN_SIDE:
+        raise ValueError(f"width x height = {width}x{height}: the demo scores views with SSIM's {MIN_SIDE}x{MIN_SIDE} "
+                         f"window, so both must be at least {MIN_SIDE} px")
+    for name, k in (("view", view), ("holdout", holdout)):
+        if k is not None and not 0 <= k < rows * cols:
+            raise ValueError(f"{name} {k}: the array has cameras 0..{rows * cols - 1}")
 
 
 def _prepare_folder(out: Path) -> Path:

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 import warp as wp
-from devices import DEVICES, each_device, needs_cpu_and_cuda
+from devices import each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield, small_cameras
 
 import froxwarp as fw
@@ -125,6 +125,8 @@ def test_unreachable_z_threshold_is_reported():
     assert classify(field, method="robust").warnings == []
     # a reachable threshold gives no warning
     assert classify(field, z_threshold=0.5).warnings == []
+    # nor does a field where no froxel reached the z test ("0 of the 0 froxels" says nothing)
+    assert classify(field_from_rays([np.full((4, 3), 9), np.full((16, 3), 200)])).warnings == []
 
 
 @each_device

@@ -91,6 +91,13 @@ def video_file(work) -> Path:
     return path
 
 
+class _Terminal(io.StringIO):
+    """A stderr that says it is a terminal (progress bars are drawn only there)."""
+
+    def isatty(self) -> bool:
+        return True
+
+
 # -- help, version, entry point ---------------------------------------------------------------------
 def test_help_explains_units_defaults_and_exit_codes():
     _, out, _ = run("--help")
@@ -266,8 +273,12 @@ def test_render_original_novel_and_exr(work, field_file):
 
 def test_render_time_sequence_of_a_video(work, video_file):
     field = work / "video.froxel"
-    _, _, err = run("froxelize", video_file, "-o", field)  # progress bar per frame on stderr
-    assert "froxelize" in err and "frame" in err
+    _, _, err = run("froxelize", video_file, "-o", field)  # a redirected log gets the stage lines, no bars
+    assert "froxelizing" in err and "2 frame(s)" in err and "\r" not in err and "frame/s" not in err
+    tty = _Terminal()  # on a terminal: a progress bar per frame
+    assert cli.main(["froxelize", str(video_file), "-o", str(field), "--overwrite"], stdout=io.StringIO(),
+                    stderr=tty) == 0
+    assert "froxelize" in tty.getvalue() and "\r" in tty.getvalue()
     f = load_field(field, device="cpu")
     assert f.num_frames == 2 and f.grid.time_subdivisions == COLS
     folder = work / "video_frames"

@@ -3,7 +3,7 @@ size, source dtypes, invariants, determinism, and the plane light field."""
 
 import numpy as np
 import pytest
-from devices import DEVICES, each_device, needs_cpu_and_cuda
+from devices import each_device, needs_cpu_and_cuda
 from handbuilt import field_from_rays, plane_lightfield
 
 import froxwarp as fw

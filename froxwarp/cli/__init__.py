@@ -22,8 +22,14 @@ else there), ``--quiet`` (no progress bars or log lines on stderr) and ``--debug
 
 Exit codes: 0 success; 1 internal error (a bug: please report it with ``--debug`` output) or a system error
 (disk full, I/O error); 2 usage error or bad input (unknown option, missing or unreadable file, corrupted
-``.froxel``, invalid parameter value); 3 requested device unavailable (``--device cuda`` without a GPU, or no
+``.froxel``, invalid parameter value, an output that exists without ``--overwrite`` or is an input, a size
+the machine's memory cannot hold); 3 requested device unavailable (``--device cuda`` without a GPU, or no
 offscreen OpenGL/EGL to render the classroom scene); 130 interrupted.
+
+Outputs (:mod:`froxwarp.cli.outputs`, checked before any work): an input is never written over, an existing
+output is replaced only with ``--overwrite``, a file output has one of its suffixes, the folder it goes
+into exists. Values are checked against the input before the work starts. Warp runs at log level WARNING
+(no banner or module lines; ``--debug`` shows them) and progress bars are drawn only on a terminal.
 
 The entry point is :func:`main` (``froxwarp = "froxwarp.cli:main"``); ``main(argv)`` returns the exit code,
 so tests drive it in-process.
@@ -34,6 +40,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import sys
 import time
 import traceback
@@ -42,7 +49,7 @@ from collections.abc import Sequence
 from ..summary import dump_json
 from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
-                      DeviceUnavailable)
+                      DeviceUnavailable, ResourceError)
 from .options import EPILOG, HelpFormatter
 
 __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE", "CLIError",
@@ -72,12 +79,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _out_of_memory(exc: BaseException) -> bool:
+    """A failed allocation: numpy's MemoryError or Warp's "Failed to allocate N bytes on device ..."."""
+    return isinstance(exc, MemoryError) or (isinstance(exc, RuntimeError) and "Failed to allocate" in str(exc))
+
+
 def _classify_error(exc: BaseException) -> tuple[int, str]:
     """(exit code, kind) of an exception raised by a subcommand."""
     from ..field import InvariantError
 
     if isinstance(exc, CLIError):
+        if isinstance(exc, ResourceError):
+            return exc.code, "resource"
         return exc.code, "device" if isinstance(exc, DeviceUnavailable) else "input"
+    if _out_of_memory(exc):
+        return EXIT_USAGE, "resource"
     if isinstance(exc, InvariantError):
         return EXIT_INTERNAL, "internal"
     if isinstance(exc, _BAD_INPUT):
@@ -110,6 +126,9 @@ def _report_error(ctx: Context, args, exc: Exception) -> int:
     stderr = ctx.stderr
     code, kind = _classify_error(exc)
     message = str(exc) or type(exc).__name__
+    if kind == "resource" and not isinstance(exc, CLIError):
+        message = (f"out of memory ({message.splitlines()[0]}); make the job smaller: image size (--width/--height, "
+                   "--size), cameras (--rows/--cols) or frames")
     if kind == "internal":
         print(f"froxwarp {args.command}: internal error: {type(exc).__name__}: {message}", file=stderr)
         if not args.debug:
@@ -135,13 +154,12 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
         return args
     args.argv = argv[1:]
     ctx = Context(args, stdout, stderr)
-    import warp as wp
-
-    wp.config.log_level = 10 if args.debug else 30
+    with contextlib.redirect_stdout(stderr):  # Warp prints its banner (--debug) with print()
+        _init_warp_quietly(args.debug)
     start = time.perf_counter()
     try:
-        # library prints (and Warp's) must never reach stdout in --json mode
-        with contextlib.redirect_stdout(stderr if ctx.json else stdout):
+        # library prints must never reach stdout in --json mode, nor Warp's "Module ... loaded" lines (--debug)
+        with contextlib.redirect_stdout(stderr if ctx.json or args.debug else stdout):
             result = args.func(ctx, args)
     except KeyboardInterrupt:
         print("froxwarp: interrupted", file=stderr)
@@ -155,6 +173,39 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
     elif result and args.command not in ("eval", "bench", "info", "demo"):
         _print_human(ctx, args.command, result)
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """File descriptor 2 pointed at the null device (what C code prints there is dropped), restored after."""
+    try:
+        fd = sys.__stderr__.fileno() if sys.__stderr__ is not None else 2
+        saved = os.dup(fd)
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    try:
+        sys.__stderr__.flush()
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def _init_warp_quietly(debug: bool) -> None:
+    """Warp at log level WARNING (no banner, no "Module ... loaded" lines; DEBUG with ``--debug``), initialised
+    with its native "CUDA driver not found" warning dropped unless ``--debug``: on a machine without a GPU it
+    says nothing a user can act on (``--device cuda`` reports the missing device itself, exit 3)."""
+    import warp as wp
+
+    wp.config.log_level = 10 if debug else 30
+    if debug:
+        wp.init()
+        return
+    with _native_stderr_silenced():
+        wp.init()
 
 
 def _print_human(ctx: Context, command: str, result: dict) -> None:

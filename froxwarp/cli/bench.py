@@ -42,7 +42,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
             from .. import scenes
 
             lf = scenes.render_classroom(rows=args.rows, cols=args.cols, width=args.width, height=args.height,
-                                         progress=ctx.show_progress).lightfield
+                                         progress=ctx.show_bars).lightfield
     result = {"lightfield": lightfield_summary(lf), **quick_bench(lf, device=ctx.device, repeats=args.repeats,
                                                                    stages=ctx.stages)}
     if not ctx.json:

@@ -10,7 +10,8 @@ from collections.abc import Iterable
 from .._device import StageTimer, resolve_device
 
 __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE", "CLIError", "Context",
-           "DeviceUnavailable", "RenderingUnavailable", "resolve_cli_device", "scene_rendering"]
+           "DeviceUnavailable", "RenderingUnavailable", "ResourceError", "available_memory", "check_memory",
+           "resolve_cli_device", "scene_rendering"]
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -35,21 +36,69 @@ class RenderingUnavailable(DeviceUnavailable):
     """pyrender could not render offscreen (no EGL / OpenGL): exit :data:`EXIT_DEVICE`."""
 
 
+class ResourceError(CLIError):
+    """The job needs more memory than the machine (or device) has: one line saying what to make smaller
+    (exit :data:`EXIT_USAGE`: the size is a value the user chose)."""
+
+
+_GL_WORDS = ("EGL", "OpenGL", "GLX", "libGL", "OSMesa", "pyglet")
+
+
 @contextlib.contextmanager
 def scene_rendering():
-    """Turn a failure of pyrender's offscreen OpenGL (EGL) into :class:`RenderingUnavailable` with a hint."""
+    """Turn a failure of pyrender's offscreen OpenGL (EGL, or the platform ``PYOPENGL_PLATFORM`` names) into
+    :class:`RenderingUnavailable` with a hint."""
     try:
         yield
-    except (ImportError, OSError, RuntimeError, AttributeError) as exc:
-        module = type(exc).__module__ or ""
-        text = f"{type(exc).__name__}: {exc}"
-        if module.startswith(("OpenGL", "pyglet", "pyrender")) or any(
-                word in text for word in ("EGL", "OpenGL", "GLX", "libGL", "pyglet")):
-            raise RenderingUnavailable(
-                f"rendering the scene needs offscreen OpenGL through EGL ({text}); on Debian/Ubuntu install "
-                "libegl1 libegl-mesa0 libgl1-mesa-dri (or the NVIDIA EGL driver), or give froxwarp a light field "
-                "made elsewhere") from None
+    except (MemoryError, CLIError, KeyboardInterrupt):
         raise
+    except Exception as exc:  # noqa: BLE001 - PyOpenGL raises its own types (NullFunctionError, GLError, ...)
+        module = type(exc).__module__ or ""
+        if module.startswith("froxwarp"):  # froxwarp's own errors (e.g. views above the OpenGL size limit)
+            raise
+        text = f"{type(exc).__name__}: {exc}"
+        if module.startswith(("OpenGL", "pyglet", "pyrender")) or any(word in text for word in _GL_WORDS):
+            import os
+
+            platform = os.environ.get("PYOPENGL_PLATFORM", "")
+            via = f"PYOPENGL_PLATFORM={platform}" if platform else "EGL"
+            hint = ("unset PYOPENGL_PLATFORM or set it to egl, and " if platform and platform != "egl" else "")
+            raise RenderingUnavailable(
+                f"rendering the scene needs offscreen OpenGL; {via} failed ({text.splitlines()[0][:200]}); "
+                f"{hint}on Debian/Ubuntu install libegl1 libegl-mesa0 libgl1-mesa-dri (or the NVIDIA EGL driver), "
+                "or give froxwarp a light field made elsewhere") from None
+        raise
+
+
+def available_memory(device=None) -> int | None:
+    """Bytes the job may still allocate: free memory of a CUDA device, else the host's ``MemAvailable``
+    (Linux), else None (unknown: no check)."""
+    if device is not None and getattr(device, "is_cuda", False):
+        try:
+            return int(device.free_memory) or None
+        except Exception:  # noqa: BLE001 - a driver that cannot tell
+            return None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{n / 2**20:.0f} MiB"
+
+
+def check_memory(need: float, what: str, change: str, device=None) -> None:
+    """:class:`ResourceError` when ``need`` bytes (``what``: e.g. "the light field (16 views of 100000x100000
+    px)") exceed what :func:`available_memory` reports; ``change`` says which options to make smaller."""
+    have = available_memory(device)
+    if have is not None and need > have:
+        where = f"{device}" if device is not None and getattr(device, "is_cuda", False) else "this machine"
+        raise ResourceError(f"{what} needs about {_gib(need)}, {where} has {_gib(have)} available; {change}")
 
 
 def resolve_cli_device(name: str | None):
@@ -85,11 +134,16 @@ class Context:
 
     @property
     def show_progress(self) -> bool:
-        """Progress bars and log lines go to stderr unless ``--quiet`` or ``--json``."""
+        """Log lines go to stderr unless ``--quiet`` or ``--json``."""
         return not (self.quiet or self.json)
 
+    @property
+    def show_bars(self) -> bool:
+        """Progress bars too, but only on a terminal (never into a redirected log)."""
+        return self.stages.bars
+
     def progress(self, iterable: Iterable | None = None, *, desc: str, total: int | None = None, unit: str = "it"):
-        """A progress bar on stderr (off with ``--quiet`` / ``--json``)."""
+        """A progress bar on stderr (off with ``--quiet`` / ``--json``, and when stderr is no terminal)."""
         return self.stages.progress(iterable, desc=desc, total=total, unit=unit)
 
     @property

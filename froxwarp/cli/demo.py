@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
-from ..demo import DEMO_SIZE, run_demo
-from .context import Context, scene_rendering
+from ..demo import DEMO_SIZE, MIN_SIDE, check_demo_options, run_demo
+from .context import CLIError, Context, check_memory, scene_rendering
 from .options import add_classify_options, add_command, add_scene_options, classify_kwargs, positive_float
+from .outputs import Outputs, add_overwrite_option
+
+#: A lower bound of the demo's memory per ray: the light field (9 bytes per pixel) and its froxel field.
+_BYTES_PER_RAY = 64
 
 
 def add_parser(subparsers):
@@ -26,18 +31,56 @@ def add_parser(subparsers):
                    help="difference images show |render - input| x GAIN")
     p.add_argument("--save-data", action="store_true",
                    help="also save data/classroom.lightfield, data/classroom.froxel and data/classroom.ply")
+    add_overwrite_option(p, "the report of an earlier run in the output folder")
     return p
 
 
+def check_options(args) -> Path:
+    """Every option the demo can check before it renders anything; the report folder (not created yet)."""
+    n = args.rows * args.cols
+    if n < 2:
+        raise CLIError(f"--rows {args.rows} --cols {args.cols}: the demo needs at least 2 cameras (leave-one-out)")
+    if min(args.width, args.height) < MIN_SIDE:
+        raise CLIError(f"--width {args.width} --height {args.height}: the demo scores views with SSIM's "
+                       f"{MIN_SIDE}x{MIN_SIDE} window; both must be at least {MIN_SIDE} px")
+    for option, k in (("--view", args.view), ("--holdout", args.holdout)):
+        if k is not None and not 0 <= k < n:
+            raise CLIError(f"{option} {k}: the array has cameras 0..{n - 1}")
+    check_demo_options(rows=args.rows, cols=args.cols, width=args.width, height=args.height, view=args.view,
+                       holdout=args.holdout)
+    out = Outputs([], overwrite=args.overwrite).folder("-o", args.output, writes=("report.json",),
+                                                      describe="a report folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "report.json").is_file():
+        raise CLIError(f"-o {out}: is a non-empty folder that holds no froxwarp report; choose a new or empty folder")
+    rays = args.rows * args.cols * args.width * args.height
+    check_memory(rays * _BYTES_PER_RAY, f"the demo ({args.rows}x{args.cols} views of {args.width}x{args.height} px)",
+                 "use a smaller --width/--height or fewer --rows/--cols")
+    return out
+
+
 def run(ctx: Context, args) -> dict[str, Any]:
+    out = check_options(args)
+    created = not out.exists()
+    try:
+        report = _run(ctx, args)
+    except BaseException:
+        if created and out.is_dir():  # a half-written report folder this run made: nothing of the user's in it
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    return _summary(ctx, out, report)
+
+
+def _run(ctx: Context, args) -> dict[str, Any]:
     with scene_rendering():
-        report = run_demo(
+        return run_demo(
             args.output, rows=args.rows, cols=args.cols, width=args.width, height=args.height, spacing=args.spacing,
             hfov_deg=args.hfov, seed=args.seed, noise_sigma=args.noise, supersample=args.supersample,
             cache=not args.no_cache, classify_options=classify_kwargs(args), view=args.view, holdout=args.holdout,
             diff_gain=args.diff_gain, save_data=args.save_data, device=ctx.device, stages=ctx.stages,
             command="froxwarp demo " + " ".join(args.argv))
-    out = Path(args.output)
+
+
+def _summary(ctx: Context, out: Path, report: dict[str, Any]) -> dict[str, Any]:
     result = {"output": str(out), "index": report["index"], "report_json": str(out / "report.json"),
               "total_seconds": report["total_seconds"],
               "round_trip": {k: {kk: v[kk] for kk in ("rays", "kept_fraction", "ssim_mean", "psnr_mean")}

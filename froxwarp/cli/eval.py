@@ -44,6 +44,29 @@ def _parse_modes(text: str) -> list[str]:
     return modes
 
 
+def _check_values(args, lf) -> tuple[list[int], list[int]]:
+    """(views, leave-one-out cameras) of the options, every value checked against the light field before any
+    work: cameras 0..N-1, frames 0..T-1, images at least SSIM's window, a camera to keep when leaving one out."""
+    from ..demo import MIN_SIDE
+    from ..evaluate import central_camera
+
+    n = lf.num_cameras
+    if not 0 <= args.frame < lf.num_frames:
+        what = "a still light field (--frame 0 only)" if lf.num_frames == 1 else f"frames 0..{lf.num_frames - 1}"
+        raise CLIError(f"--frame {args.frame}: {args.input} is {what}")
+    if min(lf.cameras.width, lf.cameras.height) < MIN_SIDE:
+        raise CLIError(f"{args.input}: views of {lf.cameras.width}x{lf.cameras.height} px are smaller than SSIM's "
+                       f"{MIN_SIDE}x{MIN_SIDE} window; eval needs at least {MIN_SIDE} px per side")
+    views = camera_list("--views", args.views, n)
+    if args.holdout == "none":
+        return views, []
+    holdouts = [central_camera(lf.cameras)] if args.holdout == "auto" else camera_list("--holdout", args.holdout, n)
+    if n < 2:
+        raise CLIError(f"--holdout {args.holdout}: {args.input} has one camera, none is left to render it from; "
+                       "use --holdout none")
+    return views, holdouts
+
+
 def _load_field(ctx: Context, args, lf):
     from ..io.store import load_field
 
@@ -60,14 +83,14 @@ def _load_field(ctx: Context, args, lf):
 
 def run(ctx: Context, args) -> dict[str, Any]:
     from ..classification import classify
-    from ..evaluate import central_camera, leave_one_out_table, reduce_modes, round_trip_table
+    from ..evaluate import leave_one_out_table, reduce_modes, round_trip_table
     from ..reduction import NEEDS_CLASSES
 
+    modes = _parse_modes(args.modes)
     with ctx.stage("load", f"reading {args.input}"):
         lf = read_lightfield(args.input)
+    views, holdouts = _check_values(args, lf)
     field = _load_field(ctx, args, lf)
-    modes = _parse_modes(args.modes)
-    views = camera_list("--views", args.views, lf.num_cameras)
     cls = None
     if any(m in NEEDS_CLASSES for m in modes):
         with ctx.stage("classify", f"classifying ({args.method})"):
@@ -78,9 +101,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
     fields = reduce_modes(field, modes, cls, stages=ctx.stages)
     with ctx.stage("round_trip", f"round trip: {len(views)} view(s) x {len(fields)} field(s)"):
         result["round_trip"] = round_trip_table(fields, lf, views, frame=args.frame, stages=ctx.stages)
-    if args.holdout != "none":
-        holdouts = ([central_camera(lf.cameras)] if args.holdout == "auto"
-                    else camera_list("--holdout", args.holdout, lf.num_cameras))
+    if holdouts:
         loo_modes = ("adaptive",) if "adaptive" in modes else tuple(modes[:1])
         lf_frame = lf if lf.num_frames == 1 else lf.frames(slice(args.frame, args.frame + 1))
         result["leave_one_out"] = leave_one_out_table(lf_frame, holdouts, modes=loo_modes,

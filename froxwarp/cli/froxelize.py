@@ -9,6 +9,7 @@ from ..summary import field_summary, lightfield_summary
 from .context import Context
 from .inputs import froxelize_with_progress, read_lightfield
 from .options import add_command, add_grid_options, positive_float
+from .outputs import Outputs, add_overwrite_option, output_option
 
 
 def add_parser(subparsers):
@@ -36,7 +37,26 @@ def add_parser(subparsers):
     add_grid_options(p)
     p.add_argument("--ply", metavar="PATH", help="also export the froxels as a PLY point cloud")
     p.add_argument("--compress", action="store_true", help="deflate the .froxel members (smaller, slower)")
+    add_overwrite_option(p, "an existing .froxel (and --ply) output")
     return p
+
+
+def _default_output(args) -> Path:
+    """``<input>.froxel`` next to the input (a folder ``views/`` gives ``views.froxel`` beside it)."""
+    if args.input:
+        src = Path(args.input)
+        return src.with_suffix(".froxel") if src.is_file() else src.parent / f"{src.name}.froxel"
+    folder = Path(args.exr_folder).resolve()
+    return folder.parent / f"{folder.name}.froxel"
+
+
+def check_outputs(args) -> tuple[Path, str | None]:
+    """The .froxel output and the --ply path, checked against the inputs and the file system."""
+    outputs = Outputs([args.input, args.exr_folder, args.cameras], overwrite=args.overwrite)
+    out = outputs.file(output_option(args.output), args.output or _default_output(args), (".froxel",))
+    if args.ply:
+        outputs.file("--ply", args.ply, (".ply",))
+    return out, args.ply
 
 
 def run(ctx: Context, args) -> dict[str, Any]:
@@ -46,19 +66,12 @@ def run(ctx: Context, args) -> dict[str, Any]:
     with ctx.stage("load", "reading the light field"):
         lf = read_lightfield(args.input, exr_folder=args.exr_folder, cameras=args.cameras, frame_rate=args.frame_rate,
                              depth_channel=args.depth_channel, background_depth=args.background_depth)
+    out, _ = check_outputs(args)  # after reading (an unreadable input is the first thing to hear), before the work
     if lf.num_invalid_rays:
         ctx.log(f"{lf.num_invalid_rays:,} of {lf.num_rays:,} rays have invalid depth (NaN or <= 0) and are not "
                 "binned")
     field = froxelize_with_progress(ctx, lf, args)
-    if args.output:
-        out = Path(args.output)
-    elif args.input:
-        src = Path(args.input)
-        out = src.with_suffix(".froxel") if src.is_file() else src.parent / f"{src.name}.froxel"
-    else:
-        out = Path(args.exr_folder).resolve().parent / f"{Path(args.exr_folder).resolve().name}.froxel"
     with ctx.stage("write", f"writing {out}"):
-        out.parent.mkdir(parents=True, exist_ok=True)
         save_field(out, field, compress=args.compress)
     result = {"output": str(out), "lightfield": lightfield_summary(lf), "field": field_summary(field)}
     if args.ply:

@@ -54,7 +54,7 @@ def froxelize_with_progress(ctx: Context, lf, grid_args=None):
         time_subdivisions=grid_args.time_subdivisions)
     with ctx.stage("froxelize", f"froxelizing {lf.num_rays:,} rays ({lf.num_frames} frame(s), "
                                 f"{lf.num_cameras} cameras) on {ctx.device}"):
-        if lf.num_frames > 1 and ctx.show_progress:
+        if lf.num_frames > 1 and ctx.show_bars:
             with ctx.progress(desc="froxelize", total=lf.num_frames, unit="frame") as bar:
                 return froxelize(lf, grid, device=ctx.device, progress=lambda done, total: bar.update(1))
         return froxelize(lf, grid, device=ctx.device)

@@ -19,8 +19,11 @@ EPILOG = """\
 units: metres (positions, depth, spacing), pixels (image sizes, focal lengths), frames (time),
 colours 0-255 for thresholds (the 8-bit scale), SSIM in [0, 1], PSNR in dB.
 exit codes: 0 ok; 1 internal error (a bug: rerun with --debug and report it) or system error (disk
-full); 2 usage error or bad input (missing/corrupted file, invalid value); 3 device unavailable
-(--device cuda without a GPU, or no offscreen OpenGL/EGL for rendering the scene); 130 interrupted.
+full); 2 usage error or bad input (missing/corrupted file, invalid value, an output that exists without
+--overwrite or is an input, a size this machine's memory cannot hold); 3 device unavailable (--device
+cuda without a GPU, or no offscreen OpenGL/EGL for rendering the scene); 130 interrupted.
+outputs: an input is never written over; an existing output is replaced only with --overwrite; the
+folder an output goes into must exist.
 examples:
   froxwarp demo                                  # whole pipeline -> froxwarp-demo/index.html
   froxwarp scene -o classroom.lightfield         # 4x4 cameras at 320x200

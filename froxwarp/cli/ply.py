@@ -8,6 +8,7 @@ from typing import Any
 from .context import CLIError, Context
 from .inputs import load_field_input
 from .options import add_classify_options, add_command, classify_kwargs, positive_float
+from .outputs import Outputs, add_overwrite_option, output_option
 
 
 def add_parser(subparsers):
@@ -21,6 +22,7 @@ def add_parser(subparsers):
     p.add_argument("--background-depth", type=positive_float, default=None, metavar="M",
                    help="planar depth in metres for background froxels (with --include-background)")
     p.add_argument("--classify", action="store_true", help="classify first and write the class property")
+    add_overwrite_option(p, "an existing .ply output")
     add_classify_options(p)
     return p
 
@@ -29,6 +31,8 @@ def run(ctx: Context, args) -> dict[str, Any]:
     from ..classification import classify
     from ..io.ply import export_ply
 
+    out = Outputs([args.input], overwrite=args.overwrite).file(
+        output_option(args.output), args.output or Path(args.input).with_suffix(".ply"), (".ply",))
     field, _ = load_field_input(ctx, args.input)
     if args.classify:
         if field.reduction is not None and field.classes is None:
@@ -36,9 +40,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
         if field.reduction is None:
             with ctx.stage("classify", f"classifying ({args.method})"):
                 classify(field, assign=True, **classify_kwargs(args))
-    out = Path(args.output) if args.output else Path(args.input).with_suffix(".ply")
     with ctx.stage("ply", f"writing {out}"):
-        out.parent.mkdir(parents=True, exist_ok=True)
         vertices = export_ply(out, field, binary=not args.ascii, include_background=args.include_background,
                               background_depth=args.background_depth)
     return {"output": str(out), "vertices": vertices, "froxels": field.num_froxels,

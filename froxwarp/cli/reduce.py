@@ -9,6 +9,7 @@ from ..summary import field_summary
 from .context import CLIError, Context
 from .inputs import load_field_input
 from .options import add_classify_options, add_command, classify_kwargs
+from .outputs import Outputs, add_overwrite_option, output_option
 
 
 def add_parser(subparsers):
@@ -23,8 +24,20 @@ def add_parser(subparsers):
     p.add_argument("-o", "--output", help="output .froxel (default: <input stem>.<mode>.froxel)")
     p.add_argument("--ply", metavar="PATH", help="also export the reduced froxels as a PLY point cloud")
     p.add_argument("--compress", action="store_true", help="deflate the .froxel members")
+    add_overwrite_option(p, "an existing .froxel (and --ply) output")
     add_classify_options(p)
     return p
+
+
+def check_outputs(args) -> Path:
+    """The reduced field's path (default ``<input stem>.<mode>.froxel``) and --ply, checked before any work."""
+    src = Path(args.input)
+    outputs = Outputs([args.input], overwrite=args.overwrite)
+    out = outputs.file(output_option(args.output), args.output or src.parent / f"{src.stem}.{args.mode}.froxel",
+                       (".froxel",))
+    if args.ply:
+        outputs.file("--ply", args.ply, (".ply",))
+    return out
 
 
 def run(ctx: Context, args) -> dict[str, Any]:
@@ -33,6 +46,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
     from ..io.store import save_field
     from ..reduction import NEEDS_CLASSES, reduce
 
+    out = check_outputs(args)
     field, _ = load_field_input(ctx, args.input)
     if field.reduction is not None:
         raise CLIError(f"{args.input}: is already reduced ({field.reduction}); reduce the full field")
@@ -44,10 +58,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
             ctx.log(f"warning: {w}")
     with ctx.stage("reduce", f"reducing ({args.mode})"):
         reduced = reduce(field, args.mode, classification=classification)
-    src = Path(args.input)
-    out = Path(args.output) if args.output else src.parent / f"{src.stem}.{args.mode}.froxel"
     with ctx.stage("write", f"writing {out}"):
-        out.parent.mkdir(parents=True, exist_ok=True)
         save_field(out, reduced, compress=args.compress)
     report = dict(reduced.info.get("reduction", {}))
     result = {"output": str(out), "mode": args.mode, "reduction": report, "field": field_summary(reduced)}

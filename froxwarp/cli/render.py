@@ -8,9 +8,14 @@ from typing import Any
 
 from ..raster import RasterOptions
 from ..summary import dump_json, field_summary
-from .context import CLIError, Context
+from .context import CLIError, Context, check_memory
 from .inputs import load_field_input
 from .options import add_command, camera_list, non_negative_float, positive_float, size, time_range, vector3
+from .outputs import Outputs, add_overwrite_option, output_option
+
+#: Bytes per target pixel a render allocates on its device (z-buffer 8, soft-blend accumulator 32, colour,
+#: depth and mask 17, hole filling 17 more) and on the host (numpy copies, 8-bit PNG, EXR channels).
+_DEVICE_BYTES_PER_PIXEL, _HOST_BYTES_PER_PIXEL = 74, 40
 
 
 def add_parser(subparsers):
@@ -21,8 +26,8 @@ def add_parser(subparsers):
                     "the reference camera's. Light-field video: --time T (frames) or a sequence --times "
                     "START:STOP:STEP.")
     p.add_argument("input", help=".froxel file (full or reduced), or a light field")
-    p.add_argument("-o", "--output", help="PNG file for one view (default render.png), folder for several "
-                                          "(default renders/)")
+    p.add_argument("-o", "--output", help="PNG file for one view (default render.png), folder for several: --view "
+                                          "all, a comma list, or --times (default renders/)")
     p.add_argument("--view", help="original view(s): camera index k = row*cols + col, a comma list, or 'all' "
                                   "(default: the camera nearest the array centre)")
     g = p.add_argument_group("novel view")
@@ -47,7 +52,63 @@ def add_parser(subparsers):
     p.add_argument("--exr", action="store_true",
                    help="also write <name>.exr: R,G,B (float, 0-1), Z (planar depth, metres, inf = none), "
                         "A (coverage)")
+    add_overwrite_option(p, "existing images (and renders.json) of the output")
     return p
+
+
+def _several(args) -> bool:
+    """Whether the options ask for several images (a folder output), decided before the field is read."""
+    return args.times is not None or (args.view is not None and (args.view.strip() == "all" or "," in args.view))
+
+
+def _check_output(args) -> tuple[Outputs, Path, bool]:
+    """(checks, the -o path, whether it is a folder) before any work; the files in a folder are checked
+    once the views are known (:meth:`Outputs.files_in`)."""
+    outputs = Outputs([args.input], overwrite=args.overwrite)
+    option = output_option(args.output)
+    if _several(args):
+        how = "--times" if args.times is not None else f"--view {args.view}"
+        out = outputs.folder(option, args.output or "renders", describe=f"a folder ({how} renders several views)")
+        return outputs, out, True
+    out = Path(args.output or "render.png")
+    if out.suffix or (out.exists() and not out.is_dir()):
+        outputs.file(option, out, (".png",))
+        if args.exr:
+            outputs.file(f"{option} (with --exr)", out.with_suffix(".exr"), (".exr",))
+        return outputs, out, False
+    return outputs, outputs.folder(option, out, describe="a folder"), True
+
+
+def _image_names(stems: list[str], args) -> list[str]:
+    """The files a folder output will hold."""
+    names = [f"{s}.png" for s in stems] + ([f"{s}.exr" for s in stems] if args.exr else [])
+    return names + (["renders.json"] if _several(args) else [])
+
+
+def _check_time(field, args) -> None:
+    """--time / --times within the recording: frames 0 <= t < num_frames (a still field: 0 <= t < 1)."""
+    frames = field.num_frames
+    still = frames == 1 and field.grid.time_subdivisions == 1
+    what = "a still light field (one frame: 0 <= t < 1)" if still else f"{frames} frames (0 <= t < {frames})"
+    if args.time is not None and not 0 <= args.time < frames:
+        raise CLIError(f"--time {args.time:g}: the field is {what}")
+    if args.times is not None:
+        start, stop, _ = args.times
+        if not (0 <= start < frames and 0 <= stop < frames):
+            raise CLIError(f"--times {start:g}:{stop:g}: the field is {what}")
+
+
+def _check_memory(field, jobs, ctx: Context) -> None:
+    """Refuse a target size the device (or host) cannot hold, before the first allocation."""
+    pixels = max(cam.width * cam.height for _, cam, _ in jobs)
+    size = f"{jobs[0][1].width}x{jobs[0][1].height}" if len(jobs) == 1 else "the largest"
+    change = "use a smaller --size (or --device cpu)" if field.device.is_cuda else "use a smaller --size"
+    what = f"rendering a {size} px view"
+    if field.device.is_cuda:
+        check_memory(pixels * _DEVICE_BYTES_PER_PIXEL, what, change, device=field.device)
+        check_memory(pixels * _HOST_BYTES_PER_PIXEL, what, change)
+    else:
+        check_memory(pixels * (_DEVICE_BYTES_PER_PIXEL + _HOST_BYTES_PER_PIXEL), what, change)
 
 
 def _target_camera(field, args):
@@ -127,15 +188,18 @@ def run(ctx: Context, args) -> dict[str, Any]:
     from ..io.images import save_exr_image, save_png
     from ..rendering import Renderer
 
+    outputs, out, folder = _check_output(args)
     field, _ = load_field_input(ctx, args.input)
-    renderer = Renderer(field)
+    _check_time(field, args)
     kind, jobs = _jobs(field, args)
-    single = len(jobs) == 1
-    out = Path(args.output) if args.output else (Path("render.png") if single else Path("renders"))
-    if single and out.suffix.lower() != ".png":
-        if out.suffix:
-            raise CLIError(f"-o {out}: a single view is written as PNG (use a .png name, --exr adds an .exr)")
-        out = out / f"{jobs[0][0]}.png"
+    _check_memory(field, jobs, ctx)
+    single = not _several(args)
+    if folder:
+        outputs.files_in(output_option(args.output), out, _image_names([stem for stem, _, _ in jobs], args))
+        Outputs.create(out)
+        if single:
+            out = out / f"{jobs[0][0]}.png"
+    renderer = Renderer(field)
     images = []
     with ctx.stage("render", f"rendering {len(jobs)} view(s) on {field.device}"):
         for stem, cam, t in ctx.progress(jobs, desc="render", total=len(jobs), unit="view"):

@@ -9,8 +9,13 @@ import numpy as np
 
 from ..demo import DEMO_SIZE
 from ..summary import dump_json, lightfield_summary
-from .context import Context, scene_rendering
+from .context import CLIError, Context, check_memory, scene_rendering
 from .options import add_command, add_scene_options, positive_float, positive_int
+from .outputs import Outputs, add_overwrite_option
+
+#: Bytes per pixel and view the scene keeps (colour uint8 × 3, depth float32, material id uint16), and per
+#: supersampled pixel of the one view being rendered (OpenGL read-back, segmentation, reduction).
+_BYTES_PER_PIXEL, _BYTES_PER_RENDER_PIXEL = 9, 24
 
 
 def add_parser(subparsers):
@@ -19,10 +24,11 @@ def add_parser(subparsers):
                     "planar camera array and write the light field: colour uint8 and planar depth in metres (inf = "
                     "background).")
     p.add_argument("-o", "--output", default="classroom.lightfield",
-                   help="output: a .lightfield file, or a folder for --format exr/hci")
+                   help="output: a .lightfield file, or a folder (no suffix) for --format exr/hci")
     p.add_argument("--format", choices=("auto", "lightfield", "exr", "hci"), default="auto",
-                   help="auto: .lightfield suffix -> froxwarp store file, otherwise an EXR folder "
-                        "(frame0000_cam000.exr ...); hci: HCI benchmark folder (one frame)")
+                   help="auto: .lightfield suffix -> froxwarp store file, no suffix -> an EXR folder "
+                        "(frame0000_cam000.exr ...), any other suffix is an error; hci: HCI benchmark folder (one "
+                        "frame)")
     add_scene_options(p, defaults=DEMO_SIZE)
     g = p.add_argument_group("light-field video (5D)")
     g.add_argument("--frames", type=positive_int, default=1, help="frames of the animated classroom (1 = still)")
@@ -30,7 +36,8 @@ def add_parser(subparsers):
     g.add_argument("--subframes", choices=("none", "columns"), default="none",
                    help="columns: camera column j triggers at j/cols of a frame (the paper's sub-framing)")
     p.add_argument("--compress", action="store_true", help="deflate the .lightfield members (smaller, slower)")
-    p.add_argument("--overwrite", action="store_true", help="replace views already in an EXR output folder")
+    add_overwrite_option(p, "an existing output (.lightfield file, the views of an EXR or HCI folder, --cameras-out, "
+                            "--materials-out)")
     p.add_argument("--cameras-out", metavar="JSON", help="also write the camera array as JSON (for --cameras)")
     p.add_argument("--materials-out", metavar="NPZ", help="also write per-pixel material ids and kinds (.npz)")
     return p
@@ -40,15 +47,11 @@ def run(ctx: Context, args) -> dict[str, Any]:
     from ..io import write_exr_lightfield, write_hci
     from ..io.store import save_lightfield
 
-    out = Path(args.output)
-    fmt = args.format
-    if fmt == "auto":
-        fmt = "lightfield" if out.suffix == ".lightfield" else "exr"
-    if fmt == "lightfield" and out.suffix != ".lightfield":
-        ctx.log(f"note: {out} has no .lightfield suffix")
+    out, fmt = _check_outputs(args)
+    _check_size(ctx, args)
     common = dict(rows=args.rows, cols=args.cols, width=args.width, height=args.height, spacing=args.spacing,
                   hfov_deg=args.hfov, seed=args.seed, noise_sigma=args.noise, supersample=args.supersample,
-                  cache=not args.no_cache, progress=ctx.show_progress)
+                  cache=not args.no_cache, progress=ctx.show_bars)
     with ctx.stage("scene", f"rendering the classroom ({args.rows}x{args.cols} cameras, {args.width}x{args.height} px"
                             f"{', %d frames' % args.frames if args.frames > 1 else ''})"):
         with scene_rendering():
@@ -63,7 +66,6 @@ def run(ctx: Context, args) -> dict[str, Any]:
     lf = sr.lightfield
     with ctx.stage("write", f"writing {out} ({fmt})"):
         if fmt == "lightfield":
-            out.parent.mkdir(parents=True, exist_ok=True)
             save_lightfield(out, lf, compress=args.compress)
         elif fmt == "exr":
             write_exr_lightfield(out, lf, overwrite=args.overwrite)
@@ -78,3 +80,39 @@ def run(ctx: Context, args) -> dict[str, Any]:
                             material_index=np.array(sorted(sr.materials)))
     return {"output": str(out), "format": fmt, "cached": sr.cached, "lightfield": lightfield_summary(lf),
             "cameras_out": args.cameras_out, "materials_out": args.materials_out}
+
+
+def _check_outputs(args) -> tuple[Path, str]:
+    """(output path, format) once every output passed :class:`~froxwarp.cli.outputs.Outputs`' checks."""
+    outputs = Outputs([], overwrite=args.overwrite)
+    out, fmt = Path(args.output), args.format
+    if fmt == "auto":
+        if out.suffix.lower() == ".lightfield":
+            fmt = "lightfield"
+        elif out.suffix and not out.is_dir():
+            raise CLIError(f"-o {out}: unknown suffix {out.suffix!r}; write a .lightfield file, or a folder name "
+                           "without a suffix (EXR views; --format hci for an HCI folder)")
+        else:
+            fmt = "exr"
+    if fmt == "lightfield":
+        outputs.file("-o", out, (".lightfield",))
+    elif fmt == "exr":
+        outputs.folder("-o", out, writes=("frame*_cam*.exr",), describe="an EXR folder")
+    else:
+        if args.frames > 1 or args.subframes != "none":
+            raise CLIError("--format hci holds one still frame; drop --frames/--subframes or use --format exr")
+        outputs.folder("-o", out, writes=("parameters.cfg", "input_Cam*.png", "gt_*.pfm"), describe="an HCI folder")
+    if args.cameras_out:
+        outputs.file("--cameras-out", args.cameras_out, (".json",))
+    if args.materials_out:
+        outputs.file("--materials-out", args.materials_out, (".npz",))
+    return out, fmt
+
+
+def _check_size(ctx: Context, args) -> None:
+    """Refuse, before rendering, a scene this machine's memory cannot hold."""
+    views = args.rows * args.cols * args.frames
+    pixels = args.width * args.height
+    need = views * pixels * _BYTES_PER_PIXEL + pixels * args.supersample ** 2 * _BYTES_PER_RENDER_PIXEL
+    check_memory(need, f"the light field ({views} views of {args.width}x{args.height} px)",
+                 "use a smaller --width/--height (or fewer --rows/--cols/--frames, a lower --supersample)")

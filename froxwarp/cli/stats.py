@@ -9,6 +9,7 @@ from ..summary import dump_json, field_summary
 from .context import CLIError, Context
 from .inputs import load_field_input
 from .options import add_classify_options, add_command, add_grid_options, classify_kwargs
+from .outputs import Outputs, add_overwrite_option, output_option
 
 
 def add_parser(subparsers):
@@ -20,6 +21,7 @@ def add_parser(subparsers):
     p.add_argument("--out-dir", help="folder for figures and stats.json (default: <input stem>-stats)")
     p.add_argument("-o", "--output", help="also save the classified field (.froxel with classes)")
     p.add_argument("--no-figures", action="store_true", help="numbers only (stats.json), no PNG figures")
+    add_overwrite_option(p, "an earlier run's stats.json and figures (and an existing -o file)")
     add_classify_options(p)
     add_grid_options(p)
     return p
@@ -30,11 +32,16 @@ def run(ctx: Context, args) -> dict[str, Any]:
     from ..classification import classify
     from ..io.store import save_field
 
+    src = Path(args.input)
+    outputs = Outputs([args.input], overwrite=args.overwrite)
+    out_dir = outputs.folder(output_option(args.out_dir, "--out-dir"), args.out_dir or
+                             src.parent / f"{src.stem if src.is_file() else src.name}-stats",
+                             writes=("stats.json", "*.png"), describe="a folder of figures and stats.json")
+    if args.output:
+        outputs.file("-o", args.output, (".froxel",))
     field, _ = load_field_input(ctx, args.input, grid_args=args)
     if field.reduction is not None:
         raise CLIError(f"{args.input}: is reduced ({field.reduction}); stats need the full field")
-    src = Path(args.input)
-    out_dir = Path(args.out_dir) if args.out_dir else src.parent / f"{src.stem if src.is_file() else src.name}-stats"
     with ctx.stage("classify", f"classifying {field.num_froxels:,} froxels ({args.method})"):
         cls = classify(field, assign=True, **classify_kwargs(args))
     for w in cls.warnings:
@@ -53,7 +60,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
         with ctx.stage("figures", f"writing figures to {out_dir}"):
             figs = write_stats_figures(out_dir, field, fr_cam, fr_rays, dist, cls, examples)
         result["figures"] = {k: str(v) for k, v in figs.items()}
-    out_dir.mkdir(parents=True, exist_ok=True)
+    Outputs.create(out_dir)
     (out_dir / "stats.json").write_text(dump_json(result, indent=1) + "\n")
     result["stats_json"] = str(out_dir / "stats.json")
     if args.output:

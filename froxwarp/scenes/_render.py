@@ -26,7 +26,7 @@ from tqdm.auto import tqdm  # noqa: E402
 from ..cameras import Camera, CameraArray  # noqa: E402
 from ._scene import Scene  # noqa: E402
 
-__all__ = ["ViewRenderer", "disable_msaa", "msaa_disabled", "opengl_pose", "render_scene"]
+__all__ = ["ImageTooLarge", "ViewRenderer", "disable_msaa", "msaa_disabled", "opengl_pose", "render_scene"]
 
 #: Near and far clip planes in metres. Depth quantisation error is ~z²·2⁻²⁴/znear (6 µm at 6 m).
 ZNEAR = 0.1
@@ -92,6 +92,11 @@ class ViewRenderer:
         disable_msaa()
         self.width, self.height = int(width), int(height)
         self._renderer = pyrender.OffscreenRenderer(self.width, self.height)
+        limit = _max_image_side()
+        if limit and max(self.width, self.height) > limit:
+            self.close()
+            raise ImageTooLarge(f"images of {self.width}x{self.height} px exceed this OpenGL's limit of {limit} px per "
+                             "side (GL_MAX_RENDERBUFFER_SIZE); render smaller views (width, height x supersample)")
         self._camera_nodes: weakref.WeakKeyDictionary[pyrender.Scene, pyrender.Node] = weakref.WeakKeyDictionary()
 
     def render(
@@ -142,6 +147,20 @@ class ViewRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class ImageTooLarge(ValueError):
+    """The views are larger than the OpenGL implementation renders offscreen."""
+
+
+def _max_image_side() -> int | None:
+    """GL_MAX_RENDERBUFFER_SIZE of the current OpenGL context (16384 on Mesa llvmpipe), None if unknown."""
+    try:
+        from OpenGL import GL
+
+        return int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+    except Exception:  # noqa: BLE001 - no context or an old driver: let the render itself report
+        return None
 
 
 class _PyrenderScene:
