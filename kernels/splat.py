@@ -14,7 +14,9 @@ surface; pass 1 recomputes everything pass 0 did instead of storing per-splat da
 2. **Weights.** The ``K`` best candidates get unstructured-lumigraph weights
    ``w_i = max(0, 1 − d_i / d_K) / d_i`` (``d_K``: the (K+1)-th best score; a weight vanishes as its
    candidate leaves the set, so blends are continuous in the target pose). A score ≤ ``exact_eps`` (the
-   target sits on that camera's ray) takes that candidate alone.
+   target sits on that camera's ray) takes that candidate alone. In froxel mode a froxel of synthetic *and*
+   real rays (an adaptive reduction's outlier froxel) takes the target's camera weights instead, as ray mode
+   does: its synthetic candidate stands for several cameras, which one ranked slot cannot weigh.
 3. **Splats.** ``mode = 0`` (froxels): one splat per froxel at the weighted mean of the candidates'
    scene points with their weighted mean colour; footprint = the projected lateral cell (``s_lat``
    reference pixels at the froxel's depth). ``mode = 1`` (rays): every ray of the chosen candidates is
@@ -435,7 +437,23 @@ def splat_froxels(
                                        ray_rgb(ray_color, q, view.color_scale_inv), wi, buffers)
         return
 
-    # 3b. one splat per froxel: blended colour and position
+    # 3b. one splat per froxel: blended colour and position. A froxel of synthetic and real rays (adaptive
+    # reduction: an outlier froxel's inlier median plus its outlier rays): the synthetic candidate stands for
+    # every camera without a kept real ray, which one candidate slot cannot rank, so the weights are the
+    # target's camera weights, as in ray mode: each real group its camera's, the synthetic rays the rest.
+    if num_synth > 0 and num_real > 0 and score[0] > view.exact_eps:
+        if view.target_z != wp.float32(0.0):
+            g = ulr_threshold(field.camera_xy, s, view.blend)
+        real_weight = wp.float32(0.0)
+        for i in range(k):
+            if gb[i] >= 0:
+                weights[i] = camera_weight(view, field, field.ray_camera[gb[i]], s, g)
+                real_weight += weights[i]
+        total = real_weight
+        for i in range(k):
+            if gb[i] < 0:
+                weights[i] = sw_total(num_synth, real_weight)
+                total += weights[i]
     color = wp.vec3(0.0, 0.0, 0.0)
     point = wp.vec3(0.0, 0.0, 0.0)
     for i in range(k):
