@@ -102,6 +102,53 @@ def test_known_answers(device, method):
             assert not got.any()
 
 
+def grey(values) -> np.ndarray:
+    """Rays of equal R, G, B values (8-bit)."""
+    return np.repeat(np.asarray(values)[:, None], 3, axis=1)
+
+
+#: 8-bit ray sets whose population σ is exactly 2 = τσ (n·Σx² − (Σx)² = 4n²; the n = 9 ones with means 101.33
+#: and 99.67, no binary fraction), and sets of the same sizes just above it (σ 2.5, 2.28, 2.15).
+AT_SIGMA = [[100, 104], [99, 99, 103, 103], [95, 99, 99, 99, 100, 101, 101, 102],
+            [98, 99, 100, 101, 101, 102, 103, 104, 104], [97, 97, 98, 99, 100, 100, 101, 102, 103], [100] * 4 + [104] * 4]
+ABOVE_SIGMA = [[100, 105], [99, 99, 103, 104], [100] * 4 + [104] * 3 + [105]]
+
+
+@each_device
+@pytest.mark.parametrize("method", ["paper", "robust"])
+def test_known_answers_at_the_thresholds(device, method):
+    """σ = τσ is lambertian, any σ above it is not; a ray exactly at the outlier threshold is an inlier, one
+    level beyond it an outlier; inliers of σ = τσ exactly are accepted (issue 16: 8-bit colour lands on the
+    boundaries). Every value is exact in float64, so the answers are the rule's, not rounding's."""
+    sets = [grey(s) for s in AT_SIGMA + ABOVE_SIGMA]
+    for s in sets[: len(AT_SIGMA)]:
+        assert np.isclose(s[:, 0].std(), 2.0, rtol=0, atol=1e-12)
+    assert all(s[:, 0].std() > 2.0 for s in sets[len(AT_SIGMA):])
+    c = classify(field_from_rays(sets, device=device), method=method).numpy()
+    np.testing.assert_array_equal(c, [L] * len(AT_SIGMA) + [N] * len(ABOVE_SIGMA))
+
+    if method == "paper":
+        # n = 25, one ray 50 levels up: mean 102, deviation 48, sample std 10 → z = 4.8 exactly
+        rays = grey([150] + [100] * 24)
+        field = field_from_rays([rays, rays], device=device)
+        at = classify(field, method="paper", z_threshold=4.8)
+        below = classify(field, method="paper", z_threshold=4.79)
+        np.testing.assert_array_equal(at.numpy(), [N, N])  # z > τz is an outlier; z = τz is not
+        np.testing.assert_array_equal(below.numpy(), [O, O])
+        np.testing.assert_array_equal(below.ray_outlier.numpy()[:25], [1] + [0] * 24)
+        return
+    # robust: MAD 0, so the threshold is τσ = 2 levels from the median; 220 fails the std test for all
+    field = field_from_rays([grey([100] * 14 + [102, 220]), grey([100] * 14 + [103, 220]),
+                             grey([100] * 4 + [104] * 4 + [220]), grey([100] * 4 + [104] * 3 + [105, 220])],
+                            device=device)
+    c = classify(field, method="robust")
+    np.testing.assert_array_equal(c.numpy(), [O, O, O, N])  # the last: inliers of σ > 2
+    flags = c.ray_outlier.numpy()
+    np.testing.assert_array_equal(flags[:16], [0] * 15 + [1])  # 102: at the threshold, an inlier
+    np.testing.assert_array_equal(flags[16:32], [0] * 14 + [1, 1])  # 103: one level beyond it
+    np.testing.assert_array_equal(flags[32:41], [0] * 8 + [1])  # inliers of σ = 2 exactly are accepted
+
+
 @each_device
 def test_aware_known_answers_without_noise(device):
     items = known_froxels()
