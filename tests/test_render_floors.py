@@ -15,6 +15,7 @@ import functools
 
 import numpy as np
 import pytest
+import warp as wp
 from devices import each_device
 from render_scenes import seen_by_capture
 from view_scenes import (
@@ -212,3 +213,132 @@ def test_novel_views_meet_their_measured_floors(device, target, mode):
     measured = NOVEL_MEASURED[(target, mode)]
     got = (metrics.psnr(gt, res.color, mask=seen), metrics.psnr(gt, res.color, mask=seen & glossy_mask(tgt, quads)))
     assert got[0] >= measured[0] - MARGIN_DB and got[1] >= measured[1] - MARGIN_DB, (got, measured)
+
+
+# -- froxels of synthetic and real rays (adaptive reduction), known answers ------------------------------------
+def _synthetic_and_real(field, keep: tuple[int, ...], synthetic: np.ndarray):
+    """``field`` reduced by hand like an adaptive outlier froxel: each froxel keeps its synthetic rays, of the
+    colours ``synthetic`` (uint8, (n, 3)), first, then its real rays of the cameras ``keep``, unchanged."""
+    from froxwarp.field import FroxelField
+
+    synthetic = np.atleast_2d(synthetic)
+    off, cam = field.numpy("offsets"), field.numpy("ray_camera")
+    color, depth, pixel = field.numpy("ray_color"), field.numpy("ray_depth"), field.numpy("ray_pixel")
+    marks = -1 - np.arange(len(synthetic))  # −1, −2, ...: which synthetic colour
+    rays = [np.concatenate([marks, np.flatnonzero(np.isin(cam[b:e], keep)) + b]) for b, e in zip(off[:-1], off[1:])]
+    counts = np.array([r.size for r in rays], np.int32)
+    q = np.concatenate(rays)
+    synth = q < 0
+    new_color = np.where(synth[:, None], synthetic[np.maximum(-1 - q, 0) % len(synthetic)],
+                         color[np.maximum(q, 0)]).astype(np.uint8)
+    new_depth = np.where(synth, np.repeat(np.add.reduceat(depth, off[:-1]) / np.diff(off), counts), depth[q])
+    dev = field.device
+    arr = lambda a, dt: wp.array(np.ascontiguousarray(a), dtype=dt, device=dev)  # noqa: E731
+    return FroxelField(
+        grid=field.grid, cameras=field.cameras, num_frames=1, frame_rate=None, color_scale=field.color_scale,
+        input_rays=field.input_rays, invalid_rays=field.invalid_rays, keys=field.keys, counts=arr(counts, wp.int32),
+        offsets=arr(np.concatenate([[0], np.cumsum(counts)]), wp.int32), camera_counts=field.camera_counts,
+        mean_color=field.mean_color, spread=field.spread, centroid_ref=field.centroid_ref,
+        depth_range=field.depth_range, ray_color=arr(new_color, wp.uint8), ray_depth=arr(new_depth, wp.float32),
+        ray_camera=arr(np.where(synth, -1, cam[np.maximum(q, 0)]), wp.int32),
+        ray_pixel=arr(np.where(synth[:, None], -1, pixel[np.maximum(q, 0)]), wp.vec2i), reduction="adaptive")
+
+
+#: Real rays kept beside the synthetic one: camera 6 (a near neighbour of the targets, weighted) and the
+#: diagonal neighbours of camera 5 (outliers that no target near camera 5 weights).
+MIXED_KEEP = (0, 2, 6, 8, 10)
+MIXED_SYNTHETIC = np.array([128, 128, 128], np.uint8)
+
+
+@each_device
+@pytest.mark.parametrize("options", [{}, {"mode": "froxels"}, {"mode": "froxels", "soft_depth": None}],
+                         ids=["rays", "froxels", "froxels-hard"])
+@pytest.mark.parametrize("target", ["off-grid", "near camera 6"])
+def test_synthetic_and_real_rays_blend_by_the_targets_camera_weights(device, target, options):
+    """An outlier froxel of the adaptive reduction (its inlier median as one synthetic ray, plus its outlier
+    rays): each real ray weighs its camera's ULR weight for the target, the synthetic ray what they leave.
+    Measured: exact (0.00 levels) in both modes; allowed 0.5."""
+    lf = camera_colour_plane()
+    cams = lf.cameras
+    mixed = _synthetic_and_real(_colour_plane_field(device), MIXED_KEEP, MIXED_SYNTHETIC)
+    c5, c6, c10 = (cams[i].position for i in (5, 6, 10))
+    tgt = (_plane_targets(cams)["off-grid"] if target == "off-grid" else
+           cams[5].with_(position=c6 + 0.15 * (c5 - c6) + 0.1 * (c10 - c6)))
+    w = ulr_weights_numpy(cams.positions[:, :2], tgt.position[None, :2])[0]
+    real = np.isin(np.arange(cams.num_cameras), MIXED_KEEP)
+    colours = camera_colours(cams.num_cameras) / 255.0
+    want = w[real] @ colours[real] + (1.0 - w[real].sum()) * MIXED_SYNTHETIC / 255.0
+    assert 0.05 < w[real].sum() < 0.95  # a real blend of both kinds
+    res = render(mixed, tgt, **options)
+    inner = res.mask[8:-8, 10:-10] != HOLE
+    err = np.abs(res.color[8:-8, 10:-10] - want)[inner].max(axis=-1) * 255.0
+    assert inner.all() and err.max() <= 0.5, (err.max(), err.mean())
+    if options.get("mode") == "froxels":
+        # two synthetic rays in a froxel stand for their mean colour (no reduction makes two today; froxel
+        # mode's rule). Measured: exact.
+        pair = np.stack([MIXED_SYNTHETIC - 40, MIXED_SYNTHETIC + 40])
+        res = render(_synthetic_and_real(_colour_plane_field(device), MIXED_KEEP, pair), tgt, **options)
+        err = np.abs(res.color[8:-8, 10:-10] - want)[inner].max(axis=-1) * 255.0
+        assert err.max() <= 0.5, (err.max(), err.mean())
+
+
+# -- the fallback layer: froxels that no weighted camera sees (disocclusions), known answers ----------------------
+def _disoccluded(field, far: tuple[int, ...], lo: tuple[int, int], hi: tuple[int, int], behind: int, depth: float):
+    """``field`` (the camera-colour plane) with a disocclusion: the froxels of reference cells ``lo`` ≤ (i, j) <
+    ``hi`` keep only the rays of the cameras ``far``, and camera ``behind``'s rays of those cells come back as
+    one-ray froxels of a surface at ``depth`` metres, behind the plane (a background only that camera saw)."""
+    from froxwarp.field import FroxelField
+
+    i, j, _, _ = field.ijkt()
+    inside = (i >= lo[0]) & (i < hi[0]) & (j >= lo[1]) & (j < hi[1])
+    off, cam = field.numpy("offsets"), field.numpy("ray_camera")
+    ray_froxel = np.repeat(np.arange(field.num_froxels), np.diff(off))
+    keep = ~inside[ray_froxel] | np.isin(cam, far)
+    back = np.flatnonzero(inside[ray_froxel] & (cam == behind))
+    order = np.concatenate([np.flatnonzero(keep), back])
+    counts = np.concatenate([np.add.reduceat(keep.astype(np.int32), off[:-1]), np.ones(back.size, np.int32)])
+    froxels = np.concatenate([np.arange(field.num_froxels), ray_froxel[back]])
+    depth_of = field.numpy("ray_depth")[order]
+    depth_of[-back.size:] = depth
+    dev = field.device
+    arr = lambda a, dt: wp.array(np.ascontiguousarray(a), dtype=dt, device=dev)  # noqa: E731
+    per_froxel = {name: arr(field.numpy(name)[froxels], dt) for name, dt in
+                  (("keys", wp.uint64), ("camera_counts", wp.int32), ("mean_color", wp.vec3f), ("spread", wp.vec3f),
+                   ("centroid_ref", wp.vec3f), ("depth_range", wp.vec2f))}
+    return FroxelField(
+        grid=field.grid, cameras=field.cameras, num_frames=1, frame_rate=None, color_scale=field.color_scale,
+        input_rays=field.input_rays, invalid_rays=field.invalid_rays, counts=arr(counts, wp.int32),
+        offsets=arr(np.concatenate([[0], np.cumsum(counts)]), wp.int32), ray_color=arr(field.numpy("ray_color")[order],
+                                                                                           wp.uint8),
+        ray_depth=arr(depth_of, wp.float32), ray_camera=arr(cam[order], wp.int32),
+        ray_pixel=arr(field.numpy("ray_pixel")[order], wp.vec2i), **per_froxel)
+
+
+@each_device
+def test_the_fallback_layer_shows_what_no_weighted_camera_sees(device):
+    """Cameras 0 and 3 alone see a patch of the plane (none of the target's nearest cameras does), camera 15
+    alone a surface behind it. Ray mode: every pixel shows either the weighted blend of all cameras or, in the
+    patch, the fallback: the ULR blend of cameras 0 and 3 (2 candidates: weights 1/d) at the plane's depth,
+    never the surface behind, never a mix of the layers. Measured: 3027 pixels of the weighted blend, 621 of
+    the fallback, none more than 0.22 levels from one of them. Froxel mode (no fallback layer: each froxel
+    blends its own cameras): the patch shows that blend too (measured: the same 621 pixels)."""
+    lf = camera_colour_plane()
+    cams = lf.cameras
+    field = _disoccluded(_colour_plane_field(device), (0, 3), (34, 20), (62, 44), behind=15, depth=4.0)
+    tgt = _plane_targets(cams)["off-grid"]
+    colours = camera_colours(cams.num_cameras) / 255.0
+    weighted = ulr_weights_numpy(cams.positions[:, :2], tgt.position[None, :2])[0] @ colours
+    d = np.linalg.norm(cams.positions[[0, 3], :2] - tgt.position[:2], axis=1)
+    fallback = ((1 / d) / (1 / d).sum()) @ colours[[0, 3]]
+    inner = (slice(8, -8), slice(10, -10))
+    res = render(field, tgt)
+    e_weighted = np.abs(res.color - weighted).max(axis=-1)[inner] * 255
+    e_fallback = np.abs(res.color - fallback).max(axis=-1)[inner] * 255
+    assert res.num_holes == 0
+    assert np.minimum(e_weighted, e_fallback).max() <= 0.5, np.minimum(e_weighted, e_fallback).max()
+    shown = e_fallback <= 0.5
+    assert 600 <= shown.sum() <= 640 and (e_weighted <= 0.5).sum() >= 3000, (shown.sum(), (e_weighted <= 0.5).sum())
+    np.testing.assert_allclose(res.depth[inner][shown], 1.88 - tgt.position[2], rtol=1e-4)
+    res = render(field, tgt, mode="froxels")
+    patch = np.abs(res.color - fallback).max(axis=-1)[inner] * 255 <= 0.5
+    assert 600 <= patch.sum() <= 640, patch.sum()
