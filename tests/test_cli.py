@@ -113,13 +113,10 @@ def test_help_explains_units_defaults_and_exit_codes():
 
 
 def test_console_script_entry_point():
+    """The module entry point (a real process; what its stdout holds: test_cli_outputs.py, quiet by default)."""
     proc = subprocess.run([sys.executable, "-m", "froxwarp.cli", "--version"], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and fw.__version__ in proc.stdout
-    proc = subprocess.run([sys.executable, "-m", "froxwarp.cli", "froxelize", "/no/such/file", "--json"],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert json.loads(proc.stdout)["ok"] is False  # stdout holds only the JSON object
 
 
 # -- scene and interchange ------------------------------------------------------------------------------

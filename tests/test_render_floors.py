@@ -216,38 +216,46 @@ def test_novel_views_meet_their_measured_floors(device, target, mode):
 
 
 # -- froxels of synthetic and real rays (adaptive reduction), known answers ------------------------------------
-def _synthetic_and_real(field, keep: tuple[int, ...], synthetic: np.ndarray):
-    """``field`` reduced by hand like an adaptive outlier froxel: each froxel keeps its synthetic rays, of the
-    colours ``synthetic`` (uint8, (n, 3)), first, then its real rays of the cameras ``keep``, unchanged."""
+@functools.lru_cache(maxsize=None)
+def _synthetic_and_real(device: str, keep: tuple[int, ...], synthetic: tuple[tuple[int, int, int], ...]):
+    """The camera-colour plane reduced by hand like adaptive outlier froxels: each froxel keeps its synthetic
+    rays, of the colours ``synthetic`` (8-bit), first, then its real rays of the cameras ``keep``, unchanged."""
     from froxwarp.field import FroxelField
 
-    synthetic = np.atleast_2d(synthetic)
+    field = _colour_plane_field(device)
+    synthetic = np.asarray(synthetic, np.uint8)
+    n_syn = len(synthetic)
     off, cam = field.numpy("offsets"), field.numpy("ray_camera")
-    color, depth, pixel = field.numpy("ray_color"), field.numpy("ray_depth"), field.numpy("ray_pixel")
-    marks = -1 - np.arange(len(synthetic))  # −1, −2, ...: which synthetic colour
-    rays = [np.concatenate([marks, np.flatnonzero(np.isin(cam[b:e], keep)) + b]) for b, e in zip(off[:-1], off[1:])]
-    counts = np.array([r.size for r in rays], np.int32)
-    q = np.concatenate(rays)
-    synth = q < 0
-    new_color = np.where(synth[:, None], synthetic[np.maximum(-1 - q, 0) % len(synthetic)],
-                         color[np.maximum(q, 0)]).astype(np.uint8)
-    new_depth = np.where(synth, np.repeat(np.add.reduceat(depth, off[:-1]) / np.diff(off), counts), depth[q])
-    dev = field.device
-    arr = lambda a, dt: wp.array(np.ascontiguousarray(a), dtype=dt, device=dev)  # noqa: E731
+    kept = np.isin(cam, keep)
+    counts = (np.add.reduceat(kept.astype(np.int32), off[:-1]) + n_syn).astype(np.int32)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    slot = np.zeros(offsets[-1], bool)  # the synthetic rays: the first n_syn of every froxel
+    slot[(offsets[:-1, None] + np.arange(n_syn)).ravel()] = True
+    mean_depth = np.add.reduceat(field.numpy("ray_depth"), off[:-1]) / np.diff(off)
+    color = np.empty((offsets[-1], 3), np.uint8)
+    color[slot] = np.tile(synthetic, (field.num_froxels, 1))
+    color[~slot] = field.numpy("ray_color")[kept]
+    depth = np.empty(offsets[-1], np.float32)
+    depth[slot] = np.repeat(mean_depth, n_syn)
+    depth[~slot] = field.numpy("ray_depth")[kept]
+    camera = np.full(offsets[-1], -1, np.int32)
+    camera[~slot] = cam[kept]
+    pixel = np.full((offsets[-1], 2), -1, np.int32)
+    pixel[~slot] = field.numpy("ray_pixel")[kept]
+    arr = lambda a, dt: wp.array(np.ascontiguousarray(a), dtype=dt, device=field.device)  # noqa: E731
     return FroxelField(
         grid=field.grid, cameras=field.cameras, num_frames=1, frame_rate=None, color_scale=field.color_scale,
         input_rays=field.input_rays, invalid_rays=field.invalid_rays, keys=field.keys, counts=arr(counts, wp.int32),
-        offsets=arr(np.concatenate([[0], np.cumsum(counts)]), wp.int32), camera_counts=field.camera_counts,
-        mean_color=field.mean_color, spread=field.spread, centroid_ref=field.centroid_ref,
-        depth_range=field.depth_range, ray_color=arr(new_color, wp.uint8), ray_depth=arr(new_depth, wp.float32),
-        ray_camera=arr(np.where(synth, -1, cam[np.maximum(q, 0)]), wp.int32),
-        ray_pixel=arr(np.where(synth[:, None], -1, pixel[np.maximum(q, 0)]), wp.vec2i), reduction="adaptive")
+        offsets=arr(offsets, wp.int32), camera_counts=field.camera_counts, mean_color=field.mean_color,
+        spread=field.spread, centroid_ref=field.centroid_ref, depth_range=field.depth_range,
+        ray_color=arr(color, wp.uint8), ray_depth=arr(depth, wp.float32), ray_camera=arr(camera, wp.int32),
+        ray_pixel=arr(pixel, wp.vec2i), reduction="adaptive")
 
 
 #: Real rays kept beside the synthetic one: camera 6 (a near neighbour of the targets, weighted) and the
 #: diagonal neighbours of camera 5 (outliers that no target near camera 5 weights).
 MIXED_KEEP = (0, 2, 6, 8, 10)
-MIXED_SYNTHETIC = np.array([128, 128, 128], np.uint8)
+MIXED_SYNTHETIC = (128, 128, 128)
 
 
 @each_device
@@ -260,14 +268,14 @@ def test_synthetic_and_real_rays_blend_by_the_targets_camera_weights(device, tar
     Measured: exact (0.00 levels) in both modes; allowed 0.5."""
     lf = camera_colour_plane()
     cams = lf.cameras
-    mixed = _synthetic_and_real(_colour_plane_field(device), MIXED_KEEP, MIXED_SYNTHETIC)
+    mixed = _synthetic_and_real(device, MIXED_KEEP, (MIXED_SYNTHETIC,))
     c5, c6, c10 = (cams[i].position for i in (5, 6, 10))
     tgt = (_plane_targets(cams)["off-grid"] if target == "off-grid" else
            cams[5].with_(position=c6 + 0.15 * (c5 - c6) + 0.1 * (c10 - c6)))
     w = ulr_weights_numpy(cams.positions[:, :2], tgt.position[None, :2])[0]
     real = np.isin(np.arange(cams.num_cameras), MIXED_KEEP)
     colours = camera_colours(cams.num_cameras) / 255.0
-    want = w[real] @ colours[real] + (1.0 - w[real].sum()) * MIXED_SYNTHETIC / 255.0
+    want = w[real] @ colours[real] + (1.0 - w[real].sum()) * np.array(MIXED_SYNTHETIC) / 255.0
     assert 0.05 < w[real].sum() < 0.95  # a real blend of both kinds
     res = render(mixed, tgt, **options)
     inner = res.mask[8:-8, 10:-10] != HOLE
@@ -276,8 +284,8 @@ def test_synthetic_and_real_rays_blend_by_the_targets_camera_weights(device, tar
     if options.get("mode") == "froxels":
         # two synthetic rays in a froxel stand for their mean colour (no reduction makes two today; froxel
         # mode's rule). Measured: exact.
-        pair = np.stack([MIXED_SYNTHETIC - 40, MIXED_SYNTHETIC + 40])
-        res = render(_synthetic_and_real(_colour_plane_field(device), MIXED_KEEP, pair), tgt, **options)
+        pair = (tuple(c - 40 for c in MIXED_SYNTHETIC), tuple(c + 40 for c in MIXED_SYNTHETIC))
+        res = render(_synthetic_and_real(device, MIXED_KEEP, pair), tgt, **options)
         err = np.abs(res.color[8:-8, 10:-10] - want)[inner].max(axis=-1) * 255.0
         assert err.max() <= 0.5, (err.max(), err.mean())
 
