@@ -5,7 +5,7 @@ weights gives measurably wrong colour (issue 16: "render tests that can fail").
   their colour adds a linear ramp in ``s``, the point where the ray from the surface point through the
   viewer's centre crosses the array plane z = 0 (the two-plane (s, t) coordinate of the ray; ``s`` is the
   camera centre for a camera in the array plane). Neighbouring cameras of the 4×4 array (4.7 cm apart)
-  see a glossy point up to 24 levels apart. Two matte surfaces carry *glints*: cameras 0 and 15 see them
+  see a glossy point up to 31 levels apart (2.6 × 0.047 × 255). Two matte surfaces carry *glints*: cameras 0 and 15 see them
   80 levels brighter (one outlier ray per froxel, the case an adaptive reduction keeps beside a synthetic
   ray). :func:`glossy_truth` ray-casts any camera (glints only for the glinting capture cameras).
 * :func:`camera_colour_plane` — a fronto-parallel plane that each capture camera sees in one flat colour of

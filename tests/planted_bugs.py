@@ -1,0 +1,120 @@
+"""Plant realistic one-line bugs in ``kernels/splat.py`` and ``kernels/ulr.py``, one at a time, and record
+which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
+
+    python tests/planted_bugs.py [--out results.json] [BUG_ID ...]
+
+Each bug is (id, file, line, original text, planted text, what it is); the line must still hold the original
+text (the script says which one moved). The kernel file is restored with ``git checkout`` after each run, so
+the script refuses to start while ``kernels/`` has uncommitted changes. Not collected by pytest (no ``test_``
+prefix): a run takes 15–40 s per bug on the 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["BUGS", "TESTS", "main", "plant"]
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The render tests each planted bug runs against.
+TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py"]
+S, U = "kernels/splat.py", "kernels/ulr.py"
+BUGS = [
+    ("S1", S, 114, "w = wp.float32(1.0) / field.ray_depth[q]", "w = field.ray_depth[q]", "inverted depth: w = z instead of 1/z"),
+    ("S2", S, 150, "wp.float32(1.0) - point[2] * view.target_z", "wp.float32(1.0) + point[2] * view.target_z", "sign flip in the off-plane array-plane crossing"),
+    ("S3", S, 164, "if inv > view.raster.max_inv_depth:", "if inv < view.raster.max_inv_depth:", "flipped near-plane comparison"),
+    ("S4", S, 180, "wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0]", "cu[0], cv[0]", "pixel footprint doubled (missing 1/2)"),
+    ("S5", S, 205, "need = splat_flag | (key_flags & fallback_flag)", "need = splat_flag", "soft pass ignores the fallback flag"),
+    ("S6", S, 278, "                break", "                pass", "missing break: synthetic score = farthest camera without rays"),
+    ("S7", S, 287, "wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))", "wp.max(real_weight, wp.float32(0.0))", "inverted synthetic weight (real instead of 1 - real)"),
+    ("S8", S, 360, "if score[j - 1] > d:", "if score[j - 1] < d:", "flipped comparison in the candidate ranking"),
+    ("S9", S, 382, "threshold = score[k]", "threshold = score[k - 1]", "off-by-one ULR threshold (K-th instead of (K+1)-th)"),
+    ("S10", S, 385, "if score[0] <= view.exact_eps:", "if score[0] >= view.exact_eps:", "flipped exact-camera test"),
+    ("S11", S, 390, "wp.float32(0.0)) / score[i]", "wp.float32(0.0)) * score[i]", "inverted candidate weight (x d instead of / d)"),
+    ("S12", S, 392, "total += wi", "total = wi", "dropped accumulation of the weight total"),
+    ("S13", S, 410, "real_weight += gw", "real_weight = gw", "dropped accumulation of the real weight (ray mode)"),
+    ("S14", S, 411, "if gw > wp.float32(0.0):", "if gw >= wp.float32(0.0):", "zero-weight rays splatted (> became >=)"),
+    ("S15", S, 424, "wi = view.fallback_weight * weights[i] / total", "wi = weights[i] / total", "fallback layer at full weight"),
+    ("S16", S, 433, "if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):", "if camera_weight(view, field, cam, s, g) > wp.float32(0.0):", "fallback drawn for the weighted cameras instead"),
+    ("S17", S, 474, "color += c_sum * scale", "color = c_sum * scale", "dropped accumulation of the froxel colour"),
+    ("S18", S, 475, "point += p_sum * scale", "point = p_sum * scale", "dropped accumulation of the froxel position"),
+    ("S19", S, 464, "color += synth * (wi / wp.float32(num_synth))", "color += synth * wi", "synthetic colour not divided by their count"),
+    ("S20", S, 521, "if gw <= wp.float32(0.0):", "if gw < wp.float32(0.0):", "one-ray froxels: zero weight drawn as a weighted splat"),
+    ("S21", S, 136, "if view.anchor == 0:", "if view.anchor == 1:", "cell and centroid anchors swapped"),
+    ("S22", S, 312, "s = array_plane_crossing(view, anchor)", "s = view.target_xy", "array-plane crossing ignored (target centre for every froxel)"),
+    ("S23", S, 314, "if view.mode == 1 and view.target_z != wp.float32(0.0):", "if view.mode == 1 and view.target_z == wp.float32(0.0):", "per-froxel ULR threshold only for in-plane targets"),
+    ("S24", S, 455, "weights[i] = sw_total(num_synth, real_weight)", "weights[i] = wp.float32(1.0)", "froxel mode: synthetic candidate at full weight"),
+    ("S25", S, 347, "num_real += 1", "num_real += 0", "dropped count of real groups"),
+    ("S26", S, 500, "cam = field.ray_camera[q]", "cam = field.ray_camera[q] - 1", "off-by-one camera of one-ray froxels"),
+    ("U1", U, 36, "if dc < d[4]:", "if dc > d[4]:", "flipped comparison: nearest-five insert"),
+    ("U2", U, 39, "if d[j - 1] > dc:", "if d[j - 1] < dc:", "flipped comparison: insertion order"),
+    ("U3", U, 53, "thr = d[k]", "thr = d[k - 1]", "off-by-one ULR threshold"),
+    ("U4", U, 58, "wsum += wp.max(", "wsum = wp.max(", "dropped accumulation of the weight sum"),
+    ("U5", U, 30, "return d * wp.float32(1.0001) + wp.float32(1.0e-7)", "return d * wp.float32(0.9999)", "tie limit below the distance: ties never found"),
+    ("U6", U, 88, "wp.float32(0.0)) / d / g[1]", "wp.float32(0.0)) * d / g[1]", "inverted weight (x d instead of / d)"),
+    ("U7", U, 80, "if g[2] <= eps:", "if g[2] >= eps:", "flipped exact-camera test"),
+    ("U8", U, 86, "return wp.float32(-1.0) / g[1]", "return wp.float32(1.0) / g[1]", "sign of the tied weights"),
+    ("U9", U, 71, "for c in range(camera_xy.shape[0]):", "for c in range(camera_xy.shape[0] - 1):", "last camera dropped from the nearest search"),
+    ("U10", U, 63, "wsum = -ties", "wsum = ties", "tie marker sign flipped"),
+    ("U11", U, 24, "(cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[1] - s[1])", "(cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[0] - s[0])", "typo in the squared distance (x for y)"),
+]
+
+
+def run_tests(files: list[str]) -> dict:
+    """pytest on ``files``: exit code, failed test ids, the summary line and wall seconds."""
+    start = time.time()
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", *files], cwd=ROOT,
+                       capture_output=True, text=True, timeout=900)
+    lines = p.stdout.strip().splitlines()
+    return {"rc": p.returncode, "failed": re.findall(r"^FAILED (\S+)", p.stdout, re.M),
+            "summary": lines[-1] if lines else p.stderr[-300:], "seconds": round(time.time() - start, 1)}
+
+
+def plant(bug: tuple, tests: list[str] = TESTS) -> dict:
+    """Plant one bug, run ``tests``, restore the file; the result of :func:`run_tests` plus the bug."""
+    bid, file, line, old, new, what = bug
+    path = ROOT / file
+    text = path.read_text().splitlines(keepends=True)
+    if text[line - 1].count(old) != 1:
+        raise SystemExit(f"{bid}: {file}:{line} no longer holds {old!r}; update BUGS")
+    text[line - 1] = text[line - 1].replace(old, new)
+    path.write_text("".join(text))
+    try:
+        result = run_tests(tests)
+    finally:
+        subprocess.run(["git", "checkout", "--", file], cwd=ROOT, check=True)
+    return {**result, "file": file, "line": line, "old": old, "new": new, "what": what}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("ids", nargs="*", help="bug ids (default: all)")
+    ap.add_argument("--out", default="planted_bugs.json", help="results JSON")
+    args = ap.parse_args(argv)
+    if subprocess.run(["git", "diff", "--quiet", "--", "kernels"], cwd=ROOT).returncode:
+        raise SystemExit("kernels/ has uncommitted changes: commit or stash them first (each bug is undone with "
+                         "git checkout)")
+    results = {}
+    for bug in BUGS:
+        if args.ids and bug[0] not in args.ids:
+            continue
+        results[bug[0]] = r = plant(bug)
+        print(f"{bug[0]:4s} {file_line(bug)}: {bug[5]} -> {r['summary']}", flush=True)
+        Path(args.out).write_text(json.dumps(results, indent=1))
+    survived = [k for k, r in results.items() if not r["failed"]]
+    print(f"{len(results) - len(survived)} of {len(results)} caught; survived: {survived or 'none'}")
+    return 0
+
+
+def file_line(bug: tuple) -> str:
+    return f"{bug[1]}:{bug[2]}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
