@@ -89,7 +89,7 @@ def _check_time(field, args) -> None:
     """--time / --times within the recording: frames 0 <= t < num_frames (a still field: 0 <= t < 1)."""
     frames = field.num_frames
     still = frames == 1 and field.grid.time_subdivisions == 1
-    what = "a still light field (one frame: 0 <= t < 1)" if still else f"{frames} frames (0 <= t < {frames})"
+    what = "a still light field (one frame: 0 <= t < 1)" if still else f"{frames} frame(s) (0 <= t < {frames})"
     if args.time is not None and not 0 <= args.time < frames:
         raise CLIError(f"--time {args.time:g}: the field is {what}")
     if args.times is not None:
