@@ -129,8 +129,8 @@ def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
     r_one, r_full = Renderer(one_ray), Renderer(field)
     renders, images = _interleaved({
         "seed design": lambda: sd.seed_render(seed_field, camera),
-        'one ray per froxel, mode="froxels"': lambda: r_one.render(camera, mode="froxels").color,
-        'full field, mode="froxels"': lambda: r_full.render(camera, mode="froxels").color,
+        'one ray per froxel, mode="froxels"': lambda: r_one.render(camera, mode="froxels", soft_depth=None).color,
+        'full field, mode="froxels"': lambda: r_full.render(camera, mode="froxels", soft_depth=None).color,
         "full field, default render": lambda: r_full.render(camera).color,
     }, repeats)
     for k, v in renders.items():

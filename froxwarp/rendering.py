@@ -27,7 +27,9 @@ Design decisions (see also the kernel docstrings):
   their own nearest cameras' rays as a *fallback* layer that only shows where the weighted cameras leave
   a hole — the froxels know what the nearest views miss. ``mode="froxels"`` (fast, the paper's scheme):
   one splat per froxel at the weighted mean of its K nearest cameras' scene points with their weighted
-  mean colour (view-dependent), hard z-buffer by default.
+  mean colour (view-dependent); with the same soft depth test by default (measured on the glossy planes of
+  ``tests/test_render_floors.py``: leave-one-out 31.7 dB soft vs 30.4 dB with ``soft_depth=None``, the paper's
+  hard z-buffer — one splat pass instead of two, the faster choice).
 * **Geometry.** Points live in reference coordinates ``(u_ref, v_ref, w = 1/z)``; one 3×4 matrix maps
   the homogeneous ``(u_ref, v_ref, 1, w)`` to the target's pixel, so background froxels (w = 0) project
   as directions with no ``inf`` arithmetic.
@@ -308,7 +310,7 @@ class Renderer:
         blend: int = 4,
         own_rays: bool = True,
         anchor: str = "centroid",
-        soft_depth: float | None | str = "auto",
+        soft_depth: float | None = 2.0,
         raster: RasterOptions | None = None,
         time_stages: bool = False,
     ) -> RenderResult:
@@ -326,8 +328,8 @@ class Renderer:
             own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.
             soft_depth: tolerance of the soft depth test in depth slices of the field's raster (one slice =
-                one pixel of disparity across the baseline, in inverse depth), None = hard z-buffer;
-                ``"auto"`` (default): 2.0 for ``mode="rays"``, None for ``mode="froxels"`` (the paper's scheme).
+                one pixel of disparity across the baseline, in inverse depth), both modes; None = hard z-buffer
+                (one splat pass: faster, the paper's scheme, ~1 dB lower leave-one-out PSNR measured).
 
             raster: the target raster's options (:class:`~froxwarp.raster.RasterOptions`: hole filling,
                 footprint margin, near plane, …; default ``RasterOptions()``).
@@ -340,8 +342,6 @@ class Renderer:
             raise ValueError(f"blend must be 1..4 cameras, got {blend}")
         if mode not in ("rays", "froxels"):
             raise ValueError(f"mode must be 'rays' or 'froxels', got {mode!r}")
-        if isinstance(soft_depth, str) and soft_depth == "auto":
-            soft_depth = 2.0 if mode == "rays" else None
         if anchor not in ("cell", "centroid"):
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):

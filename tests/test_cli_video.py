@@ -35,7 +35,7 @@ def test_video_streams_windows_and_renders_frames(video4):
         assert_png(Path(f["png"]))
     # An existing output needs --overwrite; the input is never an output.
     _, _, err = run("video", path, "-o", out, "--window", 2, "--device", "cpu", expect=2)
-    assert "pass --overwrite" in err
+    assert "--overwrite" in err
     run("video", path, "-o", out, "--window", 2, "--frames", "1:2", "--overwrite", "--device", "cpu", "-q")
     assert [w["frames"] for w in json.loads((out / "video.json").read_text())["windows"]] == [[1, 2]]
     assert sorted(p.name for p in out.glob("*.froxel")) == ["window_000001-000002.froxel"]
@@ -55,7 +55,7 @@ def test_video_errors_name_the_option(video4, argv, message):
 def test_video_refuses_its_input_as_output(video4, tmp_path):
     _, path = video4
     _, _, err = run("video", path, "-o", path, "--device", "cpu", expect=2)
-    assert "is the input" in err or "not a folder" in err
+    assert "is the input" in err
 
 
 def test_render_hold_modes_of_a_subframed_video(video4):

@@ -10,6 +10,7 @@ from typing import Any
 from ..summary import dump_json
 from .context import CLIError, Context
 from .options import add_classify_options, add_command, classify_kwargs, positive_int, time_range, vector3
+from .outputs import Outputs, add_overwrite_option
 
 #: The manifest of an output folder.
 MANIFEST = "video.json"
@@ -44,7 +45,7 @@ def add_parser(subparsers):
     p.add_argument("--frames", type=frame_span, default=None, metavar="FIRST:LAST",
                    help="only these recording frames (LAST included)")
     p.add_argument("--mode", choices=MODES, default="median-lambertian", help="the 4D reduction inside the 5D one")
-    p.add_argument("--overwrite", action="store_true", help="replace an earlier video output in the folder")
+    add_overwrite_option(p, "an earlier video output in the folder (its windows, video.json, frames)")
     add_classify_options(p)
     p.set_defaults(method="aware")
     g = p.add_argument_group("rendering frames from the windows")
@@ -56,22 +57,19 @@ def add_parser(subparsers):
     return p
 
 
-def _output_folder(out: Path, source: Path, overwrite: bool) -> Path:
-    if out.resolve() == source.resolve() or source.resolve() in out.resolve().parents:
-        raise CLIError(f"-o {out}: is the input or inside it; choose another folder")
-    if out.exists() and not out.is_dir():
-        raise CLIError(f"-o {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        if not (out / MANIFEST).is_file():
-            raise CLIError(f"-o {out}: is a non-empty folder without {MANIFEST}; choose a new or empty folder")
-        if not overwrite:
-            raise CLIError(f"-o {out}: holds an earlier video output; pass --overwrite to replace it")
-        for old in [*out.glob("window_*.froxel"), *(out / "frames").glob("*.png")]:
-            old.unlink()
-    if not out.parent.exists():
-        raise CLIError(f"-o {out}: the parent folder {out.parent} does not exist")
-    out.mkdir(exist_ok=True)
-    return out
+def _output_folder(args, source: Path) -> Path:
+    """The checked output folder (:class:`~froxwarp.cli.outputs.Outputs`; not an input, no earlier video output
+    replaced without --overwrite, not inside the input), emptied of an earlier run's windows when replacing."""
+    outputs = Outputs([source], overwrite=args.overwrite)
+    out = outputs.folder("-o", args.output, writes=(MANIFEST, "window_*.froxel", "frames/t*.png"),
+                         describe="a folder of video windows")
+    if source.resolve() in out.resolve().parents:
+        raise CLIError(f"-o {out}: is inside the input {source}; choose another folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        raise CLIError(f"-o {out}: is a non-empty folder without {MANIFEST}; choose a new or empty folder")
+    for old in [*out.glob("window_*.froxel"), *(out / "frames").glob("t*.png")]:  # --overwrite was given
+        old.unlink()
+    return outputs.create(out)
 
 
 def run(ctx: Context, args) -> dict[str, Any]:
@@ -97,7 +95,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
                            f"< {planned[-1].stop}")
         if args.render_view is not None and not 0 <= args.render_view < len(source.cameras):
             raise CLIError(f"--render-view {args.render_view}: the cameras are 0..{len(source.cameras) - 1}")
-    out = _output_folder(Path(args.output), source_path, args.overwrite)
+    out = _output_folder(args, source_path)
     windows, fields = [], []
     with ctx.stage("stream", f"{len(planned)} window(s) of {min(args.window, len(planned[0]))} frames on {ctx.device}"):
         results = stream(source, window=args.window, step=args.step, frames=args.frames, device=ctx.device,
