@@ -77,3 +77,14 @@ def test_render_hold_modes_of_a_subframed_video(video4):
     assert np.array_equal(images["latest"], images["none"])
     _, _, err = run("render", field, "--view", 0, "--frame", 7, "--device", "cpu", expect=2)
     assert "--frame 7: the field holds frames 0..3" in err
+
+
+def test_froxelize_a_frame_range_keeps_its_recording_times(video4):
+    work, path = video4
+    out = work / "part.froxel"
+    data = run_json("froxelize", path, "--frames", "2:3", "-o", out, "--device", "cpu")
+    assert data["field"]["frames"] == 2
+    field = load_field(out, device="cpu")
+    assert field.first_frame == 2 and field.num_frames == 2
+    _, _, err = run("froxelize", path, "--frames", "3:9", "-o", work / "bad.froxel", "--device", "cpu", expect=2)
+    assert "frames" in err.strip().splitlines()[-1] and "4 frame" in err.strip().splitlines()[-1]

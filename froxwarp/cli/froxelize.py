@@ -8,7 +8,7 @@ from typing import Any
 from ..summary import field_summary, lightfield_summary
 from .context import Context
 from .inputs import froxelize_with_progress, read_lightfield
-from .options import add_command, add_grid_options, positive_float
+from .options import add_command, add_grid_options, frame_span, positive_float
 from .outputs import Outputs, add_overwrite_option, output_option
 
 
@@ -34,6 +34,8 @@ def add_parser(subparsers):
     g.add_argument("--background-depth", type=positive_float, default=None, metavar="M",
                    help="depths at or beyond M metres are background (inf); default 1e9 (Blender's 1e10)")
     g.add_argument("--frame-rate", type=positive_float, default=None, help="frames per second of a video input")
+    p.add_argument("--frames", type=frame_span, default=None, metavar="FIRST:LAST",
+                   help="a video's recording frames FIRST..LAST only (read alone; the field keeps their times)")
     add_grid_options(p)
     p.add_argument("--ply", metavar="PATH", help="also export the froxels as a PLY point cloud")
     p.add_argument("--compress", action="store_true", help="deflate the .froxel members (smaller, slower)")
@@ -65,6 +67,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
 
     with ctx.stage("load", "reading the light field"):
         lf = read_lightfield(args.input, exr_folder=args.exr_folder, cameras=args.cameras, frame_rate=args.frame_rate,
+                             frames=args.frames,
                              depth_channel=args.depth_channel, background_depth=args.background_depth)
     out, _ = check_outputs(args)  # after reading (an unreadable input is the first thing to hear), before the work
     if lf.num_invalid_rays:

@@ -12,9 +12,10 @@ __all__ = ["froxelize_with_progress", "load_field_input", "read_lightfield"]
 
 
 def read_lightfield(path: str | os.PathLike | None, *, exr_folder=None, cameras=None, frame_rate=None,
-                    depth_channel=None, background_depth=None):
+                    depth_channel=None, background_depth=None, frames=None):
     """A light field from ``path`` or, with ``--exr-folder`` and ``--cameras``, from foreign EXR views
-    (:func:`froxwarp.io.load_lightfield_any`); :class:`CLIError` for a wrong combination of options."""
+    (:func:`froxwarp.io.load_lightfield_any`; ``frames``: a range of recording frames, read alone);
+    :class:`CLIError` for a wrong combination of options."""
     if exr_folder is not None:
         if path is not None:
             raise CLIError("give either an input path or --exr-folder, not both")
@@ -25,7 +26,8 @@ def read_lightfield(path: str | os.PathLike | None, *, exr_folder=None, cameras=
     elif path is None:
         raise CLIError("no input: give a light field (.lightfield file, EXR, HCI or capture folder) or --exr-folder")
     return load_lightfield_any(exr_folder if exr_folder is not None else path, cameras=cameras,
-                               frame_rate=frame_rate, depth_channel=depth_channel, background_depth=background_depth)
+                               frame_rate=frame_rate, depth_channel=depth_channel, background_depth=background_depth,
+                               frames=frames)
 
 
 def load_field_input(ctx: Context, path: str | os.PathLike, *, grid_args=None):

@@ -13,7 +13,7 @@ from .context import CLIError
 
 __all__ = ["EPILOG", "HelpFormatter", "add_classify_options", "add_command", "add_grid_options", "add_scene_options",
            "camera_list", "classify_kwargs", "non_negative_float", "positive_float", "positive_int", "size",
-           "time_range", "vector3"]
+           "frame_span", "time_range", "vector3"]
 
 EPILOG = """\
 units: metres (positions, depth, spacing), pixels (image sizes, focal lengths), frames (time),
@@ -118,6 +118,17 @@ def camera_list(option: str, text: str, n: int) -> list[int]:
     if bad:
         raise CLIError(f"{option} {bad[0]}: the cameras are 0..{n - 1}")
     return ids
+
+
+def frame_span(text: str) -> range:
+    """``FIRST:LAST`` (recording frames, LAST included) → a range."""
+    try:
+        first, last = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST:LAST (recording frames, LAST included)") from None
+    if first < 0 or last < first:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 0 <= FIRST <= LAST")
+    return range(first, last + 1)
 
 
 def time_range(text: str) -> tuple[float, float, float]:

@@ -3,28 +3,17 @@ and optionally frames rendered at any times (:mod:`froxwarp.video`)."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
 from ..summary import dump_json
 from .context import CLIError, Context
-from .options import add_classify_options, add_command, classify_kwargs, positive_int, time_range, vector3
+from .options import (add_classify_options, add_command, classify_kwargs, frame_span, positive_int, time_range,
+                      vector3)
 from .outputs import Outputs, add_overwrite_option
 
 #: The manifest of an output folder.
 MANIFEST = "video.json"
-
-
-def frame_span(text: str) -> range:
-    """``FIRST:LAST`` (recording frames, LAST included) → a range."""
-    try:
-        first, last = (int(v) for v in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected FIRST:LAST (recording frames, LAST included)") from None
-    if first < 0 or last < first:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected 0 <= FIRST <= LAST")
-    return range(first, last + 1)
 
 
 def add_parser(subparsers):
