@@ -95,6 +95,12 @@ class FakeBrowser:
                 raise TimeoutError(f"only {len(self.backgrounds)} background image(s) within {timeout} s")
             return self.backgrounds[count - 1]
 
+    def wait_message(self, kind: str, timeout: float = 30.0) -> None:
+        """Wait until a message of type ``kind`` (e.g. ``"PointCloudMessage"``) has arrived."""
+        with self._cond:
+            if not self._cond.wait_for(lambda: kind in self.message_types, timeout=timeout):
+                raise TimeoutError(f"no {kind} within {timeout} s")
+
     def wait_quiet(self, seconds: float = 1.0, timeout: float = 30.0) -> int:
         """Wait until no background image arrived for ``seconds``; returns how many arrived in all."""
         deadline = time.monotonic() + timeout
@@ -157,5 +163,8 @@ class FakeBrowser:
                                 if "_markdown" in m["updates"]:
                                     entry["content"] = m["updates"]["_markdown"]
                 self._cond.notify_all()
-            if moved and self._replayed:
-                self.send_camera()
+            if moved and self._replayed and not self._closed:
+                try:
+                    self.send_camera()
+                except Exception:  # noqa: BLE001 - closed meanwhile
+                    return

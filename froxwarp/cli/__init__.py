@@ -41,7 +41,7 @@ import traceback
 from collections.abc import Sequence
 
 from ..summary import dump_json
-from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video
+from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video, view
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
                       DeviceUnavailable)
 from .options import EPILOG, HelpFormatter
@@ -50,7 +50,7 @@ __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_
            "DeviceUnavailable", "build_parser", "dump_json", "main"]
 
 #: The subcommands in help order.
-COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info)
+COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info, view)
 
 _BAD_INPUT = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
               ValueError, IndexError)

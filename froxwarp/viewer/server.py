@@ -21,6 +21,7 @@ import dataclasses
 import io
 import threading
 import time as _time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,9 @@ from .panel import HOLDS, Panel
 from .scene import camera_from_viser, display_uint8, froxel_points, viser_pose
 
 __all__ = ["Frame", "Viewer", "ViewerOptions"]
+
+# A frame finished just after its browser tab closed is dropped: that is expected, not worth a warning.
+warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
 
 
 @dataclasses.dataclass(frozen=True)
