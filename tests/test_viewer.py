@@ -1,7 +1,7 @@
 """The viewer (``froxwarp view`` / ``froxwarp.view``) on a tiny classroom (2×2 cameras at 48×32 px, CPU).
 
 A real viser server on a free localhost port, driven the way a browser drives it: a Python viser client
-(:mod:`viser_client`, viser's own websocket protocol) reports its camera and edits controls; the server's API
+(:class:`froxwarp.viewer.client.HeadlessClient`, viser's own websocket protocol) reports its camera and edits controls; the server's API
 moves that client's camera; the rendered frames are read back (from the viewer and as the JPEG the browser
 receives). Camera conventions are checked against froxwarp's own renders: at a capture camera's pose the
 refined view is that camera's input image, and a rotated browser camera renders as ``fw.render`` does for the
@@ -34,10 +34,9 @@ from froxwarp.cameras import Camera  # noqa: E402
 from froxwarp.scenes import render_classroom, render_classroom_video  # noqa: E402
 from froxwarp.viewer import PipelineSettings, ViewerOptions, open_source, view  # noqa: E402
 from froxwarp.viewer.pacing import RenderPacer, scaled_size  # noqa: E402
+from froxwarp.viewer.client import HeadlessClient  # noqa: E402
 from froxwarp.viewer.scene import (CLASS_COLORS, camera_from_viser, froxel_points, rotation_from_wxyz,  # noqa: E402
                                    viser_pose, wxyz_from_rotation)
-
-from viser_client import FakeBrowser  # noqa: E402
 
 W, H = 48, 32
 FAST = ViewerOptions(settle_seconds=0.1)
@@ -136,7 +135,7 @@ def test_content_holds_the_base_and_one_derived_field(field):
 # -- the server, driven by a Python viser client -------------------------------------------------------------
 def test_viewer_renders_the_browser_camera_and_follows_the_controls(lf, field):
     viewer = view(field, port=0, device="cpu", options=FAST)
-    browser = FakeBrowser(viewer.port, width=W, height=H)
+    browser = HeadlessClient(viewer.port, width=W, height=H)
     try:
         first = viewer.frame(timeout=60)
         assert first.image.shape == (H, W, 3) and first.image.std() > 10  # not blank
@@ -186,7 +185,7 @@ def test_viewer_points_cameras_and_time_of_a_video():
     video = render_classroom_video(frames=2, rows=2, cols=2, width=W, height=H, trigger_offsets="columns",
                                    progress=False).lightfield
     viewer = view(video, port=0, device="cpu", options=ViewerOptions(settle_seconds=0.1, show_points=True))
-    browser = FakeBrowser(viewer.port, width=W, height=H)
+    browser = HeadlessClient(viewer.port, width=W, height=H)
     try:
         browser.wait_message("PointCloudMessage", timeout=60)
         assert "time (frames)" in browser.gui and "CameraFrustumMessage" in browser.message_types
@@ -253,7 +252,7 @@ def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(tmp_path):
         assert line.startswith("froxwarp view: http://"), proc.stderr.read() if proc.poll() is not None else line
         url = line.split(": ", 1)[1].strip()
         assert urllib.request.urlopen(url, timeout=20).status == 200
-        browser = FakeBrowser(int(url.rsplit(":", 1)[1]), width=W, height=H)
+        browser = HeadlessClient(int(url.rsplit(":", 1)[1]), width=W, height=H)
         image = browser.wait_background(1, timeout=60)
         assert image.shape == (H, W, 3) and image.std() > 10
         browser.close()
@@ -302,8 +301,13 @@ def test_page_in_headless_chromium_shows_the_render(lf, field, tmp_path):
         viewer.stop()
     screen = np.asarray(Image.open(shot).convert("RGB")).astype(np.float64)
     assert screen.shape[:2] == (640, 1024) and frame.image.shape[:2] == (640, 1024)
+    # what the browser should show: the reference camera with the canvas' size at the reference's vertical fov
+    f = ref.fy * 640 / ref.height
+    truth = fw.render(field, Camera(width=1024, height=640, fx=f, fy=f, cx=511.5, cy=319.5,
+                                    position=ref.position)).color_uint8().astype(np.float64)
     region = (slice(200, 600), slice(40, 640))  # the 3D view: below the notice, left of the panel
-    seen, rendered = screen[region], frame.image.astype(np.float64)[region]
+    seen = screen[region]
     assert seen.std() > 15, "blank canvas"
-    corr = np.corrcoef(seen.mean(axis=2).ravel(), rendered.mean(axis=2).ravel())[0, 1]
-    assert corr > 0.8 and np.abs(seen - rendered).mean() < 25, (corr, np.abs(seen - rendered).mean())
+    for rendered in (frame.image.astype(np.float64)[region], truth[region]):
+        corr = np.corrcoef(seen.mean(axis=2).ravel(), rendered.mean(axis=2).ravel())[0, 1]
+        assert corr > 0.8 and np.abs(seen - rendered).mean() < 25, (corr, np.abs(seen - rendered).mean())

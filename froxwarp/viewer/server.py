@@ -140,7 +140,8 @@ class Viewer:
         self._frames: dict[int, Frame] = {}
         self._stopping = False
         self._errors: list[str] = []
-        self._scene_version = 0
+        self._scene_version = 0  # bumped when what a view shows changes (field, time): every client re-renders
+        self._field_version = 0  # bumped when the shown field changes: render costs are measured again
         self._renderer: Renderer | None = None
         self._applied: dict[str, Any] = {}
         self._points_key: tuple | None = None
@@ -259,7 +260,7 @@ class Viewer:
                     busy = self._step(wanted, clients)
                 except Exception as exc:  # noqa: BLE001 - keep serving; the panel shows the error
                     busy = False
-                    self._errors.append(f"{type(exc).__name__}: {exc}")
+                    self._errors = (self._errors + [f"{type(exc).__name__}: {exc}"])[-50:]
                     with contextlib.suppress(Exception):
                         self.panel.show("render_info", f"**error:** {type(exc).__name__}: {exc}")
 
@@ -275,12 +276,17 @@ class Viewer:
         time_key = (wanted["time"], wanted["hold"])
         content = self.content
         if (settings != self._applied.get("settings") or content.window_at(wanted["time"]) is not content.window):
+            self._applied["settings"] = settings  # also when it fails: no retry loop on a bad setting
+            shown = content.shown
             self._renderer = None  # no reference to the shown field while it is replaced
-            content.update(settings, wanted["time"])
+            changed = content.update(settings, wanted["time"])
             self._renderer = Renderer(content.shown)
-            self._applied["settings"] = settings
+            if changed["shown"] or content.shown is not shown:
+                self._field_version += 1
             self._scene_version += 1
             self._show_field_info()
+        if self._renderer is None:
+            return False
         if time_key != self._applied.get("time"):
             self._applied["time"] = time_key
             self._scene_version += 1
@@ -371,7 +377,7 @@ class Viewer:
         wxyz, position, fov, width, height = client.camera
         width, height = scaled_size(width, height, opts.max_pixels, multiple=1)
         mode = opts.refined_mode if refined else opts.interactive_mode
-        key = (self._scene_version, mode)
+        key = (self._field_version, mode)
         time, hold = (wanted["time"] if self.content.is_video else None), HOLDS[wanted["hold"]]
         renderer = self._renderer
 

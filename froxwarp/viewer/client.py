@@ -1,5 +1,7 @@
-"""A minimal viser client in Python for the viewer tests: what a browser tab does, over viser's own websocket
-protocol (msgpack messages; server → client windows zstd-compressed with binary buffers appended).
+"""A headless viser client in Python: what a browser tab does, over viser's own websocket protocol (msgpack
+messages; server → client windows zstd-compressed, binary buffers appended). For tests, benchmarks and scripts
+that drive a viewer without a browser; it uses viser's message classes (``viser._messages``), so it follows the
+installed viser's wire format (written against viser 1.1).
 
 It connects with the server's version as subprotocol, applies the initial camera, reports its camera
 (``ViewerCameraMessage``: OpenCV pose ``T_world_camera``, vertical fov, canvas size) as the browser does
@@ -22,10 +24,10 @@ from viser import _messages
 from viser import transforms as vtf
 from websockets.sync.client import connect
 
-__all__ = ["FakeBrowser"]
+__all__ = ["HeadlessClient"]
 
 
-class FakeBrowser:
+class HeadlessClient:
     """One client tab of a viser server at ``port`` with a canvas of ``width × height`` pixels."""
 
     def __init__(self, port: int, *, width: int = 320, height: int = 200, host: str = "127.0.0.1"):
