@@ -10,7 +10,10 @@ scene's background image (with planar depth, so frustums and points are depth-co
 the camera moves, views are splatted in ``interactive_mode`` (default ``"froxels"``: one splat per froxel)
 at the size :class:`~froxwarp.viewer.pacing.RenderPacer` picks for ``frame_seconds``; once the camera has
 rested ``settle_seconds``, one refined view in ``refined_mode`` (default ``"rays"``) at the canvas size
-(capped by ``max_pixels`` and by what ``refine_seconds`` affords).
+(capped by ``max_pixels`` and by what ``refine_seconds`` affords); a field whose refined view took more than
+twice ``refine_seconds`` is refined in ``interactive_mode`` at the canvas size from then on. The frame time the
+pacer budgets is the whole frame: render, JPEG encoding (and the coarse depth PNG) and queueing for sending.
+A render cannot be interrupted: a camera move waits for the render in progress.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import atexit
 import contextlib
 import dataclasses
 import io
+import math
 import threading
 import time as _time
 import warnings
@@ -35,6 +39,10 @@ from .panel import HOLDS, Panel
 from .scene import camera_from_viser, display_uint8, froxel_points, viser_pose
 
 __all__ = ["Frame", "Viewer", "ViewerOptions"]
+
+#: Most pixels of the depth image sent with a view: viser encodes it as a PNG, which is slow at full size without
+#: OpenCV (measured in ``benchmarks/results/viewer_cpu.md``); compositing needs no fine depth.
+_DEPTH_PIXELS = 320 * 200
 
 # A frame finished just after its browser tab closed is dropped: that is expected, not worth a warning.
 warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
@@ -142,6 +150,7 @@ class Viewer:
         self._errors: list[str] = []
         self._scene_version = 0  # bumped when what a view shows changes (field, time): every client re-renders
         self._field_version = 0  # bumped when the shown field changes: render costs are measured again
+        self._refine_modes: dict[int, str] = {}  # field version -> mode of its refined views (when rays are too slow)
         self._renderer: Renderer | None = None
         self._applied: dict[str, Any] = {}
         self._points_key: tuple | None = None
@@ -376,7 +385,7 @@ class Viewer:
         opts = self.options
         wxyz, position, fov, width, height = client.camera
         width, height = scaled_size(width, height, opts.max_pixels, multiple=1)
-        mode = opts.refined_mode if refined else opts.interactive_mode
+        mode = self._refine_modes.get(self._field_version, opts.refined_mode) if refined else opts.interactive_mode
         key = (self._field_version, mode)
         time, hold = (wanted["time"] if self.content.is_video else None), HOLDS[wanted["hold"]]
         renderer = self._renderer
@@ -393,14 +402,20 @@ class Viewer:
         camera = camera_from_viser(wxyz, position, fov, w, h)
         t0 = _time.perf_counter()
         result = renderer.render(camera, time=time, hold=hold, mode=mode)
-        color = result.color
+        color = result.color  # waits for the device
         seconds = _time.perf_counter() - t0
-        self.pacer.record(key, w * h, seconds)
         image = display_uint8(color, self.content.color_encoding)
-        depth = np.where(np.isfinite(result.depth), result.depth, 1000.0).astype(np.float32)
-        composite = wanted["show_points"] or wanted["show_cameras"]
-        client.handle.scene.set_background_image(image, format="jpeg", jpeg_quality=opts.jpeg_quality,
-                                                 depth=depth if composite else None)
+        depth = None
+        if wanted["show_points"] or wanted["show_cameras"]:  # depth-composite them with the render
+            step = max(1, math.ceil(math.sqrt(w * h / _DEPTH_PIXELS)))  # a coarse depth encodes ~10x faster
+            d = result.depth[step // 2::step, step // 2::step]
+            depth = np.ascontiguousarray(np.where(np.isfinite(d), d, 1000.0), dtype=np.float32)
+        client.handle.scene.set_background_image(image, format="jpeg", jpeg_quality=opts.jpeg_quality, depth=depth)
+        total = _time.perf_counter() - t0
+        self.pacer.record(key, w * h, total)  # the budget is for the whole frame: render, encode, send
+        if refined and mode != opts.interactive_mode and seconds > 2 * opts.refine_seconds:
+            # the froxels alone cost more than a refined view may take: refine this field in the fast mode
+            self._refine_modes[self._field_version] = opts.interactive_mode
         client.background = True
         client.rendered, client.refined = state, refined
         client.sequence += 1
@@ -409,7 +424,8 @@ class Viewer:
         with self._cond:
             self._frames[frame.client_id] = frame
             self.render_log.append({"client": frame.client_id, "width": w, "height": h, "mode": mode,
-                                    "refined": refined, "seconds": seconds, "canvas": [width, height]})
+                                    "refined": refined, "seconds": seconds, "frame_seconds": total,
+                                    "canvas": [width, height]})
             del self.render_log[:-1000]
             self._cond.notify_all()
         if refined or _time.monotonic() - self._last_info > 0.5:
