@@ -1,9 +1,9 @@
 """The viewer (``froxwarp view`` / ``froxwarp.view``) on a tiny classroom (2×2 cameras at 48×32 px, CPU).
 
 A real viser server on a free localhost port, driven the way a browser drives it: a Python viser client
-(:class:`froxwarp.viewer.client.HeadlessClient`, viser's own websocket protocol) reports its camera and edits controls; the server's API
-moves that client's camera; the rendered frames are read back (from the viewer and as the JPEG the browser
-receives). Camera conventions are checked against froxwarp's own renders: at a capture camera's pose the
+(:class:`froxwarp.viewer.client.HeadlessClient`, viser's own websocket protocol) reports its camera and edits
+controls; the server's API moves that client's camera; the rendered frames are read back (from the viewer and as
+the JPEG the browser receives). Camera conventions are checked against froxwarp's own renders: at a capture camera's pose the
 refined view is that camera's input image, and a rotated browser camera renders as ``fw.render`` does for the
 same eye, target and up. Where Chromium and Playwright are installed, the page is loaded in headless Chromium
 and its screenshot must show the render.
@@ -19,6 +19,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 import urllib.request
 import weakref
 from pathlib import Path
@@ -50,6 +51,19 @@ def lf():
 @pytest.fixture(scope="module")
 def field(lf):
     return fw.froxelize(lf, device="cpu")
+
+
+def _table(browser, *, containing: str = "", unlike: str | None = None, timeout: float = 30.0) -> str:
+    """The class table of the panel as the browser has it, once it contains ``containing`` (and differs from
+    ``unlike``): GUI updates travel separately from the frames."""
+    deadline = time.monotonic() + timeout
+    while True:
+        tables = [m for m in browser.markdowns() if m.startswith("| class")]
+        if tables and containing in tables[0] and tables[0] != unlike:
+            return tables[0]
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"panel table {tables!r} never showed {containing!r}")
+        time.sleep(0.05)
 
 
 def _refined(viewer, after: int, *, settings=None, timeout: float = 60.0):
@@ -163,14 +177,16 @@ def test_viewer_renders_the_browser_camera_and_follows_the_controls(lf, field):
         browser.set_gui("field", "adaptive")
         adaptive = _refined(viewer, moved.sequence, settings=PipelineSettings(field="adaptive"))
         kept = viewer.content.shown.num_rays
-        table = next(m for m in browser.markdowns() if m.startswith("| class"))
-        assert adaptive.field == "adaptive" and kept < field.num_rays and "rays kept" in table
+        previous = weakref.ref(viewer.content.shown)
+        table = _table(browser, containing="rays kept")
+        assert adaptive.field == "adaptive" and kept < field.num_rays
         browser.set_gui("τσ (8-bit)", 15.0)
         loose = _refined(viewer, adaptive.sequence,
                          settings=PipelineSettings(field="adaptive", std_threshold=15.0))
         assert viewer.content.shown.num_rays < kept and loose.image.std() > 10
-        browser.wait_quiet(0.3)
-        assert next(m for m in browser.markdowns() if m.startswith("| class")) != table  # the panel shows it
+        gc.collect()
+        assert previous() is None, "the viewer still holds the replaced reduced field"
+        _table(browser, unlike=table)  # the panel shows the new classes and rays kept
         assert len(viewer.content.resident_fields()) == 2  # the full field and the reduced one shown
         stats = viewer.stats()
         assert stats["refined"]["mode"] == "rays" and stats["moving"]["mode"] == "froxels"

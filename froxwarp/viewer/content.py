@@ -102,6 +102,7 @@ class ViewerContent:
         self.time_subdivisions = probe.grid.time_subdivisions
         self.frame_rate = probe.frame_rate
         self.color_encoding = probe.color_encoding
+        self.num_froxels = probe.num_froxels
         w = probe.numpy("centroid_ref")[:, 2] if probe.num_froxels else np.zeros(0, np.float32)
         w = w[w > 0]
         #: median depth of the first window's scene points (metres; 1 when it has none): where the view orbits

@@ -44,6 +44,9 @@ __all__ = ["Frame", "Viewer", "ViewerOptions"]
 #: OpenCV (measured in ``benchmarks/results/viewer_cpu.md``); compositing needs no fine depth.
 _DEPTH_PIXELS = 320 * 200
 
+#: Most points the budget slider offers (15 bytes each on the wire).
+_MAX_POINTS = 2_000_000
+
 # A frame finished just after its browser tab closed is dropped: that is expected, not worth a warning.
 warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
 
@@ -163,7 +166,8 @@ class Viewer:
             "field": s.field, "method": s.method, "std_threshold": s.std_threshold, "z_threshold": s.z_threshold,
             "classes": frozenset(range(4)), "show_render": opts.show_render, "show_points": opts.show_points,
             "show_cameras": opts.show_cameras, "color_by": opts.color_by, "budget": opts.point_budget,
-            "budget_max": max(opts.point_budget, 1000), "point_scale": 1.0, "hold": "latest", "playing": False,
+            "budget_max": max(opts.point_budget, min(content.num_froxels, _MAX_POINTS)), "point_scale": 1.0,
+            "hold": "latest", "playing": False,
             "speed": 0.25, "time": float(content.frames.start if time is None else time)}
         with _silenced():
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -286,11 +290,10 @@ class Viewer:
         content = self.content
         if (settings != self._applied.get("settings") or content.window_at(wanted["time"]) is not content.window):
             self._applied["settings"] = settings  # also when it fails: no retry loop on a bad setting
-            shown = content.shown
             self._renderer = None  # no reference to the shown field while it is replaced
             changed = content.update(settings, wanted["time"])
             self._renderer = Renderer(content.shown)
-            if changed["shown"] or content.shown is not shown:
+            if changed["shown"] or changed["window"]:
                 self._field_version += 1
             self._scene_version += 1
             self._show_field_info()
