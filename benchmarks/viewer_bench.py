@@ -71,6 +71,40 @@ def run_one(lf, device: str, field_mode: str, canvas: tuple[int, int], rate: flo
         viewer.stop()
 
 
+def encode_costs(lf, device: str, canvas: tuple[int, int]) -> dict[str, float]:
+    """Seconds viser spends encoding a view of ``canvas`` size: the colour JPEG (quality 90), the depth PNG at
+    full size and at the viewer's coarse size (``froxwarp.viewer.server._DEPTH_PIXELS``)."""
+    import viser
+    from viser._image_encoding import cv2_imencode_with_fallback
+
+    import froxwarp as fw
+    from froxwarp.viewer.server import _DEPTH_PIXELS
+
+    field = fw.froxelize(lf, device=device)
+    ref = lf.cameras.reference
+    cam = ref.scaled(canvas[0] / ref.width)
+    res = fw.render(field, cam, mode="froxels")
+    depth = np.where(np.isfinite(res.depth), res.depth, 1000.0).astype(np.float32)
+
+    def png(d: np.ndarray) -> bytes:  # as viser's set_background_image encodes depth
+        packed = np.clip(d * 100_000, 0, 2**24 - 1).astype(np.uint32).reshape(*d.shape, 1).view(np.uint8)
+        return cv2_imencode_with_fallback("png", packed, jpeg_quality=None, channel_ordering="bgr")
+
+    step = max(1, int(np.ceil(np.sqrt(depth.size / _DEPTH_PIXELS))))
+    coarse = np.ascontiguousarray(depth[step // 2::step, step // 2::step])
+    image = res.color_uint8()
+    jobs = {"jpeg_color": lambda: viser._scene_api._encode_image_binary(image, "jpeg", jpeg_quality=90),
+            "png_depth_full": lambda: png(depth), "png_depth_coarse": lambda: png(coarse)}
+    out = {"size": [cam.width, cam.height], "coarse_depth_size": [coarse.shape[1], coarse.shape[0]]}
+    for name, job in jobs.items():
+        job()
+        t0 = time.perf_counter()
+        for _ in range(3):
+            job()
+        out[name + "_seconds"] = (time.perf_counter() - t0) / 3
+    return out
+
+
 def main(argv=None) -> None:
     from froxwarp.scenes import render_classroom
 
@@ -83,18 +117,20 @@ def main(argv=None) -> None:
     p.add_argument("--out", default=None, help="results stem (default benchmarks/results/viewer_<device>)")
     args = p.parse_args(argv)
     canvas = tuple(int(v) for v in args.canvas.split("x"))
-    rows = []
+    rows, encoding = [], None
     for text in args.sizes.split(","):
         r, c, w, h = _size(text)
         lf = render_classroom(rows=r, cols=c, width=w, height=h, progress=False).lightfield
+        if encoding is None:
+            encoding = {"scene": text, **encode_costs(lf, args.device, canvas)}
         for mode in ("full", "adaptive"):
             row = {"scene": text, **run_one(lf, args.device, mode, canvas, args.rate, args.moves)}
             rows.append(row)
             print(json.dumps(row), flush=True)
     stem = Path(args.out) if args.out else RESULTS / f"viewer_{args.device.split(':')[0]}"
     machine = f"{platform.processor() or platform.machine()}, {__import__('os').cpu_count()} cores"
-    stem.with_suffix(".json").write_text(json.dumps({"machine": machine, "device": args.device, "rows": rows},
-                                                    indent=1, default=list) + "\n")
+    stem.with_suffix(".json").write_text(json.dumps({"machine": machine, "device": args.device, "rows": rows,
+                                                     "encoding": encoding}, indent=1, default=list) + "\n")
     lines = [f"# Viewer pacing ({args.device}; {machine})", "",
              f"`python -m benchmarks.viewer_bench --device {args.device} --sizes {args.sizes} --canvas {args.canvas}`"
              f" — a headless client moves its camera at {args.rate:g} reports/s for {args.moves} reports, then rests.",
@@ -113,8 +149,28 @@ def main(argv=None) -> None:
                      f"{mv['frames_per_second']:.1f} | {rf['size'][0]}×{rf['size'][1]}, {rf['mode']} | "
                      f"{rf['seconds'] * 1e3:.0f} / {rf['frame_seconds'] * 1e3:.0f} | "
                      f"{rf['first_mode']}, {rf['first_seconds'] * 1e3:.0f} ms | {fit} |")
+    e = encoding
+    lines += ["", f"Encoding one {e['size'][0]}×{e['size'][1]} view ({e['scene']}, viser {_viser_version()}, "
+              f"{'with' if _has_cv2() else 'without'} OpenCV): colour JPEG {e['jpeg_color_seconds'] * 1e3:.1f} ms, "
+              f"depth PNG {e['png_depth_full_seconds'] * 1e3:.1f} ms at full size, "
+              f"{e['png_depth_coarse_seconds'] * 1e3:.1f} ms at the viewer's coarse "
+              f"{e['coarse_depth_size'][0]}×{e['coarse_depth_size'][1]}."]
     stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(stem.with_suffix(".md").read_text())
+
+
+def _viser_version() -> str:
+    import viser
+
+    return viser.__version__
+
+
+def _has_cv2() -> bool:
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 if __name__ == "__main__":
