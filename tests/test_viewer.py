@@ -144,6 +144,14 @@ def test_content_holds_the_base_and_one_derived_field(field):
     assert content.classification.counts["lambertian"] > lamb
     content.update(PipelineSettings(field="full"))
     assert content.resident_fields() == [field]
+    # a reduced field (e.g. a saved .froxel) is shown as it is, with the classes it was saved with
+    reduced = fw.reduce(field, "adaptive", classification=fw.classify(field))
+    saved = open_source(reduced, device="cpu")
+    assert not saved.editable
+    saved.update(PipelineSettings(field="mean-all", std_threshold=9.0))
+    assert saved.shown is reduced and saved.classification is None and saved.resident_fields() == [reduced]
+    np.testing.assert_array_equal(saved.classes, reduced.classes.numpy())
+    assert saved.summary()["saved_reduced"] and saved.summary()["captured_rays"] == field.num_rays
 
 
 # -- the server, driven by a Python viser client -------------------------------------------------------------

@@ -200,7 +200,9 @@ class ViewerContent:
         """Froxels and rays of the window and of the shown field, classes and rays kept per class."""
         base, shown = self.base, self.shown
         out: dict[str, Any] = {"froxels": base.num_froxels, "rays": base.num_rays, "shown_rays": shown.num_rays,
-                               "reduction": shown.reduction, "frames": [self.frames.start, self.frames.stop - 1]}
+                               "reduction": shown.reduction, "saved_reduced": base.reduction is not None,
+                               "captured_rays": base.valid_input_rays,
+                               "frames": [self.frames.start, self.frames.stop - 1]}
         if self.classification is not None:
             out["classes"] = dict(self.classification.counts)
             out["class_rays"] = dict(self.classification.ray_counts)

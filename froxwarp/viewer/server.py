@@ -350,10 +350,15 @@ class Viewer:
 
     def _show_field_info(self) -> None:
         s = self.content.summary()
-        lines = [f"{s['froxels']:,} froxels · {s['rays']:,} rays"]
-        if s["reduction"]:
-            lines.append(f"**{s['reduction']}**: {s['shown_rays']:,} rays kept "
-                         f"({s['shown_rays'] / max(1, s['rays']):.1%})")
+        if s["saved_reduced"]:  # a reduced field as loaded: compare with the rays it was reduced from
+            lines = [f"{s['froxels']:,} froxels · reduced (**{s['reduction']}**) as loaded",
+                     f"{s['shown_rays']:,} rays of {s['captured_rays']:,} captured "
+                     f"({s['shown_rays'] / max(1, s['captured_rays']):.1%})"]
+        else:
+            lines = [f"{s['froxels']:,} froxels · {s['rays']:,} rays"]
+            if s["reduction"]:
+                lines.append(f"**{s['reduction']}**: {s['shown_rays']:,} rays kept "
+                             f"({s['shown_rays'] / max(1, s['rays']):.1%})")
         self.panel.show("field_info", "  \n".join(lines))
         if "classes" not in s:
             self.panel.show("class_info", "no classes (this field was saved without them)")
