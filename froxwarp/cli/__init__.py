@@ -13,6 +13,7 @@
     froxwarp demo       all of the above on the classroom → a folder with index.html, PNGs, report.json
     froxwarp ply        export froxels as a PLY point cloud
     froxwarp info       describe a .froxel / .lightfield file or a light-field folder
+    froxwarp view       an interactive viewer in the browser (viser): cameras, froxels, live renders, classes, time
 
 Each subcommand is a module of this package with ``add_parser(subparsers)`` and ``run(ctx, args) -> dict``;
 the work is done by the library (:mod:`froxwarp.io.discover`, :mod:`froxwarp.evaluate`, :mod:`froxwarp.bench`,
@@ -48,7 +49,7 @@ import traceback
 from collections.abc import Sequence
 
 from ..summary import dump_json
-from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video
+from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video, view
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
                       DeviceUnavailable, ResourceError)
 from .options import EPILOG, HelpFormatter
@@ -57,7 +58,7 @@ __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_
            "DeviceUnavailable", "build_parser", "dump_json", "main"]
 
 #: The subcommands in help order.
-COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info)
+COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info, view)
 
 _BAD_INPUT = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
               ValueError, IndexError)
