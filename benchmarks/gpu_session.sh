@@ -21,8 +21,8 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 STEPS=${STEPS:-agree,test,transform,render,frame,suite}
 has() { [[ ",$STEPS," == *",$1,"* ]]; }
 step() { local t=$1; shift; echo "== $* (limit ${t}s)"; timeout "$t" "$@"; echo "== rc=$?"; }
-has agree && step 120 python benchmarks/device_agreement.py --dump "$OUT/cuda_dump.npz" --device cuda:0
-has test && step 240 python -m pytest -q -p no:cacheprovider -k cuda tests/ 2>&1 | tee "$OUT/pytest_cuda.txt"
+has agree && step "${AGREE_LIMIT:-120}" python benchmarks/device_agreement.py --dump "$OUT/cuda_dump.npz" --device cuda:0
+has test && step "${TEST_LIMIT:-240}" python -m pytest -q -p no:cacheprovider -k cuda tests/ 2>&1 | tee "$OUT/pytest_cuda.txt"
 has transform && step 240 python -m benchmarks.transform_bench --device cuda --repeats 10 \
   --sizes ${SIZES:-4x4x640x400,4x4x1920x1200,8x8x1920x1200}
 has render && step 150 python benchmarks/render_bench.py --device cuda:0 --repeats 10
