@@ -281,7 +281,7 @@ def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(tmp_path):
         assert image.shape == (H, W, 3) and image.std() > 10
         browser.close()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        out, err = proc.communicate(timeout=120)  # the worker finishes its current render first (loaded CI: >30 s)
     finally:
         if proc.poll() is None:
             proc.kill()
