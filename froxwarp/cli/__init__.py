@@ -8,6 +8,7 @@
     froxwarp reduce     .froxel → reduced .froxel (mean-all, median-all, median-lambertian, adaptive)
     froxwarp render     original views, novel poses, times of a light-field video → PNG (+ EXR colour/depth)
     froxwarp video      light-field video streamed in windows → 5D-reduced .froxel windows + video.json
+    froxwarp cluster    light-field video on a Dask cluster → Zarr v3 store (run, info, render)
     froxwarp eval       round-trip SSIM/PSNR per reduction mode; leave-one-out novel view vs DIBR
     froxwarp bench      quick timing of transform, classification, reduction and rendering
     froxwarp demo       all of the above on the classroom → a folder with index.html, PNGs, report.json
@@ -49,7 +50,7 @@ import traceback
 from collections.abc import Sequence
 
 from ..summary import dump_json
-from . import bench, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video, view
+from . import bench, cluster, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video, view
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
                       DeviceUnavailable, ResourceError)
 from .options import EPILOG, HelpFormatter
@@ -58,7 +59,7 @@ __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_
            "DeviceUnavailable", "build_parser", "dump_json", "main"]
 
 #: The subcommands in help order.
-COMMANDS = (scene, froxelize, stats, reduce, render, video, eval, bench, demo, ply, info, view)
+COMMANDS = (scene, froxelize, stats, reduce, render, video, cluster, eval, bench, demo, ply, info, view)
 
 _BAD_INPUT = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
               ValueError, IndexError)
@@ -172,7 +173,7 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
         payload = {"ok": True, "command": args.command, **(result or {}), "wall_seconds": time.perf_counter() - start,
                    "timings": {**ctx.timings, **((result or {}).get("timings") or {})}}
         print(dump_json(payload), file=stdout)
-    elif result and args.command not in ("eval", "bench", "info", "demo"):
+    elif result and args.command not in ("eval", "bench", "info", "demo", "cluster"):
         _print_human(ctx, args.command, result)
     return EXIT_OK
 
