@@ -129,7 +129,7 @@ def cluster_client(scheduler: str | None = None, *, workers: int | None = None, 
             client.close()
         return
     kind = cluster_kind(device)
-    options = {"dashboard_address": None, "silence_logs": logging.ERROR, **(cluster_options or {})}
+    options = {"dashboard_address": ":0", "silence_logs": logging.ERROR, **(cluster_options or {})}
     if kind == "cpu":
         cluster = LocalCluster(n_workers=int(workers or os.cpu_count() or 1), threads_per_worker=1, processes=True,
                                **options)
@@ -182,6 +182,7 @@ def run_video(
     on_window: Callable[[WindowDone], None] | None = None,
     on_plan: Callable[[list[range], list[range]], None] | None = None,
     cluster_options: dict[str, Any] | None = None,
+    connect_timeout: float = 10.0,
 ) -> RunResult:
     """Process a light-field video on a Dask cluster, one task per window, into the Zarr v3 store ``store``.
 
@@ -203,9 +204,9 @@ def run_video(
         max_in_flight: windows shipped by the driver and not finished yet at most (default twice the workers).
         on_window: called on the driver with each :class:`WindowDone` as it finishes (progress bars).
         on_plan: called with (windows planned, windows to run) before any task starts.
-        cluster_options: more keywords for the local cluster.
+        cluster_options: more keywords for the local cluster; connect_timeout: seconds to wait for ``scheduler``.
     """
-    from .io.zarr_store import create_store, window_name
+    from .io.zarr_store import create_store
 
     by_path = isinstance(source, (str, os.PathLike))
     options = dict(source_options or {})
@@ -243,48 +244,61 @@ def run_video(
             "chunk_bytes": chunk_bytes, "cameras": cams.to_dict()}
     if by_path:
         task["path"], task["source_options"] = str(Path(source).resolve()), options
-    with cluster_client(scheduler, workers=workers, device=device, cluster_options=cluster_options) as (client, kind,
-                                                                                                        worker_dev):
-        task["device"] = worker_dev
-        startup = time.perf_counter() - start
-        n_workers = max(1, len(client.nthreads()))
-        token = secrets.token_hex(4)
-
-        def submit(frames: range, lf: LightField | None):
-            return client.submit(_window_task, task, frames.start, frames.stop, lf, key=f"froxwarp-window-{token}-"
-                                 f"{window_name(frames)}", retries=int(retries), pure=False)
-
-        pending = iter(todo)
-        limit = len(todo) if by_path else int(max_in_flight or 2 * n_workers)
-        from dask.distributed import as_completed
-
-        futures = as_completed(loop=client.loop)
-        last_flush = time.perf_counter()
-        try:
-            for frames in _take(pending, limit):
-                futures.add(submit(frames, None if by_path else video.read(frames)))
-            for future in futures:
-                done = _window_done(future.result())
-                ran.append(done)
-                future.release()
-                if not by_path:
-                    for frames in _take(pending, 1):
-                        futures.add(submit(frames, video.read(frames)))
-                if time.perf_counter() - last_flush > 2.0:  # the manifest's done list, not on every window
-                    out.mark_done()
-                    last_flush = time.perf_counter()
-                if on_window is not None:
-                    on_window(done)
-        except BaseException:
-            for future in list(futures.futures):
-                future.cancel()
-            raise
-        finally:
-            out.mark_done()
-        seconds = time.perf_counter() - start
+    try:
+        with cluster_client(scheduler, workers=workers, device=device, cluster_options=cluster_options,
+                            connect_timeout=connect_timeout) as (client, kind, worker_dev):
+            task["device"] = worker_dev
+            startup = time.perf_counter() - start
+            n_workers = max(1, len(client.nthreads()))
+            limit = len(todo) if by_path else int(max_in_flight or 2 * n_workers)
+            with contextlib.closing(_drive(client, task, todo, None if by_path else video, limit, int(retries),
+                                           out)) as finished:  # closing it cancels what is left
+                for done in finished:
+                    ran.append(done)
+                    if on_window is not None:
+                        on_window(done)
+            seconds = time.perf_counter() - start
+    finally:
+        out.mark_done()  # after the local cluster stopped: a window finished while it stopped counts too
     out.clean_incoming()
     ran.sort(key=lambda w: w.frames.start)
     return RunResult(out.path, planned, ran, skipped, seconds, startup, n_workers, kind)
+
+
+def _drive(client, task: dict[str, Any], todo: list[range], video: VideoSource | None, limit: int, retries: int,
+           out) -> Iterator[WindowDone]:
+    """Submit the windows (at most ``limit`` in flight; ``video``: read them here and ship them) and yield each as
+    it finishes; on any exception, the tasks not finished are cancelled."""
+    from dask.distributed import as_completed
+
+    from .io.zarr_store import window_name
+
+    token = secrets.token_hex(4)
+    pending = iter(todo)
+
+    def submit(frames: range):
+        lf = None if video is None else video.read(frames)
+        return client.submit(_window_task, task, frames.start, frames.stop, lf,
+                             key=f"froxwarp-window-{token}-{window_name(frames)}", retries=retries, pure=False)
+
+    futures = as_completed(loop=client.loop)
+    last_flush = time.perf_counter()
+    try:
+        for frames in _take(pending, limit):
+            futures.add(submit(frames))
+        for future in futures:
+            done = _window_done(future.result())
+            future.release()
+            for frames in _take(pending, 1 if video is not None else 0):
+                futures.add(submit(frames))
+            if time.perf_counter() - last_flush > 2.0:  # the manifest's done list, not on every window
+                out.mark_done()
+                last_flush = time.perf_counter()
+            yield done
+    except BaseException:
+        for future in list(futures.futures):
+            future.cancel()
+        raise
 
 
 def _take(iterator: Iterator[range], n: int) -> list[range]:

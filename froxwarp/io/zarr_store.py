@@ -252,8 +252,9 @@ def create_store(path: str | os.PathLike, *, cameras: CameraArray, grid: FroxelG
         else:
             store = open_store(path, writable=True)
             for key in ("cameras", "grid", "windows", "settings", "num_frames"):
-                if store.manifest.get(key) != manifest[key]:
-                    raise FileExistsError(f"{path}: a store made with other {key} {_differs(store.manifest.get(key), manifest[key])}; "
+                old = store.manifest.get(key)
+                if old != manifest[key]:
+                    raise FileExistsError(f"{path}: a store made with other {key} {_differs(old, manifest[key])}; "
                                           "pass overwrite (--overwrite) or choose another path")
             return store
     if not path.parent.is_dir():
