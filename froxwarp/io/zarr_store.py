@@ -114,7 +114,7 @@ class VideoStore:
     def done(self) -> list[range]:
         """The windows whose groups are in ``windows/`` (complete: a group appears whole), in frame order."""
         folder = self.path / "windows"
-        names = [e.name for e in os.scandir(folder) if _NAME.match(e.name) and (Path(e.path) / "zarr.json").is_file()]
+        names = [e.name for e in os.scandir(folder) if _NAME.match(e.name) and _present(Path(e.path))]
         return sorted((_name_range(n) for n in names), key=lambda r: (r.start, r.stop))
 
     def missing(self) -> list[range]:
@@ -123,7 +123,7 @@ class VideoStore:
         return [r for r in self.planned if window_name(r) not in done]
 
     def has_window(self, frames: range) -> bool:
-        return (self.path / "windows" / window_name(frames) / "zarr.json").is_file()
+        return _present(self.path / "windows" / window_name(frames))
 
     def nbytes(self) -> int:
         """Bytes of the store's files on disk."""
@@ -319,7 +319,7 @@ def write_window(path: str | os.PathLike, field: FroxelField, report: dict[str, 
     frames = range(field.first_frame, field.first_frame + field.num_frames)
     name = window_name(frames)
     final = path / "windows" / name
-    if (final / "zarr.json").is_file():
+    if _present(final):
         return False
     field.check_invariants(full=False)
     tmp = path / "incoming" / f"{name}.{os.getpid()}.{secrets.token_hex(4)}"
@@ -344,18 +344,23 @@ def write_window(path: str | os.PathLike, field: FroxelField, report: dict[str, 
             if array.size:
                 target[...] = array
         group.attrs["froxwarp"] = jsonable({"metadata": _metadata(field), "info": field.info, "report": report or {}})
-        if (final / "zarr.json").is_file():
+        if _present(final):
             return False
         try:
             os.rename(tmp, final)
         except OSError:
-            if (final / "zarr.json").is_file():
+            if _present(final):
                 return False  # another attempt renamed its copy first
             raise
         return True
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _present(group: Path) -> bool:
+    """Whether the window group ``group`` is in the store (it appears whole, by one rename)."""
+    return (group / "zarr.json").is_file()
 
 
 def _metadata(field: FroxelField) -> dict[str, Any]:
