@@ -46,7 +46,8 @@ __all__ = ["RunResult", "WindowDone", "cluster_client", "cluster_kind", "run_vid
 @dataclasses.dataclass
 class WindowDone:
     """One finished window task: ``status`` ``"written"`` or ``"already-done"`` (an earlier attempt wrote it);
-    ``report`` as :class:`froxwarp.video.WindowResult`'s; ``seconds`` of the task (read + pipeline, write);
+    ``report`` as :class:`froxwarp.video.WindowResult`'s; ``seconds`` of the task: ``window`` (read + pipeline)
+    and ``write`` wall seconds, ``cpu`` seconds of the worker process meanwhile (empty when already done);
     ``worker`` address and process id that ran it."""
 
     frames: range
@@ -341,7 +342,7 @@ def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightF
         report = store.attributes(frames)["report"]
         return {"start": start, "stop": stop, "status": "already-done", "report": report, "seconds": {},
                 "worker": worker, "pid": os.getpid()}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if lightfield is None:
         from .io import load_lightfield_any
 
@@ -366,7 +367,8 @@ def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightF
     result = None
     next(results, None)  # lets stream release the window and return freed heap pages
     return {"start": start, "stop": stop, "status": "written" if written else "already-done", "report": report,
-            "seconds": {"window": t1 - t0, "write": time.perf_counter() - t1}, "worker": worker, "pid": os.getpid()}
+            "seconds": {"window": t1 - t0, "write": time.perf_counter() - t1, "cpu": time.process_time() - c0},
+            "worker": worker, "pid": os.getpid()}
 
 
 def _worker_name() -> str:
