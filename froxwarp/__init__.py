@@ -46,8 +46,8 @@ from .transform import DeviceLightField, froxelize, upload
 
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
 _LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "dibr",
-                 "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "plots", "reduction",
-                 "rendering", "scenes", "temporal", "temporal_reduction", "transform", "video", "viewer")
+                 "distributed", "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "plots",
+                 "reduction", "rendering", "scenes", "temporal", "temporal_reduction", "transform", "video", "viewer")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
                "psnr": "metrics", "ssim": "metrics", "classify_temporal": "temporal",
                "reduce_temporal": "temporal_reduction", "view": "viewer"}

@@ -240,7 +240,7 @@ def run_video(
     if not todo:
         out.mark_done()
         return RunResult(out.path, planned, ran, skipped, 0.0, 0.0, 0, "none")
-    task = {"store": str(out.path), "device": device, "grid": grid, "mode": mode, "compress": compress,
+    task = {"store": str(out.path.resolve()), "device": device, "grid": grid, "mode": mode, "compress": compress,
             "classify_options": classify_options, "temporal_options": temporal_options,
             "chunk_bytes": chunk_bytes, "cameras": cams.to_dict()}
     if by_path:

@@ -230,3 +230,13 @@ def test_cli_errors_are_one_line(video, tmp_path, argv, message):
     code, _, err = run("cluster", *argv, expect=None)
     lines = err.strip().splitlines()
     assert code in (2, 3) and message in lines[-1] and lines[-1].startswith("froxwarp cluster: error:"), err
+
+
+def test_cluster_kind_follows_the_device():
+    import warp as wp
+
+    assert fd.cluster_kind("cpu") == "cpu" and fd.cluster_kind("cuda:1") == fd.cluster_kind("CUDA") == "cuda"
+    assert fd.cluster_kind(None) == ("cuda" if wp.get_cuda_device_count() else "cpu")
+    with pytest.raises(ValueError, match="workers=0: must be >= 1"):
+        with fd.cluster_client(workers=0):
+            pass

@@ -7,6 +7,8 @@
   (``docs/CAPTURE_FORMAT.md``), and the camera-array JSON file.
 * :mod:`froxwarp.io.hci` — the HCI 4D light-field benchmark folder layout (read and write).
 * :mod:`froxwarp.io.store` — froxwarp's own versioned ``.froxel`` / ``.lightfield`` files (lossless, atomic).
+* :mod:`froxwarp.io.zarr_store` — a light-field video's reduced windows in a chunked Zarr v3 store (what
+  :mod:`froxwarp.distributed` writes; imported on its own: it needs zarr).
 * :mod:`froxwarp.io.ply` — froxels as a PLY point cloud (MeshLab, CloudCompare).
 * :mod:`froxwarp.io.discover` — read whatever a path holds (format sniffing: what the ``froxwarp`` command reads).
 * :mod:`froxwarp.io.images` — PNG and EXR image files (renders, difference images).
