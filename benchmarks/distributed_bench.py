@@ -64,17 +64,33 @@ def _noop_overhead(client, sequential: int, batch: int) -> dict[str, float]:
             "batch": batch, "batch_seconds": total, "batch_per_task": total / batch}
 
 
+def _busy_cores(seconds: float = 1.0) -> float | None:
+    """Cores kept busy by other processes over ``seconds`` while this one sleeps (from /proc/stat; None elsewhere)."""
+    def sample():
+        with open("/proc/stat") as f:
+            values = [int(v) for v in f.readline().split()[1:]]
+        return sum(values), values[3] + values[4]  # all jiffies, idle + iowait
+
+    try:
+        total0, idle0 = sample()
+        time.sleep(seconds)
+        total1, idle1 = sample()
+    except OSError:
+        return None
+    return (1.0 - (idle1 - idle0) / max(1, total1 - total0)) * (os.cpu_count() or 1)
+
+
 def _worker_peak_rss_mib() -> float:
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _run_stats(result, frames: int, workers: int, load: float) -> dict[str, Any]:
+def _run_stats(result, frames: int, workers: int, load: float | None) -> dict[str, Any]:
     task = [w.seconds["window"] + w.seconds["write"] for w in result.ran]
     wall = result.seconds - result.startup_seconds
     return {"workers": workers, "windows": len(result.ran), "frames": frames, "seconds": wall,
-            "frames_per_second": frames / wall, "load_average_before": load,
+            "frames_per_second": frames / wall, "busy_cores_before": load,
             "task_seconds_median": statistics.median(task), "task_seconds_mean": statistics.fmean(task),
             "window_seconds_mean": statistics.fmean(w.seconds["window"] for w in result.ran),
             "write_seconds_mean": statistics.fmean(w.seconds["write"] for w in result.ran),
@@ -114,13 +130,13 @@ def run(device: str = "cpu", *, size: str = "4x4x160x100", frames: int = 32, win
                                "warm_up_seconds": time.perf_counter() - t0}
             single, runs = [], {n: [] for n in counts}
             for rep in range(repeats):
-                load = os.getloadavg()[0]
+                load = _busy_cores()
                 t0 = time.perf_counter()
                 stages = [w.report["seconds"] for w in fv.stream(fv.open_video(source), window=window, device=device)]
-                single.append({"seconds": time.perf_counter() - t0, "load_average_before": load,
+                single.append({"seconds": time.perf_counter() - t0, "busy_cores_before": load,
                                "stages": {k: statistics.fmean(s[k] for s in stages) for k in stages[0]}})
                 for n in counts:
-                    load = os.getloadavg()[0]
+                    load = _busy_cores()
                     store = folder / f"video{n}.zarr"
                     shutil.rmtree(store, ignore_errors=True)
                     result = fd.run_video(source, store, window=window, scheduler=clusters[n]["client"].scheduler.address,
@@ -185,30 +201,35 @@ def extrapolate(res: dict[str, Any], target: int) -> dict[str, Any]:
     }
 
 
+def _cores(r: dict[str, Any]) -> str:
+    return "—" if r["busy_cores_before"] is None else f"{r['busy_cores_before']:.1f}"
+
+
 def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
     i, runs, noop, x = res["inputs"], res["runs"], res["noop"], res["extrapolation"]
     dev = "cuda" if "cuda" in i["device"] else "cpu"
-    single_loads = ", ".join(f"{r['load_average_before']:.1f}" for r in res["single_process"]["repeats"])
+    single_loads = ", ".join(_cores(r) for r in res["single_process"]["repeats"])
     lines = [f"# Light-field video on Dask ({info.get('gpu') or info['cpu']}, {info['device']})", "",
              f"Commit {info.get('commit')}, Warp {info.get('warp')}, {info.get('cpu_count')} cores. The animated "
              f"classroom, {i['size']} × {i['frames']} frames at {i['frame_rate']} fps (trigger `{i['pattern']}`; "
              f"{i['rays']:,} rays, one {i['lightfield_file_bytes'] / 2**20:.1f} MiB .lightfield file read by the "
              f"workers), windows of {i['window']} frames, classify `aware`, 5D reduction over `{i['mode']}`, a "
              f"LocalCluster of worker processes with one thread each. Command: `python -m benchmarks.distributed_bench"
-             f"{' --device cuda' if dev == 'cuda' else ''}`. The machine is shared: the load average before each "
-             "run is given.", "",
+             f"{' --device cuda' if dev == 'cuda' else ''}`. The machine is shared: \"cores busy before\" is what other "
+             "processes used in the second before each run (from /proc/stat; of "
+             f"{info.get('cpu_count')}).", "",
              "## Throughput", "",
              f"Best of {i['repeats']} runs per row, interleaved (median in brackets); task seconds, CPU seconds (the "
              "worker process's, while it ran the task) and overhead of the best run. Overhead = (wall × workers − Σ "
              "task seconds) / windows: the driver, the scheduler and idle workers.", "",
              "| run | frames / s | wall s | window task s (mean) | of which write s | worker CPU s / window | "
-             "overhead s / window | cluster start s | warm-up s | load avg before | worker peak RSS MiB |",
+             "overhead s / window | cluster start s | warm-up s | cores busy before | worker peak RSS MiB |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
              f"| single process (`video.stream`) | {res['single_process']['frames_per_second']:.2f} "
              f"({res['single_process']['frames_per_second_median']:.2f}) | {res['single_process']['seconds']:.2f} | "
              f"— | — | — | — | — | — | {single_loads} | — |"]
     for r in runs:
-        loads = ", ".join(f"{x['load_average_before']:.1f}" for x in r["repeats"])
+        loads = ", ".join(_cores(x) for x in r["repeats"])
         lines.append(f"| {r['workers']} worker(s) | {r['frames_per_second']:.2f} ({r['frames_per_second_median']:.2f}) | "
                      f"{r['seconds']:.2f} | {r['task_seconds_mean']:.3f} | {r['write_seconds_mean']:.3f} | "
                      f"{r['cpu_seconds_mean']:.3f} | {r['overhead_per_window']:.3f} | {r['cluster_start_seconds']:.2f} | "
@@ -217,6 +238,10 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
         lines += ["", f"Speed-up {runs[0]['workers']} → {runs[-1]['workers']} workers: "
                   f"{runs[-1]['frames_per_second'] / runs[0]['frames_per_second']:.2f}× (best runs), "
                   f"{runs[-1]['frames_per_second_median'] / runs[0]['frames_per_second_median']:.2f}× (medians)."]
+    own = [i["window"] / r["cpu_seconds_per_window_median"] for r in runs]
+    lines += ["", "Derived from the worker CPU seconds (median over the runs), not timed: a worker with a core of its "
+              "own would run " + ", ".join(f"{f:.2f}" for f in own) + f" frames/s ({', '.join(str(r['workers']) for r in runs)}"
+              " worker runs)."]
     stages = res["single_process"]["stage_seconds_per_window"]
     lines += ["", "Single-process seconds per window: " + ", ".join(f"{k} {v:.3f}" for k, v in stages.items()) + ".",
               "", "## Scheduler overhead", "",

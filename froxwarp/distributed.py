@@ -145,7 +145,7 @@ def cluster_client(scheduler: str | None = None, *, workers: int | None = None, 
         except ImportError:  # one process per GPU all the same: worker i takes cuda:i (see _worker_device)
             cluster = LocalCluster(n_workers=int(workers or (1 if pinned else gpus)), threads_per_worker=1,
                                    processes=True, **options)
-            worker_device = str(device) if pinned else "cuda:by-worker"
+            worker_device = str(device) if pinned else None
         else:
             cluster = LocalCUDACluster(n_workers=int(workers or gpus), threads_per_worker=1, **options)
             kind, worker_device = "cuda (dask-cuda)", None  # each worker sees its GPU as cuda:0
@@ -319,14 +319,22 @@ def _window_done(result: dict[str, Any]) -> WindowDone:
 
 # -- on the worker -------------------------------------------------------------------------------------------
 def _worker_device(device: str | None) -> str | None:
-    """The Warp device of this worker: ``cuda:by-worker`` → ``cuda:i`` for worker name ``i``."""
-    if device != "cuda:by-worker":
+    """The Warp device of this worker: ``device`` when it names one (``cpu``, ``cuda:N``); for None or ``cuda``
+    with several GPUs visible, ``cuda:i`` for the worker named ``i`` (a LocalCluster's workers 0, 1, ...:
+    one per GPU), else Warp's default (a dask-cuda worker sees only its GPU)."""
+    if device is not None and str(device).lower() not in ("cuda", "auto"):
         return device
-    from dask.distributed import get_worker
+    gpus = wp.get_cuda_device_count()
+    if gpus > 1:
+        from dask.distributed import get_worker
 
-    name = get_worker().name
-    index = int(name) if isinstance(name, int) or str(name).isdigit() else 0
-    return f"cuda:{index % max(1, wp.get_cuda_device_count())}"
+        try:
+            name = get_worker().name
+        except ValueError:  # not on a worker
+            return device
+        if isinstance(name, int) or str(name).isdigit():
+            return f"cuda:{int(name) % gpus}"
+    return device
 
 
 def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightField | None) -> dict[str, Any]:

@@ -237,6 +237,9 @@ def test_cluster_kind_follows_the_device():
 
     assert fd.cluster_kind("cpu") == "cpu" and fd.cluster_kind("cuda:1") == fd.cluster_kind("CUDA") == "cuda"
     assert fd.cluster_kind(None) == ("cuda" if wp.get_cuda_device_count() else "cpu")
+    assert fd._worker_device("cpu") == "cpu" and fd._worker_device("cuda:1") == "cuda:1"
+    if wp.get_cuda_device_count() < 2:  # one GPU or none: Warp's default device
+        assert fd._worker_device(None) is None and fd._worker_device("cuda") == "cuda"
     with pytest.raises(ValueError, match="workers=0: must be >= 1"):
         with fd.cluster_client(workers=0):
             pass
