@@ -297,12 +297,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", default="1,2", help="comma list of worker counts")
     parser.add_argument("--lengths", default="8,16", help="shorter videos whose store size is measured too")
     parser.add_argument("--pattern", default="columns")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each configuration, interleaved")
     parser.add_argument("--work", default=None, help="keep the light field and stores in this folder")
     args = parser.parse_args(argv)
     cuda = "cuda" in args.device
     device = "cuda:0" if cuda else "cpu"
     res = run(device, size=args.size or ("4x4x960x600" if cuda else "4x4x160x100"), frames=args.frames,
-              window=args.window, workers=args.workers, lengths=args.lengths, pattern=args.pattern, work=args.work)
+              window=args.window, workers=args.workers, lengths=args.lengths, pattern=args.pattern, repeats=args.repeats,
+              work=args.work)
     write(res, device)
     print(markdown(res, __import__("benchmarks.common", fromlist=["machine"]).machine(device)))
     return 0

@@ -208,7 +208,10 @@ def run_video(
         cluster_options: more keywords for the local cluster; connect_timeout: seconds to wait for ``scheduler``.
     """
     from .io.zarr_store import create_store
+    from .reduction import MODES
 
+    if mode not in MODES:  # before any cluster starts
+        raise ValueError(f"mode {mode!r}: choose one of {', '.join(MODES)}")
     by_path = isinstance(source, (str, os.PathLike))
     options = dict(source_options or {})
     if by_path:

@@ -172,6 +172,8 @@ def test_errors_name_the_path_or_option(video, cluster, tmp_path):
         fd.run_video(tmp_path / "nope.lightfield", tmp_path / "x.zarr", window=2)
     with pytest.raises(FileNotFoundError, match="the parent folder .*missing does not exist"):
         fd.run_video(path, tmp_path / "missing" / "x.zarr", window=2)
+    with pytest.raises(ValueError, match="mode 'median': choose one of mean-all"):
+        fd.run_video(path, tmp_path / "x.zarr", window=2, mode="median")
     with pytest.raises(ValueError, match="step 3 > window 2"):
         fd.run_video(path, tmp_path / "x.zarr", window=2, step=3)
     (tmp_path / "other").mkdir()
