@@ -95,6 +95,7 @@ def _run_stats(result, frames: int, workers: int, load: float | None) -> dict[st
             "window_seconds_mean": statistics.fmean(w.seconds["window"] for w in result.ran),
             "write_seconds_mean": statistics.fmean(w.seconds["write"] for w in result.ran),
             "cpu_seconds_mean": statistics.fmean(w.seconds["cpu"] for w in result.ran),
+            "cpu_share": sum(w.seconds["cpu"] for w in result.ran) / sum(task),
             "overhead_per_window": (wall * workers - sum(task)) / len(task)}
 
 
@@ -131,9 +132,10 @@ def run(device: str = "cpu", *, size: str = "4x4x160x100", frames: int = 32, win
             single, runs = [], {n: [] for n in counts}
             for rep in range(repeats):
                 load = _busy_cores()
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 stages = [w.report["seconds"] for w in fv.stream(fv.open_video(source), window=window, device=device)]
                 single.append({"seconds": time.perf_counter() - t0, "busy_cores_before": load,
+                               "cpu_share": (time.process_time() - c0) / (time.perf_counter() - t0),
                                "stages": {k: statistics.fmean(s[k] for s in stages) for k in stages[0]}})
                 for n in counts:
                     load = _busy_cores()
@@ -202,38 +204,48 @@ def extrapolate(res: dict[str, Any], target: int) -> dict[str, Any]:
 
 
 def _cores(r: dict[str, Any]) -> str:
-    return "—" if r["busy_cores_before"] is None else f"{r['busy_cores_before']:.1f}"
+    return "—" if r.get("busy_cores_before") is None else f"{r['busy_cores_before']:.1f}"
+
+
+def _share(r: dict[str, Any]) -> str:
+    """CPU seconds / wall seconds of a run's tasks (older results: from the means)."""
+    share = r.get("cpu_share")
+    if share is None and "cpu_seconds_mean" in r:
+        share = r["cpu_seconds_mean"] / r["task_seconds_mean"]
+    return "—" if share is None else f"{share:.2f}"
 
 
 def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
     i, runs, noop, x = res["inputs"], res["runs"], res["noop"], res["extrapolation"]
     dev = "cuda" if "cuda" in i["device"] else "cpu"
-    single_loads = ", ".join(_cores(r) for r in res["single_process"]["repeats"])
+    single_runs = "; ".join(f"{i['frames'] / r['seconds']:.2f} ({_share(r)}, {_cores(r)})"
+                            for r in res["single_process"]["repeats"])
     lines = [f"# Light-field video on Dask ({info.get('gpu') or info['cpu']}, {info['device']})", "",
              f"Commit {info.get('commit')}, Warp {info.get('warp')}, {info.get('cpu_count')} cores. The animated "
              f"classroom, {i['size']} × {i['frames']} frames at {i['frame_rate']} fps (trigger `{i['pattern']}`; "
              f"{i['rays']:,} rays, one {i['lightfield_file_bytes'] / 2**20:.1f} MiB .lightfield file read by the "
              f"workers), windows of {i['window']} frames, classify `aware`, 5D reduction over `{i['mode']}`, a "
              f"LocalCluster of worker processes with one thread each. Command: `python -m benchmarks.distributed_bench"
-             f"{' --device cuda' if dev == 'cuda' else ''}`. The machine is shared: \"cores busy before\" is what other "
-             "processes used in the second before each run (from /proc/stat; of "
-             f"{info.get('cpu_count')}).", "",
+             f"{' --device cuda' if dev == 'cuda' else ''}`. The machine is shared with other work (of its "
+             f"{info.get('cpu_count')} cores, the cores other processes used are sampled from /proc/stat).", "",
              "## Throughput", "",
              f"Best of {i['repeats']} runs per row, interleaved (median in brackets); task seconds, CPU seconds (the "
              "worker process's, while it ran the task) and overhead of the best run. Overhead = (wall × workers − Σ "
-             "task seconds) / windows: the driver, the scheduler and idle workers.", "",
+             "task seconds) / windows: the driver, the scheduler and idle workers. CPU share = CPU seconds / wall "
+             "seconds of the tasks (about 1 when each worker had a core to itself, about 0.5 when it shared one); "
+             "\"each run\" lists frames/s (CPU share, cores other processes used in the second before).", "",
              "| run | frames / s | wall s | window task s (mean) | of which write s | worker CPU s / window | "
-             "overhead s / window | cluster start s | warm-up s | cores busy before | worker peak RSS MiB |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+             "overhead s / window | cluster start s | warm-up s | each run | worker peak RSS MiB |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
              f"| single process (`video.stream`) | {res['single_process']['frames_per_second']:.2f} "
              f"({res['single_process']['frames_per_second_median']:.2f}) | {res['single_process']['seconds']:.2f} | "
-             f"— | — | — | — | — | — | {single_loads} | — |"]
+             f"— | — | — | — | — | — | {single_runs} | — |"]
     for r in runs:
-        loads = ", ".join(_cores(x) for x in r["repeats"])
+        each = "; ".join(f"{x['frames_per_second']:.2f} ({_share(x)}, {_cores(x)})" for x in r["repeats"])
         lines.append(f"| {r['workers']} worker(s) | {r['frames_per_second']:.2f} ({r['frames_per_second_median']:.2f}) | "
                      f"{r['seconds']:.2f} | {r['task_seconds_mean']:.3f} | {r['write_seconds_mean']:.3f} | "
                      f"{r['cpu_seconds_mean']:.3f} | {r['overhead_per_window']:.3f} | {r['cluster_start_seconds']:.2f} | "
-                     f"{r['warm_up_seconds']:.2f} | {loads} | {', '.join(f'{m:.0f}' for m in r['worker_peak_rss_mib'])} |")
+                     f"{r['warm_up_seconds']:.2f} | {each} | {', '.join(f'{m:.0f}' for m in r['worker_peak_rss_mib'])} |")
     if len(runs) > 1:
         lines += ["", f"Speed-up {runs[0]['workers']} → {runs[-1]['workers']} workers: "
                   f"{runs[-1]['frames_per_second'] / runs[0]['frames_per_second']:.2f}× (best runs), "
