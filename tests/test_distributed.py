@@ -245,3 +245,21 @@ def test_cluster_kind_follows_the_device():
     with pytest.raises(ValueError, match="workers=0: must be >= 1"):
         with fd.cluster_client(workers=0):
             pass
+
+
+def test_the_benchmark_extrapolates_linearly_in_windows():
+    from benchmarks import distributed_bench as bench
+
+    run = {"workers": 1, "frames_per_second": 4.0, "task_seconds_mean": 1.0, "cpu_seconds_per_window_median": 0.9,
+           "overhead_per_window": 0.01, "worker_peak_rss_mib": [400.0]}
+    res = {"inputs": {"window": 4, "frames": 8, "rays": 800, "lightfield_bytes": 5600},
+           "runs": [run, {**run, "workers": 2, "frames_per_second": 7.0, "overhead_per_window": 0.05}],
+           "noop": {"batch_per_task": 0.002},
+           "sizes": [{"frames": 4, "windows": 1, "bytes": 1100, "disk_bytes": 4096, "files": 30, "manifest_bytes": 500},
+                     {"frames": 8, "windows": 2, "bytes": 2100, "disk_bytes": 8192, "files": 59, "manifest_bytes": 520}]}
+    x = bench.extrapolate(res, 100_000)
+    assert x["windows"] == 25_000 and x["rays"] == 10_000_000 and x["lightfield_bytes"] == 70_000_000
+    assert x["store_bytes"] == 2100 + 1000 * 24_998 and x["manifest_bytes"] == 520 + 20 * 24_998
+    assert x["worker_hours"] == pytest.approx(25_000 / 3600) and x["cpu_hours"] == pytest.approx(0.9 * 25_000 / 3600)
+    assert x["wall_hours"] == {"1": pytest.approx(25_000 / 3600), "2": pytest.approx(100_000 / 7 / 3600)}
+    assert x["scheduler_seconds"] == pytest.approx(50.0) and x["worker_peak_rss_mib"] == 400.0
