@@ -180,8 +180,12 @@ def test_errors_name_the_path_or_option(video, cluster, tmp_path):
     (tmp_path / "other" / "a.txt").write_text("x")
     with pytest.raises(FormatError, match="other: not a Zarr store"):
         fd.run_video(path, tmp_path / "other", window=2)
-    with pytest.raises(FileExistsError, match="not a Zarr store; refusing to delete it"):
+    with pytest.raises(FileExistsError, match="not a Zarr store .*; refusing to delete it"):
         fd.run_video(path, tmp_path / "other", window=2, overwrite=True)
+    (tmp_path / "afile.zarr").write_text("x")
+    with pytest.raises(FileExistsError, match="afile.zarr: not a Zarr store .*; refusing to delete it"):
+        fd.run_video(path, tmp_path / "afile.zarr", window=2, overwrite=True)
+    assert (tmp_path / "afile.zarr").read_text() == "x" and (tmp_path / "other" / "a.txt").read_text() == "x"
     with pytest.raises(ValueError, match=r"scheduler tcp://127.0.0.1:9: cannot connect"):
         fd.run_video(path, tmp_path / "t.zarr", window=2, scheduler="tcp://127.0.0.1:9", connect_timeout=1)
     store = fd.run_video(lf, tmp_path / "s.zarr", window=2, frames=range(0, 2), device="cpu",
@@ -215,13 +219,16 @@ def test_cli_runs_resumes_inspects_and_renders(video, cluster, tmp_path):
     frames = run_json("cluster", "render", store, "--times", "0:5:1", "-o", tmp_path / "frames", "--device", "cpu")
     assert len(frames["frames"]) == 6 and all(f["coverage"] > 0.9 for f in frames["frames"])
     assert_png(tmp_path / "frames" / "t00005.png", (48, 30))
+    _, _, err = run("cluster", "render", store, "--times", "0:1", "-o", tmp_path / "frames", "--device", "cpu", expect=2)
+    assert "already holds t00000.png and 5 more from an earlier run; pass --overwrite" in err
+    run("cluster", "render", store, "--times", "0:1", "-o", tmp_path / "frames", "--overwrite", "--device", "cpu")
 
 
 @pytest.mark.parametrize("argv, message", [
     (["run", "{video}", "-o", "{tmp}/x.zarr", "--window", 2, "--step", 3], "--step 3 > --window 2 would skip frames"),
     (["run", "{tmp}/nope.lightfield", "-o", "{tmp}/x.zarr"], "nope.lightfield: no such file or folder"),
     (["run", "{video}", "-o", "{tmp}/x.zarr", "--device", "cuda:7"], "--device cuda:7: this machine has"),
-    (["run", "{video}", "-o", "{video}"], "is the input or inside it"),
+    (["run", "{video}", "-o", "{video}"], "froxwarp never writes over its input"),
     (["info", "{tmp}/nope.zarr"], "nope.zarr: no such store"),
     (["info", "{video}"], "video.lightfield: not a Zarr store"),
     (["render", "{tmp}/nope.zarr", "--times", "0:1", "-o", "{tmp}/f"], "nope.zarr: no such store"),

@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from .context import CLIError, Context, resolve_cli_device
-from .options import (add_classify_options, add_command, classify_kwargs, positive_int, time_range, vector3)
-from .video import frame_span
+from .options import add_classify_options, add_command, classify_kwargs, frame_span, positive_int, time_range, vector3
+from .outputs import Outputs, add_overwrite_option
 
 
 def add_parser(subparsers):
@@ -72,7 +72,8 @@ def add_parser(subparsers):
     p.add_argument("store", help="a store written by 'froxwarp cluster run'")
     p.add_argument("--times", type=time_range, required=True, metavar="START:STOP[:STEP]",
                    help="times to render (recording frames, STOP included)")
-    p.add_argument("-o", "--output", required=True, metavar="FOLDER", help="output folder (new or empty)")
+    p.add_argument("-o", "--output", required=True, metavar="FOLDER", help="output folder of t00000.png, ...")
+    add_overwrite_option(p, "earlier frames t*.png in the folder")
     p.add_argument("--view", type=int, default=None, help="original view rendered (default: nearest the centre)")
     p.add_argument("--position", type=vector3, metavar="X,Y,Z",
                    help="render a novel view at this position (metres, looking along +z) instead")
@@ -97,15 +98,13 @@ def _run(ctx: Context, args) -> dict[str, Any]:
     from ..distributed import run_video
 
     source = Path(args.input)
-    if not source.exists():
-        raise CLIError(f"{source}: no such file or folder")
-    out = Path(args.output)
+    Outputs([source, args.cameras], overwrite=args.overwrite)  # the inputs exist
+    out = Path(args.output)  # a store is resumed, or replaced with --overwrite (froxwarp.io.zarr_store.create_store)
     if out.resolve() == source.resolve() or source.resolve() in out.resolve().parents:
-        raise CLIError(f"-o {out}: is the input or inside it; choose another path")
+        raise CLIError(f"-o {out}: is the input {source} or inside it; froxwarp never writes over its input, "
+                       "choose another output name")
     if args.step is not None and args.step > args.window:
         raise CLIError(f"--step {args.step} > --window {args.window} would skip frames")
-    if args.cameras is not None and not Path(args.cameras).is_file():
-        raise CLIError(f"--cameras {args.cameras}: no such file")
     if args.retries < 0:
         raise CLIError(f"--retries {args.retries}: must be >= 0")
     device = _device_option(ctx, args)
@@ -196,12 +195,8 @@ def _render(ctx: Context, args) -> dict[str, Any]:
         camera = cams.reference.with_(position=np.asarray(args.position, dtype=np.float64))
     else:
         camera = cams[central_camera(cams) if args.view is None else args.view]
-    folder = Path(args.output)
-    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
-        raise CLIError(f"-o {folder}: exists and is not an empty folder; choose a new or empty folder")
-    if not folder.parent.exists():
-        raise CLIError(f"-o {folder}: the parent folder {folder.parent} does not exist")
-    folder.mkdir(exist_ok=True)
+    outputs = Outputs([store.path], overwrite=args.overwrite)
+    folder = outputs.create(outputs.folder("-o", args.output, writes=("t*.png",), describe="a folder of frames"))
     count = int(math.floor((stop - start) / step + 1e-9)) + 1
     images = []
     with ctx.stage("render", f"rendering {count} time(s) from {store.path}"):

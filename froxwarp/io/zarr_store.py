@@ -234,23 +234,27 @@ def create_store(path: str | os.PathLike, *, cameras: CameraArray, grid: FroxelG
     settings (a restarted run resumes it).
 
     Raises:
-        FileExistsError: ``path`` holds something else, or a store made otherwise (the message names what
-            differs), and ``overwrite`` is off.
+        FileExistsError: ``path`` holds a store made otherwise (the message names what differs) and
+            ``overwrite`` is off, or something other than a froxwarp store (never deleted) and ``overwrite`` is on.
+        FormatError: ``path`` holds something other than a froxwarp store.
     """
     path = Path(path)
     manifest = jsonable({"format": STORE_FORMAT, "version": STORE_VERSION, "froxwarp_version": __version__,
                          "source": str(source), "num_frames": num_frames, "frame_rate": frame_rate,
                          "cameras": cameras.to_dict(), "grid": grid.to_dict(),
                          "windows": [[r.start, r.stop - 1] for r in windows], "settings": settings, "done": []})
-    if path.exists() and overwrite:
-        if path.is_dir() and not (path / "zarr.json").is_file() and any(path.iterdir()):
-            raise FileExistsError(f"{path}: not a Zarr store; refusing to delete it (choose another path)")
-        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    if path.is_dir() and not any(path.iterdir()):
+        path.rmdir()
     if path.exists():
-        if path.is_dir() and not any(path.iterdir()):
-            path.rmdir()
-        else:
+        try:
             store = open_store(path, writable=True)
+        except FormatError as exc:  # only a froxwarp store is ever deleted
+            if overwrite:
+                raise FileExistsError(f"{exc}; refusing to delete it (choose another path)") from None
+            raise
+        if overwrite:
+            shutil.rmtree(path)
+        else:
             for key in ("cameras", "grid", "windows", "settings", "num_frames"):
                 old = store.manifest.get(key)
                 if old != manifest[key]:
