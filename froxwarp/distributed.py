@@ -6,6 +6,9 @@
     run = distributed.run_video("capture.lightfield", "capture.zarr", window=8)   # a LocalCluster here
     run = distributed.run_video("capture/", "capture.zarr", window=8, scheduler="tcp://head:8786")
 
+In a script, call it under ``if __name__ == "__main__":``: the local cluster's workers are spawned processes,
+which import the script (code piped to ``python -`` cannot start them).
+
 Each task reads its window (a path source: the worker reads those frames itself; a light field in memory
 or an iterator of frames: the driver reads the window and ships it), runs :func:`froxwarp.video.stream`'s
 pipeline on the worker's device (froxelize → classify → classify_temporal → reduce_temporal) and writes the
