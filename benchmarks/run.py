@@ -14,6 +14,8 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
 ``subframing`` synchronous vs staggered capture of the same animation: moving-object error at sub-frame
               times against rays per froxel per time slice (:mod:`benchmarks.subframing`)
 ``gaussians`` froxels exported as 3D Gaussians: PLY size and SH fit error per degree (:mod:`benchmarks.gaussian_export`)
+``distributed`` the video pipeline on a Dask LocalCluster into a Zarr store: frames/s with 1 and 2 workers,
+              scheduler overhead, store size, a 100,000-frame extrapolation (:mod:`benchmarks.distributed_bench`)
 ``video``     the windowed light-field video pipeline on the animated classroom: seconds per frame and stage,
               5D vs 4D rays, SSIM, peak memory against frame count (:mod:`benchmarks.video_bench`)
 ``seed``      the seed paper's design (numba typed-dict transform, nearest-froxel render) vs froxwarp on
@@ -43,7 +45,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "subframing", "gaussians")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "subframing", "gaussians", "distributed")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -57,6 +59,8 @@ QUICK = {
               "memory_size": "2x2x32x20"},
     "subframing": {"size": "4x4x48x30", "patterns": ("sync", "columns"), "samples": 2, "frames": 2},
     "gaussians": {"size": "2x2x48x30"},
+    "distributed": {"size": "2x2x48x30", "frames": 8, "window": 2, "lengths": "2,4", "repeats": 2,
+                    "noop_sequential": 20, "noop_batch": 50},
     "seed": {"hci_size": "3x3x64x64", "classroom_size": "2x2x48x30", "repeats": 2},
 }
 
@@ -141,6 +145,11 @@ def main(argv: list[str] | None = None) -> int:
                     kw.setdefault("size", "4x4x1920x1200")
                     kw.setdefault("memory_size", "4x4x640x400")
                 video_bench.write(video_bench.run(dev_name, **kw), dev_name)
+            elif suite == "distributed":
+                from benchmarks import distributed_bench
+
+                kw = dict(QUICK["distributed"]) if args.quick else {}
+                distributed_bench.write(distributed_bench.run(dev_name, **kw), dev_name)
             elif suite == "gaussians":
                 from benchmarks import gaussian_export
 
