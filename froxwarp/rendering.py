@@ -397,6 +397,7 @@ class Renderer:
             np.eye(3), np.array([grid.x_ref, grid.y_ref, 0.0]), camera,
         ).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
+        view.affine = 1 if tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
         view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
         view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)

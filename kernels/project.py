@@ -125,12 +125,26 @@ def splat_box(
 
 
 @wp.func
+def affine_splat_box(
+    raster: Raster, m0: wp.vec4, m1: wp.vec4, h: wp.vec4, inv_depth: wp.float32, half_u: wp.float32, half_v: wp.float32
+) -> vec5:
+    """:func:`splat_box` of a projection whose third row is ``(0, 0, 1, 0)`` (a target in the source's plane
+    z = 0, facing +z): ``p2 = 1``, so the same numbers without the division and the Jacobian's ``u · m2`` terms
+    (exactly zero there)."""
+    u = wp.dot(m0, h)
+    v = wp.dot(m1, h)
+    a = wp.abs(m0[0] * half_u) + wp.abs(m0[1] * half_v)
+    b = wp.abs(m1[0] * half_u) + wp.abs(m1[1] * half_v)
+    ru = wp.min(wp.max(a, raster.min_radius), raster.max_radius)
+    rv = wp.min(wp.max(b, raster.min_radius), raster.max_radius)
+    return vec5(u, v, ru, rv, inv_depth)
+
+
+@wp.func
 def ceil_int(x: wp.float32) -> wp.int32:
-    """ceil(x) for x ≥ −1 (truncation plus a compare: cheaper than a libm ceil on the CPU backend)."""
-    t = wp.int32(x)
-    if wp.float32(t) < x:
-        t = t + 1
-    return t
+    """ceil(x) as an integer (the CPU backend inlines ``ceil`` as one rounding instruction: measured faster than a
+    truncation and a compare, which mispredicted on every other splat)."""
+    return wp.int32(wp.ceil(x))
 
 
 @wp.func
@@ -179,6 +193,10 @@ def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.flo
     rv = sp[3]
     height = zbuffer.shape[0]
     width = zbuffer.shape[1]
+    if u + (ru + margin) <= wp.float32(0.0) or u - (ru + margin) > wp.float32(width - 1):
+        return 0  # the spans below would be empty: outside the image (a third of an original view's froxels)
+    if v + (rv + margin) <= wp.float32(0.0) or v - (rv + margin) > wp.float32(height - 1):
+        return 0
     x0 = span_first(u, ru + margin, width)
     x1 = span_last(u, ru + margin, width)
     y0 = span_first(v, rv + margin, height)
@@ -190,25 +208,48 @@ def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.flo
     u_hi = u + ru
     v_lo = v - rv
     v_hi = v + rv
-    if x1 - x0 <= 1 and y1 - y0 <= 1:
-        # at most 2 × 2 pixels (a one-pixel splat and its ring): unrolled, no loops
+    if x1 - x0 == 1 and y1 - y0 == 1:
+        # 2 × 2 pixels (a one-pixel splat and its ring, the common case): unrolled, no loops, no branches
         cx0 = in_span(wp.float32(x0), u_lo, u_hi)
         cx1 = in_span(wp.float32(x1), u_lo, u_hi)
         cy0 = in_span(wp.float32(y0), v_lo, v_hi)
         cy1 = in_span(wp.float32(y1), v_lo, v_hi)
         min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
-        if x1 > x0:
-            min_key(zbuffer, y0, x1, cx1 and cy0, key, ring)
-        if y1 > y0:
-            min_key(zbuffer, y1, x0, cx0 and cy1, key, ring)
-            if x1 > x0:
-                min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)
+        min_key(zbuffer, y0, x1, cx1 and cy0, key, ring)
+        min_key(zbuffer, y1, x0, cx0 and cy1, key, ring)
+        min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)
         return 1
     for y in range(y0, y1 + 1):
         core_row = in_span(wp.float32(y), v_lo, v_hi)
         for x in range(x0, x1 + 1):
             min_key(zbuffer, y, x, core_row and in_span(wp.float32(x), u_lo, u_hi), key, ring)
     return 1
+
+
+@wp.func
+def blend_pixel(
+    raster: Raster,
+    zbuffer: wp.array2d(dtype=wp.uint64),
+    y: wp.int32,
+    x: wp.int32,
+    wy: wp.float32,
+    wx: wp.float32,
+    inv_depth: wp.float32,
+    need: wp.uint64,
+    color: wp.vec3,
+    weight: wp.float32,
+    accum: wp.array3d(dtype=wp.int64),
+):
+    """One pixel of :func:`blend_splat` with tent factors ``wy``, ``wx``."""
+    if wy > wp.float32(0.0) and wx > wp.float32(0.0):
+        front = zbuffer[y, x]
+        if (front & need) == need:
+            if inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
+                wgt = weight * wy * wx * raster.fixed_scale
+                wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
+                wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
+                wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
+                wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
 
 
 @wp.func
@@ -231,6 +272,17 @@ def blend_splat(
     x1 = span_last(sp[0], big_u, raster.width)
     y0 = span_first(sp[1], big_v, raster.height)
     y1 = span_last(sp[1], big_v, raster.height)
+    if x1 - x0 == 1 and y1 - y0 == 1:
+        # 2 × 2 pixels (a one-pixel splat's tent, the common case): each tent factor computed once, no loops
+        wx0 = tent_weight(wp.float32(x0), sp[0], big_u)
+        wx1 = tent_weight(wp.float32(x1), sp[0], big_u)
+        wy0 = tent_weight(wp.float32(y0), sp[1], big_v)
+        wy1 = tent_weight(wp.float32(y1), sp[1], big_v)
+        blend_pixel(raster, zbuffer, y0, x0, wy0, wx0, sp[4], need, color, weight, accum)
+        blend_pixel(raster, zbuffer, y0, x1, wy0, wx1, sp[4], need, color, weight, accum)
+        blend_pixel(raster, zbuffer, y1, x0, wy1, wx0, sp[4], need, color, weight, accum)
+        blend_pixel(raster, zbuffer, y1, x1, wy1, wx1, sp[4], need, color, weight, accum)
+        return
     for y in range(y0, y1 + 1):
         wy = tent_weight(wp.float32(y), sp[1], big_v)
         if wy > wp.float32(0.0):

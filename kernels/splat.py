@@ -40,6 +40,7 @@ from .project import (
     FALLBACK_FLAG,
     SPLAT_FLAG,
     Raster,
+    affine_splat_box,
     blend_splat,
     culled,
     depth_bits,
@@ -62,6 +63,7 @@ class SplatView:
     m0: wp.vec4  # reference homogeneous (u_ref, v_ref, 1, w) → target homogeneous pixel, rows 0..2
     m1: wp.vec4
     m2: wp.vec4
+    affine: wp.int32  # 1: m2 = (0, 0, 1, 0) exactly (target in the array plane, facing +z): p2 = 1, no division
     raster: Raster  # target size, footprint limits, soft depth test
     ref_ax: wp.vec3  # world x·w = ref_ax · (u_ref, 1, w)  (= (u_ref − cx)/fx + x_ref·w)
     ref_ay: wp.vec3  # world y·w = ref_ay · (v_ref, 1, w)
@@ -157,6 +159,10 @@ def project_splat(view: SplatView, point: wp.vec3, half_u: wp.float32, half_v: w
     """(u, v, r_u, r_v, 1/z) in the target of a point (u_ref, v_ref, w) whose footprint is
     ``± half_u, ± half_v`` reference pixels; r_u < 0 when culled (behind, nearer than the near plane)."""
     h = wp.vec4(point[0], point[1], 1.0, point[2])
+    if view.affine != 0:  # p2 = 1 exactly: no division (targets in the array plane facing +z, original views)
+        if point[2] > view.raster.max_inv_depth:
+            return culled()
+        return affine_splat_box(view.raster, view.m0, view.m1, h, point[2], half_u, half_v)
     p2 = wp.dot(view.m2, h)
     if p2 <= wp.float32(0.0):
         return culled()
@@ -309,15 +315,14 @@ def splat_froxels(
     f = froxel_begin + slot
     begin = field.offsets[f]
     end = field.offsets[f + 1]
+    if end - begin == 1 and view.split_single != 0:
+        return  # drawn by splat_single_ray_froxels
 
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)
     g = view.global_ulr[0]
     if view.mode == 1 and view.target_z != wp.float32(0.0):
         g = ulr_threshold(field.camera_xy, s, view.blend)
-
-    if end - begin == 1 and view.split_single != 0:
-        return  # drawn by splat_single_ray_froxels
 
     # 1. candidates: the K best camera groups (5 scores kept: the 5th is the ULR threshold), ranked in the
     # order found: each group of real rays as it closes, then the synthetic candidate (one pass more).
@@ -491,7 +496,8 @@ def splat_single_ray_froxels(
     choose, so a lean kernel (a small frame per thread is what the CPU backend pays for) draws them with
     the same splats as :func:`splat_froxels`: a synthetic ray at the froxel's anchor with a cell
     footprint; a real ray at its scene point (froxel mode: cell footprint; ray mode: its pixel's, weighted
-    by its camera's weight for the target, or as a fallback)."""
+    by its camera's weight for the target, or as a fallback). One draw site: the branches only choose the
+    splat's point, footprint, id, flags and weight."""
     slot = wp.tid()
     f = froxel_begin + slot
     q = field.offsets[f]
@@ -500,27 +506,31 @@ def splat_single_ray_froxels(
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
     cam = field.ray_camera[q]
-    color = ray_rgb(ray_color, q, view.color_scale_inv)
-    if cam < 0:
-        sp = cell_splat(view, froxel_anchor(view, field, f))
-        if view.mode == 1:
-            draw_splat(view, pass_index, sp, wp.uint64(q), no_flags, color, wp.float32(1.0), buffers)
-            return
-        draw_froxel(view, pass_index, slot, sp, color, buffers)
-        return
-    if cam == view.exact_camera and pass_index == 0:
-        draw_own_ray(view, field, q, buffers.zbuffer)
-    point = ray_ref_point(field, q)
-    if view.mode == 0:
-        draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
-        return
-    s = array_plane_crossing(view, point)
-    g = view.global_ulr[0]
-    if view.target_z != wp.float32(0.0):
-        g = ulr_threshold(field.camera_xy, s, view.blend)
-    gw = camera_weight(view, field, cam, s, g)
+    half_u = view.half_cell
+    half_v = view.half_cell
     flags = no_flags
-    if gw <= wp.float32(0.0):
-        flags = fallback_flag
-        gw = view.fallback_weight
-    draw_splat(view, pass_index, pixel_splat(view, field, cam, point), wp.uint64(q), flags, color, gw, buffers)
+    weight = wp.float32(1.0)
+    point = wp.vec3(0.0, 0.0, 0.0)
+    if cam < 0:
+        point = froxel_anchor(view, field, f)
+    else:
+        if cam == view.exact_camera and pass_index == 0:
+            draw_own_ray(view, field, q, buffers.zbuffer)
+        point = ray_ref_point(field, q)
+        if view.mode == 1:
+            s = array_plane_crossing(view, point)
+            g = view.global_ulr[0]
+            if view.target_z != wp.float32(0.0):
+                g = ulr_threshold(field.camera_xy, s, view.blend)
+            weight = camera_weight(view, field, cam, s, g)
+            if weight <= wp.float32(0.0):
+                flags = fallback_flag
+                weight = view.fallback_weight
+            half_u = wp.float32(0.5) * field.coef_u[cam][0]
+            half_v = wp.float32(0.5) * field.coef_v[cam][0]
+    sp = project_splat(view, point, half_u, half_v)
+    if view.mode == 1:
+        draw_splat(view, pass_index, sp, wp.uint64(q), flags, ray_rgb(ray_color, q, view.color_scale_inv), weight,
+                   buffers)
+        return
+    draw_froxel(view, pass_index, slot, sp, ray_rgb(ray_color, q, view.color_scale_inv), buffers)
