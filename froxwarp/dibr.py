@@ -24,7 +24,7 @@ from ._device import StageTimer, resolve_device, warp_color_dtype
 from .cameras import Camera
 from .kernels import dibr as dibr_kernels
 from .lightfield import LightField
-from .raster import RasterOptions, empty_images
+from .raster import RasterOptions, empty_images, flat_images
 from .rendering import RenderResult, homogeneous_projection, ulr_weights
 
 __all__ = ["DibrRenderer", "dibr", "view_weights"]
@@ -134,8 +134,9 @@ class DibrRenderer:
                       inputs=[src, raster, depth_src, color_src, scale_inv, zbuffer], outputs=[accum], device=dev)
             stages.mark("blend")
         images = empty_images((h, w), dev)
-        wp.launch(dibr_kernels.resolve_views, dim=(h, w),
-                  inputs=[zbuffer, accum, 1 if blend else 0, color_src, scale_inv], outputs=[images], device=dev)
+        wp.launch(dibr_kernels.resolve_views, dim=h * w,
+                  inputs=[zbuffer.flatten(), accum.reshape((accum.shape[0] * accum.shape[1], 4)), 1 if blend else 0, color_src, scale_inv],
+                  outputs=[flat_images(images)], device=dev)
         stages.mark("resolve")
         images = opts.fill(images, stages, dev)
         info = {"views": ids, "weights": weights.tolist(), "blend": blend, "depth_tolerance": depth_tolerance,

@@ -16,7 +16,7 @@ from .cameras import Camera
 from .kernels import image as image_kernels
 from .kernels import project as project_kernels
 
-__all__ = ["RasterOptions", "empty_images", "fill_holes"]
+__all__ = ["RasterOptions", "empty_images", "fill_holes", "flat_images"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +77,14 @@ def empty_images(shape: tuple[int, int], device):
     images.depth = wp.empty(shape, dtype=wp.float32, device=device)
     images.mask = wp.empty(shape, dtype=wp.uint8, device=device)
     return images
+
+
+def flat_images(images):
+    """Flat views (pixel ``y · W + x``) of a view's arrays (:class:`froxwarp.kernels.image.FlatImage`), for the
+    per-pixel resolve kernels."""
+    flat = image_kernels.FlatImage()
+    flat.color, flat.depth, flat.mask = images.color.flatten(), images.depth.flatten(), images.mask.flatten()
+    return flat
 
 
 def fill_holes(images, radius: int, tolerance: float, device):

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -79,7 +80,7 @@ from .kernels import splat as splat_kernels
 from .kernels import splat_resolve as resolve_kernels
 from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
-from .raster import RasterOptions, empty_images
+from .raster import RasterOptions, empty_images, flat_images
 
 __all__ = [
     "FILLED",
@@ -100,6 +101,9 @@ HOLE, SPLATTED, FILLED = 0, 1, 2
 _FIXED_SCALE = float(1 << 30)  # soft-blend fixed point: weights ≤ 1 → 2^30 steps (colours up to ~10^6)
 #: Weight factor of rays drawn only where none of the target's nearest cameras sees a froxel.
 FALLBACK_WEIGHT = 1e-3
+_EYE3 = np.eye(3)
+#: Output image sets a Renderer keeps for reuse (per size: renders whose results are still held need their own).
+_POOL_SIZE = 3
 
 
 def ulr_weights(distances: np.ndarray, k: int, *, eps: float, device=None) -> tuple[np.ndarray, np.ndarray]:
@@ -188,11 +192,17 @@ def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarr
     return target.K @ target.rotation.T @ a
 
 
+def _reference_counts(images) -> tuple[int, ...]:
+    """Reference counts of an image set and its arrays (a caller holding the set, a result, or a view of one, adds
+    to them)."""
+    return tuple(sys.getrefcount(a) for a in (images, images.color, images.depth, images.mask))
+
+
 def _match_capture_camera(camera: Camera, cameras) -> int:
     """Index of the capture camera the target coincides with (pose, intrinsics, size), else −1."""
     if camera.width != cameras.width or camera.height != cameras.height:
         return -1
-    if not np.allclose(camera.rotation, np.eye(3), rtol=0.0, atol=1e-12):
+    if float(np.abs(camera.rotation - _EYE3).max()) > 1e-12:
         return -1
     tol = 1e-9 * max(1.0, float(np.abs(cameras.positions).max(initial=0.0)))
     d = np.abs(cameras.positions - camera.position).max(axis=1)
@@ -232,11 +242,33 @@ class Renderer:
         self._accum: wp.array | None = None
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
+        self._no_accum_flat = self._no_accum.reshape((1, 4))
+        self._accum_flat: wp.array | None = None
+        self._zbuffer_flat: wp.array | None = None
+        self._accum_dirty = False  # the soft pass ran but its resolve (which clears the sums it reads) did not
         self._global_ulr = wp.empty(1, dtype=wp.vec3, device=self.device)  # per render: the target's ULR threshold
         self._camera_weights = wp.empty(len(cams), dtype=wp.float32, device=self.device)
+        self._ulr_key: tuple | None = None  # (target x, y, blend) of the ULR weights in _global_ulr
+        self._pool: list[list] = []  # [shape, ImageArrays, FlatImage, baseline reference counts]
         counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
         self._has_single = bool(np.any(counts == 1))
         self._has_multi = bool(np.any(counts > 1))
+        # per-field constants of the projection and the splat view (set once; the per-render fields in _view)
+        self._k_ref = np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64)
+        self._c_ref = np.array([grid.x_ref, grid.y_ref, 0.0])
+        self._exact_eps = 1e-6 * max(grid.baseline, 1e-3)
+        self._order_dummy = wp.zeros(len(cams), dtype=wp.int32, device=self.device)
+        view = splat_kernels.SplatView()
+        view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
+        view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
+        view.half_cell = 0.5 * grid.lateral_scale
+        view.lateral_scale = grid.lateral_scale
+        view.exact_eps = self._exact_eps
+        view.color_scale_inv = 1.0 / field.color_scale
+        view.fallback_weight = FALLBACK_WEIGHT
+        view.global_ulr = self._global_ulr
+        view.split_single = 1 if self._has_single else 0
+        self._view = view
 
     # -- time -------------------------------------------------------------------------------------
     def time_window(self, time: float | None, hold: bool | str = True) -> tuple[int, int]:
@@ -293,11 +325,34 @@ class Renderer:
         dev = self.device
         if self._zbuffer is None or self._zbuffer.shape != (height, width):
             self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
-            self._accum = None
+            self._zbuffer_flat = self._zbuffer.flatten()
+            self._accum = self._accum_flat = None
         if soft and self._accum is None:
-            self._accum = wp.empty((height, width, 4), dtype=wp.int64, device=dev)
+            # zeroed once: every render's resolve clears the sums it reads (kernels.project.resolve_front)
+            self._accum = wp.zeros((height, width, 4), dtype=wp.int64, device=dev)
+            self._accum_flat = self._accum.reshape((height * width, 4))
+            self._accum_dirty = False
+        if soft and self._accum_dirty:  # an earlier soft pass was not resolved (an error in between)
+            self._accum.zero_()
+            self._accum_dirty = False
         if self._froxel_color is None or self._froxel_color.shape[0] < max(1, count):
             self._froxel_color = wp.empty(max(1, count), dtype=wp.vec3, device=dev)
+
+    def _images(self, height: int, width: int):
+        """New (ImageArrays, FlatImage) for a draw: a set of an earlier render that nobody holds any more (its
+        arrays back at their reference counts when made), else a new one (kept, up to ``_POOL_SIZE``). Reusing
+        spares the fresh pages a new image costs the operating system on every render."""
+        shape = (height, width)
+        for entry in self._pool:
+            if entry[0] == shape and _reference_counts(entry[1]) == entry[3]:
+                return entry[1], entry[2]
+        entry = [shape, empty_images(shape, self.device), None, None]
+        entry[2] = flat_images(entry[1])
+        entry[3] = _reference_counts(entry[1])  # counted as above: no other name holds the set
+        if len(self._pool) >= _POOL_SIZE:
+            self._pool.pop(0)
+        self._pool.append(entry)
+        return entry[1], entry[2]
 
     # -- rendering --------------------------------------------------------------------------------
     def render(
@@ -387,42 +442,35 @@ class Renderer:
 
         self._buffers(height, width, count, soft)
         self._zbuffer.fill_(np.uint64(0xFFFFFFFFFFFFFFFF))
-        if soft:
-            self._accum.zero_()
         stages.mark("clear")
 
-        view = splat_kernels.SplatView()
-        m = homogeneous_projection(
-            np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64),
-            np.eye(3), np.array([grid.x_ref, grid.y_ref, 0.0]), camera,
-        ).astype(np.float32)
+        view = self._view
+        m = homogeneous_projection(self._k_ref, _EYE3, self._c_ref, camera).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
         view.affine = 1 if tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
         view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
-        view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
-        view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
-        view.target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
+        target_xy = (float(camera.position[0]), float(camera.position[1]))
+        view.target_xy = wp.vec2(*target_xy)
         view.target_z = float(camera.position[2])
-        view.half_cell = 0.5 * grid.lateral_scale
-        view.lateral_scale = grid.lateral_scale
         view.exact_camera = exact
-        view.exact_eps = 1e-6 * max(grid.baseline, 1e-3)
         view.blend = blend
         view.anchor = 0 if anchor == "cell" else 1
         view.mode = 1 if mode == "rays" else 0
-        view.color_scale_inv = 1.0 / field.color_scale
-        view.fallback_weight = FALLBACK_WEIGHT
-        target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
-        wp.launch(ulr_kernels.weights_at_point, dim=1, inputs=[self._camera_xy, target_xy, blend, view.exact_eps],
-                  outputs=[self._global_ulr, self._camera_weights], device=dev)
-        view.global_ulr = self._global_ulr
-        view.split_single = 1 if self._has_single else 0
-        order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable").astype(np.int32)
-        camera_order = wp.array(order, dtype=wp.int32, device=dev)
+        if self._ulr_key != (target_xy, blend):
+            wp.launch(ulr_kernels.weights_at_point, dim=1,
+                      inputs=[self._camera_xy, wp.vec2(*target_xy), blend, self._exact_eps],
+                      outputs=[self._global_ulr, self._camera_weights], device=dev)
+            self._ulr_key = (target_xy, blend)
+        camera_order = self._order_dummy
+        if self._has_multi:  # only splat_froxels ranks the cameras without rays (synthetic candidates)
+            order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable")
+            camera_order = wp.array(order.astype(np.int32), dtype=wp.int32, device=dev)
         buffers = splat_kernels.SplatBuffers()
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
+        if soft:
+            self._accum_dirty = True
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in ranges:
@@ -440,12 +488,15 @@ class Renderer:
                               device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
-        images = empty_images((height, width), dev)
+        images, flat = self._images(height, width)
         wp.launch(
-            resolve_kernels.resolve_froxels, dim=(height, width),
-            inputs=[buffers, field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
-            outputs=[images], device=dev,
+            resolve_kernels.resolve_froxels, dim=height * width,
+            inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
+                    field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
+            outputs=[flat], device=dev,
         )
+        if soft:
+            self._accum_dirty = False
         stages.mark("resolve")
         return images, ranges
 

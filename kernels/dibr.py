@@ -13,7 +13,7 @@ from typing import Any
 import warp as wp
 
 from . import project
-from .image import ImageArrays
+from .image import FlatImage
 
 wp.set_module_options({"enable_backward": False})
 
@@ -89,23 +89,24 @@ def blend_views(
 
 @wp.kernel
 def resolve_views(
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    accum: wp.array3d(dtype=wp.int64),
+    zbuffer: wp.array(dtype=wp.uint64),
+    accum: wp.array2d(dtype=wp.int64),
     blend: wp.int32,
     color: wp.array4d(dtype=Any),
     color_scale_inv: wp.float32,
-    out: ImageArrays,
+    out: FlatImage,
 ):
-    """Blend: accumulated colour / weight; nearest (no blend): the front source pixel's colour."""
-    y, x = wp.tid()
-    key = zbuffer[y, x]
-    if project.resolve_coverage(key, y, x, out) == 0:
+    """Blend: accumulated colour / weight; nearest (no blend): the front source pixel's colour (flat pixels, as
+    :func:`froxwarp.kernels.splat_resolve.resolve_froxels`)."""
+    i = wp.tid()
+    key = zbuffer[i]
+    if project.resolve_coverage(key, i, out) == 0:
         return
-    if project.resolve_front(key, blend, accum, y, x, out) == 0:
+    if project.resolve_front(key, blend, accum, i, out) == 0:
         return
     pixel = project.key_id(key)
     hw = color.shape[1] * color.shape[2]
     s = pixel / hw
     rem = pixel - s * hw
     sy = rem / color.shape[2]
-    out.color[y, x] = source_rgb(color, s, sy, rem - sy * color.shape[2], color_scale_inv)
+    out.color[i] = source_rgb(color, s, sy, rem - sy * color.shape[2], color_scale_inv)

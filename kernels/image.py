@@ -20,6 +20,16 @@ class ImageArrays:
     mask: wp.array2d(dtype=wp.uint8)
 
 
+@wp.struct
+class FlatImage:
+    """The same arrays as :class:`ImageArrays`, viewed flat (pixel index ``y · W + x``): per-pixel passes launch
+    one dimension and skip the 2D index arithmetic."""
+
+    color: wp.array(dtype=wp.vec3)
+    depth: wp.array(dtype=wp.float32)
+    mask: wp.array(dtype=wp.uint8)
+
+
 @wp.kernel
 def composite_over(front: ImageArrays, back: ImageArrays, out: ImageArrays):
     """``front`` where it is splatted (mask 1), else ``back`` (a render of the latest time slice over the held

@@ -29,7 +29,7 @@ Both renderers draw through the same functions: :class:`Raster` (the target and 
 
 import warp as wp
 
-from .image import ImageArrays
+from .image import FlatImage
 
 wp.set_module_options({"enable_backward": False})
 
@@ -243,7 +243,7 @@ def blend_pixel(
     """One pixel of :func:`blend_splat` with tent factors ``wy``, ``wx``."""
     if wy > wp.float32(0.0) and wx > wp.float32(0.0):
         front = zbuffer[y, x]
-        if (front & need) == need:
+        if (front & need) == need and front != EMPTY:
             if inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
                 wgt = weight * wy * wx * raster.fixed_scale
                 wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
@@ -264,7 +264,7 @@ def blend_splat(
 ):
     """Soft depth test: add ``weight`` × tent × colour (int64 fixed point; channel 3: the weight) wherever the
     splat ``sp`` lies within the raster's band of the front surface and the front key has every bit of
-    ``need``. The tent's support is ``filter_scale`` footprints (2: neighbouring samples one footprint apart
+    ``need`` (never an uncovered pixel: the resolve reads, and clears, only covered pixels' sums). The tent's support is ``filter_scale`` footprints (2: neighbouring samples one footprint apart
     interpolate linearly, and a sample on a pixel centre owns it)."""
     big_u = raster.filter_scale * sp[2]
     big_v = raster.filter_scale * sp[3]
@@ -290,7 +290,7 @@ def blend_splat(
                 wx = tent_weight(wp.float32(x), sp[0], big_u)
                 if wx > wp.float32(0.0):
                     front = zbuffer[y, x]
-                    if (front & need) == need:
+                    if (front & need) == need and front != EMPTY:
                         if sp[4] >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
                             wgt = weight * wy * wx * raster.fixed_scale
                             wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
@@ -300,34 +300,38 @@ def blend_splat(
 
 
 @wp.func
-def resolve_coverage(key: wp.uint64, y: wp.int32, x: wp.int32, out: ImageArrays) -> wp.int32:
-    """Pixel (x, y) with front key ``key``: EMPTY is a hole (colour 0, depth inf, mask 0; returns 0), anything
-    else is covered (mask 1; returns 1, colour and depth are the caller's)."""
+def resolve_coverage(key: wp.uint64, i: wp.int32, out: FlatImage) -> wp.int32:
+    """Pixel ``i`` (flat index) with front key ``key``: EMPTY is a hole (colour 0, depth inf, mask 0; returns 0),
+    anything else is covered (mask 1; returns 1, colour and depth are the caller's)."""
     if key == EMPTY:
-        out.color[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        out.depth[y, x] = wp.float32(wp.inf)
-        out.mask[y, x] = wp.uint8(0)
+        out.color[i] = wp.vec3(0.0, 0.0, 0.0)
+        out.depth[i] = wp.float32(wp.inf)
+        out.mask[i] = wp.uint8(0)
         return 0
-    out.mask[y, x] = wp.uint8(1)
+    out.mask[i] = wp.uint8(1)
     return 1
 
 
 @wp.func
-def resolve_front(
-    key: wp.uint64, blend: wp.int32, accum: wp.array3d(dtype=wp.int64), y: wp.int32, x: wp.int32, out: ImageArrays
-) -> wp.int32:
-    """A covered pixel (x, y) with front splat key ``key``: depth = the front's depth in the target; with
-    ``blend``, colour = accumulated colour / weight of the soft blend. Returns 1 when the colour is still
-    the caller's to write (no blend, or no splat reached the pixel)."""
-    out.depth[y, x] = inverse_to_depth(key_inverse_depth(key))
+def resolve_front(key: wp.uint64, blend: wp.int32, accum: wp.array2d(dtype=wp.int64), i: wp.int32, out: FlatImage
+                  ) -> wp.int32:
+    """A covered pixel ``i`` (flat index; ``accum`` is (pixels, 4)) with front splat key ``key``: depth = the
+    front's depth in the target; with ``blend``, colour = accumulated colour / weight of the soft blend, and the
+    pixel's accumulator is left zeroed (the next render needs no clearing pass: a blend only adds where the front
+    is a splat, which this reads). Returns 1 when the colour is still the caller's to write (no blend, or no
+    splat reached the pixel)."""
+    out.depth[i] = inverse_to_depth(key_inverse_depth(key))
     if blend != 0:
-        wsum = accum[y, x, 3]
+        c0 = accum[i, 0]
+        c1 = accum[i, 1]
+        c2 = accum[i, 2]
+        wsum = accum[i, 3]
+        accum[i, 0] = wp.int64(0)
+        accum[i, 1] = wp.int64(0)
+        accum[i, 2] = wp.int64(0)
+        accum[i, 3] = wp.int64(0)
         if wsum > wp.int64(0):
             inv_w = wp.float32(1.0) / wp.float32(wsum)
-            out.color[y, x] = wp.vec3(
-                wp.float32(accum[y, x, 0]) * inv_w,
-                wp.float32(accum[y, x, 1]) * inv_w,
-                wp.float32(accum[y, x, 2]) * inv_w,
-            )
+            out.color[i] = wp.vec3(wp.float32(c0) * inv_w, wp.float32(c1) * inv_w, wp.float32(c2) * inv_w)
             return 0
     return 1
