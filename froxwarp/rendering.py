@@ -78,6 +78,7 @@ from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_resolve as resolve_kernels
+from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
 from .raster import RasterOptions, empty_images, flat_images
@@ -102,7 +103,7 @@ _FIXED_SCALE = float(1 << 30)  # soft-blend fixed point: weights ≤ 1 → 2^30 
 #: Weight factor of rays drawn only where none of the target's nearest cameras sees a froxel.
 FALLBACK_WEIGHT = 1e-3
 _EYE3 = np.eye(3)
-#: Output image sets a Renderer keeps for reuse (per size: renders whose results are still held need their own).
+#: Output image sets (and own-ray lists) a Renderer keeps for reuse.
 _POOL_SIZE = 3
 
 
@@ -221,6 +222,10 @@ class Renderer:
     Renders run on ``field.device``.
     """
 
+    #: The shortcuts that give the same images with less work (tests compare both ways): the affine projection of
+    #: targets in the array plane facing +z, and own rays drawn first (splats skipped where they cover the view).
+    fast_paths = True
+
     def __init__(self, field: FroxelField):
         if not isinstance(field, FroxelField):
             raise TypeError(f"Renderer needs a FroxelField, got {type(field).__name__}")
@@ -250,6 +255,10 @@ class Renderer:
         self._camera_weights = wp.empty(len(cams), dtype=wp.float32, device=self.device)
         self._ulr_key: tuple | None = None  # (target x, y, blend) of the ULR weights in _global_ulr
         self._pool: list[list] = []  # [shape, ImageArrays, FlatImage, baseline reference counts]
+        self._own_lists: dict[int, wp.array] = {}  # capture camera → its rays in the field (own rays first)
+        self._ray_spans: dict[tuple[int, int], tuple[int, int]] = {}  # froxel range → its rays
+        self._count = wp.zeros(1, dtype=wp.int64, device=self.device)
+        self.own_rays_cover = False  # the last draw's own rays covered every pixel (no splats drawn)
         counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
         self._has_single = bool(np.any(counts == 1))
         self._has_multi = bool(np.any(counts > 1))
@@ -338,6 +347,49 @@ class Renderer:
         if self._froxel_color is None or self._froxel_color.shape[0] < max(1, count):
             self._froxel_color = wp.empty(max(1, count), dtype=wp.vec3, device=dev)
 
+    def _camera_rays(self, camera: int) -> wp.array:
+        """The field's rays of capture camera ``camera`` (all frames; listed once per camera and kept)."""
+        if camera not in self._own_lists:
+            field, dev = self.field, self.device
+            n = field.ray_camera.shape[0]
+            count = wp.zeros(1, dtype=wp.int32, device=dev)
+            rays = wp.empty(max(1, min(n, field.num_frames * field.cameras.width * field.cameras.height)),
+                            dtype=wp.int32, device=dev)
+            chunk = 1 if dev.is_cuda else 1 << 16
+            if n:
+                wp.launch(splat_kernels.list_camera_rays, dim=(n + chunk - 1) // chunk,
+                          inputs=[field.ray_camera, int(camera), chunk], outputs=[count, rays], device=dev)
+            if len(self._own_lists) >= _POOL_SIZE:  # a few cameras (≤ 4 bytes per ray each)
+                self._own_lists.pop(next(iter(self._own_lists)))
+            self._own_lists[camera] = rays[: int(count.numpy()[0])]
+        return self._own_lists[camera]
+
+    def _ray_span(self, froxels: tuple[int, int]) -> tuple[int, int]:
+        """Rays ``[begin, end)`` of the froxels ``froxels`` (CSR offsets; cached per range)."""
+        if froxels not in self._ray_spans:
+            b, e = froxels
+            offsets = self.field.offsets
+            self._ray_spans[froxels] = (int(offsets[b : b + 1].numpy()[0]), int(offsets[e : e + 1].numpy()[0]))
+        return self._ray_spans[froxels]
+
+    def _draw_own_rays(self, view, ranges, height: int, width: int) -> bool:
+        """Capture camera ``view.exact_camera``'s rays of ``ranges`` into the z-buffer first; True when they cover
+        every pixel (own rays beat every splat, and the soft pass blends only over splats: nothing else can
+        show)."""
+        dev = self.device
+        rays = self._camera_rays(view.exact_camera)
+        for begin, end in ranges:
+            if end > begin and rays.shape[0]:
+                rb, re = self._ray_span((begin, end))
+                wp.launch(splat_kernels.splat_own_rays, dim=rays.shape[0], inputs=[view, self._arrays, rays, rb, re],
+                          outputs=[self._zbuffer], device=dev)
+        self._count.zero_()
+        n = height * width
+        threads = min(n, tally_kernels.THREADS) if dev.is_cuda else 1
+        wp.launch(tally_kernels.count_priority_keys, dim=threads, inputs=[self._zbuffer_flat, threads],
+                  outputs=[self._count], device=dev)
+        return int(self._count.numpy()[0]) == n
+
     def _images(self, height: int, width: int):
         """New (ImageArrays, FlatImage) for a draw: a set of an earlier render that nobody holds any more (its
         arrays back at their reference counts when made), else a new one (kept, up to ``_POOL_SIZE``). Reusing
@@ -424,7 +476,7 @@ class Renderer:
             "froxels": sum(e - b for b, e in ranges), "froxel_range": ranges[0], "froxel_ranges": ranges,
             "time_window": window, "hold": hold, "capture_camera": matched,
             "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": opts.fill_holes,
-            "anchor": anchor, "mode": mode, "device": str(dev),
+            "anchor": anchor, "mode": mode, "device": str(dev), "own_rays_cover": self.own_rays_cover,
         }
         return RenderResult.of(camera, images, stages, info)
 
@@ -447,7 +499,7 @@ class Renderer:
         view = self._view
         m = homogeneous_projection(self._k_ref, _EYE3, self._c_ref, camera).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
-        view.affine = 1 if tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
+        view.affine = 1 if self.fast_paths and tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
         view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
         target_xy = (float(camera.position[0]), float(camera.position[1]))
@@ -469,11 +521,18 @@ class Renderer:
         buffers = splat_kernels.SplatBuffers()
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
-        if soft:
+        covered = False
+        if exact >= 0 and self.fast_paths and self._camera_rays(exact).shape[0] >= height * width:
+            # enough of the target camera's own rays to cover it (a full field's original view): draw them first
+            covered = self._draw_own_rays(view, ranges, height, width)
+            view.exact_camera = -1  # drawn: the splat kernels skip them
+            stages.mark("own")
+        self.own_rays_cover = covered
+        if soft and not covered:
             self._accum_dirty = True
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
-            for begin, end in ranges:
+            for begin, end in () if covered else ranges:
                 view.slot_base = slot_base
                 slot_base += end - begin
                 if end == begin:

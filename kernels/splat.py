@@ -28,7 +28,9 @@ surface; pass 1 recomputes everything pass 0 did instead of storing per-splat da
    depth) with a cell-sized footprint.
 4. **Own rays.** When the target *is* capture camera ``exact_camera``, that camera's real rays are also
    written to their recorded pixels with the priority bit: the camera's own measurement of a pixel beats
-   any splat, so the round trip of a full field is exact.
+   any splat, so the round trip of a full field is exact. Where the field holds enough of that camera's rays
+   to cover the target, :func:`splat_own_rays` draws them first (and the splat kernels get ``exact_camera``
+   −1); when they cover every pixel, nothing else is drawn.
 """
 
 from typing import Any
@@ -256,6 +258,33 @@ def draw_own_ray(view: SplatView, field: FieldArrays, q: wp.int32, zbuffer: wp.a
     px = field.ray_pixel[q]
     if px[0] >= 0 and px[0] < view.raster.width and px[1] >= 0 and px[1] < view.raster.height:
         wp.atomic_min(zbuffer, px[1], px[0], depth_bits(wp.float32(1.0) / field.ray_depth[q]) | wp.uint64(q))
+
+
+@wp.kernel
+def list_camera_rays(ray_camera: wp.array(dtype=wp.int32), camera: wp.int32, chunk: wp.int32,
+                     count: wp.array(dtype=wp.int32), rays: wp.array(dtype=wp.int32)):
+    """The rays of capture camera ``camera`` (``rays[:count[0]]``; ``chunk`` contiguous rays per thread, in ray
+    order on the CPU, in any order on CUDA): the own rays :func:`splat_own_rays` draws."""
+    lo = wp.tid() * chunk
+    hi = wp.min(lo + chunk, ray_camera.shape[0])
+    q = lo
+    while q < hi:  # a while loop: Warp's range() iterator costs several cycles per step on the CPU
+        if ray_camera[q] == camera:
+            rays[wp.atomic_add(count, 0, 1)] = q
+        q += 1
+
+
+@wp.kernel
+def splat_own_rays(view: SplatView, field: FieldArrays, rays: wp.array(dtype=wp.int32), ray_begin: wp.int32,
+                   ray_end: wp.int32, zbuffer: wp.array2d(dtype=wp.uint64)):
+    """The target is capture camera ``view.exact_camera``: its rays (``rays``, :func:`list_camera_rays`) among
+    ``[ray_begin, ray_end)`` (one froxel range's rays) to their own pixels with the priority key, before any
+    splat (the z-buffer's minimum does not depend on the order). When they cover every pixel no splat can show
+    and the splat passes are skipped (:meth:`froxwarp.rendering.Renderer.render`: a full field's original views,
+    the back-transform)."""
+    q = rays[wp.tid()]
+    if q >= ray_begin and q < ray_end:
+        draw_own_ray(view, field, q, zbuffer)
 
 
 @wp.func

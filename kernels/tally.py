@@ -97,3 +97,18 @@ def count_negative(values: wp.array(dtype=wp.int32), threads: wp.int32, out: wp.
             k += wp.int64(1)
     if k != wp.int64(0):
         wp.atomic_add(out, 0, k)
+
+
+@wp.kernel
+def count_priority_keys(zbuffer: wp.array(dtype=wp.uint64), threads: wp.int32, out: wp.array(dtype=wp.int64)):
+    """``out[0]`` += number of z-buffer pixels holding a priority key (bit 63 clear: a target camera's own ray;
+    empty pixels and splats have it set, :mod:`froxwarp.kernels.project`). On the CPU launch one thread: a
+    grid stride there reads a new cache line per element."""
+    t = wp.tid()
+    k = wp.int64(0)
+    for i in range(t, zbuffer.shape[0], threads):
+        if (zbuffer[i] >> wp.uint64(63)) == wp.uint64(0):
+            k += wp.int64(1)
+    if k != wp.int64(0):
+        wp.atomic_add(out, 0, k)
+
