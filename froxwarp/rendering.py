@@ -259,9 +259,12 @@ class Renderer:
         self._ray_spans: dict[tuple[int, int], tuple[int, int]] = {}  # froxel range → its rays
         self._count = wp.zeros(1, dtype=wp.int64, device=self.device)
         self.own_rays_cover = False  # the last draw's own rays covered every pixel (no splats drawn)
-        counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
-        self._has_single = bool(np.any(counts == 1))
-        self._has_multi = bool(np.any(counts > 1))
+        counts = field.numpy("counts")  # one host copy per field: which froxels each splat kernel draws
+        single = np.flatnonzero(counts == 1).astype(np.int32)
+        multi = np.flatnonzero(counts > 1).astype(np.int32)
+        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device)) for ids in (multi, single)]
+        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], tuple[int, int]]] = {}
+        self._has_multi = multi.size > 0
         # per-field constants of the projection and the splat view (set once; the per-render fields in _view)
         self._k_ref = np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64)
         self._c_ref = np.array([grid.x_ref, grid.y_ref, 0.0])
@@ -276,7 +279,6 @@ class Renderer:
         view.color_scale_inv = 1.0 / field.color_scale
         view.fallback_weight = FALLBACK_WEIGHT
         view.global_ulr = self._global_ulr
-        view.split_single = 1 if self._has_single else 0
         self._view = view
 
     # -- time -------------------------------------------------------------------------------------
@@ -363,6 +365,14 @@ class Renderer:
                 self._own_lists.pop(next(iter(self._own_lists)))
             self._own_lists[camera] = rays[: int(count.numpy()[0])]
         return self._own_lists[camera]
+
+    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], tuple[int, int]]:
+        """The positions ``[lo, hi)`` of the froxels ``froxels`` in the multi-ray and the one-ray froxel lists
+        (cached per range)."""
+        if froxels not in self._list_spans:
+            self._list_spans[froxels] = tuple(
+                (int(np.searchsorted(ids, froxels[0])), int(np.searchsorted(ids, froxels[1]))) for ids, _ in self._froxel_lists)
+        return self._list_spans[froxels]
 
     def _ray_span(self, froxels: tuple[int, int]) -> tuple[int, int]:
         """Rays ``[begin, end)`` of the froxels ``froxels`` (CSR offsets; cached per range)."""
@@ -537,14 +547,15 @@ class Renderer:
                 slot_base += end - begin
                 if end == begin:
                     continue
-                if self._has_multi:
-                    wp.launch(splat_kernels.splat_froxels, dim=end - begin,
-                              inputs=[view, self._arrays, field.ray_color, camera_order, begin, pass_index],
-                              outputs=[buffers], device=dev)
-                if self._has_single:
-                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=end - begin,
-                              inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
-                              device=dev)
+                (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
+                if m_hi > m_lo:
+                    wp.launch(splat_kernels.splat_froxels, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, field.ray_color, camera_order, self._froxel_lists[0][1],
+                                      m_lo, begin, pass_index], outputs=[buffers], device=dev)
+                if s_hi > s_lo:
+                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=s_hi - s_lo,
+                              inputs=[view, self._arrays, field.ray_color, self._froxel_lists[1][1], s_lo, begin,
+                                      pass_index], outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images, flat = self._images(height, width)

@@ -81,7 +81,6 @@ class SplatView:
     color_scale_inv: wp.float32  # 1 / (stored value that means 1.0)
     global_ulr: wp.array(dtype=wp.vec3)  # [0]: kernels.ulr.global_weights of the target (threshold, Σ, nearest)
     fallback_weight: wp.float32  # weight factor of rays used only where no weighted camera sees a froxel
-    split_single: wp.int32  # 1: one-ray froxels are left to splat_single_ray_froxels
     slot_base: wp.int32  # froxel-mode splat id of this launch's first froxel (renders of several froxel ranges)
 
 
@@ -330,22 +329,23 @@ def splat_froxels(
     field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
     camera_order: wp.array(dtype=wp.int32),  # capture cameras, nearest to the target first
-    froxel_begin: wp.int32,
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of more than one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
     pass_index: wp.int32,
     buffers: SplatBuffers,
 ):
-    """One thread per froxel of the window (see the module docstring)."""
-    slot = wp.tid()
+    """One thread per froxel of more than one ray in the window (see the module docstring; one-ray froxels:
+    :func:`splat_single_ray_froxels`)."""
+    f = froxel_ids[first + wp.tid()]
+    slot = f - froxel_begin
     # Warp 1.19 codegen: a wp.constant referenced in both arms of an if/else becomes a branch-merged value
     # that is undefined after an enclosing early return; bind the flags to locals before any branch.
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
     no_score = wp.float32(_NO_SCORE)
-    f = froxel_begin + slot
     begin = field.offsets[f]
     end = field.offsets[f + 1]
-    if end - begin == 1 and view.split_single != 0:
-        return  # drawn by splat_single_ray_froxels
 
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)
@@ -517,7 +517,9 @@ def splat_single_ray_froxels(
     view: SplatView,
     field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
-    froxel_begin: wp.int32,
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
     pass_index: wp.int32,
     buffers: SplatBuffers,
 ):
@@ -527,11 +529,9 @@ def splat_single_ray_froxels(
     footprint; a real ray at its scene point (froxel mode: cell footprint; ray mode: its pixel's, weighted
     by its camera's weight for the target, or as a fallback). One draw site: the branches only choose the
     splat's point, footprint, id, flags and weight."""
-    slot = wp.tid()
-    f = froxel_begin + slot
+    f = froxel_ids[first + wp.tid()]
+    slot = f - froxel_begin
     q = field.offsets[f]
-    if field.offsets[f + 1] - q != 1:
-        return
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
     cam = field.ray_camera[q]
