@@ -1,5 +1,5 @@
-"""Plant realistic one-line bugs in ``kernels/splat.py`` and ``kernels/ulr.py``, one at a time, and record
-which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
+"""Plant realistic one-line bugs in ``kernels/splat.py``, ``kernels/ulr.py``, ``kernels/project.py``,
+``kernels/tally.py`` and ``froxwarp/rendering.py``, one at a time, and record which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
 
     python tests/planted_bugs.py [--out results.json] [BUG_ID ...]
 
@@ -23,35 +23,35 @@ __all__ = ["BUGS", "TESTS", "main", "plant"]
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The render tests each planted bug runs against.
-TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py"]
-S, U = "kernels/splat.py", "kernels/ulr.py"
+TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py", "tests/test_render_fast_paths.py"]
+S, U, P, T, R = "kernels/splat.py", "kernels/ulr.py", "kernels/project.py", "kernels/tally.py", "froxwarp/rendering.py"
 BUGS = [
-    ("S1", S, 114, "w = wp.float32(1.0) / field.ray_depth[q]", "w = field.ray_depth[q]", "inverted depth: w = z instead of 1/z"),
-    ("S2", S, 150, "wp.float32(1.0) - point[2] * view.target_z", "wp.float32(1.0) + point[2] * view.target_z", "sign flip in the off-plane array-plane crossing"),
-    ("S3", S, 164, "if inv > view.raster.max_inv_depth:", "if inv < view.raster.max_inv_depth:", "flipped near-plane comparison"),
-    ("S4", S, 180, "wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0]", "cu[0], cv[0]", "pixel footprint doubled (missing 1/2)"),
-    ("S5", S, 205, "need = splat_flag | (key_flags & fallback_flag)", "need = splat_flag", "soft pass ignores the fallback flag"),
-    ("S6", S, 278, "                break", "                pass", "missing break: synthetic score = farthest camera without rays"),
-    ("S7", S, 287, "wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))", "wp.max(real_weight, wp.float32(0.0))", "inverted synthetic weight (real instead of 1 - real)"),
-    ("S8", S, 360, "if score[j - 1] > d:", "if score[j - 1] < d:", "flipped comparison in the candidate ranking"),
-    ("S9", S, 382, "threshold = score[k]", "threshold = score[k - 1]", "off-by-one ULR threshold (K-th instead of (K+1)-th)"),
-    ("S10", S, 385, "if score[0] <= view.exact_eps:", "if score[0] >= view.exact_eps:", "flipped exact-camera test"),
-    ("S11", S, 390, "wp.float32(0.0)) / score[i]", "wp.float32(0.0)) * score[i]", "inverted candidate weight (x d instead of / d)"),
-    ("S12", S, 392, "total += wi", "total = wi", "dropped accumulation of the weight total"),
-    ("S13", S, 410, "real_weight += gw", "real_weight = gw", "dropped accumulation of the real weight (ray mode)"),
-    ("S14", S, 411, "if gw > wp.float32(0.0):", "if gw >= wp.float32(0.0):", "zero-weight rays splatted (> became >=)"),
-    ("S15", S, 424, "wi = view.fallback_weight * weights[i] / total", "wi = weights[i] / total", "fallback layer at full weight"),
-    ("S16", S, 433, "if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):", "if camera_weight(view, field, cam, s, g) > wp.float32(0.0):", "fallback drawn for the weighted cameras instead"),
-    ("S17", S, 474, "color += c_sum * scale", "color = c_sum * scale", "dropped accumulation of the froxel colour"),
-    ("S18", S, 475, "point += p_sum * scale", "point = p_sum * scale", "dropped accumulation of the froxel position"),
-    ("S19", S, 464, "color += synth * (wi / wp.float32(num_synth))", "color += synth * wi", "synthetic colour not divided by their count"),
-    ("S20", S, 521, "if gw <= wp.float32(0.0):", "if gw < wp.float32(0.0):", "one-ray froxels: zero weight drawn as a weighted splat"),
-    ("S21", S, 136, "if view.anchor == 0:", "if view.anchor == 1:", "cell and centroid anchors swapped"),
-    ("S22", S, 312, "s = array_plane_crossing(view, anchor)", "s = view.target_xy", "array-plane crossing ignored (target centre for every froxel)"),
-    ("S23", S, 314, "if view.mode == 1 and view.target_z != wp.float32(0.0):", "if view.mode == 1 and view.target_z == wp.float32(0.0):", "per-froxel ULR threshold only for in-plane targets"),
-    ("S24", S, 455, "weights[i] = sw_total(num_synth, real_weight)", "weights[i] = wp.float32(1.0)", "froxel mode: synthetic candidate at full weight"),
-    ("S25", S, 347, "num_real += 1", "num_real += 0", "dropped count of real groups"),
-    ("S26", S, 500, "cam = field.ray_camera[q]", "cam = field.ray_camera[q] - 1", "off-by-one camera of one-ray froxels"),
+    ("S1", S, 118, "w = wp.float32(1.0) / field.ray_depth[q]", "w = field.ray_depth[q]", "inverted depth: w = z instead of 1/z"),
+    ("S2", S, 154, "wp.float32(1.0) - point[2] * view.target_z", "wp.float32(1.0) + point[2] * view.target_z", "sign flip in the off-plane array-plane crossing"),
+    ("S3", S, 172, "if inv > view.raster.max_inv_depth:", "if inv < view.raster.max_inv_depth:", "flipped near-plane comparison"),
+    ("S4", S, 188, "wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0]", "cu[0], cv[0]", "pixel footprint doubled (missing 1/2)"),
+    ("S5", S, 213, "need = splat_flag | (key_flags & fallback_flag)", "need = splat_flag", "soft pass ignores the fallback flag"),
+    ("S6", S, 314, "                break", "                pass", "missing break: synthetic score = farthest camera without rays"),
+    ("S7", S, 323, "wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))", "wp.max(real_weight, wp.float32(0.0))", "inverted synthetic weight (real instead of 1 - real)"),
+    ("S8", S, 396, "if score[j - 1] > d:", "if score[j - 1] < d:", "flipped comparison in the candidate ranking"),
+    ("S9", S, 418, "threshold = score[k]", "threshold = score[k - 1]", "off-by-one ULR threshold (K-th instead of (K+1)-th)"),
+    ("S10", S, 421, "if score[0] <= view.exact_eps:", "if score[0] >= view.exact_eps:", "flipped exact-camera test"),
+    ("S11", S, 426, "wp.float32(0.0)) / score[i]", "wp.float32(0.0)) * score[i]", "inverted candidate weight (x d instead of / d)"),
+    ("S12", S, 428, "total += wi", "total = wi", "dropped accumulation of the weight total"),
+    ("S13", S, 446, "real_weight += gw", "real_weight = gw", "dropped accumulation of the real weight (ray mode)"),
+    ("S14", S, 447, "if gw > wp.float32(0.0):", "if gw >= wp.float32(0.0):", "zero-weight rays splatted (> became >=)"),
+    ("S15", S, 460, "wi = view.fallback_weight * weights[i] / total", "wi = weights[i] / total", "fallback layer at full weight"),
+    ("S16", S, 469, "if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):", "if camera_weight(view, field, cam, s, g) > wp.float32(0.0):", "fallback drawn for the weighted cameras instead"),
+    ("S17", S, 510, "color += c_sum * scale", "color = c_sum * scale", "dropped accumulation of the froxel colour"),
+    ("S18", S, 511, "point += p_sum * scale", "point = p_sum * scale", "dropped accumulation of the froxel position"),
+    ("S19", S, 500, "color += synth * (wi / wp.float32(num_synth))", "color += synth * wi", "synthetic colour not divided by their count"),
+    ("S20", S, 555, "if weight <= wp.float32(0.0):", "if weight < wp.float32(0.0):", "one-ray froxels: zero weight drawn as a weighted splat"),
+    ("S21", S, 140, "if view.anchor == 0:", "if view.anchor == 1:", "cell and centroid anchors swapped"),
+    ("S22", S, 351, "s = array_plane_crossing(view, anchor)", "s = view.target_xy", "array-plane crossing ignored (target centre for every froxel)"),
+    ("S23", S, 353, "if view.mode == 1 and view.target_z != wp.float32(0.0):", "if view.mode == 1 and view.target_z == wp.float32(0.0):", "per-froxel ULR threshold only for in-plane targets"),
+    ("S24", S, 491, "weights[i] = sw_total(num_synth, real_weight)", "weights[i] = wp.float32(1.0)", "froxel mode: synthetic candidate at full weight"),
+    ("S25", S, 383, "num_real += 1", "num_real += 0", "dropped count of real groups"),
+    ("S26", S, 537, "cam = field.ray_camera[q]", "cam = field.ray_camera[q] - 1", "off-by-one camera of one-ray froxels"),
     ("U1", U, 36, "if dc < d[4]:", "if dc > d[4]:", "flipped comparison: nearest-five insert"),
     ("U2", U, 39, "if d[j - 1] > dc:", "if d[j - 1] < dc:", "flipped comparison: insertion order"),
     ("U3", U, 53, "thr = d[k]", "thr = d[k - 1]", "off-by-one ULR threshold"),
@@ -63,6 +63,26 @@ BUGS = [
     ("U9", U, 71, "for c in range(camera_xy.shape[0]):", "for c in range(camera_xy.shape[0] - 1):", "last camera dropped from the nearest search"),
     ("U10", U, 63, "wsum = -ties", "wsum = ties", "tie marker sign flipped"),
     ("U11", U, 24, "(cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[1] - s[1])", "(cxy[0] - s[0]) * (cxy[0] - s[0]) + (cxy[1] - s[1]) * (cxy[0] - s[0])", "typo in the squared distance (x for y)"),
+    # the render's shortcuts and reused buffers (renderspeed branch): the affine projection, the unrolled 2 × 2
+    # z-buffer and soft-blend paths, the early out, the sums the resolve clears, own rays first, froxel lists
+    ("P1", P, 134, "u = wp.dot(m0, h)", "u = wp.dot(m1, h)", "affine projection: v's row for u"),
+    ("P2", P, 136, "wp.abs(m0[0] * half_u) + wp.abs(m0[1] * half_v)", "wp.abs(m0[0] * half_u) + wp.abs(m0[0] * half_v)", "affine footprint: typo m0[0] for m0[1] (doubles it)"),
+    ("P3", P, 196, "u + (ru + margin) <= wp.float32(0.0)", "u - (ru + margin) <= wp.float32(0.0)", "early out drops splats at the left border"),
+    ("P4", P, 220, "min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)", "min_key(zbuffer, y1, x1, cx1 and cy0, key, ring)", "unrolled z-buffer: wrong core test of the fourth pixel"),
+    ("P5", P, 284, "blend_pixel(raster, zbuffer, y1, x1, wy1, wx1,", "blend_pixel(raster, zbuffer, y1, x1, wy0, wx1,", "unrolled soft blend: wrong tent factor of the fourth pixel"),
+    ("P6", P, 332, "accum[i, 3] = wp.int64(0)", "pass", "resolve leaves the weight sums of a render for the next"),
+    ("P7", P, 246, "if (front & need) == need and front != EMPTY:", "if (front & need) == need:", "soft blend adds to uncovered pixels (never cleared)"),
+    ("P8", P, 147, "return wp.int32(wp.ceil(x))", "return wp.int32(x)", "ceil as truncation"),
+    ("S27", S, 163, "if view.affine != 0:", "if view.affine == 0:", "affine shortcut for projective targets"),
+    ("S28", S, 271, "if ray_camera[q] == camera:", "if ray_camera[q] == camera - 1:", "own-ray list of the neighbouring camera"),
+    ("S29", S, 285, "if q >= ray_begin and q < ray_end:", "if q >= ray_begin:", "own rays of other time windows drawn"),
+    ("S30", S, 533, "slot = f - froxel_begin", "slot = f", "one-ray froxels: render slot ignores the range start"),
+    ("T1", T, 110, "== wp.uint64(0):", "!= wp.uint64(0):", "own-ray coverage counts the splats instead"),
+    ("R1", R, 263, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
+    ("R2", R, 401, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
+    ("R3", R, 409, "_reference_counts(entry[1]) == entry[3]:", "_reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),
+    ("R4", R, 522, "if self._ulr_key != (target_xy, blend):", "if self._ulr_key is None:", "ULR weights of the first target kept for all"),
+
 ]
 
 
@@ -97,9 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("ids", nargs="*", help="bug ids (default: all)")
     ap.add_argument("--out", default="planted_bugs.json", help="results JSON")
     args = ap.parse_args(argv)
-    if subprocess.run(["git", "diff", "--quiet", "--", "kernels"], cwd=ROOT).returncode:
-        raise SystemExit("kernels/ has uncommitted changes: commit or stash them first (each bug is undone with "
-                         "git checkout)")
+    if subprocess.run(["git", "diff", "--quiet", "--", "kernels", R], cwd=ROOT).returncode:
+        raise SystemExit(f"kernels/ or {R} has uncommitted changes: commit or stash them first (each bug is undone "
+                         "with git checkout)")
     results = {}
     for bug in BUGS:
         if args.ids and bug[0] not in args.ids:

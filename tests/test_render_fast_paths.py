@@ -1,0 +1,113 @@
+"""The render's shortcuts give the images of the plain path, bit for bit (``Renderer.fast_paths``), and its reused
+buffers never leak one render into another: output images handed to a caller stay theirs, the soft blend's sums
+start at zero on every render (cleared by the resolve that reads them, or by a clearing pass after a render that
+did not finish)."""
+
+import numpy as np
+import pytest
+from render_scenes import lightfield_of, layered_planes, small_array
+from test_render import novel_targets, planes_field, planes_scene, subframed_video
+
+import froxwarp as fw
+from froxwarp.reduction import reduce
+from froxwarp.rendering import Renderer
+
+OPTIONS = [{}, {"mode": "froxels"}, {"mode": "froxels", "soft_depth": None}, {"soft_depth": None, "own_rays": False},
+           {"anchor": "cell", "blend": 2}]
+
+
+def assert_same_image(a, b):
+    np.testing.assert_array_equal(a.color, b.color)
+    np.testing.assert_array_equal(a.depth, b.depth)
+    np.testing.assert_array_equal(a.mask, b.mask)
+
+
+def plain(field):
+    r = Renderer(field)
+    r.fast_paths = False
+    return r
+
+
+def fields():
+    full = planes_field()
+    cls = fw.classify(full)
+    return {"full": full, "mean-all": reduce(full, "mean-all"),
+            "median-lambertian": reduce(full, "median-lambertian", classification=cls),
+            "adaptive": reduce(full, "adaptive", classification=cls)}
+
+
+@pytest.mark.parametrize("name", ["full", "mean-all", "median-lambertian", "adaptive"])
+def test_fast_paths_give_the_images_of_the_plain_path(name):
+    cams = planes_scene()[0]
+    field = fields()[name]
+    fast, slow = Renderer(field), plain(field)
+    targets = [cams[0], cams[5], *novel_targets(cams).values()]
+    for camera in targets:
+        for options in OPTIONS:
+            assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
+
+
+def test_own_rays_cover_a_full_fields_original_view_and_nothing_else_is_drawn():
+    cams = planes_scene()[0]
+    full, reduced = planes_field(), fields()["median-lambertian"]
+    r = Renderer(full)
+    res = r.render(cams[5], time_stages=True)
+    assert res.info["own_rays_cover"] and res.timings["splat"] < 1e-3
+    assert_same_image(res, plain(full).render(cams[5]))
+    np.testing.assert_array_equal(res.color_uint8(), planes_scene()[2].color[0, 5])
+    assert not Renderer(reduced).render(cams[5]).info["own_rays_cover"]  # its lambertian froxels hold no own rays
+    assert not r.render(novel_targets(cams)["between two cameras"]).info["own_rays_cover"]
+
+
+def test_own_rays_first_in_a_time_window_of_a_video():
+    lf = subframed_video()
+    field = fw.froxelize(lf, device="cpu")
+    fast, slow = Renderer(field), plain(field)
+    for time in (0.0, 0.5, 1.2, 1.6, 2.5):
+        for k in range(len(lf.cameras)):
+            for hold in ("latest", True, False):
+                assert_same_image(fast.render(lf.cameras[k], time=time, hold=hold),
+                                  slow.render(lf.cameras[k], time=time, hold=hold))
+
+
+def test_a_held_result_keeps_its_pixels_and_a_dropped_one_is_reused():
+    cams = planes_scene()[0]
+    r = Renderer(planes_field())
+    a = r.render(cams[5])
+    a_color = a.color.copy()
+    view = r.render(cams[6]).color  # a numpy view holds its render's arrays too
+    view_copy = view.copy()
+    b = r.render(novel_targets(cams)["between four cameras"])
+    np.testing.assert_array_equal(a.color, a_color)
+    np.testing.assert_array_equal(view, view_copy)
+    assert len({a.color_array.ptr, b.color_array.ptr, view.ctypes.data}) == 3
+    ptr = b.color_array.ptr
+    del b
+    c = r.render(cams[10])
+    assert c.color_array.ptr == ptr  # the dropped set came back
+    assert_same_image(c, Renderer(planes_field()).render(cams[10]))
+
+
+def test_soft_sums_start_at_zero_on_every_render():
+    cams = planes_scene()[0]
+    target = novel_targets(cams)["rotated"]
+    r = Renderer(planes_field())
+    first = r.render(target)
+    for options in ({}, {"soft_depth": None}, {"mode": "froxels"}, {}):  # soft after hard after soft
+        r.render(cams[3], **options)
+    assert_same_image(r.render(target), first)
+    r._accum.fill_(7)  # a soft pass whose resolve never ran (an error in between)
+    r._accum_dirty = True
+    assert_same_image(r.render(target), first)
+
+
+def test_a_target_outside_the_image_plane_band_and_at_the_borders():
+    """Splats that miss the image (the early out) and footprints cut by the border, affine and projective."""
+    cams = small_array(3, 3, width=40, height=30, fx=40.0)
+    lf = lightfield_of(cams, layered_planes())
+    field = fw.froxelize(lf, device="cpu")
+    fast, slow = Renderer(field), plain(field)
+    for pos in ([0.6, 0.0, 0.0], [0.0, -0.5, 0.0], [0.3, 0.2, 0.4], [-0.2, 0.1, -0.3]):
+        camera = cams[4].with_(position=pos)
+        for options in OPTIONS:
+            assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
