@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -77,9 +78,10 @@ from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_resolve as resolve_kernels
+from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
 from .lightfield import LightField
-from .raster import RasterOptions, empty_images
+from .raster import RasterOptions, empty_images, flat_images
 
 __all__ = [
     "FILLED",
@@ -100,6 +102,9 @@ HOLE, SPLATTED, FILLED = 0, 1, 2
 _FIXED_SCALE = float(1 << 30)  # soft-blend fixed point: weights ≤ 1 → 2^30 steps (colours up to ~10^6)
 #: Weight factor of rays drawn only where none of the target's nearest cameras sees a froxel.
 FALLBACK_WEIGHT = 1e-3
+_EYE3 = np.eye(3)
+#: Output image sets (and own-ray lists) a Renderer keeps for reuse.
+_POOL_SIZE = 3
 
 
 def ulr_weights(distances: np.ndarray, k: int, *, eps: float, device=None) -> tuple[np.ndarray, np.ndarray]:
@@ -188,11 +193,17 @@ def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarr
     return target.K @ target.rotation.T @ a
 
 
+def _reference_counts(images) -> tuple[int, ...]:
+    """Reference counts of an image set and its arrays (a caller holding the set, a result, or a view of one, adds
+    to them)."""
+    return tuple(sys.getrefcount(a) for a in (images, images.color, images.depth, images.mask))
+
+
 def _match_capture_camera(camera: Camera, cameras) -> int:
     """Index of the capture camera the target coincides with (pose, intrinsics, size), else −1."""
     if camera.width != cameras.width or camera.height != cameras.height:
         return -1
-    if not np.allclose(camera.rotation, np.eye(3), rtol=0.0, atol=1e-12):
+    if float(np.abs(camera.rotation - _EYE3).max()) > 1e-12:
         return -1
     tol = 1e-9 * max(1.0, float(np.abs(cameras.positions).max(initial=0.0)))
     d = np.abs(cameras.positions - camera.position).max(axis=1)
@@ -210,6 +221,10 @@ class Renderer:
     Use :func:`render` for a single view; keep a ``Renderer`` to render many (benchmarks, video).
     Renders run on ``field.device``.
     """
+
+    #: The shortcuts that give the same images with less work (tests compare both ways): the affine projection of
+    #: targets in the array plane facing +z, and own rays drawn first (splats skipped where they cover the view).
+    fast_paths = True
 
     def __init__(self, field: FroxelField):
         if not isinstance(field, FroxelField):
@@ -232,11 +247,39 @@ class Renderer:
         self._accum: wp.array | None = None
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
+        self._no_accum_flat = self._no_accum.reshape((1, 4))
+        self._accum_flat: wp.array | None = None
+        self._zbuffer_flat: wp.array | None = None
+        self._accum_dirty = False  # the soft pass ran but its resolve (which clears the sums it reads) did not
         self._global_ulr = wp.empty(1, dtype=wp.vec3, device=self.device)  # per render: the target's ULR threshold
         self._camera_weights = wp.empty(len(cams), dtype=wp.float32, device=self.device)
-        counts = field.numpy("counts")  # one host copy per field: which splat kernels have work
-        self._has_single = bool(np.any(counts == 1))
-        self._has_multi = bool(np.any(counts > 1))
+        self._ulr_key: tuple | None = None  # (target x, y, blend) of the ULR weights in _global_ulr
+        self._pool: list[list] = []  # [shape, ImageArrays, FlatImage, baseline reference counts]
+        self._own_lists: dict[int, wp.array] = {}  # capture camera → its rays in the field (own rays first)
+        self._ray_spans: dict[tuple[int, int], tuple[int, int]] = {}  # froxel range → its rays
+        self._count = wp.zeros(1, dtype=wp.int64, device=self.device)
+        self.own_rays_cover = False  # the last draw's own rays covered every pixel (no splats drawn)
+        counts = field.numpy("counts")  # one host copy per field: which froxels each splat kernel draws
+        single = np.flatnonzero(counts == 1).astype(np.int32)
+        multi = np.flatnonzero(counts > 1).astype(np.int32)
+        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device)) for ids in (multi, single)]
+        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], tuple[int, int]]] = {}
+        self._has_multi = multi.size > 0
+        # per-field constants of the projection and the splat view (set once; the per-render fields in _view)
+        self._k_ref = np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64)
+        self._c_ref = np.array([grid.x_ref, grid.y_ref, 0.0])
+        self._exact_eps = 1e-6 * max(grid.baseline, 1e-3)
+        self._order_dummy = wp.zeros(len(cams), dtype=wp.int32, device=self.device)
+        view = splat_kernels.SplatView()
+        view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
+        view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
+        view.half_cell = 0.5 * grid.lateral_scale
+        view.lateral_scale = grid.lateral_scale
+        view.exact_eps = self._exact_eps
+        view.color_scale_inv = 1.0 / field.color_scale
+        view.fallback_weight = FALLBACK_WEIGHT
+        view.global_ulr = self._global_ulr
+        self._view = view
 
     # -- time -------------------------------------------------------------------------------------
     def time_window(self, time: float | None, hold: bool | str = True) -> tuple[int, int]:
@@ -293,11 +336,85 @@ class Renderer:
         dev = self.device
         if self._zbuffer is None or self._zbuffer.shape != (height, width):
             self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
-            self._accum = None
+            self._zbuffer_flat = self._zbuffer.flatten()
+            self._accum = self._accum_flat = None
         if soft and self._accum is None:
-            self._accum = wp.empty((height, width, 4), dtype=wp.int64, device=dev)
+            # zeroed once: every render's resolve clears the sums it reads (kernels.project.resolve_front)
+            self._accum = wp.zeros((height, width, 4), dtype=wp.int64, device=dev)
+            self._accum_flat = self._accum.reshape((height * width, 4))
+            self._accum_dirty = False
+        if soft and self._accum_dirty:  # an earlier soft pass was not resolved (an error in between)
+            self._accum.zero_()
+            self._accum_dirty = False
         if self._froxel_color is None or self._froxel_color.shape[0] < max(1, count):
             self._froxel_color = wp.empty(max(1, count), dtype=wp.vec3, device=dev)
+
+    def _camera_rays(self, camera: int) -> wp.array:
+        """The field's rays of capture camera ``camera`` (all frames; listed once per camera and kept)."""
+        if camera not in self._own_lists:
+            field, dev = self.field, self.device
+            n = field.ray_camera.shape[0]
+            count = wp.zeros(1, dtype=wp.int32, device=dev)
+            rays = wp.empty(max(1, min(n, field.num_frames * field.cameras.width * field.cameras.height)),
+                            dtype=wp.int32, device=dev)
+            chunk = 1 if dev.is_cuda else 1 << 16
+            if n:
+                wp.launch(splat_kernels.list_camera_rays, dim=(n + chunk - 1) // chunk,
+                          inputs=[field.ray_camera, int(camera), chunk], outputs=[count, rays], device=dev)
+            if len(self._own_lists) >= _POOL_SIZE:  # a few cameras (≤ 4 bytes per ray each)
+                self._own_lists.pop(next(iter(self._own_lists)))
+            self._own_lists[camera] = rays[: int(count.numpy()[0])]
+        return self._own_lists[camera]
+
+    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], tuple[int, int]]:
+        """The positions ``[lo, hi)`` of the froxels ``froxels`` in the multi-ray and the one-ray froxel lists
+        (cached per range)."""
+        if froxels not in self._list_spans:
+            self._list_spans[froxels] = tuple(
+                (int(np.searchsorted(ids, froxels[0])), int(np.searchsorted(ids, froxels[1]))) for ids, _ in self._froxel_lists)
+        return self._list_spans[froxels]
+
+    def _ray_span(self, froxels: tuple[int, int]) -> tuple[int, int]:
+        """Rays ``[begin, end)`` of the froxels ``froxels`` (CSR offsets; cached per range)."""
+        if froxels not in self._ray_spans:
+            b, e = froxels
+            offsets = self.field.offsets
+            self._ray_spans[froxels] = (int(offsets[b : b + 1].numpy()[0]), int(offsets[e : e + 1].numpy()[0]))
+        return self._ray_spans[froxels]
+
+    def _draw_own_rays(self, view, ranges, height: int, width: int) -> bool:
+        """Capture camera ``view.exact_camera``'s rays of ``ranges`` into the z-buffer first; True when they cover
+        every pixel (own rays beat every splat, and the soft pass blends only over splats: nothing else can
+        show)."""
+        dev = self.device
+        rays = self._camera_rays(view.exact_camera)
+        for begin, end in ranges:
+            if end > begin and rays.shape[0]:
+                rb, re = self._ray_span((begin, end))
+                wp.launch(splat_kernels.splat_own_rays, dim=rays.shape[0], inputs=[view, self._arrays, rays, rb, re],
+                          outputs=[self._zbuffer], device=dev)
+        self._count.zero_()
+        n = height * width
+        threads = min(n, tally_kernels.THREADS) if dev.is_cuda else 1
+        wp.launch(tally_kernels.count_priority_keys, dim=threads, inputs=[self._zbuffer_flat, threads],
+                  outputs=[self._count], device=dev)
+        return int(self._count.numpy()[0]) == n
+
+    def _images(self, height: int, width: int):
+        """New (ImageArrays, FlatImage) for a draw: a set of an earlier render that nobody holds any more (its
+        arrays back at their reference counts when made), else a new one (kept, up to ``_POOL_SIZE``). Reusing
+        spares the fresh pages a new image costs the operating system on every render."""
+        shape = (height, width)
+        for entry in self._pool:
+            if entry[0] == shape and _reference_counts(entry[1]) == entry[3]:
+                return entry[1], entry[2]
+        entry = [shape, empty_images(shape, self.device), None, None]
+        entry[2] = flat_images(entry[1])
+        entry[3] = _reference_counts(entry[1])  # counted as above: no other name holds the set
+        if len(self._pool) >= _POOL_SIZE:
+            self._pool.pop(0)
+        self._pool.append(entry)
+        return entry[1], entry[2]
 
     # -- rendering --------------------------------------------------------------------------------
     def render(
@@ -369,7 +486,7 @@ class Renderer:
             "froxels": sum(e - b for b, e in ranges), "froxel_range": ranges[0], "froxel_ranges": ranges,
             "time_window": window, "hold": hold, "capture_camera": matched,
             "own_rays": exact >= 0, "blend": int(blend), "soft_depth": soft_depth, "fill_holes": opts.fill_holes,
-            "anchor": anchor, "mode": mode, "device": str(dev),
+            "anchor": anchor, "mode": mode, "device": str(dev), "own_rays_cover": self.own_rays_cover,
         }
         return RenderResult.of(camera, images, stages, info)
 
@@ -387,64 +504,69 @@ class Renderer:
 
         self._buffers(height, width, count, soft)
         self._zbuffer.fill_(np.uint64(0xFFFFFFFFFFFFFFFF))
-        if soft:
-            self._accum.zero_()
         stages.mark("clear")
 
-        view = splat_kernels.SplatView()
-        m = homogeneous_projection(
-            np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64),
-            np.eye(3), np.array([grid.x_ref, grid.y_ref, 0.0]), camera,
-        ).astype(np.float32)
+        view = self._view
+        m = homogeneous_projection(self._k_ref, _EYE3, self._c_ref, camera).astype(np.float32)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
+        view.affine = 1 if self.fast_paths and tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
         view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
-        view.ref_ax = wp.vec3(1.0 / grid.fx_ref, -grid.cx_ref / grid.fx_ref, grid.x_ref)
-        view.ref_ay = wp.vec3(1.0 / grid.fy_ref, -grid.cy_ref / grid.fy_ref, grid.y_ref)
-        view.target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
+        target_xy = (float(camera.position[0]), float(camera.position[1]))
+        view.target_xy = wp.vec2(*target_xy)
         view.target_z = float(camera.position[2])
-        view.half_cell = 0.5 * grid.lateral_scale
-        view.lateral_scale = grid.lateral_scale
         view.exact_camera = exact
-        view.exact_eps = 1e-6 * max(grid.baseline, 1e-3)
         view.blend = blend
         view.anchor = 0 if anchor == "cell" else 1
         view.mode = 1 if mode == "rays" else 0
-        view.color_scale_inv = 1.0 / field.color_scale
-        view.fallback_weight = FALLBACK_WEIGHT
-        target_xy = wp.vec2(float(camera.position[0]), float(camera.position[1]))
-        wp.launch(ulr_kernels.weights_at_point, dim=1, inputs=[self._camera_xy, target_xy, blend, view.exact_eps],
-                  outputs=[self._global_ulr, self._camera_weights], device=dev)
-        view.global_ulr = self._global_ulr
-        view.split_single = 1 if self._has_single else 0
-        order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable").astype(np.int32)
-        camera_order = wp.array(order, dtype=wp.int32, device=dev)
+        if self._ulr_key != (target_xy, blend):
+            wp.launch(ulr_kernels.weights_at_point, dim=1,
+                      inputs=[self._camera_xy, wp.vec2(*target_xy), blend, self._exact_eps],
+                      outputs=[self._global_ulr, self._camera_weights], device=dev)
+            self._ulr_key = (target_xy, blend)
+        camera_order = self._order_dummy
+        if self._has_multi:  # only splat_froxels ranks the cameras without rays (synthetic candidates)
+            order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable")
+            camera_order = wp.array(order.astype(np.int32), dtype=wp.int32, device=dev)
         buffers = splat_kernels.SplatBuffers()
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
+        covered = False
+        if exact >= 0 and self.fast_paths and self._camera_rays(exact).shape[0] >= height * width:
+            # enough of the target camera's own rays to cover it (a full field's original view): draw them first
+            covered = self._draw_own_rays(view, ranges, height, width)
+            view.exact_camera = -1  # drawn: the splat kernels skip them
+            stages.mark("own")
+        self.own_rays_cover = covered
+        if soft and not covered:
+            self._accum_dirty = True
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
-            for begin, end in ranges:
+            for begin, end in () if covered else ranges:
                 view.slot_base = slot_base
                 slot_base += end - begin
                 if end == begin:
                     continue
-                if self._has_multi:
-                    wp.launch(splat_kernels.splat_froxels, dim=end - begin,
-                              inputs=[view, self._arrays, field.ray_color, camera_order, begin, pass_index],
-                              outputs=[buffers], device=dev)
-                if self._has_single:
-                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=end - begin,
-                              inputs=[view, self._arrays, field.ray_color, begin, pass_index], outputs=[buffers],
-                              device=dev)
+                (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
+                if m_hi > m_lo:
+                    wp.launch(splat_kernels.splat_froxels, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, field.ray_color, camera_order, self._froxel_lists[0][1],
+                                      m_lo, begin, pass_index], outputs=[buffers], device=dev)
+                if s_hi > s_lo:
+                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=s_hi - s_lo,
+                              inputs=[view, self._arrays, field.ray_color, self._froxel_lists[1][1], s_lo, begin,
+                                      pass_index], outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
-        images = empty_images((height, width), dev)
+        images, flat = self._images(height, width)
         wp.launch(
-            resolve_kernels.resolve_froxels, dim=(height, width),
-            inputs=[buffers, field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
-            outputs=[images], device=dev,
+            resolve_kernels.resolve_froxels, dim=height * width,
+            inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
+                    field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
+            outputs=[flat], device=dev,
         )
+        if soft:
+            self._accum_dirty = False
         stages.mark("resolve")
         return images, ranges
 

@@ -28,7 +28,9 @@ surface; pass 1 recomputes everything pass 0 did instead of storing per-splat da
    depth) with a cell-sized footprint.
 4. **Own rays.** When the target *is* capture camera ``exact_camera``, that camera's real rays are also
    written to their recorded pixels with the priority bit: the camera's own measurement of a pixel beats
-   any splat, so the round trip of a full field is exact.
+   any splat, so the round trip of a full field is exact. Where the field holds enough of that camera's rays
+   to cover the target, :func:`splat_own_rays` draws them first (and the splat kernels get ``exact_camera``
+   −1); when they cover every pixel, nothing else is drawn.
 """
 
 from typing import Any
@@ -40,6 +42,7 @@ from .project import (
     FALLBACK_FLAG,
     SPLAT_FLAG,
     Raster,
+    affine_splat_box,
     blend_splat,
     culled,
     depth_bits,
@@ -62,6 +65,7 @@ class SplatView:
     m0: wp.vec4  # reference homogeneous (u_ref, v_ref, 1, w) → target homogeneous pixel, rows 0..2
     m1: wp.vec4
     m2: wp.vec4
+    affine: wp.int32  # 1: m2 = (0, 0, 1, 0) exactly (target in the array plane, facing +z): p2 = 1, no division
     raster: Raster  # target size, footprint limits, soft depth test
     ref_ax: wp.vec3  # world x·w = ref_ax · (u_ref, 1, w)  (= (u_ref − cx)/fx + x_ref·w)
     ref_ay: wp.vec3  # world y·w = ref_ay · (v_ref, 1, w)
@@ -77,7 +81,6 @@ class SplatView:
     color_scale_inv: wp.float32  # 1 / (stored value that means 1.0)
     global_ulr: wp.array(dtype=wp.vec3)  # [0]: kernels.ulr.global_weights of the target (threshold, Σ, nearest)
     fallback_weight: wp.float32  # weight factor of rays used only where no weighted camera sees a froxel
-    split_single: wp.int32  # 1: one-ray froxels are left to splat_single_ray_froxels
     slot_base: wp.int32  # froxel-mode splat id of this launch's first froxel (renders of several froxel ranges)
 
 
@@ -157,6 +160,10 @@ def project_splat(view: SplatView, point: wp.vec3, half_u: wp.float32, half_v: w
     """(u, v, r_u, r_v, 1/z) in the target of a point (u_ref, v_ref, w) whose footprint is
     ``± half_u, ± half_v`` reference pixels; r_u < 0 when culled (behind, nearer than the near plane)."""
     h = wp.vec4(point[0], point[1], 1.0, point[2])
+    if view.affine != 0:  # p2 = 1 exactly: no division (targets in the array plane facing +z, original views)
+        if point[2] > view.raster.max_inv_depth:
+            return culled()
+        return affine_splat_box(view.raster, view.m0, view.m1, h, point[2], half_u, half_v)
     p2 = wp.dot(view.m2, h)
     if p2 <= wp.float32(0.0):
         return culled()
@@ -252,6 +259,33 @@ def draw_own_ray(view: SplatView, field: FieldArrays, q: wp.int32, zbuffer: wp.a
         wp.atomic_min(zbuffer, px[1], px[0], depth_bits(wp.float32(1.0) / field.ray_depth[q]) | wp.uint64(q))
 
 
+@wp.kernel
+def list_camera_rays(ray_camera: wp.array(dtype=wp.int32), camera: wp.int32, chunk: wp.int32,
+                     count: wp.array(dtype=wp.int32), rays: wp.array(dtype=wp.int32)):
+    """The rays of capture camera ``camera`` (``rays[:count[0]]``; ``chunk`` contiguous rays per thread, in ray
+    order on the CPU, in any order on CUDA): the own rays :func:`splat_own_rays` draws."""
+    lo = wp.tid() * chunk
+    hi = wp.min(lo + chunk, ray_camera.shape[0])
+    q = lo
+    while q < hi:  # a while loop: Warp's range() iterator costs several cycles per step on the CPU
+        if ray_camera[q] == camera:
+            rays[wp.atomic_add(count, 0, 1)] = q
+        q += 1
+
+
+@wp.kernel
+def splat_own_rays(view: SplatView, field: FieldArrays, rays: wp.array(dtype=wp.int32), ray_begin: wp.int32,
+                   ray_end: wp.int32, zbuffer: wp.array2d(dtype=wp.uint64)):
+    """The target is capture camera ``view.exact_camera``: its rays (``rays``, :func:`list_camera_rays`) among
+    ``[ray_begin, ray_end)`` (one froxel range's rays) to their own pixels with the priority key, before any
+    splat (the z-buffer's minimum does not depend on the order). When they cover every pixel no splat can show
+    and the splat passes are skipped (:meth:`froxwarp.rendering.Renderer.render`: a full field's original views,
+    the back-transform)."""
+    q = rays[wp.tid()]
+    if q >= ray_begin and q < ray_end:
+        draw_own_ray(view, field, q, zbuffer)
+
+
 @wp.func
 def camera_weight(view: SplatView, field: FieldArrays, cam: wp.int32, s: wp.vec2, g: wp.vec3) -> wp.float32:
     """:func:`ulr_weight` of capture camera ``cam`` for the target ray through the array-plane point s."""
@@ -295,18 +329,21 @@ def splat_froxels(
     field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
     camera_order: wp.array(dtype=wp.int32),  # capture cameras, nearest to the target first
-    froxel_begin: wp.int32,
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of more than one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
     pass_index: wp.int32,
     buffers: SplatBuffers,
 ):
-    """One thread per froxel of the window (see the module docstring)."""
-    slot = wp.tid()
+    """One thread per froxel of more than one ray in the window (see the module docstring; one-ray froxels:
+    :func:`splat_single_ray_froxels`)."""
+    f = froxel_ids[first + wp.tid()]
+    slot = f - froxel_begin
     # Warp 1.19 codegen: a wp.constant referenced in both arms of an if/else becomes a branch-merged value
     # that is undefined after an enclosing early return; bind the flags to locals before any branch.
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
     no_score = wp.float32(_NO_SCORE)
-    f = froxel_begin + slot
     begin = field.offsets[f]
     end = field.offsets[f + 1]
 
@@ -315,9 +352,6 @@ def splat_froxels(
     g = view.global_ulr[0]
     if view.mode == 1 and view.target_z != wp.float32(0.0):
         g = ulr_threshold(field.camera_xy, s, view.blend)
-
-    if end - begin == 1 and view.split_single != 0:
-        return  # drawn by splat_single_ray_froxels
 
     # 1. candidates: the K best camera groups (5 scores kept: the 5th is the ULR threshold), ranked in the
     # order found: each group of real rays as it closes, then the synthetic candidate (one pass more).
@@ -483,7 +517,9 @@ def splat_single_ray_froxels(
     view: SplatView,
     field: FieldArrays,
     ray_color: wp.array2d(dtype=Any),
-    froxel_begin: wp.int32,
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
     pass_index: wp.int32,
     buffers: SplatBuffers,
 ):
@@ -491,36 +527,39 @@ def splat_single_ray_froxels(
     choose, so a lean kernel (a small frame per thread is what the CPU backend pays for) draws them with
     the same splats as :func:`splat_froxels`: a synthetic ray at the froxel's anchor with a cell
     footprint; a real ray at its scene point (froxel mode: cell footprint; ray mode: its pixel's, weighted
-    by its camera's weight for the target, or as a fallback)."""
-    slot = wp.tid()
-    f = froxel_begin + slot
+    by its camera's weight for the target, or as a fallback). One draw site: the branches only choose the
+    splat's point, footprint, id, flags and weight."""
+    f = froxel_ids[first + wp.tid()]
+    slot = f - froxel_begin
     q = field.offsets[f]
-    if field.offsets[f + 1] - q != 1:
-        return
     no_flags = _NO_FLAGS
     fallback_flag = FALLBACK_FLAG
     cam = field.ray_camera[q]
-    color = ray_rgb(ray_color, q, view.color_scale_inv)
-    if cam < 0:
-        sp = cell_splat(view, froxel_anchor(view, field, f))
-        if view.mode == 1:
-            draw_splat(view, pass_index, sp, wp.uint64(q), no_flags, color, wp.float32(1.0), buffers)
-            return
-        draw_froxel(view, pass_index, slot, sp, color, buffers)
-        return
-    if cam == view.exact_camera and pass_index == 0:
-        draw_own_ray(view, field, q, buffers.zbuffer)
-    point = ray_ref_point(field, q)
-    if view.mode == 0:
-        draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
-        return
-    s = array_plane_crossing(view, point)
-    g = view.global_ulr[0]
-    if view.target_z != wp.float32(0.0):
-        g = ulr_threshold(field.camera_xy, s, view.blend)
-    gw = camera_weight(view, field, cam, s, g)
+    half_u = view.half_cell
+    half_v = view.half_cell
     flags = no_flags
-    if gw <= wp.float32(0.0):
-        flags = fallback_flag
-        gw = view.fallback_weight
-    draw_splat(view, pass_index, pixel_splat(view, field, cam, point), wp.uint64(q), flags, color, gw, buffers)
+    weight = wp.float32(1.0)
+    point = wp.vec3(0.0, 0.0, 0.0)
+    if cam < 0:
+        point = froxel_anchor(view, field, f)
+    else:
+        if cam == view.exact_camera and pass_index == 0:
+            draw_own_ray(view, field, q, buffers.zbuffer)
+        point = ray_ref_point(field, q)
+        if view.mode == 1:
+            s = array_plane_crossing(view, point)
+            g = view.global_ulr[0]
+            if view.target_z != wp.float32(0.0):
+                g = ulr_threshold(field.camera_xy, s, view.blend)
+            weight = camera_weight(view, field, cam, s, g)
+            if weight <= wp.float32(0.0):
+                flags = fallback_flag
+                weight = view.fallback_weight
+            half_u = wp.float32(0.5) * field.coef_u[cam][0]
+            half_v = wp.float32(0.5) * field.coef_v[cam][0]
+    sp = project_splat(view, point, half_u, half_v)
+    if view.mode == 1:
+        draw_splat(view, pass_index, sp, wp.uint64(q), flags, ray_rgb(ray_color, q, view.color_scale_inv), weight,
+                   buffers)
+        return
+    draw_froxel(view, pass_index, slot, sp, ray_rgb(ray_color, q, view.color_scale_inv), buffers)
