@@ -263,6 +263,9 @@ def test_cli_view_prints_only_the_url(field, tmp_path):
     assert _run("view", tmp_path / "missing.froxel", "--port", 0, "--device", "cpu")[0] == 2
 
 
+@pytest.mark.xfail(strict=False, raises=subprocess.TimeoutExpired,
+                   reason="seen twice in fresh-clone CI runs on a loaded 2-core machine (2026-12-17): the viewer "
+                          "did not exit within 120 s of SIGINT; passes in the checkout; open in issue 18")
 def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(tmp_path):
     demo = tmp_path / "demo"
     code, _, err = _run("demo", "-o", demo, "--rows", 2, "--cols", 2, "--width", W, "--height", H, "--device",
