@@ -53,6 +53,19 @@ def trigger_pattern(pattern: str | Sequence[float] | None, rows: int, cols: int)
         raise ValueError(f"trigger pattern: {str(err).removeprefix('--trigger-offsets: ')}") from None
 
 
+def _whole(value, name: str) -> int:
+    """``value`` as an int when it is a whole number (``8``, ``8.0``, ``np.int64(8)``); else a one-line ValueError
+    (``2.5`` would otherwise be truncated to 2 without a word)."""
+    try:
+        whole = int(value)
+        exact = whole == value
+    except (TypeError, ValueError, OverflowError):
+        exact = False
+    if not exact or isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a whole number, got {value!r}")
+    return whole
+
+
 def _as_vec(value, n: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (n,):
@@ -88,10 +101,11 @@ class Camera:
     index: int = -1
 
     def __post_init__(self):
-        if int(self.width) <= 0 or int(self.height) <= 0:
+        width, height = _whole(self.width, "camera width"), _whole(self.height, "camera height")
+        if width <= 0 or height <= 0:
             raise ValueError(f"camera image size must be positive, got {self.width}x{self.height}")
-        object.__setattr__(self, "width", int(self.width))
-        object.__setattr__(self, "height", int(self.height))
+        object.__setattr__(self, "width", width)
+        object.__setattr__(self, "height", height)
         for name in ("fx", "fy"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value <= 0.0:
@@ -253,13 +267,13 @@ class CameraArray:
         pixel_pitch_m: float | None = None,
         focal_length_m: float | None = None,
     ):
-        if int(rows) < 1 or int(cols) < 1:
+        if _whole(rows, "camera array rows") < 1 or _whole(cols, "camera array cols") < 1:
             raise ValueError(f"camera array needs rows, cols >= 1, got {rows}x{cols}")
         self.rows, self.cols = int(rows), int(cols)
         n = self.rows * self.cols
         if n > 65535:
             raise ValueError(f"camera array has {n} cameras; at most 65535 are supported")
-        if int(width) <= 0 or int(height) <= 0:
+        if _whole(width, "camera array width") <= 0 or _whole(height, "camera array height") <= 0:
             raise ValueError(f"camera array image size must be positive, got {width}x{height}")
         self.width, self.height = int(width), int(height)
         sp = np.broadcast_to(np.asarray(spacing, dtype=np.float64), (2,)).copy()
@@ -268,7 +282,10 @@ class CameraArray:
         self.spacing = sp
 
         def per_camera(value, default, name, positive=False):
-            arr = np.broadcast_to(np.asarray(default if value is None else value, dtype=np.float64), (n,)).copy()
+            arr = np.asarray(default if value is None else value, dtype=np.float64)
+            if arr.shape not in ((), (1,), (n,)):
+                raise ValueError(f"camera array {name} has shape {arr.shape}; expected one value or {n} (one per camera)")
+            arr = np.broadcast_to(arr, (n,)).copy()
             if not np.all(np.isfinite(arr)):
                 bad = int(np.flatnonzero(~np.isfinite(arr))[0])
                 raise ValueError(f"camera array {name}[{bad}] is not finite: {arr[bad]}")

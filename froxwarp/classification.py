@@ -118,9 +118,16 @@ def max_z_score(n: int | np.ndarray) -> np.ndarray | float:
 
 
 def unreachable_z_max_rays(z_threshold: float) -> int:
-    """Largest ray count n for which z > ``z_threshold`` is impossible ((n − 1)/√n ≤ τz); 1 if none."""
-    n = 1
-    while max_z_score(n + 1) <= z_threshold:
+    """Largest ray count n for which z > ``z_threshold`` is impossible ((n − 1)/√n ≤ τz); 1 if none; at most
+    2^31 − 1 (a froxel's ray count is int32). Closed form √n ≤ (τz + √(τz² + 4)) / 2, then checked exactly."""
+    limit = 2**31 - 1
+    root = (z_threshold + np.sqrt(z_threshold * z_threshold + 4.0)) / 2.0
+    if not root * root < limit:
+        return limit
+    n = max(1, int(root * root))
+    while n > 1 and max_z_score(n) > z_threshold:
+        n -= 1
+    while n < limit and max_z_score(n + 1) <= z_threshold:
         n += 1
     return n
 

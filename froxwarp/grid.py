@@ -72,8 +72,13 @@ class FroxelGrid:
                 f"FroxelGrid needs a baseline > 0 metres (got {self.baseline}): a single camera, or cameras "
                 "at one position, cannot resolve depth"
             )
-        if int(self.time_subdivisions) < 1 or int(self.time_subdivisions) != self.time_subdivisions:
+        try:
+            whole = int(self.time_subdivisions) == self.time_subdivisions
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole or int(self.time_subdivisions) < 1:
             raise ValueError(f"time_subdivisions must be a positive integer, got {self.time_subdivisions}")
+        object.__setattr__(self, "time_subdivisions", int(self.time_subdivisions))
 
     @classmethod
     def from_cameras(
@@ -92,7 +97,7 @@ class FroxelGrid:
             x_ref=float(ref.position[0]), y_ref=float(ref.position[1]),
             baseline=cameras.baseline,
             lateral_scale=float(lateral_scale), depth_scale=float(depth_scale),
-            time_subdivisions=cameras.trigger_subdivisions if time_subdivisions is None else int(time_subdivisions),
+            time_subdivisions=cameras.trigger_subdivisions if time_subdivisions is None else time_subdivisions,
         )
 
     # -- cell sizes (the paper's equations) --------------------------------------------------------

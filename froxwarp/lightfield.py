@@ -96,6 +96,8 @@ class LightField:
         if color.shape[:4] != depth.shape:
             raise ValueError(f"color shape {color.shape} and depth shape {depth.shape} disagree in (T, N, H, W)")
         t, n, h, w = depth.shape
+        if t == 0:
+            raise ValueError(f"light field has no frames (color {color.shape}, depth {depth.shape}); it needs at least one")
         if n != len(cameras):
             raise ValueError(f"light field has {n} views but the camera array has {len(cameras)} cameras")
         if (w, h) != (cameras.width, cameras.height):

@@ -306,6 +306,9 @@ def froxelize(
     Raises:
         KeyRangeError: a ray's froxel does not fit the key (names the camera, pixel and depth).
         HashTableError: the table would exceed 2^30 slots (plus its stash).
+        ValueError: one frame of 2^31 rays or more, 2^31 valid rays or more in all (Warp's int32 indices), or a
+            ``hash_capacity`` / ``max_probes`` that is not a positive integer (``hash_capacity`` at most 2^30).
+        MemoryError: an allocation failed on the device (one line naming the light field's size).
     """
     if isinstance(lightfield, DeviceLightField):
         if device is not None and resolve_device(device) != lightfield.device:
@@ -315,6 +318,13 @@ def froxelize(
     else:
         device = resolve_device(device)
         resident = None
+    for name, value, low, high in (("hash_capacity", hash_capacity, 1, _MAX_CAPACITY), ("max_probes", max_probes, 1, None)):
+        if value is None and name == "hash_capacity":
+            continue
+        if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low
+                or (high is not None and value > high)):
+            bound = f"{low}..{high}" if high is not None else f">= {low}"
+            raise ValueError(f"froxelize: {name} must be an integer {bound}, got {value!r}")
     rays_per_frame = lightfield.num_cameras * lightfield.height * lightfield.width
     if rays_per_frame >= 2**31:
         raise ValueError(
@@ -332,8 +342,17 @@ def froxelize(
         order, sort = _tuning(device, thread_order, segment_sort)
         ws = _Workspace(lightfield, grid, device, thread_order=order, segment_sort=sort)
     with ws.lock:
-        return _transform(lightfield, grid, ws, resident, invalid, valid_total, hash_capacity=hash_capacity,
-                          max_probes=max_probes, timer=StageTimer(device, time_stages), progress=progress)
+        try:
+            return _transform(lightfield, grid, ws, resident, invalid, valid_total, hash_capacity=hash_capacity,
+                              max_probes=max_probes, timer=StageTimer(device, time_stages), progress=progress)
+        except RuntimeError as exc:  # Warp's "Failed to allocate N bytes on device ...": out of memory, not a bug
+            if "Failed to allocate" not in str(exc):
+                raise
+            raise MemoryError(
+                f"froxelize: out of memory on {device} ({exc}) for {lightfield.num_frames} frame(s) of "
+                f"{lightfield.num_cameras} views of {lightfield.width}x{lightfield.height} px ({valid_total} valid "
+                "rays); froxelize fewer frames or cameras at once, or a smaller resolution"
+            ) from None
 
 
 def _transform(

@@ -195,14 +195,14 @@ def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = Non
                          "recorded frame(s)")
     h, w = cameras.height, cameras.width
     wanted = ("R", "G", "B", "Z") + ((_LABEL_CHANNEL,) if _LABEL_CHANNEL in first_exr.names else ())
-    color = np.empty((len(frames), n, h, w, 3), dtype=color_dtype)
-    depth = np.empty((len(frames), n, h, w), dtype=np.float32)
-    labels = np.empty((len(frames), n, h, w), dtype=np.int32) if _LABEL_CHANNEL in wanted else None
+    for t in frames:  # every file is there before the arrays are allocated
+        for k in range(n):
+            if (t, k) not in found:
+                raise FileNotFoundError(f"{folder / _view_name(t, k)}: missing view (frame {t}, camera {k})")
+    color = depth = labels = None  # allocated once the first view has the header's image size
     for local, t in enumerate(frames):
         for k in range(n):
-            path = found.get((t, k))
-            if path is None:
-                raise FileNotFoundError(f"{folder / _view_name(t, k)}: missing view (frame {t}, camera {k})")
+            path = found[(t, k)]
             exr = read_exr_file(path)
             header = exr.header
             for key in meta_keys:
@@ -219,6 +219,10 @@ def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = Non
                 if exr.pixels(c).shape != (h, w):
                     ch, cw = exr.pixels(c).shape
                     raise FormatError(f"{path}: channel {c} is {cw}x{ch} px but the cameras are {w}x{h}")
+            if color is None:
+                color = np.empty((len(frames), n, h, w, 3), dtype=color_dtype)
+                depth = np.empty((len(frames), n, h, w), dtype=np.float32)
+                labels = np.empty((len(frames), n, h, w), dtype=np.int32) if _LABEL_CHANNEL in wanted else None
             rgb = np.stack([exr.pixels(c) for c in "RGB"], axis=-1)
             if color_dtype == np.uint8:
                 rgb = np.rint(np.clip(rgb.astype(np.float32) * np.float32(255.0), 0.0, 255.0))

@@ -287,9 +287,7 @@ def lightfield_from_exr_views(
                              "frame(s) of the views")
         frames, first_frame = frames[frames_range.start:frames_range.stop], frames_range.start
     shape = (len(frames), n, cameras.height, cameras.width)
-    color = np.empty((*shape, 3), dtype=np.float32)
-    depth = np.empty(shape, dtype=np.float32)
-    label_image = None
+    color = depth = label_image = None  # allocated once the first view has the cameras' image size
     for t, frame in enumerate(frames):
         for k, path in enumerate(frame):
             view = read_exr_passes(
@@ -302,6 +300,7 @@ def lightfield_from_exr_views(
                     f"{cameras.width}x{cameras.height}"
                 )
             if t == 0 and k == 0:  # the first view fixes the channels of all views
+                color, depth = np.empty((*shape, 3), dtype=np.float32), np.empty(shape, dtype=np.float32)
                 color_channels, depth_channel = view.color_channels, view.depth_channel
                 label_channel, labels = view.label_channel, None
                 if view.labels is not None:

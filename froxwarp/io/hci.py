@@ -217,10 +217,11 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
         pixel_pitch_m=p["sensor_size_mm"] / 1000.0 / max(width, height), focal_length_m=p["focal_length_mm"] / 1000.0,
     )
     centre = (rows // 2) * cols + cols // 2 if rows % 2 == 1 and cols % 2 == 1 else None
+    first = _read_png(folder / "input_Cam000.png", width, height)  # its size is checked before n views are allocated
     color = np.empty((n, height, width, 3), dtype=np.uint8)
     depth = np.empty((n, height, width), dtype=np.float32)
     for k in range(n):
-        color[k] = _read_png(folder / f"input_Cam{k:03d}.png", width, height)
+        color[k] = first if k == 0 else _read_png(folder / f"input_Cam{k:03d}.png", width, height)
         sources = [(f"gt_depth_lowres_Cam{k:03d}.pfm", "depth"), (f"gt_disp_lowres_Cam{k:03d}.pfm", "disp")]
         if k == centre:
             sources += [("gt_depth_lowres.pfm", "depth"), ("gt_disp_lowres.pfm", "disp")]

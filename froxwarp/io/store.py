@@ -84,6 +84,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import warnings
 from collections.abc import Callable
@@ -236,6 +237,11 @@ def load_field(path: str | os.PathLike, *, device: str | wp.context.Device | Non
         num_frames = checked(meta, "num_frames", int, path, "metadata")
         frame_rate = checked(meta, "frame_rate", (float, int, type(None)), path, "metadata")
         color_scale = checked(meta, "color_scale", (float, int), path, "metadata")
+        if not (math.isfinite(color_scale) and color_scale > 0):
+            raise FormatError(f"{path}: metadata color_scale = {color_scale!r} must be a positive number (255 for uint8 "
+                              "ray colours, 1 for float)")
+        if frame_rate is not None and not (math.isfinite(frame_rate) and frame_rate > 0):
+            raise FormatError(f"{path}: metadata frame_rate = {frame_rate!r} must be positive frames per second or null")
         input_rays = checked(meta, "input_rays", int, path, "metadata")
         reduction = checked(meta, "reduction", (str, type(None)), path, "metadata")
         color_encoding = _encoding(meta, "srgb" if color_scale == 255 else "linear", path)
