@@ -189,19 +189,21 @@ def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarr
 
 
 def _match_capture_camera(camera: Camera, cameras) -> int:
-    """Index of the capture camera the target coincides with (pose, intrinsics, size), else −1."""
+    """Index of the capture camera the target coincides with (pose, intrinsics, size), else −1; of several at one
+    pose (duplicate positions), the target's own ``index`` when it is one of them."""
     if camera.width != cameras.width or camera.height != cameras.height:
         return -1
     if not np.allclose(camera.rotation, np.eye(3), rtol=0.0, atol=1e-12):
         return -1
     tol = 1e-9 * max(1.0, float(np.abs(cameras.positions).max(initial=0.0)))
     d = np.abs(cameras.positions - camera.position).max(axis=1)
+    matches = []
     for k in np.flatnonzero(d <= tol):
         intr = np.array([cameras.fx[k], cameras.fy[k], cameras.cx[k], cameras.cy[k]])
         mine = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
         if np.all(np.abs(intr - mine) <= 1e-9 * np.maximum(1.0, np.abs(intr))):
-            return int(k)
-    return -1
+            matches.append(int(k))
+    return camera.index if camera.index in matches else (matches[0] if matches else -1)
 
 
 class Renderer:
