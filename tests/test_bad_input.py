@@ -323,7 +323,7 @@ def render_behind_looking_back(_):
 def scene_from_behind(image):
     covered = image.mask != HOLE
     near = covered & np.isfinite(image.depth)
-    assert near.sum() > 100  # measured 261 of 6144 px: the planes, 16.3-19.4 m away
+    assert near.sum() > 100  # measured 261 of 6144 px: the planes seen from behind, 16.30-18.07 m away
     assert (image.depth[near] > 16.2).all() and (image.depth[near] < 19.5).all()
     assert np.isfinite(image.color).all()
 
@@ -383,6 +383,24 @@ def render_magnified(_):
 def magnified_splats_are_capped(result):
     capped, raised = result
     assert capped.coverage < 0.5 and raised.coverage == 1.0  # measured 0.0 and 1.0
+
+
+def render_hdr(_):
+    cams, lf, field = planes()
+    unit = fw.LightField(cams, lf.color.astype(np.float32) / 255, lf.depth)
+    scaled = fw.froxelize(unit.replace(color=unit.color * np.float32(1e9)), device="cpu")
+    huge = fw.froxelize(unit.replace(color=unit.color * np.float32(1e20)), device="cpu")
+    unit_field = fw.froxelize(unit, device="cpu")
+    out = {}
+    for name, field_, scale, kw in (("rays", scaled, 1e9, {}), ("froxels", scaled, 1e9, {"mode": "froxels"}),
+                                    ("hard", huge, 1e20, {"soft_depth": None})):
+        image = fw.render(field_, cams[5], own_rays=False, **kw).color / np.float32(scale)
+        out[name] = np.abs(image - fw.render(unit_field, cams[5], own_rays=False, **kw).color).max()
+    return out
+
+
+def hdr_renders_scale(errors):
+    assert max(errors.values()) < 1e-6, errors  # measured 6.0e-8 (rays, hard) and 1.8e-7 (froxels)
 
 
 ROWS = [
@@ -530,6 +548,7 @@ ROWS = [
     behaves("R10-time-outside-a-still-field", lambda t: (
         fw.render(field4(), cams4()[0], time=-3.0), fw.render(field4(), cams4()[0], time=7.5),
         fw.render(field4(), cams4()[0])), clamped_to_the_recording),
+    behaves("R11-hdr-colours-in-the-soft-blend", render_hdr, hdr_renders_scale),
     # EXR
     error("F1-exr-empty", lambda t: (write_bytes(exr_folder(t) / "frame0000_cam001.exr", b""),
                                      fio.read_exr_lightfield(t / "views")),

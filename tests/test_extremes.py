@@ -251,24 +251,24 @@ def boundary_lightfield(seed: int = 6):
 
 def test_kernel_keys_equal_the_float64_oracle_but_at_ties():
     """The kernel's keys (float64 arithmetic on the float32 depth, bias added before the floor) against the
-    oracle's float64 definition: on 49,152 rays, 2,649 of them within 1e-9 cells of a boundary, they differ on
-    52 rays, all within 1.8e-12 cells of a boundary (measured)."""
+    oracle's float64 definition: on 49,152 rays, 2,772 of them within 1e-9 cells of a boundary, they differ on
+    62 rays, all within 1.8e-12 cells of a boundary (measured)."""
     lf, _ = boundary_lightfield()
     grid = FroxelGrid.from_cameras(lf.cameras)
     field = fw.froxelize(lf, grid, device="cpu")
     ref, valid, dist = reference_keys(lf, grid)
     got = ray_keys(field, lf)
     differ = got != ref
-    assert (dist < TIE).sum() > 1000  # the test is about boundaries: measured 2649
-    assert dist[differ].max(initial=0.0) < 1e-10  # measured 1.8e-12 (52 rays)
+    assert (dist < TIE).sum() > 1000  # the test is about boundaries: measured 2772
+    assert dist[differ].max(initial=0.0) < 1e-10  # measured 1.8e-12 (62 rays)
     assert (got[valid] != EMPTY).all()
 
 
 def test_float32_depth_changes_keys_only_within_its_rounding_of_a_boundary():
     """Keys of the stored float32 depth against keys of the float64 depth it was rounded from: they differ
     only where the float64 point lies within float32's relative rounding (2^-24) of the cell coordinates
-    (f·B/z for the slice, |g|/z for the lateral parallax term) of a boundary — measured: 12,974 of 49,152 rays
-    differ, all at most 2.8e-9 of that band from a boundary (they were put on boundaries), none elsewhere."""
+    (f·B/z for the slice, |g|/z for the lateral parallax term) of a boundary — measured: 12,919 of 49,152 rays
+    differ, all at most 0.045 of that band from a boundary (they were put on boundaries), none elsewhere."""
     lf, z64 = boundary_lightfield()
     grid = FroxelGrid.from_cameras(lf.cameras)
     k32, valid, _ = reference_keys(lf, grid)
@@ -280,6 +280,6 @@ def test_float32_depth_changes_keys_only_within_its_rounding_of_a_boundary():
     inv = 1.0 / z64.reshape(-1)
     band = 2.0**-24 * inv * (grid.fx_ref * grid.baseline + np.abs(coef_u[cam, 2]) + np.abs(coef_v[cam, 2]))
     differ = k32 != k64
-    assert differ.sum() > 1000  # the boundary rays flip either way: measured 12974
+    assert differ.sum() > 1000  # the boundary rays flip either way: measured 12919
     assert (d64[differ] <= band[differ]).all()
     assert not (differ & (d64 > band + TIE)).any()
