@@ -263,17 +263,28 @@ def test_cli_view_prints_only_the_url(field, tmp_path):
     assert _run("view", tmp_path / "missing.froxel", "--port", 0, "--device", "cpu")[0] == 2
 
 
-@pytest.mark.xfail(strict=False, raises=subprocess.TimeoutExpired,
-                   reason="seen twice in fresh-clone CI runs on a loaded 2-core machine (2026-12-17): the viewer "
-                          "did not exit within 120 s of SIGINT; passes in the checkout; open in issue 18")
-def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(tmp_path):
-    demo = tmp_path / "demo"
+# The command line run as a user runs it, with Python's fault handler armed: on a hang the test reports every
+# thread's stack (SIGUSR1) instead of a bare timeout. ``{prelude}`` runs first (a test's own setup).
+_CLI_WITH_STACKS = ("import faulthandler, runpy, signal, sys; faulthandler.register(signal.SIGUSR1, all_threads=True); "
+                    "{prelude}sys.argv[0] = 'froxwarp'; runpy.run_module('froxwarp.cli', run_name='__main__')")
+
+
+@pytest.fixture(scope="module")
+def demo_output(tmp_path_factory):
+    demo = tmp_path_factory.mktemp("view_demo") / "demo"
     code, _, err = _run("demo", "-o", demo, "--rows", 2, "--cols", 2, "--width", W, "--height", H, "--device",
                         "cpu", "-q")
     assert code == 0, err
+    return demo
+
+
+def _view_until_ctrl_c(source, *, prelude: str = "") -> tuple[int, str, str, float]:
+    """``froxwarp view source`` in a subprocess: wait for its first frame in a headless client, press Ctrl-C;
+    returns (exit code, stdout after the URL line, stderr, seconds from Ctrl-C to exit)."""
     env = dict(os.environ, PYTHONPATH=str(Path(fw.__file__).resolve().parents[1]))
-    proc = subprocess.Popen([sys.executable, "-m", "froxwarp.cli", "view", str(demo), "--port", "0", "--device",
-                             "cpu", "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen([sys.executable, "-c", _CLI_WITH_STACKS.format(prelude=prelude), "view", str(source),
+                             "--port", "0", "--device", "cpu", "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         line = proc.stdout.readline()
         assert line.startswith("froxwarp view: http://"), proc.stderr.read() if proc.poll() is not None else line
@@ -284,12 +295,37 @@ def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(tmp_path):
         assert image.shape == (H, W, 3) and image.std() > 10
         browser.close()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)  # the worker finishes its current render first (loaded CI: >30 s)
+        start = time.monotonic()
+        # the worker's render in flight ends first (up to 10 s), lingering threads get 5 s more, then the process
+        # ends: 60 s leaves room for a loaded CI machine
+        try:
+            out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGUSR1)
+            time.sleep(2.0)
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"froxwarp view did not exit within 60 s of Ctrl-C; its threads:\n{err[-8000:]}")
+        return proc.returncode, out, err, time.monotonic() - start
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, err
+
+
+def test_cli_view_opens_the_demo_output_and_stops_on_ctrl_c(demo_output):
+    code, out, err, _ = _view_until_ctrl_c(demo_output)
+    assert code == 0, err
     assert out == ""  # nothing on stdout but the URL line
+
+
+def test_cli_view_ends_on_ctrl_c_although_a_thread_never_ends(demo_output):
+    """A thread that never ends (as a stuck library callback would) does not keep the process alive after Ctrl-C:
+    the command ends it once its output is out (measured: 5.0 s after the signal on the 2-core CPU machine)."""
+    never_ends = ("import threading, time; "
+                  "threading.Thread(target=time.sleep, args=(3600,), name='never-ends').start(); ")
+    code, out, err, seconds = _view_until_ctrl_c(demo_output, prelude=never_ends)
+    assert code == 0 and out == "", err
+    assert seconds < 40, seconds
 
 
 # -- a real browser ----------------------------------------------------------------------------------------------

@@ -151,6 +151,7 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
+    owns_process = argv is None  # the command line proper (not a call from Python): it may end the process
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parse(argv, stdout, stderr)
     if isinstance(args, int):
@@ -175,6 +176,12 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
         print(dump_json(payload), file=stdout)
     elif result and args.command not in ("eval", "bench", "info", "demo", "cluster"):
         _print_human(ctx, args.command, result)
+    if owns_process and ctx.end_process:
+        # a library thread (a viewer callback, a render) would hold the interpreter's exit: what was to be
+        # printed is out, so end here rather than hang after Ctrl-C
+        for stream in (stdout, stderr):
+            stream.flush()
+        os._exit(EXIT_OK)
     return EXIT_OK
 
 

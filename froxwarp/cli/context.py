@@ -131,6 +131,9 @@ class Context:
         self.timings = self.stages.seconds
         self.stage = self.stages.stage
         self.log = self.stages.log
+        #: set by a command whose library threads may outlive it (the viewer): the command line then ends the
+        #: process once its output is written instead of waiting for them at exit
+        self.end_process = False
 
     @property
     def show_progress(self) -> bool:

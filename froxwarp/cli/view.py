@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import threading
+import time
 from typing import Any
 
 from .context import CLIError, Context
@@ -42,6 +44,16 @@ def add_parser(subparsers):
     return p
 
 
+def _lingering_threads(extra: list[threading.Thread], *, seconds: float) -> list[str]:
+    """Names of the threads that would hold the interpreter's exit (the non-daemon ones but this, and ``extra``)
+    still alive after up to ``seconds`` of waiting for them."""
+    deadline = time.monotonic() + seconds
+    threads = [t for t in threading.enumerate() if not t.daemon and t is not threading.current_thread()] + extra
+    for thread in threads:
+        thread.join(timeout=max(0.0, deadline - time.monotonic()))
+    return [t.name for t in threads if t.is_alive()]
+
+
 def run(ctx: Context, args) -> dict[str, Any]:
     from ..viewer import ViewerOptions, view
 
@@ -69,6 +81,13 @@ def run(ctx: Context, args) -> dict[str, Any]:
         interrupted = True
     finally:
         viewer.stop()
+    lingering = _lingering_threads(viewer.threads, seconds=5.0)
+    if lingering:
+        # seen on a loaded 2-core machine: a thread still running after the server stopped would keep the
+        # interpreter from exiting after Ctrl-C; the viewer holds no files, so the process may end without it
+        ctx.end_process = True
+        if ctx.args.debug:
+            print(f"froxwarp view: not waiting for threads {', '.join(lingering)}", file=ctx.stderr)
     if ctx.show_progress:
         print("froxwarp view: stopped", file=ctx.stderr)
     summary = {"input": args.input, "url": viewer.url, "port": viewer.port, "interrupted": interrupted,

@@ -502,7 +502,7 @@ class Viewer:
             self._cond.notify_all()
         atexit.unregister(self.stop)
         if self._worker is not threading.current_thread():
-            self._worker.join(timeout=30.0)
+            self._worker.join(timeout=10.0)  # a render in flight ends first
         with _silenced():
             self.server.stop()
         self._renderer = None
@@ -510,6 +510,11 @@ class Viewer:
     @property
     def running(self) -> bool:
         return not self._stopping
+
+    @property
+    def threads(self) -> list[threading.Thread]:
+        """The viewer's own threads (the render worker), for a caller that must know when they have ended."""
+        return [self._worker]
 
     def __enter__(self) -> Viewer:
         return self
