@@ -14,7 +14,9 @@ Per scene: transform (seed vs plain ``froxelize(lf)`` vs ``froxelize(upload(lf))
 reused); render of one original view (camera (rows/4, cols/4), off the reference) at the light field's
 size: the seed render of its froxels vs froxwarp's ``mode="froxels"`` (one splat per froxel, hard
 z-buffer) of the one-ray-per-froxel field (``reduce(field, "mean-all")``), of the full field, and the
-default render of the full field; SSIM against the captured view. Ratios are seed time / froxwarp time for
+default render of the full field; SSIM against the captured view. The same for a novel view halfway to the
+next capture camera (time only: no captured image; the seed design renders that camera too). A per-stage
+profile of every froxwarp render (``time_stages=True``). Ratios are seed time / froxwarp time for
 the transform (> 1: froxwarp faster) and froxwarp time / seed time for renders (> 1: froxwarp slower).
 Also a per-stage profile of one ``froxelize(lf, time_stages=True)`` and its hash-table record.
 
@@ -127,23 +129,43 @@ def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
 
     one_ray = fw.reduce(field, "mean-all")
     r_one, r_full = Renderer(one_ray), Renderer(field)
-    renders, images = _interleaved({
-        "seed design": lambda: sd.seed_render(seed_field, camera),
-        'one ray per froxel, mode="froxels"': lambda: r_one.render(camera, mode="froxels", soft_depth=None).color,
-        'full field, mode="froxels"': lambda: r_full.render(camera, mode="froxels", soft_depth=None).color,
-        "full field, default render": lambda: r_full.render(camera).color,
-    }, repeats)
+    # froxwarp's renders: (renderer, camera, options); the novel view (halfway to the next capture camera, in
+    # the array plane) has no captured image: time only, against the seed design's render of the same camera
+    novel = camera.with_(position=(lf.cameras[view].position + lf.cameras[view + 1].position) / 2)
+    configs = {
+        'one ray per froxel, mode="froxels"': (r_one, camera, dict(mode="froxels", soft_depth=None)),
+        'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
+        "full field, default render": (r_full, camera, {}),
+        'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
+        "novel view: full field, default render": (r_full, novel, {}),
+    }
+    fns = {"seed design": lambda: sd.seed_render(seed_field, camera),
+           "seed design, novel view": lambda: sd.seed_render(seed_field, novel)}
+    for k, (ren, cam, opts) in configs.items():
+        fns[k] = lambda ren=ren, cam=cam, opts=opts: ren.render(cam, **opts).color
+    renders, images = _interleaved(fns, repeats)
     for k, v in renders.items():
-        v["ssim"] = float(fw.ssim(reference, np.clip(images[k], 0.0, 1.0), data_range=1.0))
-        print(f"    render {k:>36}: {v['median_s'] * 1e3:9.2f} ms, SSIM {v['ssim']:.4f}", flush=True)
+        if not k.startswith("novel") and "novel" not in k:
+            v["ssim"] = float(fw.ssim(reference, np.clip(images[k], 0.0, 1.0), data_range=1.0))
+        print(f"    render {k:>46}: {v['median_s'] * 1e3:9.2f} ms" + (f", SSIM {v['ssim']:.4f}" if "ssim" in v else ""),
+              flush=True)
+    # one staged render per configuration (the median of three): where the time goes
+    render_stages, render_info = {}, {}
+    for k, (ren, cam, opts) in configs.items():
+        runs = [ren.render(cam, time_stages=True, **opts) for _ in range(3)]
+        render_stages[k] = {st: statistics.median(r.timings[st] for r in runs) for st in runs[0].timings}
+        render_info[k] = {"own_rays_cover": runs[0].info["own_rays_cover"], "froxels": runs[0].info["froxels"]}
     seed_t, seed_r = transforms["seed design"]["median_s"], renders["seed design"]["median_s"]
+    seed_novel = renders["seed design, novel view"]["median_s"]
     return {
         "scene": name, "size": size, "made_by": how, "scene_s": scene_s, "rays": lf.num_rays,
         "background_percent": float(100 * (lf.depth > 1e10).mean()), "froxels": field.num_froxels,
         "one_ray_froxels": one_ray.num_froxels, "view": view, "render_size": [camera.width, camera.height],
         "transform": transforms, "render": renders,
         "transform_speedup_over_seed": {k: seed_t / v["median_s"] for k, v in transforms.items() if k != "seed design"},
-        "render_time_over_seed": {k: v["median_s"] / seed_r for k, v in renders.items() if k != "seed design"},
+        "render_time_over_seed": {k: v["median_s"] / (seed_novel if k.startswith("novel") else seed_r)
+                                  for k, v in renders.items() if not k.startswith("seed design")},
+        "render_stages_s": render_stages, "render_info": render_info,
         "hash_table": hash_plain, "stages_s": staged.info["timings"], "stages_hash_table": {
             k: v for k, v in staged.info.items() if k != "timings"},
     }
@@ -196,11 +218,27 @@ def markdown(result: dict[str, Any], info: dict[str, Any]) -> str:
         rows = [[f"transform, {k}", f"{seed_t['median_s']:.3f} s", f"{v['median_s']:.3f} s",
                  f"{sp[k]:.2f}× faster" if sp[k] >= 1 else f"{1 / sp[k]:.2f}× slower"]
                 for k, v in T.items() if k != "seed design"]
-        rows += [[f"render, {k}", f"{seed_r['median_s'] * 1e3:.1f} ms (SSIM {seed_r['ssim']:.4f})",
-                  f"{v['median_s'] * 1e3:.1f} ms (SSIM {v['ssim']:.4f})",
-                  f"{sr[k]:.2f}× slower" if sr[k] >= 1 else f"{1 / sr[k]:.2f}× faster"]
-                 for k, v in R.items() if k != "seed design"]
+        seed_n = R.get("seed design, novel view")
+        for k, v in R.items():
+            if k.startswith("seed design"):
+                continue
+            if k.startswith("novel"):
+                seed_cell, mine = f"{seed_n['median_s'] * 1e3:.1f} ms", f"{v['median_s'] * 1e3:.1f} ms"
+            else:
+                seed_cell = f"{seed_r['median_s'] * 1e3:.1f} ms (SSIM {seed_r['ssim']:.4f})"
+                mine = f"{v['median_s'] * 1e3:.1f} ms (SSIM {v['ssim']:.4f})"
+            rows.append([f"render, {k}", seed_cell, mine, f"{sr[k]:.2f}× slower" if sr[k] >= 1 else f"{1 / sr[k]:.2f}× faster"])
         lines += md_table(["one CPU core, median", "seed design", "froxwarp", "froxwarp vs seed"], rows) + [""]
+        if s.get("render_stages_s"):
+            names = sorted({st for d in s["render_stages_s"].values() for st in d if st != "total"},
+                           key=["select", "clear", "own", "splat", "soft", "resolve", "holes"].index)
+            srows = [[k, *(f"{1e3 * d.get(st, 0.0):.2f}" for st in names), f"{1e3 * d['total']:.2f}",
+                      "yes" if s["render_info"][k]["own_rays_cover"] else "no"]
+                     for k, d in s["render_stages_s"].items()]
+            lines += [f"Render stages (ms, `render(..., time_stages=True)`, median of 3 after the timed runs; `own`: the "
+                      "target camera's own rays drawn first; where they cover every pixel no splat can show and the splat "
+                      "passes are skipped):", ""]
+            lines += md_table(["render", *names, "total", "own rays cover the view"], srows) + [""]
         st = s["stages_s"]
         total = sum(st.values())
         lines += ["Stages of one `froxelize(lf, time_stages=True)` (seconds, share): " + ", ".join(

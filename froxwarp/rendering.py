@@ -280,6 +280,15 @@ class Renderer:
         view.fallback_weight = FALLBACK_WEIGHT
         view.global_ulr = self._global_ulr
         self._view = view
+        # the generic kernels specialised once for the field's colour dtype (a generic launch infers and hashes
+        # the argument types on every call)
+        colors = {"ray_color": wp.array2d(dtype=field.ray_color.dtype)}
+        self._splat_multi = wp.overload(splat_kernels.splat_froxels, colors)
+        self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
+        self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
+        self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
+        self._raster_key: tuple | None = None
+        self._raster = None
 
     # -- time -------------------------------------------------------------------------------------
     def time_window(self, time: float | None, hold: bool | str = True) -> tuple[int, int]:
@@ -363,7 +372,9 @@ class Renderer:
                           inputs=[field.ray_camera, int(camera), chunk], outputs=[count, rays], device=dev)
             if len(self._own_lists) >= _POOL_SIZE:  # a few cameras (≤ 4 bytes per ray each)
                 self._own_lists.pop(next(iter(self._own_lists)))
-            self._own_lists[camera] = rays[: int(count.numpy()[0])]
+            n_listed = int(count.numpy()[0])
+            # more rays than pixels × frames cannot happen in a valid field; then no list (own rays in the splats)
+            self._own_lists[camera] = rays[:n_listed] if n_listed <= rays.shape[0] else rays[:0]
         return self._own_lists[camera]
 
     def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -507,11 +518,16 @@ class Renderer:
         stages.mark("clear")
 
         view = self._view
-        m = homogeneous_projection(self._k_ref, _EYE3, self._c_ref, camera).astype(np.float32)
+        a = np.hstack([self._ref_rotation, (self._c_ref - camera.position)[:, None]])
+        m = (camera.K @ camera.rotation.T @ a).astype(np.float32)  # = homogeneous_projection(K_ref, I, C_ref, camera)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
         view.affine = 1 if self.fast_paths and tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
-        view.raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
+        raster_key = (raster, camera.width, camera.height, inv_delta)
+        if self._raster_key != raster_key:
+            self._raster = raster.raster(camera, inv_delta=inv_delta, fixed_scale=_FIXED_SCALE)
+            self._raster_key = raster_key
+        view.raster = self._raster
         target_xy = (float(camera.position[0]), float(camera.position[1]))
         view.target_xy = wp.vec2(*target_xy)
         view.target_z = float(camera.position[2])
@@ -549,18 +565,18 @@ class Renderer:
                     continue
                 (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
                 if m_hi > m_lo:
-                    wp.launch(splat_kernels.splat_froxels, dim=m_hi - m_lo,
+                    wp.launch(self._splat_multi, dim=m_hi - m_lo,
                               inputs=[view, self._arrays, field.ray_color, camera_order, self._froxel_lists[0][1],
                                       m_lo, begin, pass_index], outputs=[buffers], device=dev)
                 if s_hi > s_lo:
-                    wp.launch(splat_kernels.splat_single_ray_froxels, dim=s_hi - s_lo,
+                    wp.launch(self._splat_single, dim=s_hi - s_lo,
                               inputs=[view, self._arrays, field.ray_color, self._froxel_lists[1][1], s_lo, begin,
                                       pass_index], outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images, flat = self._images(height, width)
         wp.launch(
-            resolve_kernels.resolve_froxels, dim=height * width,
+            self._resolve, dim=height * width,
             inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
                     field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
             outputs=[flat], device=dev,

@@ -269,7 +269,9 @@ def list_camera_rays(ray_camera: wp.array(dtype=wp.int32), camera: wp.int32, chu
     q = lo
     while q < hi:  # a while loop: Warp's range() iterator costs several cycles per step on the CPU
         if ray_camera[q] == camera:
-            rays[wp.atomic_add(count, 0, 1)] = q
+            i = wp.atomic_add(count, 0, 1)
+            if i < rays.shape[0]:  # a camera has at most one ray per pixel and frame (the host checks the count)
+                rays[i] = q
         q += 1
 
 

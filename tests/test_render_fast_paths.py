@@ -9,6 +9,7 @@ from render_scenes import lightfield_of, layered_planes, small_array
 from test_render import novel_targets, planes_field, planes_scene, subframed_video
 
 import froxwarp as fw
+from froxwarp.raster import RasterOptions
 from froxwarp.reduction import reduce
 from froxwarp.rendering import Renderer
 
@@ -38,13 +39,15 @@ def fields():
 
 @pytest.mark.parametrize("name", ["full", "mean-all", "median-lambertian", "adaptive"])
 def test_fast_paths_give_the_images_of_the_plain_path(name):
+    """One renderer drawing every target in turn (its caches and buffers carried from view to view) against a
+    fresh plain renderer per view."""
     cams = planes_scene()[0]
     field = fields()[name]
-    fast, slow = Renderer(field), plain(field)
+    fast = Renderer(field)
     targets = [cams[0], cams[5], *novel_targets(cams).values()]
-    for camera in targets:
-        for options in OPTIONS:
-            assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
+    for options in OPTIONS:
+        for camera in targets:
+            assert_same_image(fast.render(camera, **options), plain(field).render(camera, **options))
 
 
 def test_own_rays_cover_a_full_fields_original_view_and_nothing_else_is_drawn():
@@ -68,6 +71,20 @@ def test_own_rays_first_in_a_time_window_of_a_video():
             for hold in ("latest", True, False):
                 assert_same_image(fast.render(lf.cameras[k], time=time, hold=hold),
                                   slow.render(lf.cameras[k], time=time, hold=hold))
+
+
+def test_own_rays_that_miss_one_pixel_leave_it_to_the_splats():
+    """Two frames: the camera has rays enough for its view, but the rendered frame misses one pixel (invalid
+    depth there): the splats must still be drawn."""
+    cams = small_array(2, 2, width=32, height=24, fx=30.0)
+    one = lightfield_of(cams, layered_planes())
+    color = np.concatenate([one.color, one.color])
+    depth = np.concatenate([one.depth, one.depth])
+    depth[1, 3, 10, 12] = np.nan
+    field = fw.froxelize(fw.LightField(cams, color, depth, frame_rate=24.0), device="cpu")
+    res = Renderer(field).render(cams[3], time=1.0, hold=False)
+    assert not res.info["own_rays_cover"] and res.mask[10, 12] == 1
+    assert_same_image(res, plain(field).render(cams[3], time=1.0, hold=False))
 
 
 def test_a_held_result_keeps_its_pixels_and_a_dropped_one_is_reused():
@@ -99,6 +116,12 @@ def test_soft_sums_start_at_zero_on_every_render():
     r._accum.fill_(7)  # a soft pass whose resolve never ran (an error in between)
     r._accum_dirty = True
     assert_same_image(r.render(target), first)
+    # without a margin ring (and with a wider tent) the blend reaches pixels no footprint covers: never summed
+    for raster in (RasterOptions(footprint_margin=0.0), RasterOptions(footprint_margin=0.0, filter_scale=3.0)):
+        wide = plain(planes_field()).render(target, raster=raster)
+        for camera in (cams[3], novel_targets(cams)["outside the array"], target):
+            r.render(camera, raster=raster)
+        assert_same_image(r.render(target, raster=raster), wide)
 
 
 def test_a_target_outside_the_image_plane_band_and_at_the_borders():
