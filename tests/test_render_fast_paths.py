@@ -6,7 +6,7 @@ did not finish)."""
 import numpy as np
 import pytest
 from render_scenes import lightfield_of, layered_planes, small_array
-from test_render import novel_targets, planes_field, planes_scene, subframed_video
+from test_render import novel_targets, planes_field, planes_scene, rotation, subframed_video
 
 import froxwarp as fw
 from froxwarp.raster import RasterOptions
@@ -119,7 +119,8 @@ def test_soft_sums_start_at_zero_on_every_render():
     # without a margin ring (and with a wider tent) the blend reaches pixels no footprint covers: never summed
     for raster in (RasterOptions(footprint_margin=0.0), RasterOptions(footprint_margin=0.0, filter_scale=3.0)):
         wide = plain(planes_field()).render(target, raster=raster)
-        for camera in (cams[3], novel_targets(cams)["outside the array"], target):
+        away = target.with_(rotation=rotation(30.0, 0.0, 0.0))  # half its view sees nothing: pixels stay empty
+        for camera in (cams[3], away, target):
             r.render(camera, raster=raster)
         assert_same_image(r.render(target, raster=raster), wide)
 
