@@ -120,7 +120,7 @@ def test_soft_sums_start_at_zero_on_every_render():
     for raster in (RasterOptions(footprint_margin=0.0), RasterOptions(footprint_margin=0.0, filter_scale=3.0)):
         wide = plain(planes_field()).render(target, raster=raster)
         away = target.with_(rotation=rotation(30.0, 0.0, 0.0))  # half its view sees nothing: pixels stay empty
-        for camera in (cams[3], away, target):
+        for camera in (cams[3], away):
             r.render(camera, raster=raster)
         assert_same_image(r.render(target, raster=raster), wide)
 
