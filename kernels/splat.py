@@ -367,7 +367,8 @@ def splat_froxels(
     num_synth = int(0)
     group_cam = int(-1)
     group_begin = begin
-    for q in range(begin, end + 2):
+    q = begin
+    while q < end + 2:  # a while loop: Warp's range() costs several cycles per step on the CPU
         d = no_score  # the candidate found at q (squared until ranked), if any
         b = int(-1)
         e = int(-1)
@@ -407,6 +408,7 @@ def splat_froxels(
             if j < 4:
                 gb[j] = b
                 ge[j] = e
+        q += 1
 
     if num_candidates == 0:
         return
@@ -439,7 +441,8 @@ def splat_froxels(
         real_weight = wp.float32(0.0)
         group_cam = int(-1)
         gw = wp.float32(0.0)
-        for q in range(begin, end):
+        q = begin
+        while q < end:  # a while loop: Warp's range() costs several cycles per step on the CPU
             cam = field.ray_camera[q]
             if cam >= 0:
                 if cam != group_cam:
@@ -450,6 +453,7 @@ def splat_froxels(
                     sp = pixel_splat(view, field, cam, ray_ref_point(field, q))
                     draw_splat(view, pass_index, sp, wp.uint64(q), no_flags,
                                ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
+            q += 1
         if num_synth > 0:
             # the synthetic rays stand in for every weighted camera without a real ray here
             sw = sw_total(num_synth, real_weight)
@@ -505,9 +509,11 @@ def splat_froxels(
                 e = ge[i]
                 c_sum = wp.vec3(0.0, 0.0, 0.0)
                 p_sum = wp.vec3(0.0, 0.0, 0.0)
-                for q in range(b, e):
+                q = b
+                while q < e:  # a while loop: Warp's range() costs several cycles per step on the CPU
                     c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
                     p_sum += ray_ref_point(field, q)
+                    q += 1
                 scale = wi / wp.float32(e - b)
                 color += c_sum * scale
                 point += p_sum * scale
