@@ -28,9 +28,18 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 Importing the package loads the core (Warp, numpy); the modules that need more (PIL, OpenEXR,
 matplotlib, pyrender) are imported when first used: ``froxwarp.io``, ``froxwarp.dibr`` … are attributes
 that load on access.
+
+Quiet by default: Warp writes its banner and a "Module … loaded" line per kernel module to stdout at its INFO
+level, so importing froxwarp raises ``warp.config.log_level`` from Warp's default (INFO) to WARNING. A level other
+than INFO set before the import is kept; set ``warp.config.log_level = 20`` afterwards to see those lines again.
 """
 
 import importlib as _importlib
+
+import warp as _wp
+
+if _wp.config.log_level == 20:  # Warp's default (INFO): its banner and module-load lines would reach stdout
+    _wp.config.log_level = 30
 
 from ._version import __version__
 from .analysis import Fristogram, fristogram

@@ -275,8 +275,9 @@ def classify(
     if aware is not None and method != "aware":
         raise ValueError(f"aware options are for method='aware', not {method!r}")
     for name, value in (("std_threshold", std_threshold), ("z_threshold", z_threshold)):
-        if not (np.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be a finite number >= 0 (8-bit scale), got {value}")
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 (8-bit scale), got {value!r}")
     if not 0.0 <= max_outlier_fraction < 1.0:
         raise ValueError(f"max_outlier_fraction must be in [0, 1), got {max_outlier_fraction}")
     dev = field.device

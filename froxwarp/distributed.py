@@ -348,7 +348,6 @@ def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightF
     from .cameras import CameraArray
     from .io.zarr_store import CHUNK_BYTES, VideoStore, write_window
 
-    wp.config.log_level = max(wp.config.log_level, 30)  # no banner or module-load lines from every worker
     frames = range(start, stop)
     worker = _worker_name()
     store = VideoStore(task["store"], {})

@@ -505,6 +505,8 @@ ROWS = [
           ValueError, r"std_threshold must be a finite number >= 0 \(8-bit scale\), got -1.0"),
     error("T2-nan-z-threshold", lambda t: fw.classify(field4(), z_threshold=np.nan),
           ValueError, r"z_threshold must be a finite number >= 0 \(8-bit scale\), got nan"),
+    error("T16-string-std-threshold", lambda t: fw.classify(field4(), std_threshold="2"),
+          ValueError, r"std_threshold must be a finite number >= 0 \(8-bit scale\), got '2'"),
     behaves("T3-huge-std-threshold", lambda t: fw.classify(field4(), std_threshold=1e30).counts,
             every_froxel_lambertian),
     behaves("T4-huge-z-threshold", lambda t: (unreachable_z_max_rays(1e30), fw.classify(field4(), z_threshold=1e30)),
@@ -758,3 +760,17 @@ def test_bad_input(row, tmp_path):
     if row.names_file:
         assert str(tmp_path) in message, message
 
+
+
+def test_openexr_own_lines_stay_off_stdout(tmp_path, capfd):
+    """Row F3 again, at the file-descriptor level: OpenEXR's C++ library prints its own warning about the damaged
+    pixels on stdout ("Exception raised reading pixel data …", measured before the fix); it now ends up in the
+    one-line error instead, and nothing reaches stdout."""
+    folder = exr_folder(tmp_path)
+    cut(folder / "frame0000_cam002.exr", -10)
+    capfd.readouterr()
+    with pytest.raises(FormatError, match=r"frame0000_cam002.exr: .* damaged or truncated\); OpenEXR: .+") as info:
+        fio.read_exr_lightfield(tmp_path / "views")
+    out, err = capfd.readouterr()
+    assert out == "" and "OpenEXR" not in err, (out, err)
+    assert "\n" not in str(info.value)

@@ -263,3 +263,20 @@ def test_a_run_prints_only_its_own_lines(files, tmp_path):
                                         f"{4 * W * H:,} rays of {4 * W * H:,} (0 invalid), 0.0 MiB"]
     assert "Warp" not in proc.stderr and "Module" not in proc.stderr, proc.stderr
     assert "froxelizing" in proc.stderr  # the stage lines are there
+
+
+def test_the_api_prints_nothing_on_stdout(files):
+    """A fresh process using the Python API (import, load, froxelize, classify, render): nothing on stdout —
+    not Warp's banner nor its "Module ... loaded" lines (froxwarp raises Warp's default INFO level on import);
+    a level other than INFO that the user set before importing froxwarp is kept."""
+    script = ("import froxwarp as fw, sys; lf = fw.io.store.load_lightfield(sys.argv[1]); f = fw.froxelize(lf); "
+              "fw.classify(f); fw.Renderer(f).render(lf.cameras[0]).color")
+    env = {**os.environ, "PYTHONPATH": str(Path(fw.__file__).parents[1])}
+    proc = subprocess.run([sys.executable, "-c", script, str(files["lightfield"])], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == ""
+    verbose = subprocess.run([sys.executable, "-c", "import warp; warp.config.log_level = 10; " + script,
+                              str(files["lightfield"])], capture_output=True, text=True, timeout=120, env=env)
+    assert verbose.returncode == 0, verbose.stderr
+    assert "Module froxwarp.kernels" in verbose.stdout  # the user's own choice stands

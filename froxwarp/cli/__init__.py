@@ -49,6 +49,7 @@ import time
 import traceback
 from collections.abc import Sequence
 
+from .._native_output import native_stderr_silenced
 from ..summary import dump_json
 from . import bench, cluster, demo, eval, froxelize, info, ply, reduce, render, scene, stats, video, view
 from .context import (EXIT_DEVICE, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, CLIError, Context,
@@ -185,25 +186,6 @@ def main(argv: Sequence[str] | None = None, *, stdout=None, stderr=None) -> int:
     return EXIT_OK
 
 
-@contextlib.contextmanager
-def _native_stderr_silenced():
-    """File descriptor 2 pointed at the null device (what C code prints there is dropped), restored after."""
-    try:
-        fd = sys.__stderr__.fileno() if sys.__stderr__ is not None else 2
-        saved = os.dup(fd)
-    except (OSError, ValueError, AttributeError):
-        yield
-        return
-    try:
-        sys.__stderr__.flush()
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-
-
 def _init_warp_quietly(debug: bool) -> None:
     """Warp at log level WARNING (no banner, no "Module ... loaded" lines; DEBUG with ``--debug``), initialised
     with its native "CUDA driver not found" warning dropped unless ``--debug``: on a machine without a GPU it
@@ -214,7 +196,7 @@ def _init_warp_quietly(debug: bool) -> None:
     if debug:
         wp.init()
         return
-    with _native_stderr_silenced():
+    with native_stderr_silenced():
         wp.init()
 
 

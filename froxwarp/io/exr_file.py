@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
 import OpenEXR
 
+from .._native_output import native_output_captured
 from . import FormatError
 
 __all__ = ["BLENDER_BACKGROUND_DEPTH_M", "LABEL_PASSES", "ExrFile", "ExrPart", "natural_key", "read_exr_file"]
@@ -87,26 +89,36 @@ def read_exr_file(path: Path, *, header_only: bool = False) -> ExrFile:
     """All parts of an EXR file (headers and channels copied out of the file object)."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such EXR file")
-    try:
-        with OpenEXR.File(str(path), separate_channels=True, header_only=True) as f:
-            parts = [ExrPart(part.name() or "", dict(part.header), {ch.name: None for ch in part.header["channels"]})
-                     for part in f.parts]
-        if not header_only:
-            with OpenEXR.File(str(path), separate_channels=True) as f:
-                # the file object empties its channel dicts on exit: copy the pixels out now
-                read = {part.part_index: {name: np.array(ch.pixels) for name, ch in part.channels.items()}
-                        for part in f.parts}
-    except (RuntimeError, ValueError, KeyError) as exc:
-        raise FormatError(f"{path}: not a readable OpenEXR file ({exc})") from None
+    # OpenEXR prints its own lines about damaged files on stdout and stderr: keep them off the user's stdout, and
+    # name them in the error they explain
+    with native_output_captured() as said:
+        try:
+            with OpenEXR.File(str(path), separate_channels=True, header_only=True) as f:
+                parts = [ExrPart(part.name() or "", dict(part.header),
+                                 {ch.name: None for ch in part.header["channels"]}) for part in f.parts]
+            if not header_only:
+                with OpenEXR.File(str(path), separate_channels=True) as f:
+                    # the file object empties its channel dicts on exit: copy the pixels out now
+                    read = {part.part_index: {name: np.array(ch.pixels) for name, ch in part.channels.items()}
+                            for part in f.parts}
+            failure = None
+        except (RuntimeError, ValueError, KeyError) as exc:
+            failure = exc
+    said_lines = [line.removeprefix(f"{path}: ") for line in said.lines]
+    library = f"; OpenEXR: {said_lines[0]}" if said_lines else ""
+    if failure is not None:
+        raise FormatError(f"{path}: not a readable OpenEXR file ({failure}){library}") from None
     if not parts:
-        raise FormatError(f"{path}: not a readable OpenEXR file (no parts)")
+        raise FormatError(f"{path}: not a readable OpenEXR file (no parts){library}")
     if not header_only:
         lost = [i for i in range(len(parts)) if i not in read]  # OpenEXR drops a part it cannot read
         if lost:
             name = parts[lost[0]].name
             raise FormatError(f"{path}: not a readable OpenEXR file (the pixels of part #{lost[0]}"
-                              f"{f' {name!r}' if name else ''} are damaged or truncated)")
+                              f"{f' {name!r}' if name else ''} are damaged or truncated){library}")
         parts = [dataclasses.replace(part, channels=read[i]) for i, part in enumerate(parts)]
+    if said_lines:  # read, but the library had something to say: on stderr, never stdout
+        print(f"{path}: OpenEXR: " + " | ".join(said_lines), file=sys.stderr)
     return ExrFile(path, parts)
 
 
