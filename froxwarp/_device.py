@@ -35,6 +35,42 @@ def warp_color_dtype(dtype: np.dtype):
         raise ValueError(f"unsupported colour dtype {dtype}; use uint8, float16 or float32") from None
 
 
+#: CPU arrays of at least this many bytes are advised onto transparent huge pages (:func:`empty`).
+HUGE_PAGE_MIN_BYTES = 4 << 20
+_MADV_HUGEPAGE = 14  # Linux <sys/mman.h>
+_PAGE = 4096
+_MADVISE = None
+
+
+def _advise_huge_pages(ptr: int, nbytes: int) -> None:
+    """``madvise(MADV_HUGEPAGE)`` over the whole pages of ``[ptr, ptr + nbytes)``; a no-op where there is no
+    Linux libc (or transparent huge pages are off: the call then fails and nothing changes)."""
+    global _MADVISE
+    if _MADVISE is None:
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+            _MADVISE = libc.madvise
+        except (OSError, AttributeError):
+            _MADVISE = False
+    begin = -(-ptr // _PAGE) * _PAGE
+    end = (ptr + nbytes) // _PAGE * _PAGE
+    if _MADVISE and end > begin:
+        _MADVISE(begin, end - begin, _MADV_HUGEPAGE)
+
+
+def empty(shape, dtype, device: wp.context.Device) -> wp.array:
+    """``wp.empty`` that puts a large CPU array on transparent huge pages (Linux ``madvise``): the first touch
+    of a fresh 4 KiB-paged array costs a page fault per page, which made up a third of a CPU transform's
+    time (docs/DEVELOPING.md). Contents are undefined, as with ``wp.empty``."""
+    array = wp.empty(shape, dtype=dtype, device=device)
+    if device.is_cpu and array.capacity >= HUGE_PAGE_MIN_BYTES:
+        _advise_huge_pages(array.ptr, array.capacity)
+    return array
+
+
 def to_device(array: np.ndarray, dtype, device: wp.context.Device) -> wp.array:
     """A Warp view of ``array`` (zero-copy on the CPU device, one upload on CUDA)."""
     array = np.ascontiguousarray(array)

@@ -29,7 +29,7 @@ from collections.abc import Callable
 import numpy as np
 import warp as wp
 
-from ._device import StageTimer, resolve_device, to_device, warp_color_dtype
+from ._device import StageTimer, empty, resolve_device, to_device, warp_color_dtype
 from .field import FroxelField
 from .grid import FroxelGrid, KeyRangeError
 from .kernels import csr as csr_kernels
@@ -48,6 +48,7 @@ class HashTableError(RuntimeError):
 
 
 _MAX_CAPACITY = 1 << 30  # main-table slots; with the stash below 2^31 (slots are int32)
+_CPU_GATHER_CHUNK = 4096  # CSR positions per thread of the gather on the CPU (one on CUDA)
 _DIAGNOSTICS = 7  # insert_rays [0..3] and [6], collect_totals [4..5]
 
 #: How each froxel's rays are put into canonical (ray index) order after the scatter (the shell_above
@@ -163,14 +164,18 @@ class _Workspace:
         self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
+        # pixels of a camera row per thread of the per-ray kernels (kernels.keys.row_of_thread): one on CUDA,
+        # a whole row on the CPU, whose per-thread cost is large next to one ray's work
+        self.chunk = 1 if device.is_cuda else lightfield.width
+        self.run_threads = lightfield.num_cameras * lightfield.height * -(-lightfield.width // self.chunk)
         # locality-preserving hash layout (kernels/hashtable.py): the window of lateral cells shares out the lines
         self.i0, self.j0, self.pitch, self.cell_rows = _cell_window(coef_u, coef_v, lightfield.width,
                                                                     lightfield.height, grid.lateral_scale)
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
-        self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
-        self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
-        self.order = wp.empty(rays, dtype=wp.int32, device=device)
+        self.ray_slot = empty(rays, wp.int32, device)
+        self.ray_rank = empty(rays, wp.int32, device)
+        self.order = empty(rays, wp.int32, device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
@@ -191,10 +196,10 @@ class _Workspace:
         if capacity != self.capacity:
             self.capacity = 0
             self.keys = self.slot_counts = self.tally = self.slot_base = None
-            self.keys = wp.empty(capacity, dtype=wp.uint64, device=self.device)
-            self.slot_counts = wp.empty(capacity, dtype=wp.int32, device=self.device)
-            self.tally = wp.empty(capacity, dtype=wp.vec2i, device=self.device)
-            self.slot_base = wp.empty(capacity, dtype=wp.int32, device=self.device)
+            self.keys = empty(capacity, wp.uint64, self.device)
+            self.slot_counts = empty(capacity, wp.int32, self.device)
+            self.tally = empty(capacity, wp.vec2i, self.device)
+            self.slot_base = empty(capacity, wp.int32, self.device)
             self.capacity = capacity
 
     def froxels(self, num_froxels: int) -> None:
@@ -203,8 +208,8 @@ class _Workspace:
             room = max(num_froxels, 1024)
             self.froxel_room = 0
             self.sort_keys = self.sort_slots = self.local_offsets = None
-            self.sort_keys = wp.empty(2 * room, dtype=wp.uint64, device=self.device)
-            self.sort_slots = wp.empty(2 * room, dtype=wp.int32, device=self.device)
+            self.sort_keys = empty(2 * room, wp.uint64, self.device)
+            self.sort_slots = empty(2 * room, wp.int32, self.device)
             self.local_offsets = wp.zeros(room + 1, dtype=wp.int32, device=self.device)
             self.froxel_room = room
 
@@ -399,8 +404,8 @@ def _transform(
                 ws.table(slots)
                 wp.launch(hash_kernels.clear_table, dim=slots, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
                           device=device)
-                wp.launch(hash_kernels.insert_rays, dim=rays_per_frame,
-                          inputs=[depth, ws.params, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
+                wp.launch(hash_kernels.insert_rays, dim=ws.run_threads,
+                          inputs=[depth, ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
                                   wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
                                   wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
                           outputs=[ws.slot_counts, ws.ray_slot, ws.ray_rank, ws.diagnostics], device=device)
@@ -437,8 +442,8 @@ def _transform(
 
         # 3. CSR offsets and the scatter of ray ids
         with timer.stage("csr"):
-            counts = wp.empty(num_froxels, dtype=wp.int32, device=device)
-            offsets = wp.empty(num_froxels + 1, dtype=wp.int32, device=device)
+            counts = empty(num_froxels, wp.int32, device)
+            offsets = empty(num_froxels + 1, wp.int32, device)
             wp.launch(csr_kernels.froxel_counts, dim=num_froxels, inputs=[sorted_slots, ws.slot_counts],
                       outputs=[counts], device=device)
             local_offsets = ws.local_offsets[: num_froxels + 1]
@@ -446,16 +451,17 @@ def _transform(
                 wp.utils.array_scan(counts, local_offsets[1:], inclusive=True)
             wp.launch(csr_kernels.place_segments, dim=num_froxels + 1, inputs=[sorted_slots, local_offsets, ray_base],
                       outputs=[ws.slot_base, offsets], device=device)
-            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame,
-                      inputs=[ws.params, ws.ray_slot, ws.ray_rank, ws.slot_base],
+            wp.launch(csr_kernels.scatter_rays, dim=ws.run_threads,
+                      inputs=[ws.params, ws.chunk, ws.ray_slot, ws.ray_rank, ws.slot_base],
                       outputs=[ws.order], device=device)
 
         # 4. canonical ray order within each froxel, rays into CSR order
         with timer.stage("gather"):
             wp.launch(csr_kernels.sort_segments, dim=num_froxels,
                       inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
-            wp.launch(csr_kernels.gather_rays, dim=frame_valid,
-                      inputs=[ws.order, color, depth, lightfield.width, lightfield.height, ray_base],
+            gather_chunk = 1 if device.is_cuda else _CPU_GATHER_CHUNK
+            wp.launch(csr_kernels.gather_rays, dim=-(-frame_valid // gather_chunk),
+                      inputs=[ws.order, frame_valid, gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
 
         # 5. statistics
@@ -464,11 +470,11 @@ def _transform(
                 "keys": wp.clone(ws.sort_keys[:num_froxels]),
                 "counts": counts,
                 "offsets": offsets,
-                "camera_counts": wp.empty(num_froxels, dtype=wp.int32, device=device),
-                "mean_color": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "spread": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "centroid_ref": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "depth_range": wp.empty(num_froxels, dtype=wp.vec2f, device=device),
+                "camera_counts": empty(num_froxels, wp.int32, device),
+                "mean_color": empty(num_froxels, wp.vec3f, device),
+                "spread": empty(num_froxels, wp.vec3f, device),
+                "centroid_ref": empty(num_froxels, wp.vec3f, device),
+                "depth_range": empty(num_froxels, wp.vec2f, device),
             }
             wp.launch(stats_kernels.froxel_statistics, dim=num_froxels,
                       inputs=[offsets, ray_color, wp.float64(lightfield.color_scale), ray_depth, ray_camera, ray_pixel,
@@ -476,8 +482,8 @@ def _transform(
                       outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
                                part["depth_range"]], device=device)
             if lightfield.labels is not None:  # ws.order (this frame's ray ids) is free again after the gather
-                part["majority_label"] = wp.empty(num_froxels, dtype=wp.int32, device=device)
-                part["label_purity"] = wp.empty(num_froxels, dtype=wp.float32, device=device)
+                part["majority_label"] = empty(num_froxels, wp.int32, device)
+                part["label_purity"] = empty(num_froxels, wp.float32, device)
                 wp.launch(label_kernels.majority_label, dim=num_froxels,
                           inputs=[offsets, ray_camera, ray_pixel, to_device(lightfield.labels[frame], wp.int32, device),
                                   ws.order, ray_base],
@@ -520,8 +526,8 @@ def _transform(
 
 def _new_ray_arrays(rays: int, color_dtype, device) -> tuple[wp.array, wp.array, wp.array, wp.array]:
     """The field's per-ray arrays: colour (source dtype, (rays, 3)), depth (m), camera, pixel (u, v)."""
-    return (wp.empty((rays, 3), dtype=color_dtype, device=device), wp.empty(rays, dtype=wp.float32, device=device),
-            wp.empty(rays, dtype=wp.int32, device=device), wp.empty(rays, dtype=wp.vec2i, device=device))
+    return (empty((rays, 3), color_dtype, device), empty(rays, wp.float32, device),
+            empty(rays, wp.int32, device), empty(rays, wp.vec2i, device))
 
 
 def _concat_frames(parts: list[dict[str, wp.array]], device) -> dict[str, wp.array]:
@@ -532,7 +538,7 @@ def _concat_frames(parts: list[dict[str, wp.array]], device) -> dict[str, wp.arr
     for name in parts[0]:
         pieces = [p[name][:-1] if name == "offsets" else p[name] for p in parts]
         total = sum(p.shape[0] for p in pieces) + (1 if name == "offsets" else 0)
-        dest = wp.empty(total, dtype=pieces[0].dtype, device=device)
+        dest = empty(total, pieces[0].dtype, device)
         at = 0
         for piece in pieces:
             if piece.shape[0]:

@@ -13,7 +13,7 @@ from typing import Any
 
 import warp as wp
 
-from .keys import RasterParams, ray_of_thread
+from .keys import RasterParams, row_of_thread
 
 wp.set_module_options({"enable_backward": False})
 
@@ -49,17 +49,23 @@ def place_segments(
 @wp.kernel
 def scatter_rays(
     params: RasterParams,
+    chunk: wp.int32,
     ray_slot: wp.array(dtype=wp.int32),
     ray_rank: wp.array(dtype=wp.int32),
     slot_base: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
     """``order[p]`` = frame ray index at frame-local CSR position ``p`` (arrival order within a froxel;
-    threads walk the rays in the insert's order, so the writes into one froxel's segment cluster)."""
-    r = ray_of_thread(wp.tid(), params)
-    s = ray_slot[r]
-    if s >= 0:
-        order[slot_base[s] + ray_rank[r]] = r
+    threads walk runs of ``chunk`` pixels in the insert's order (:func:`~froxwarp.kernels.keys.row_of_thread`),
+    so the writes into one froxel's segment cluster)."""
+    run = row_of_thread(wp.tid(), chunk, params)
+    r = run[0]
+    end = r + run[1]
+    while r < end:
+        s = ray_slot[r]
+        if s >= 0:
+            order[slot_base[s] + ray_rank[r]] = r
+        r += 1
 
 
 #: Ciura's Shell-sort gaps, largest first, ending in 1 (an insertion sort).
@@ -104,6 +110,8 @@ def sort_segments(local_offsets: wp.array(dtype=wp.int32), shell_above: wp.int32
 @wp.kernel
 def gather_rays(
     order: wp.array(dtype=wp.int32),
+    rays: wp.int32,
+    chunk: wp.int32,
     color: wp.array2d(dtype=Any),
     depth: wp.array(dtype=wp.float32),
     width: wp.int32,
@@ -115,17 +123,21 @@ def gather_rays(
     ray_pixel: wp.array(dtype=wp.vec2i),
 ):
     """Copy each ray's colour (source dtype), planar depth, camera and pixel into field position
-    ``base + p`` (``order[p]`` = frame ray index ``(camera · H + v) · W + u``)."""
-    p = wp.tid()
-    r = order[p]
-    q = base + p
+    ``base + p`` (``order[p]`` = frame ray index ``(camera · H + v) · W + u``) for the ``chunk`` positions
+    ``p`` of each thread (``ceil(rays / chunk)`` threads; 1 on CUDA, long on the CPU)."""
+    p = wp.tid() * chunk
+    end = wp.min(p + chunk, rays)
     pix = width * height
-    c = r / pix
-    rem = r - c * pix
-    v = rem / width
-    ray_color[q, 0] = color[r, 0]
-    ray_color[q, 1] = color[r, 1]
-    ray_color[q, 2] = color[r, 2]
-    ray_depth[q] = depth[r]
-    ray_camera[q] = c
-    ray_pixel[q] = wp.vec2i(rem - v * width, v)
+    while p < end:
+        r = order[p]
+        q = base + p
+        c = r / pix
+        rem = r - c * pix
+        v = rem / width
+        ray_color[q, 0] = color[r, 0]
+        ray_color[q, 1] = color[r, 1]
+        ray_color[q, 2] = color[r, 2]
+        ray_depth[q] = depth[r]
+        ray_camera[q] = c
+        ray_pixel[q] = wp.vec2i(rem - v * width, v)
+        p += 1

@@ -23,7 +23,7 @@ again, so no ray is ever dropped. Measurements behind the layout: docs/DEVELOPIN
 
 import warp as wp
 
-from .keys import EMPTY_KEY, RANGE_KEY, RasterParams, ray_key, ray_of_thread
+from .keys import EMPTY_KEY, RANGE_KEY, RasterParams, pixel_key, row_of_thread
 
 wp.set_module_options({"enable_backward": False})
 
@@ -96,6 +96,7 @@ def probe_insert(table: wp.array(dtype=wp.uint64), key: wp.uint64, start: wp.uin
 def insert_rays(
     depth: wp.array(dtype=wp.float32),
     params: RasterParams,
+    chunk: wp.int32,
     coef_u: wp.array(dtype=wp.vec3d),
     coef_v: wp.array(dtype=wp.vec3d),
     camera_time: wp.array(dtype=wp.int32),
@@ -112,13 +113,16 @@ def insert_rays(
     ray_rank: wp.array(dtype=wp.int32),
     diagnostics: wp.array(dtype=wp.int64),
 ):
-    """Back-project each ray of one frame to its froxel key and insert it (one thread per ray).
+    """Back-project each ray of one frame to its froxel key and insert it; one thread per run of ``chunk``
+    pixels of a camera row (:func:`~froxwarp.kernels.keys.row_of_thread`: 1 on CUDA, a whole row on the CPU).
 
     The table holds ``mask + 1`` slots of the locality-preserving layout (:func:`home_slot`) followed by a
     **stash** of ``stash_mask + 1`` slots: a key whose ``max_probes`` slots in the main table are taken
     (a dense patch of the image: many depth slices per cell over many neighbouring cells) goes to the
     stash at a random home slot (:func:`mix64` of the key), so a few crowded patches do not make the host
-    grow and refill the whole table.
+    grow and refill the whole table. A ray whose key equals the last valid key of its run takes that key's
+    slot without probing (slots never change once claimed; coarse grids and flat backgrounds repeat keys
+    along a row).
 
     ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted) and ``ray_rank[r]`` = its arrival rank
     within the slot (the CSR scatter position; timing-dependent on CUDA). ``diagnostics``: [0] invalid
@@ -126,28 +130,61 @@ def insert_rays(
     that found no slot in the main table nor the stash within ``max_probes`` each (the host grows the
     table and inserts again), [6] rays placed in the stash; [4] and [5] are filled by :func:`collect_totals`.
     """
-    r = ray_of_thread(wp.tid(), params)
-    key = ray_key(r, depth, params, coef_u, coef_v, camera_time)
-    if key == EMPTY_KEY:
-        ray_slot[r] = -1
-        wp.atomic_add(diagnostics, 0, wp.int64(1))
-        return
-    if key == RANGE_KEY:
-        ray_slot[r] = -1
-        wp.atomic_add(diagnostics, 1, wp.int64(1))
-        wp.atomic_min(diagnostics, 2, wp.int64(r))
-        return
-    slot = probe_insert(table, key, home_slot(key, i0, j0, pitch, line_mul, mask), wp.uint64(0), mask, max_probes)
-    if slot < wp.int64(0):
-        slot = probe_insert(table, key, mix64(key) & stash_mask, mask + wp.uint64(1), stash_mask, max_probes)
-        if slot >= wp.int64(0):
-            wp.atomic_add(diagnostics, 6, wp.int64(1))
-    if slot < wp.int64(0):
-        ray_slot[r] = -1
-        wp.atomic_add(diagnostics, 3, wp.int64(1))
-        return
-    ray_slot[r] = wp.int32(slot)
-    ray_rank[r] = wp.atomic_add(slot_counts, wp.int32(slot), 1)
+    run = row_of_thread(wp.tid(), chunk, params)
+    r0 = run[0]
+    end = r0 + run[1]
+    c = run[2]
+    row = r0 / params.width
+    u0 = r0 - row * params.width
+    cu = coef_u[c]
+    cv = coef_v[c]
+    t = camera_time[c]
+    v_ref_row = cv[0] * wp.float64(row - c * params.height) + cv[1]
+    stash_begin = wp.int32(mask) + 1
+    invalid = wp.int64(0)
+    outside = wp.int64(0)
+    first_outside = wp.int64(9223372036854775807)
+    failed = wp.int64(0)
+    stashed = wp.int64(0)
+    last_key = EMPTY_KEY
+    last_slot = wp.int32(-1)
+    r = r0
+    while r < end:
+        key = pixel_key(depth[r], u0 + (r - r0), v_ref_row, cu, cv, t, params)
+        slot = wp.int32(-1)
+        if key == EMPTY_KEY:
+            invalid += wp.int64(1)
+        elif key == RANGE_KEY:
+            outside += wp.int64(1)
+            first_outside = wp.min(first_outside, wp.int64(r))
+        else:
+            if key == last_key:
+                slot = last_slot
+            else:
+                s = probe_insert(table, key, home_slot(key, i0, j0, pitch, line_mul, mask), wp.uint64(0), mask,
+                                 max_probes)
+                if s < wp.int64(0):
+                    s = probe_insert(table, key, mix64(key) & stash_mask, mask + wp.uint64(1), stash_mask, max_probes)
+                slot = wp.int32(s)
+                last_key = key
+                last_slot = slot
+            if slot < 0:
+                failed += wp.int64(1)
+            else:
+                if slot >= stash_begin:
+                    stashed += wp.int64(1)
+                ray_rank[r] = wp.atomic_add(slot_counts, slot, 1)
+        ray_slot[r] = slot
+        r += 1
+    if invalid > wp.int64(0):
+        wp.atomic_add(diagnostics, 0, invalid)
+    if outside > wp.int64(0):
+        wp.atomic_add(diagnostics, 1, outside)
+        wp.atomic_min(diagnostics, 2, first_outside)
+    if failed > wp.int64(0):
+        wp.atomic_add(diagnostics, 3, failed)
+    if stashed > wp.int64(0):
+        wp.atomic_add(diagnostics, 6, stashed)
 
 
 @wp.kernel

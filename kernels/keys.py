@@ -130,32 +130,26 @@ def inverse_depth(z: wp.float32) -> wp.float64:
 
 
 @wp.func
-def ray_key(
-    r: wp.int32,
-    depth: wp.array(dtype=wp.float32),
+def pixel_key(
+    z: wp.float32,
+    u: wp.int32,
+    v_ref_row: wp.float64,
+    cu: wp.vec3d,
+    cv: wp.vec3d,
+    t: wp.int32,
     params: RasterParams,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    camera_time: wp.array(dtype=wp.int32),
 ) -> wp.uint64:
-    """Froxel key of ray ``r`` of one frame (ray = (camera · H + v) · W + u).
+    """Froxel key of the ray through pixel column ``u`` of a camera row with planar depth ``z``.
 
-    ``coef_u[c] = (a_u, b_u, g_u)``, likewise ``coef_v``. Returns ``EMPTY_KEY`` for invalid depth (NaN,
-    <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
+    ``cu`` / ``cv`` are the camera's coefficients, ``v_ref_row`` = ``cv[0] · v + cv[1]`` (the row's part of
+    v_ref, the same for every ray of the row), ``t`` its time slice. Returns ``EMPTY_KEY`` for invalid depth
+    (NaN, <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
     """
-    z = depth[r]
     if not (z > wp.float32(0.0)):
         return EMPTY_KEY
-    pix = params.width * params.height
-    c = r / pix
-    rem = r - c * pix
-    v = rem / params.width
-    u = rem - v * params.width
     w = inverse_depth(z)
-    cu = coef_u[c]
-    cv = coef_v[c]
     i_f = (cu[0] * wp.float64(u) + cu[1] + cu[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
-    j_f = (cv[0] * wp.float64(v) + cv[1] + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
+    j_f = (v_ref_row + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
     k_f = params.disparity_per_w * w
     ok = (
         i_f >= wp.float64(0.0) and i_f < _IJ_LIMIT
@@ -164,9 +158,33 @@ def ray_key(
     )
     if not ok:
         return RANGE_KEY
-    return pack_key(
-        wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(camera_time[c])
-    )
+    return pack_key(wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(t))
+
+
+@wp.func
+def row_of_thread(tid: wp.int32, chunk: wp.int32, params: RasterParams) -> wp.vec3i:
+    """(first ray, rays, camera) of the run of ``chunk`` consecutive pixels of one camera row that thread
+    ``tid`` of a per-run launch handles (``cameras · height · ceil(width / chunk)`` threads; the last run of a
+    row may be shorter).
+
+    Runs are numbered so that walking the threads in order visits the rays in :func:`ray_of_thread`'s
+    order: one thread per ray for ``chunk = 1`` (CUDA), a loop along the row for a long chunk (the CPU
+    backend, where a thread's fixed cost is large next to one ray's work).
+    """
+    runs = (params.width + chunk - 1) / chunk
+    row = tid / runs
+    u0 = (tid - row * runs) * chunk
+    c = int(0)
+    v = int(0)
+    if params.rows_interleaved:
+        v = row / params.num_cameras
+        c = row - v * params.num_cameras
+        if params.rows_descending:
+            v = params.height - 1 - v
+    else:
+        c = row / params.height
+        v = row - c * params.height
+    return wp.vec3i((c * params.height + v) * params.width + u0, wp.min(chunk, params.width - u0), c)
 
 
 @wp.kernel
