@@ -117,6 +117,19 @@ def _default_capacity(valid_rays: int, num_cameras: int) -> int:
     return _next_pow2(max(1024, 3 * valid_rays // max(1, num_cameras)))
 
 
+def _rows_descending(coef_v: np.ndarray, depth: np.ndarray, samples: int = 4096) -> bool:
+    """Whether the row-interleaved walk goes bottom-up: a scene point's row in camera c is
+    ``v = (v_ref − b_v[c] − g_v[c] · w) / a_v[c]``, so at the light field's typical inverse depth w (the median
+    of about ``samples`` of frame 0's valid rays) v falls with the camera index where ``b_v + g_v · w`` grows.
+    Walking the rows that way makes most froxels receive their rays in camera order, which the segment sort
+    then only reads (shifted sensors, as in HCI, turn the far background's rows the other way). Speed only:
+    either way gives the same field."""
+    z = np.asarray(depth).reshape(-1)[:: max(1, depth.size // samples)].astype(np.float64)
+    z = z[z > 0]
+    w = float(np.median(1.0 / z)) if z.size else 0.0
+    return bool((coef_v[-1, 1] - coef_v[0, 1]) + (coef_v[-1, 2] - coef_v[0, 2]) * w > 0)
+
+
 def _cell_window(coef_u: np.ndarray, coef_v: np.ndarray, width: int, height: int, lateral_scale: float
                  ) -> tuple[int, int, int, int]:
     """The lateral cells of the reference image and of every camera's image at infinity, as (i0, j0)
@@ -160,8 +173,7 @@ class _Workspace:
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
         self.params.rows_interleaved = thread_order == "rows"
-        # a scene point's row in camera c: v = (v_ref - b_v[c] - g_v[c] / z) / a_v[c]; g_v grows with c → v falls
-        self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
+        self.params.rows_descending = _rows_descending(coef_v, lightfield.depth[0])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
         # pixels of a camera row per thread of the per-ray kernels (kernels.keys.row_of_thread): one on CUDA,

@@ -90,7 +90,8 @@ def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32
     for g in range(8):
         gap = gaps[g]
         if gap < n and (gap == 1 or n > shell_above):
-            for a in range(begin + gap, end):
+            a = begin + gap
+            while a < end:
                 value = order[a]
                 b = a - gap
                 if order[b] > value:
@@ -98,6 +99,7 @@ def sort_segment(order: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32
                         order[b + gap] = order[b]
                         b -= gap
                     order[b + gap] = value
+                a += 1
 
 
 @wp.kernel

@@ -54,7 +54,8 @@ def froxel_statistics(
     z_max = wp.float32(0.0)
     cameras = wp.int32(0)
     last_camera = wp.int32(-1)
-    for q in range(begin, end):
+    q = begin
+    while q < end:
         d = _color(ray_color, q, inv_scale) - shift
         sum_d += d
         sum_sq += wp.cw_mul(d, d)
@@ -74,6 +75,7 @@ def froxel_statistics(
         if c != last_camera:
             cameras += 1
             last_camera = c
+        q += 1
     mean_d = sum_d / n
     mean = shift + mean_d
     var = sum_sq / n - wp.cw_mul(mean_d, mean_d)
