@@ -50,11 +50,24 @@ def mix64(x: wp.uint64) -> wp.uint64:
 
 
 @wp.func
+def depth_time(key: wp.uint64) -> wp.uint64:
+    """The key's (k, t) fields side by side: what :func:`home_slot` hashes (``mix64`` of it)."""
+    return (key & _K_MASK) | ((key >> wp.uint64(54)) << wp.uint64(16))
+
+
+@wp.func
 def home_slot(key: wp.uint64, i0: wp.uint64, j0: wp.uint64, pitch: wp.uint64, line_mul: wp.uint64,
               mask: wp.uint64) -> wp.uint64:
-    """First slot probed for ``key``: a line among those of its lateral cell (module docstring), the slot
-    within the line and the line among the cell's by hashing (k, t). ``i0``, ``j0``: the window's first
-    cell (biased, as in the key); ``mask`` = slots − 1.
+    """First slot probed for ``key``: :func:`home_slot_hashed` with ``h = mix64(depth_time(key))``."""
+    return home_slot_hashed(key, mix64(depth_time(key)), i0, j0, pitch, line_mul, mask)
+
+
+@wp.func
+def home_slot_hashed(key: wp.uint64, h: wp.uint64, i0: wp.uint64, j0: wp.uint64, pitch: wp.uint64,
+                     line_mul: wp.uint64, mask: wp.uint64) -> wp.uint64:
+    """First slot probed for ``key`` whose (k, t) hash is ``h``: a line among those of its lateral cell (module
+    docstring), the slot within the line and the line among the cell's by the hash. ``i0``, ``j0``: the
+    window's first cell (biased, as in the key); ``mask`` = slots − 1.
 
     For window cells ``g < C`` the product stays below 2^64 (``L · 2^36`` with at most 2^28 lines when
     ``L ≥ C``, else ``C · 2^36`` for fewer than 2^28 cells); cells outside the window wrap modulo 2^64,
@@ -62,7 +75,6 @@ def home_slot(key: wp.uint64, i0: wp.uint64, j0: wp.uint64, pitch: wp.uint64, li
     """
     i = (key >> wp.uint64(16)) & _FIELD19
     j = (key >> wp.uint64(35)) & _FIELD19
-    h = mix64((key & _K_MASK) | ((key >> wp.uint64(54)) << wp.uint64(16)))
     group = (i - i0) + (j - j0) * pitch
     line = (((group << _FRACTION_BITS) | ((h >> _LINE_BITS) & _FRACTION_MASK)) * line_mul) >> _MUL_SHIFT
     return ((line << _LINE_BITS) | (h & wp.uint64(7))) & mask
@@ -79,7 +91,8 @@ def probe_insert(table: wp.array(dtype=wp.uint64), key: wp.uint64, start: wp.uin
     """
     empty = EMPTY_KEY
     h = start
-    for _probe in range(max_probes):
+    probes = wp.int32(0)
+    while probes < max_probes:
         s = wp.int64(base + h)
         current = table[s]
         if current == empty:
@@ -89,6 +102,7 @@ def probe_insert(table: wp.array(dtype=wp.uint64), key: wp.uint64, start: wp.uin
         if current == key:
             return s
         h = (h + wp.uint64(1)) & mask
+        probes += 1
     return wp.int64(-1)
 
 
@@ -148,6 +162,8 @@ def insert_rays(
     stashed = wp.int64(0)
     last_key = EMPTY_KEY
     last_slot = wp.int32(-1)
+    last_kt = EMPTY_KEY  # (k, t) of the last key probed and its hash: depth slices repeat along a row
+    h = wp.uint64(0)
     r = r0
     while r < end:
         key = pixel_key(depth[r], u0 + (r - r0), v_ref_row, cu, cv, t, params)
@@ -161,8 +177,12 @@ def insert_rays(
             if key == last_key:
                 slot = last_slot
             else:
-                s = probe_insert(table, key, home_slot(key, i0, j0, pitch, line_mul, mask), wp.uint64(0), mask,
-                                 max_probes)
+                kt = depth_time(key)
+                if kt != last_kt:
+                    h = mix64(kt)
+                    last_kt = kt
+                s = probe_insert(table, key, home_slot_hashed(key, h, i0, j0, pitch, line_mul, mask), wp.uint64(0),
+                                 mask, max_probes)
                 if s < wp.int64(0):
                     s = probe_insert(table, key, mix64(key) & stash_mask, mask + wp.uint64(1), stash_mask, max_probes)
                 slot = wp.int32(s)
