@@ -176,10 +176,11 @@ class _Workspace:
         self.params.rows_descending = _rows_descending(coef_v, lightfield.depth[0])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
-        # pixels of a camera row per thread of the per-ray kernels (kernels.keys.row_of_thread): one on CUDA,
-        # a whole row on the CPU, whose per-thread cost is large next to one ray's work
+        # rays per thread of the per-ray kernels: pixels of a camera row (kernels.keys.row_of_thread) and CSR
+        # positions of the gather; one on CUDA, long runs on the CPU, whose per-thread cost is large next to one
+        # ray's work (any positive values give the same field)
         self.chunk = 1 if device.is_cuda else lightfield.width
-        self.run_threads = lightfield.num_cameras * lightfield.height * -(-lightfield.width // self.chunk)
+        self.gather_chunk = 1 if device.is_cuda else _CPU_GATHER_CHUNK
         # locality-preserving hash layout (kernels/hashtable.py): the window of lateral cells shares out the lines
         self.i0, self.j0, self.pitch, self.cell_rows = _cell_window(coef_u, coef_v, lightfield.width,
                                                                     lightfield.height, grid.lateral_scale)
@@ -224,6 +225,11 @@ class _Workspace:
             self.sort_slots = empty(2 * room, wp.int32, self.device)
             self.local_offsets = wp.zeros(room + 1, dtype=wp.int32, device=self.device)
             self.froxel_room = room
+
+    @property
+    def run_threads(self) -> int:
+        """Threads of a per-ray launch: runs of ``chunk`` pixels in every camera row."""
+        return self.params.num_cameras * self.params.height * -(-self.params.width // self.chunk)
 
     @property
     def nbytes(self) -> int:
@@ -471,9 +477,8 @@ def _transform(
         with timer.stage("gather"):
             wp.launch(csr_kernels.sort_segments, dim=num_froxels,
                       inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
-            gather_chunk = 1 if device.is_cuda else _CPU_GATHER_CHUNK
-            wp.launch(csr_kernels.gather_rays, dim=-(-frame_valid // gather_chunk),
-                      inputs=[ws.order, frame_valid, gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
+            wp.launch(csr_kernels.gather_rays, dim=-(-frame_valid // ws.gather_chunk),
+                      inputs=[ws.order, frame_valid, ws.gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
 
         # 5. statistics
