@@ -151,7 +151,10 @@ def _arrival_order(resident) -> dict[str, float]:
     ws = resident.workspace(resident.native_grid)
     froxels = field.num_froxels
     order = wp.empty_like(ws.order)
-    wp.launch(csr.scatter_rays, dim=ws.run_threads, inputs=[ws.params, ws.chunk, ws.ray_slot, ws.ray_rank, ws.slot_base],
+    offsets = wp.empty(froxels + 1, dtype=wp.int32, device=resident.device)  # the scatter's cursors, set again
+    wp.launch(csr.place_segments, dim=froxels + 1, inputs=[ws.sort_slots[:froxels], ws.local_offsets, 0],
+              outputs=[ws.slot_base, offsets], device=resident.device)
+    wp.launch(csr.scatter_rays, dim=ws.run_threads, inputs=[ws.params, ws.chunk, ws.ray_slot, ws.slot_base],
               outputs=[order], device=resident.device)
     totals = wp.zeros(2, dtype=wp.int64, device=resident.device)
     wp.launch(descents, dim=froxels, inputs=[ws.local_offsets, order], outputs=[totals], device=resident.device)

@@ -7,7 +7,7 @@ Stages per frame (frames are independent: their time slices differ, so their fro
                  tally and scan the occupied slots; one read-back checks the pass (grow ×4 and repeat on
                  overflow; Σ rays in the table = valid rays) and sizes what follows.
 2. ``compact``   gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
-3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
+3. ``csr``       scan the froxels' counts to offsets, scatter ray ids into their segments (a cursor per slot).
 4. ``gather``    sort each froxel's ray ids (canonical order), copy the rays' colour / depth / camera /
                  pixel into CSR order.
 5. ``stats``     per froxel: count, distinct cameras, mean colour, one-pass shifted spread, centroid, depth range;
@@ -187,7 +187,6 @@ class _Workspace:
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
         self.ray_slot = empty(rays, wp.int32, device)
-        self.ray_rank = empty(rays, wp.int32, device)
         self.order = empty(rays, wp.int32, device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
@@ -233,7 +232,7 @@ class _Workspace:
 
     @property
     def nbytes(self) -> int:
-        arrays = [self.ray_slot, self.ray_rank, self.order, self.coef_u, self.coef_v]
+        arrays = [self.ray_slot, self.order, self.coef_u, self.coef_v]
         if self.capacity:
             arrays += [self.keys, self.slot_counts, self.tally, self.slot_base]
         if self.froxel_room:
@@ -247,7 +246,7 @@ class DeviceLightField:
 
     Made by :func:`upload`; lets repeated transforms (and GPU benchmarks) skip the host→device copy.
     On the CPU device the arrays are zero-copy views of the LightField's numpy arrays. Transforms of it
-    keep their device constants and scratch arrays here (about 12 bytes per ray plus 24 per hash slot)
+    keep their device constants and scratch arrays here (about 8 bytes per ray plus 24 per hash slot)
     for the next call; :meth:`release` frees them.
     """
 
@@ -426,7 +425,7 @@ def _transform(
                           inputs=[depth, ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
                                   wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
                                   wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
-                          outputs=[ws.slot_counts, ws.ray_slot, ws.ray_rank, ws.diagnostics], device=device)
+                          outputs=[ws.slot_counts, ws.ray_slot, ws.diagnostics], device=device)
                 wp.launch(hash_kernels.tally_slots, dim=slots, inputs=[ws.keys, ws.slot_counts],
                           outputs=[ws.tally], device=device)
                 wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
@@ -470,7 +469,7 @@ def _transform(
             wp.launch(csr_kernels.place_segments, dim=num_froxels + 1, inputs=[sorted_slots, local_offsets, ray_base],
                       outputs=[ws.slot_base, offsets], device=device)
             wp.launch(csr_kernels.scatter_rays, dim=ws.run_threads,
-                      inputs=[ws.params, ws.chunk, ws.ray_slot, ws.ray_rank, ws.slot_base],
+                      inputs=[ws.params, ws.chunk, ws.ray_slot, ws.slot_base],
                       outputs=[ws.order], device=device)
 
         # 4. canonical ray order within each froxel, rays into CSR order

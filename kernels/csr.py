@@ -1,8 +1,8 @@
 """Compressed ray lists (CSR): dense froxel ids, offsets, and the rays of each froxel in canonical order.
 
-After the hash insert every ray knows its slot and its arrival rank within the slot (timing-dependent
-on CUDA). The froxels' counts are scanned to offsets in key order, each slot learns where its froxel's
-segment starts, rays are scattered to ``segment start + rank``, :func:`sort_segments` then orders each
+After the hash insert every ray knows its slot. The froxels' counts are scanned to offsets in key order,
+each slot learns where its froxel's segment starts, rays are scattered into their segment through a cursor
+per slot (arrival order: timing-dependent on CUDA), :func:`sort_segments` then orders each
 segment by ray index, so the CSR lists are identical run to run and device to device (within a froxel,
 rays are ordered by (camera, v, u)), and :func:`gather_rays` copies the rays' data into that order
 (one thread per ray: coalesced writes; a thread per froxel writing its segment measured 2.5× slower on
@@ -38,7 +38,7 @@ def place_segments(
     offsets: wp.array(dtype=wp.int32),
 ):
     """``offsets[f]`` = ``base`` + this frame's offset (one thread per entry, ``num_froxels + 1``), and
-    ``slot_base[slot]`` = the frame-local start of the slot's segment (the scatter's target)."""
+    ``slot_base[slot]`` = the frame-local start of the slot's segment (the scatter's cursor)."""
     f = wp.tid()
     local = local_offsets[f]
     offsets[f] = base + local
@@ -51,20 +51,20 @@ def scatter_rays(
     params: RasterParams,
     chunk: wp.int32,
     ray_slot: wp.array(dtype=wp.int32),
-    ray_rank: wp.array(dtype=wp.int32),
     slot_base: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
-    """``order[p]`` = frame ray index at frame-local CSR position ``p`` (arrival order within a froxel;
-    threads walk runs of ``chunk`` pixels in the insert's order (:func:`~froxwarp.kernels.keys.row_of_thread`),
-    so the writes into one froxel's segment cluster)."""
+    """``order[p]`` = frame ray index at frame-local CSR position ``p``: each ray takes the next position of
+    its slot's segment (``slot_base`` is the cursor, left at the segment ends), so within a froxel the rays
+    lie in arrival order. Threads walk runs of ``chunk`` pixels in the insert's order
+    (:func:`~froxwarp.kernels.keys.row_of_thread`), so the writes into one froxel's segment cluster."""
     run = row_of_thread(wp.tid(), chunk, params)
     r = run[0]
     end = r + run[1]
     while r < end:
         s = ray_slot[r]
         if s >= 0:
-            order[slot_base[s] + ray_rank[r]] = r
+            order[wp.atomic_add(slot_base, s, 1)] = r
         r += 1
 
 

@@ -124,7 +124,6 @@ def insert_rays(
     max_probes: wp.int32,
     slot_counts: wp.array(dtype=wp.int32),
     ray_slot: wp.array(dtype=wp.int32),
-    ray_rank: wp.array(dtype=wp.int32),
     diagnostics: wp.array(dtype=wp.int64),
 ):
     """Back-project each ray of one frame to its froxel key and insert it; one thread per run of ``chunk``
@@ -138,8 +137,7 @@ def insert_rays(
     slot without probing (slots never change once claimed; coarse grids and flat backgrounds repeat keys
     along a row).
 
-    ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted) and ``ray_rank[r]`` = its arrival rank
-    within the slot (the CSR scatter position; timing-dependent on CUDA). ``diagnostics``: [0] invalid
+    ``ray_slot[r]`` = the key's slot (−1 for a ray not inserted), ``slot_counts`` its rays. ``diagnostics``: [0] invalid
     rays (NaN / <= 0 depth), [1] rays outside the key's range, [2] the smallest such ray index, [3] rays
     that found no slot in the main table nor the stash within ``max_probes`` each (the host grows the
     table and inserts again), [6] rays placed in the stash; [4] and [5] are filled by :func:`collect_totals`.
@@ -193,7 +191,7 @@ def insert_rays(
             else:
                 if slot >= stash_begin:
                     stashed += wp.int64(1)
-                ray_rank[r] = wp.atomic_add(slot_counts, slot, 1)
+                wp.atomic_add(slot_counts, slot, 1)
         ray_slot[r] = slot
         r += 1
     if invalid > wp.int64(0):
