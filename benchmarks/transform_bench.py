@@ -150,7 +150,7 @@ def _arrival_order(resident) -> dict[str, float]:
     field = fw.froxelize(resident)
     ws = resident.workspace(resident.native_grid)
     froxels = field.num_froxels
-    order = wp.empty_like(ws.order)
+    order = wp.empty(ws.ray_slot.shape[0], dtype=wp.int32, device=resident.device)
     offsets = wp.empty(froxels + 1, dtype=wp.int32, device=resident.device)  # the scatter's cursors, set again
     wp.launch(csr.place_segments, dim=froxels + 1, inputs=[ws.sort_slots[:froxels], ws.local_offsets, 0],
               outputs=[ws.slot_base, offsets], device=resident.device)

@@ -187,7 +187,6 @@ class _Workspace:
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
         self.ray_slot = empty(rays, wp.int32, device)
-        self.order = empty(rays, wp.int32, device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
@@ -232,7 +231,7 @@ class _Workspace:
 
     @property
     def nbytes(self) -> int:
-        arrays = [self.ray_slot, self.order, self.coef_u, self.coef_v]
+        arrays = [self.ray_slot, self.coef_u, self.coef_v]
         if self.capacity:
             arrays += [self.keys, self.slot_counts, self.tally, self.slot_base]
         if self.froxel_room:
@@ -246,7 +245,7 @@ class DeviceLightField:
 
     Made by :func:`upload`; lets repeated transforms (and GPU benchmarks) skip the host→device copy.
     On the CPU device the arrays are zero-copy views of the LightField's numpy arrays. Transforms of it
-    keep their device constants and scratch arrays here (about 8 bytes per ray plus 24 per hash slot)
+    keep their device constants and scratch arrays here (about 4 bytes per ray plus 24 per hash slot)
     for the next call; :meth:`release` frees them.
     """
 
@@ -457,7 +456,9 @@ def _transform(
             wp.utils.radix_sort_pairs(ws.sort_keys, ws.sort_slots, num_froxels, 0, 63)
             sorted_slots = ws.sort_slots[:num_froxels]
 
-        # 3. CSR offsets and the scatter of ray ids
+        # 3. CSR offsets and the scatter of ray ids (into the frame's part of ray_camera: the gather reads each
+        # ray id there before it writes that ray's camera over it)
+        order = ray_camera[ray_base: ray_base + frame_valid]
         with timer.stage("csr"):
             counts = empty(num_froxels, wp.int32, device)
             offsets = empty(num_froxels + 1, wp.int32, device)
@@ -470,14 +471,14 @@ def _transform(
                       outputs=[ws.slot_base, offsets], device=device)
             wp.launch(csr_kernels.scatter_rays, dim=ws.run_threads,
                       inputs=[ws.params, ws.chunk, ws.ray_slot, ws.slot_base],
-                      outputs=[ws.order], device=device)
+                      outputs=[order], device=device)
 
         # 4. canonical ray order within each froxel, rays into CSR order
         with timer.stage("gather"):
             wp.launch(csr_kernels.sort_segments, dim=num_froxels,
-                      inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
+                      inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[order], device=device)
             wp.launch(csr_kernels.gather_rays, dim=-(-frame_valid // ws.gather_chunk),
-                      inputs=[ws.order, frame_valid, ws.gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
+                      inputs=[order, frame_valid, ws.gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
 
         # 5. statistics
@@ -497,12 +498,12 @@ def _transform(
                               ws.coef_u, ws.coef_v],
                       outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
                                part["depth_range"]], device=device)
-            if lightfield.labels is not None:  # ws.order (this frame's ray ids) is free again after the gather
+            if lightfield.labels is not None:
                 part["majority_label"] = empty(num_froxels, wp.int32, device)
                 part["label_purity"] = empty(num_froxels, wp.float32, device)
                 wp.launch(label_kernels.majority_label, dim=num_froxels,
                           inputs=[offsets, ray_camera, ray_pixel, to_device(lightfield.labels[frame], wp.int32, device),
-                                  ws.order, ray_base],
+                                  empty(frame_valid, wp.int32, device), ray_base],
                           outputs=[part["majority_label"], part["label_purity"]], device=device)
         frame_parts.append(part)
         if hash_capacity is None:  # later default transforms start from the table this one needed

@@ -369,20 +369,24 @@ def test_spread_is_stable_for_large_hdr_colours():
 
 @pytest.mark.parametrize("rows, cols", [(3, 2), (1, 4)])
 def test_thread_order_does_not_change_the_field(rows, cols):
-    """Per-ray kernels walk rays row-interleaved across cameras by default (kernels.keys.ray_of_thread,
-    bottom-up where a point's row falls with the camera index); camera-major order must give identical
-    arrays (5D, invalid rays, uneven sizes)."""
+    """Per-ray kernels walk rays row-interleaved across cameras by default (kernels.keys.row_of_thread,
+    bottom-up where a point's row falls with the camera index at the typical depth); camera-major order and
+    the other row direction must give identical arrays (5D, invalid rays, uneven sizes)."""
     from froxwarp import transform
     lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
     params = resident.workspace(grid).params
-    assert params.rows_interleaved and params.rows_descending == (rows > 1)
+    coef_v = grid.camera_coefficients(lf.cameras)[1]
+    assert params.rows_interleaved and params.rows_descending == transform._rows_descending(coef_v, lf.depth[0])
     assert not resident.workspace(grid, thread_order="camera").params.rows_interleaved
     interleaved = froxelize(resident)
     camera_major = froxelize(resident, thread_order="camera")
+    params.rows_descending = not params.rows_descending
+    flipped = froxelize(resident)
     for name in INT_ARRAYS + FLOAT_ARRAYS + ("ray_color",):
         np.testing.assert_array_equal(interleaved.numpy(name), camera_major.numpy(name), err_msg=name)
+        np.testing.assert_array_equal(interleaved.numpy(name), flipped.numpy(name), err_msg=name)
 
 
 @each_device
