@@ -159,3 +159,35 @@ def test_huge_page_arrays_are_ordinary_arrays(nbytes):
                 break
     assert flags is not None
     assert ("hg" in flags) == (nbytes >= HUGE_PAGE_MIN_BYTES)
+
+
+@pytest.mark.parametrize("chunk", [None, 1, 7])
+def test_stash_counts_every_ray_it_holds(chunk):
+    """insert_rays with the main table full of foreign keys: every valid ray lands in the stash and is counted
+    there (diagnostics[6]), including those in its first slot and those that reuse a stashed key's slot."""
+    import warp as wp
+
+    from froxwarp.kernels import hashtable as hk
+
+    lf = runs_lightfield()
+    grid = FroxelGrid.from_cameras(lf.cameras, lateral_scale=8.0)
+    resident = transform.upload(lf, "cpu")
+    ws = resident.workspace(grid)
+    ws.chunk = chunk or lf.width
+    main, stash = 64, 32  # 30 keys in 32 stash slots
+    ws.table(main + stash)
+    wp.launch(hk.clear_table, dim=main + stash, inputs=[ws.keys, ws.slot_counts, ws.diagnostics], device="cpu")
+    table = ws.keys.numpy()  # zero-copy on the CPU
+    table[:main] = np.uint64(1 << 63)  # bit 63 set: never a froxel key
+    wp.launch(hk.insert_rays, dim=ws.run_threads,
+              inputs=[resident.depth[0], ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[0], ws.keys,
+                      wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(main)),
+                      wp.uint64(main - 1), wp.uint64(stash - 1), stash],
+              outputs=[ws.slot_counts, ws.ray_slot, ws.diagnostics], device="cpu")
+    diagnostics = ws.diagnostics.numpy()
+    slots = ws.ray_slot.numpy()
+    valid = lf.num_valid_rays
+    assert table[main] != np.uint64(2**64 - 1)  # the stash's first slot holds a key
+    assert diagnostics[3] == 0 and diagnostics[0] == lf.num_invalid_rays
+    assert diagnostics[6] == valid == np.count_nonzero(slots >= main)
+    assert ws.slot_counts.numpy().sum() == valid
