@@ -95,32 +95,10 @@ class RasterParams:
     width: wp.int32
     height: wp.int32
     num_cameras: wp.int32
-    rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see ray_of_thread
+    rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see row_of_thread
     rows_descending: wp.bool  # interleaved rows from the bottom up (when v decreases with the camera index)
     inv_lateral_scale: wp.float64  # 1 / s_lat
     disparity_per_w: wp.float64  # f_ref · B / s_dep  (slices per unit inverse depth)
-
-
-@wp.func
-def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
-    """Ray index ``(camera · H + v) · W + u`` handled by thread ``tid`` of a per-ray launch.
-
-    With ``rows_interleaved`` (the default) consecutive threads take row v of every camera before the
-    next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
-    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and
-    CUDA: docs/DEVELOPING.md); otherwise thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
-    point's row v decreases with the camera index, so that a froxel's rays arrive in camera order (on
-    the CPU backend exactly, so the segment sort makes one linear pass).
-    """
-    if not params.rows_interleaved:
-        return tid
-    row = params.num_cameras * params.width
-    v = tid / row
-    rem = tid - v * row
-    if params.rows_descending:
-        v = params.height - 1 - v
-    c = rem / params.width
-    return (c * params.height + v) * params.width + (rem - c * params.width)
 
 
 @wp.func
@@ -167,9 +145,14 @@ def row_of_thread(tid: wp.int32, chunk: wp.int32, params: RasterParams) -> wp.ve
     ``tid`` of a per-run launch handles (``cameras · height · ceil(width / chunk)`` threads; the last run of a
     row may be shorter).
 
-    Runs are numbered so that walking the threads in order visits the rays in :func:`ray_of_thread`'s
-    order: one thread per ray for ``chunk = 1`` (CUDA), a loop along the row for a long chunk (the CPU
-    backend, where a thread's fixed cost is large next to one ray's work).
+    One thread per ray for ``chunk = 1`` (CUDA), a loop along the row for a long chunk (the CPU backend, where
+    a thread's fixed cost is large next to one ray's work). Walking the threads in order visits the rays
+    camera-major (ray index order), or with ``rows_interleaved`` (the default) row v of every camera before
+    the next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
+    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and CUDA:
+    docs/DEVELOPING.md). ``rows_descending`` walks the rows bottom-up where a scene point's row v decreases
+    with the camera index at the light field's typical depth (the host decides), so that most froxels receive
+    their rays in camera order (on the CPU backend the segment sort then only reads them).
     """
     runs = (params.width + chunk - 1) / chunk
     row = tid / runs
