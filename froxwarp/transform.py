@@ -458,7 +458,7 @@ def _transform(
 
         # 3. CSR offsets and the scatter of ray ids (into the frame's part of ray_camera: the gather reads each
         # ray id there before it writes that ray's camera over it)
-        order = ray_camera[ray_base: ray_base + frame_valid]
+        order = ray_camera[ray_base: ray_base + frame_valid] if frame_valid else ray_camera  # (Warp: no empty slices)
         with timer.stage("csr"):
             counts = empty(num_froxels, wp.int32, device)
             offsets = empty(num_froxels + 1, wp.int32, device)

@@ -66,7 +66,8 @@ def reference_field(lf: LightField, grid: FroxelGrid) -> dict[str, np.ndarray]:
              coef_v[cam, 0] * v + coef_v[cam, 1] + coef_v[cam, 2] * inv, inv], axis=1
         )
         centroid = np.add.reduceat(pos, start, axis=0) / counts[:, None]
-        camera_counts = np.array([np.unique(c).size for c in np.split(cam, start[1:])], dtype=np.int64)
+        camera_counts = np.array([np.unique(c).size for c in np.split(cam, start[1:])] if start.size else [],
+                                 dtype=np.int64)
         parts.append({
             "keys": uniq, "counts": counts, "camera_counts": camera_counts, "mean_color": mean, "spread": spread,
             "centroid_ref": centroid,

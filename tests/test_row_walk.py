@@ -191,3 +191,16 @@ def test_stash_counts_every_ray_it_holds(chunk):
     assert diagnostics[3] == 0 and diagnostics[0] == lf.num_invalid_rays
     assert diagnostics[6] == valid == np.count_nonzero(slots >= main)
     assert ws.slot_counts.numpy().sum() == valid
+
+
+@pytest.mark.parametrize("empty", [1, 2])
+def test_frames_without_valid_rays(empty):
+    """The scatter writes ray ids into the frame's part of ray_camera; a frame with no valid ray has no part
+    (and Warp no empty slice at an array's end): the other frames still match the oracle."""
+    lf = random_lightfield(7, rows=2, cols=2, width=19, height=7, frames=3)
+    lf.depth[empty] = np.nan
+    grid = FroxelGrid.from_cameras(lf.cameras)
+    field = fw.froxelize(lf, grid, device="cpu")
+    field.check_invariants(full=True)
+    assert_field_equals_oracle(field, reference_field(lf, grid))
+    assert field.invalid_rays[empty].sum() == 4 * 19 * 7
