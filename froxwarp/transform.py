@@ -7,7 +7,7 @@ Stages per frame (frames are independent: their time slices differ, so their fro
                  tally and scan the occupied slots; one read-back checks the pass (grow ×4 and repeat on
                  overflow; Σ rays in the table = valid rays) and sizes what follows.
 2. ``compact``   gather occupied slots and radix-sort them by key → dense froxel ids in canonical order.
-3. ``csr``       scan the froxels' counts to offsets, scatter ray ids at their insert rank.
+3. ``csr``       scan the froxels' counts to offsets, scatter ray ids into their segments (a cursor per slot).
 4. ``gather``    sort each froxel's ray ids (canonical order), copy the rays' colour / depth / camera /
                  pixel into CSR order.
 5. ``stats``     per froxel: count, distinct cameras, mean colour, one-pass shifted spread, centroid, depth range;
@@ -29,7 +29,7 @@ from collections.abc import Callable
 import numpy as np
 import warp as wp
 
-from ._device import StageTimer, resolve_device, to_device, warp_color_dtype
+from ._device import StageTimer, empty, resolve_device, to_device, warp_color_dtype
 from .field import FroxelField
 from .grid import FroxelGrid, KeyRangeError
 from .kernels import csr as csr_kernels
@@ -48,6 +48,7 @@ class HashTableError(RuntimeError):
 
 
 _MAX_CAPACITY = 1 << 30  # main-table slots; with the stash below 2^31 (slots are int32)
+_CPU_GATHER_CHUNK = 4096  # CSR positions per thread of the gather on the CPU (one on CUDA)
 _DIAGNOSTICS = 7  # insert_rays [0..3] and [6], collect_totals [4..5]
 
 #: How each froxel's rays are put into canonical (ray index) order after the scatter (the shell_above
@@ -116,6 +117,19 @@ def _default_capacity(valid_rays: int, num_cameras: int) -> int:
     return _next_pow2(max(1024, 3 * valid_rays // max(1, num_cameras)))
 
 
+def _rows_descending(coef_v: np.ndarray, depth: np.ndarray, samples: int = 4096) -> bool:
+    """Whether the row-interleaved walk goes bottom-up: a scene point's row in camera c is
+    ``v = (v_ref − b_v[c] − g_v[c] · w) / a_v[c]``, so at the light field's typical inverse depth w (the median
+    of about ``samples`` of frame 0's valid rays) v falls with the camera index where ``b_v + g_v · w`` grows.
+    Walking the rows that way makes most froxels receive their rays in camera order, which the segment sort
+    then only reads (shifted sensors, as in HCI, turn the far background's rows the other way). Speed only:
+    either way gives the same field."""
+    z = np.asarray(depth).reshape(-1)[:: max(1, depth.size // samples)].astype(np.float64)
+    z = z[z > 0]
+    w = float(np.median(1.0 / z)) if z.size else 0.0
+    return bool((coef_v[-1, 1] - coef_v[0, 1]) + (coef_v[-1, 2] - coef_v[0, 2]) * w > 0)
+
+
 def _cell_window(coef_u: np.ndarray, coef_v: np.ndarray, width: int, height: int, lateral_scale: float
                  ) -> tuple[int, int, int, int]:
     """The lateral cells of the reference image and of every camera's image at infinity, as (i0, j0)
@@ -159,18 +173,20 @@ class _Workspace:
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
         self.params.rows_interleaved = thread_order == "rows"
-        # a scene point's row in camera c: v = (v_ref - b_v[c] - g_v[c] / z) / a_v[c]; g_v grows with c → v falls
-        self.params.rows_descending = bool(coef_v[-1, 2] > coef_v[0, 2])
+        self.params.rows_descending = _rows_descending(coef_v, lightfield.depth[0])
         self.params.inv_lateral_scale = 1.0 / grid.lateral_scale
         self.params.disparity_per_w = grid.fx_ref * grid.baseline / grid.depth_scale
+        # rays per thread of the per-ray kernels: pixels of a camera row (kernels.keys.row_of_thread) and CSR
+        # positions of the gather; one on CUDA, long runs on the CPU, whose per-thread cost is large next to one
+        # ray's work (any positive values give the same field)
+        self.chunk = 1 if device.is_cuda else lightfield.width
+        self.gather_chunk = 1 if device.is_cuda else _CPU_GATHER_CHUNK
         # locality-preserving hash layout (kernels/hashtable.py): the window of lateral cells shares out the lines
         self.i0, self.j0, self.pitch, self.cell_rows = _cell_window(coef_u, coef_v, lightfield.width,
                                                                     lightfield.height, grid.lateral_scale)
         self.segment_sort = segment_sort
         rays = lightfield.num_cameras * lightfield.height * lightfield.width
-        self.ray_slot = wp.empty(rays, dtype=wp.int32, device=device)
-        self.ray_rank = wp.empty(rays, dtype=wp.int32, device=device)
-        self.order = wp.empty(rays, dtype=wp.int32, device=device)
+        self.ray_slot = empty(rays, wp.int32, device)
         self.diagnostics = wp.zeros(_DIAGNOSTICS, dtype=wp.int64, device=device)
         self.capacity = 0  # slots of the hash-table arrays (0: none yet)
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
@@ -191,10 +207,10 @@ class _Workspace:
         if capacity != self.capacity:
             self.capacity = 0
             self.keys = self.slot_counts = self.tally = self.slot_base = None
-            self.keys = wp.empty(capacity, dtype=wp.uint64, device=self.device)
-            self.slot_counts = wp.empty(capacity, dtype=wp.int32, device=self.device)
-            self.tally = wp.empty(capacity, dtype=wp.vec2i, device=self.device)
-            self.slot_base = wp.empty(capacity, dtype=wp.int32, device=self.device)
+            self.keys = empty(capacity, wp.uint64, self.device)
+            self.slot_counts = empty(capacity, wp.int32, self.device)
+            self.tally = empty(capacity, wp.vec2i, self.device)
+            self.slot_base = empty(capacity, wp.int32, self.device)
             self.capacity = capacity
 
     def froxels(self, num_froxels: int) -> None:
@@ -203,14 +219,19 @@ class _Workspace:
             room = max(num_froxels, 1024)
             self.froxel_room = 0
             self.sort_keys = self.sort_slots = self.local_offsets = None
-            self.sort_keys = wp.empty(2 * room, dtype=wp.uint64, device=self.device)
-            self.sort_slots = wp.empty(2 * room, dtype=wp.int32, device=self.device)
+            self.sort_keys = empty(2 * room, wp.uint64, self.device)
+            self.sort_slots = empty(2 * room, wp.int32, self.device)
             self.local_offsets = wp.zeros(room + 1, dtype=wp.int32, device=self.device)
             self.froxel_room = room
 
     @property
+    def run_threads(self) -> int:
+        """Threads of a per-ray launch: runs of ``chunk`` pixels in every camera row."""
+        return self.params.num_cameras * self.params.height * -(-self.params.width // self.chunk)
+
+    @property
     def nbytes(self) -> int:
-        arrays = [self.ray_slot, self.ray_rank, self.order, self.coef_u, self.coef_v]
+        arrays = [self.ray_slot, self.coef_u, self.coef_v]
         if self.capacity:
             arrays += [self.keys, self.slot_counts, self.tally, self.slot_base]
         if self.froxel_room:
@@ -224,7 +245,7 @@ class DeviceLightField:
 
     Made by :func:`upload`; lets repeated transforms (and GPU benchmarks) skip the host→device copy.
     On the CPU device the arrays are zero-copy views of the LightField's numpy arrays. Transforms of it
-    keep their device constants and scratch arrays here (about 12 bytes per ray plus 24 per hash slot)
+    keep their device constants and scratch arrays here (about 4 bytes per ray plus 24 per hash slot)
     for the next call; :meth:`release` frees them.
     """
 
@@ -399,11 +420,11 @@ def _transform(
                 ws.table(slots)
                 wp.launch(hash_kernels.clear_table, dim=slots, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
                           device=device)
-                wp.launch(hash_kernels.insert_rays, dim=rays_per_frame,
-                          inputs=[depth, ws.params, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
+                wp.launch(hash_kernels.insert_rays, dim=ws.run_threads,
+                          inputs=[depth, ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
                                   wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
                                   wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
-                          outputs=[ws.slot_counts, ws.ray_slot, ws.ray_rank, ws.diagnostics], device=device)
+                          outputs=[ws.slot_counts, ws.ray_slot, ws.diagnostics], device=device)
                 wp.launch(hash_kernels.tally_slots, dim=slots, inputs=[ws.keys, ws.slot_counts],
                           outputs=[ws.tally], device=device)
                 wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
@@ -435,10 +456,12 @@ def _transform(
             wp.utils.radix_sort_pairs(ws.sort_keys, ws.sort_slots, num_froxels, 0, 63)
             sorted_slots = ws.sort_slots[:num_froxels]
 
-        # 3. CSR offsets and the scatter of ray ids
+        # 3. CSR offsets and the scatter of ray ids (into the frame's part of ray_camera: the gather reads each
+        # ray id there before it writes that ray's camera over it)
+        order = ray_camera[ray_base: ray_base + frame_valid] if frame_valid else ray_camera  # (Warp: no empty slices)
         with timer.stage("csr"):
-            counts = wp.empty(num_froxels, dtype=wp.int32, device=device)
-            offsets = wp.empty(num_froxels + 1, dtype=wp.int32, device=device)
+            counts = empty(num_froxels, wp.int32, device)
+            offsets = empty(num_froxels + 1, wp.int32, device)
             wp.launch(csr_kernels.froxel_counts, dim=num_froxels, inputs=[sorted_slots, ws.slot_counts],
                       outputs=[counts], device=device)
             local_offsets = ws.local_offsets[: num_froxels + 1]
@@ -446,16 +469,16 @@ def _transform(
                 wp.utils.array_scan(counts, local_offsets[1:], inclusive=True)
             wp.launch(csr_kernels.place_segments, dim=num_froxels + 1, inputs=[sorted_slots, local_offsets, ray_base],
                       outputs=[ws.slot_base, offsets], device=device)
-            wp.launch(csr_kernels.scatter_rays, dim=rays_per_frame,
-                      inputs=[ws.params, ws.ray_slot, ws.ray_rank, ws.slot_base],
-                      outputs=[ws.order], device=device)
+            wp.launch(csr_kernels.scatter_rays, dim=ws.run_threads,
+                      inputs=[ws.params, ws.chunk, ws.ray_slot, ws.slot_base],
+                      outputs=[order], device=device)
 
         # 4. canonical ray order within each froxel, rays into CSR order
         with timer.stage("gather"):
             wp.launch(csr_kernels.sort_segments, dim=num_froxels,
-                      inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[ws.order], device=device)
-            wp.launch(csr_kernels.gather_rays, dim=frame_valid,
-                      inputs=[ws.order, color, depth, lightfield.width, lightfield.height, ray_base],
+                      inputs=[local_offsets, SEGMENT_SORTS[ws.segment_sort]], outputs=[order], device=device)
+            wp.launch(csr_kernels.gather_rays, dim=-(-frame_valid // ws.gather_chunk),
+                      inputs=[order, frame_valid, ws.gather_chunk, color, depth, lightfield.width, lightfield.height, ray_base],
                       outputs=[ray_color, ray_depth, ray_camera, ray_pixel], device=device)
 
         # 5. statistics
@@ -464,23 +487,23 @@ def _transform(
                 "keys": wp.clone(ws.sort_keys[:num_froxels]),
                 "counts": counts,
                 "offsets": offsets,
-                "camera_counts": wp.empty(num_froxels, dtype=wp.int32, device=device),
-                "mean_color": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "spread": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "centroid_ref": wp.empty(num_froxels, dtype=wp.vec3f, device=device),
-                "depth_range": wp.empty(num_froxels, dtype=wp.vec2f, device=device),
+                "camera_counts": empty(num_froxels, wp.int32, device),
+                "mean_color": empty(num_froxels, wp.vec3f, device),
+                "spread": empty(num_froxels, wp.vec3f, device),
+                "centroid_ref": empty(num_froxels, wp.vec3f, device),
+                "depth_range": empty(num_froxels, wp.vec2f, device),
             }
             wp.launch(stats_kernels.froxel_statistics, dim=num_froxels,
                       inputs=[offsets, ray_color, wp.float64(lightfield.color_scale), ray_depth, ray_camera, ray_pixel,
                               ws.coef_u, ws.coef_v],
                       outputs=[part["camera_counts"], part["mean_color"], part["spread"], part["centroid_ref"],
                                part["depth_range"]], device=device)
-            if lightfield.labels is not None:  # ws.order (this frame's ray ids) is free again after the gather
-                part["majority_label"] = wp.empty(num_froxels, dtype=wp.int32, device=device)
-                part["label_purity"] = wp.empty(num_froxels, dtype=wp.float32, device=device)
+            if lightfield.labels is not None:
+                part["majority_label"] = empty(num_froxels, wp.int32, device)
+                part["label_purity"] = empty(num_froxels, wp.float32, device)
                 wp.launch(label_kernels.majority_label, dim=num_froxels,
                           inputs=[offsets, ray_camera, ray_pixel, to_device(lightfield.labels[frame], wp.int32, device),
-                                  ws.order, ray_base],
+                                  empty(frame_valid, wp.int32, device), ray_base],
                           outputs=[part["majority_label"], part["label_purity"]], device=device)
         frame_parts.append(part)
         if hash_capacity is None:  # later default transforms start from the table this one needed
@@ -520,8 +543,8 @@ def _transform(
 
 def _new_ray_arrays(rays: int, color_dtype, device) -> tuple[wp.array, wp.array, wp.array, wp.array]:
     """The field's per-ray arrays: colour (source dtype, (rays, 3)), depth (m), camera, pixel (u, v)."""
-    return (wp.empty((rays, 3), dtype=color_dtype, device=device), wp.empty(rays, dtype=wp.float32, device=device),
-            wp.empty(rays, dtype=wp.int32, device=device), wp.empty(rays, dtype=wp.vec2i, device=device))
+    return (empty((rays, 3), color_dtype, device), empty(rays, wp.float32, device),
+            empty(rays, wp.int32, device), empty(rays, wp.vec2i, device))
 
 
 def _concat_frames(parts: list[dict[str, wp.array]], device) -> dict[str, wp.array]:
@@ -532,7 +555,7 @@ def _concat_frames(parts: list[dict[str, wp.array]], device) -> dict[str, wp.arr
     for name in parts[0]:
         pieces = [p[name][:-1] if name == "offsets" else p[name] for p in parts]
         total = sum(p.shape[0] for p in pieces) + (1 if name == "offsets" else 0)
-        dest = wp.empty(total, dtype=pieces[0].dtype, device=device)
+        dest = empty(total, pieces[0].dtype, device)
         at = 0
         for piece in pieces:
             if piece.shape[0]:

@@ -95,32 +95,10 @@ class RasterParams:
     width: wp.int32
     height: wp.int32
     num_cameras: wp.int32
-    rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see ray_of_thread
+    rows_interleaved: wp.bool  # thread order (v, camera, u) instead of (camera, v, u): see row_of_thread
     rows_descending: wp.bool  # interleaved rows from the bottom up (when v decreases with the camera index)
     inv_lateral_scale: wp.float64  # 1 / s_lat
     disparity_per_w: wp.float64  # f_ref · B / s_dep  (slices per unit inverse depth)
-
-
-@wp.func
-def ray_of_thread(tid: wp.int32, params: RasterParams) -> wp.int32:
-    """Ray index ``(camera · H + v) · W + u`` handled by thread ``tid`` of a per-ray launch.
-
-    With ``rows_interleaved`` (the default) consecutive threads take row v of every camera before the
-    next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
-    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and
-    CUDA: docs/DEVELOPING.md); otherwise thread = ray (camera-major). ``rows_descending`` walks the rows bottom-up for arrays where a scene
-    point's row v decreases with the camera index, so that a froxel's rays arrive in camera order (on
-    the CPU backend exactly, so the segment sort makes one linear pass).
-    """
-    if not params.rows_interleaved:
-        return tid
-    row = params.num_cameras * params.width
-    v = tid / row
-    rem = tid - v * row
-    if params.rows_descending:
-        v = params.height - 1 - v
-    c = rem / params.width
-    return (c * params.height + v) * params.width + (rem - c * params.width)
 
 
 @wp.func
@@ -130,32 +108,26 @@ def inverse_depth(z: wp.float32) -> wp.float64:
 
 
 @wp.func
-def ray_key(
-    r: wp.int32,
-    depth: wp.array(dtype=wp.float32),
+def pixel_key(
+    z: wp.float32,
+    u: wp.int32,
+    v_ref_row: wp.float64,
+    cu: wp.vec3d,
+    cv: wp.vec3d,
+    t: wp.int32,
     params: RasterParams,
-    coef_u: wp.array(dtype=wp.vec3d),
-    coef_v: wp.array(dtype=wp.vec3d),
-    camera_time: wp.array(dtype=wp.int32),
 ) -> wp.uint64:
-    """Froxel key of ray ``r`` of one frame (ray = (camera · H + v) · W + u).
+    """Froxel key of the ray through pixel column ``u`` of a camera row with planar depth ``z``.
 
-    ``coef_u[c] = (a_u, b_u, g_u)``, likewise ``coef_v``. Returns ``EMPTY_KEY`` for invalid depth (NaN,
-    <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
+    ``cu`` / ``cv`` are the camera's coefficients, ``v_ref_row`` = ``cv[0] · v + cv[1]`` (the row's part of
+    v_ref, the same for every ray of the row), ``t`` its time slice. Returns ``EMPTY_KEY`` for invalid depth
+    (NaN, <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
     """
-    z = depth[r]
     if not (z > wp.float32(0.0)):
         return EMPTY_KEY
-    pix = params.width * params.height
-    c = r / pix
-    rem = r - c * pix
-    v = rem / params.width
-    u = rem - v * params.width
     w = inverse_depth(z)
-    cu = coef_u[c]
-    cv = coef_v[c]
     i_f = (cu[0] * wp.float64(u) + cu[1] + cu[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
-    j_f = (cv[0] * wp.float64(v) + cv[1] + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
+    j_f = (v_ref_row + cv[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
     k_f = params.disparity_per_w * w
     ok = (
         i_f >= wp.float64(0.0) and i_f < _IJ_LIMIT
@@ -164,9 +136,38 @@ def ray_key(
     )
     if not ok:
         return RANGE_KEY
-    return pack_key(
-        wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(camera_time[c])
-    )
+    return pack_key(wp.int64(wp.floor(i_f)), wp.int64(wp.floor(j_f)), wp.int64(wp.floor(k_f)), wp.int64(t))
+
+
+@wp.func
+def row_of_thread(tid: wp.int32, chunk: wp.int32, params: RasterParams) -> wp.vec3i:
+    """(first ray, rays, camera) of the run of ``chunk`` consecutive pixels of one camera row that thread
+    ``tid`` of a per-run launch handles (``cameras · height · ceil(width / chunk)`` threads; the last run of a
+    row may be shorter).
+
+    One thread per ray for ``chunk = 1`` (CUDA), a loop along the row for a long chunk (the CPU backend, where
+    a thread's fixed cost is large next to one ray's work). Walking the threads in order visits the rays
+    camera-major (ray index order), or with ``rows_interleaved`` (the default) row v of every camera before
+    the next row, so the rays that meet in one froxel (same scene point, different cameras) are processed
+    close together in time and their hash slots and CSR positions stay in cache (measured on CPU and CUDA:
+    docs/DEVELOPING.md). ``rows_descending`` walks the rows bottom-up where a scene point's row v decreases
+    with the camera index at the light field's typical depth (the host decides), so that most froxels receive
+    their rays in camera order (on the CPU backend the segment sort then only reads them).
+    """
+    runs = (params.width + chunk - 1) / chunk
+    row = tid / runs
+    u0 = (tid - row * runs) * chunk
+    c = int(0)
+    v = int(0)
+    if params.rows_interleaved:
+        v = row / params.num_cameras
+        c = row - v * params.num_cameras
+        if params.rows_descending:
+            v = params.height - 1 - v
+    else:
+        c = row / params.height
+        v = row - c * params.height
+    return wp.vec3i((c * params.height + v) * params.width + u0, wp.min(chunk, params.width - u0), c)
 
 
 @wp.kernel
