@@ -71,6 +71,24 @@ def empty(shape, dtype, device: wp.context.Device) -> wp.array:
     return array
 
 
+def available_memory(device: wp.context.Device | None = None) -> int | None:
+    """Bytes the job may still allocate: free memory of a CUDA device, else the host's ``MemAvailable``
+    (Linux), else None (unknown: no check)."""
+    if device is not None and getattr(device, "is_cuda", False):
+        try:
+            return int(device.free_memory) or None
+        except Exception:  # noqa: BLE001 - a driver that cannot tell
+            return None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
 def to_device(array: np.ndarray, dtype, device: wp.context.Device) -> wp.array:
     """A Warp view of ``array`` (zero-copy on the CPU device, one upload on CUDA)."""
     array = np.ascontiguousarray(array)

@@ -29,8 +29,9 @@ from collections.abc import Callable
 import numpy as np
 import warp as wp
 
+from . import _device
 from ._device import StageTimer, empty, resolve_device, to_device, warp_color_dtype
-from .field import FroxelField
+from .field import FIELD_SCHEMA, RAY_ARRAYS, FroxelField
 from .grid import FroxelGrid, KeyRangeError
 from .kernels import csr as csr_kernels
 from .kernels import hashtable as hash_kernels
@@ -39,7 +40,7 @@ from .kernels import labels as label_kernels
 from .kernels import stats as stats_kernels
 from .lightfield import LightField
 
-__all__ = ["froxelize", "upload", "DeviceLightField", "HashTableError", "SEGMENT_SORTS", "THREAD_ORDERS",
+__all__ = ["froxelize", "upload", "memory_floor", "DeviceLightField", "HashTableError", "SEGMENT_SORTS", "THREAD_ORDERS",
            "forget_learned_capacities"]
 
 
@@ -356,6 +357,7 @@ def froxelize(
     valid_total = lightfield.num_rays - int(invalid.sum())
     if valid_total >= 2**31:
         raise ValueError(f"{valid_total} valid rays exceed 2^31 - 1; froxelize fewer frames at once")
+    _check_memory_floor(lightfield, valid_total, device, uploaded=resident is not None)
     grid = grid or (resident.native_grid if resident is not None else FroxelGrid.from_cameras(lightfield.cameras))
     if resident is not None:
         ws = resident.workspace(grid, thread_order=thread_order, segment_sort=segment_sort)
@@ -374,6 +376,37 @@ def froxelize(
                 f"{lightfield.num_cameras} views of {lightfield.width}x{lightfield.height} px ({valid_total} valid "
                 "rays); froxelize fewer frames or cameras at once, or a smaller resolution"
             ) from None
+
+
+def memory_floor(lightfield: LightField, valid_rays: int, device: wp.context.Device, *, uploaded: bool) -> int:
+    """Bytes a transform of ``lightfield`` surely allocates on ``device``: the field's per-ray arrays for
+    ``valid_rays`` rays (:data:`FIELD_SCHEMA`), the per-ray scratch of one frame (4 bytes a ray) and, on CUDA
+    for a light field not :func:`upload`-ed, one frame's colour and depth. A lower bound: the froxels, the hash
+    table and the sort scratch come on top (their sizes are known only during the transform)."""
+    color_bytes = np.dtype(lightfield.color.dtype).itemsize
+    per_ray = 0
+    for name in RAY_ARRAYS:
+        spec = FIELD_SCHEMA[name]
+        item = color_bytes if name == "ray_color" else min(np.dtype(d).itemsize for d in spec.dtypes)
+        per_ray += item * int(np.prod(spec.shape, dtype=np.int64))
+    rays_per_frame = lightfield.num_cameras * lightfield.height * lightfield.width
+    need = valid_rays * per_ray + 4 * rays_per_frame
+    if device.is_cuda and not uploaded:
+        need += rays_per_frame * (4 + 3 * color_bytes)
+    return int(need)
+
+
+def _check_memory_floor(lightfield: LightField, valid_rays: int, device: wp.context.Device, *, uploaded: bool) -> None:
+    """MemoryError before any work when even :func:`memory_floor` exceeds the memory the device has free (on
+    Linux an over-committed allocation may be granted and the process killed when its pages are touched)."""
+    need = memory_floor(lightfield, valid_rays, device, uploaded=uploaded)
+    have = _device.available_memory(device)
+    if have is not None and need > have:
+        raise MemoryError(
+            f"froxelize: {lightfield.num_frames} frame(s) of {lightfield.num_cameras} views of {lightfield.width}x"
+            f"{lightfield.height} px ({valid_rays} valid rays) need at least {need / 2**30:.2f} GiB on {device}, "
+            f"which has {have / 2**30:.2f} GiB available; froxelize fewer frames or cameras at once, or a smaller "
+            "resolution")
 
 
 def _transform(

@@ -219,3 +219,37 @@ def test_a_writer_killed_at_any_moment_leaves_a_complete_file(tmp_path):
         assert lf.name == "new" and lf.width == 1024
     else:  # killed mid-write (measured: 12 of 12 tries, at 4.0-7.0 MiB of 28): the old file, and the writer's leftover
         assert lf.name != "new" and temporaries(tmp_path, path.name)
+
+
+# -- the memory floor checked before the work --------------------------------------------------------------------
+@pytest.mark.parametrize("color_dtype", [np.uint8, np.float32])
+def test_the_memory_floor_is_a_lower_bound_of_what_a_transform_holds(color_dtype):
+    """``memory_floor`` never exceeds what a transform really holds afterwards (the field's arrays plus the
+    cached scratch of the uploaded light field): a floor above it would refuse work that fits."""
+    lf = random_lightfield(5, rows=3, cols=3, width=40, height=30, frames=2, color_dtype=color_dtype)
+    resident = fw.upload(lf, "cpu")
+    field = fw.froxelize(resident)
+    valid = lf.num_rays - int(lf.invalid_counts().sum())
+    floor = transform.memory_floor(lf, valid, resident.device, uploaded=True)
+    held = field.nbytes + resident.scratch_bytes
+    # measured floor/held: 0.38 (uint8), 0.47 (float32) on these small random fields (many froxels per ray)
+    assert 0.25 * held < floor <= held, (floor, held)
+
+
+def test_froxelize_refuses_at_once_when_even_the_floor_does_not_fit(monkeypatch):
+    """Free memory below the floor: a one-line MemoryError naming the size, before any device allocation (Warp's
+    allocator is not reached); at the floor exactly, the transform runs."""
+    lf = random_lightfield(6, rows=2, cols=3, width=32, height=24)
+    valid = lf.num_rays - int(lf.invalid_counts().sum())
+    floor = transform.memory_floor(lf, valid, fw._device.resolve_device("cpu"), uploaded=False)
+    monkeypatch.setattr(fw._device, "available_memory", lambda device=None: floor - 1)
+    allocations = []
+    monkeypatch.setattr(transform, "empty", lambda *a, **k: allocations.append(a) or pytest.fail("allocated"))
+    with pytest.raises(MemoryError, match=r"^froxelize: 1 frame\(s\) of 6 views of 32x24 px \(\d+ valid rays\) need "
+                                          r"at least 0\.00 GiB on cpu, which has 0\.00 GiB available; froxelize "
+                                          r"fewer frames") as info:
+        fw.froxelize(lf, device="cpu")
+    assert "\n" not in str(info.value) and not allocations
+    monkeypatch.undo()
+    monkeypatch.setattr(fw._device, "available_memory", lambda device=None: floor)
+    assert fw.froxelize(lf, device="cpu").num_rays == valid

@@ -7,7 +7,7 @@ import contextlib
 import re
 from collections.abc import Iterable
 
-from .._device import StageTimer, resolve_device
+from .._device import StageTimer, available_memory, resolve_device
 
 __all__ = ["EXIT_DEVICE", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE", "CLIError", "Context",
            "DeviceUnavailable", "RenderingUnavailable", "ResourceError", "available_memory", "check_memory",
@@ -68,24 +68,6 @@ def scene_rendering():
                 f"{hint}on Debian/Ubuntu install libegl1 libegl-mesa0 libgl1-mesa-dri (or the NVIDIA EGL driver), "
                 "or give froxwarp a light field made elsewhere") from None
         raise
-
-
-def available_memory(device=None) -> int | None:
-    """Bytes the job may still allocate: free memory of a CUDA device, else the host's ``MemAvailable``
-    (Linux), else None (unknown: no check)."""
-    if device is not None and getattr(device, "is_cuda", False):
-        try:
-            return int(device.free_memory) or None
-        except Exception:  # noqa: BLE001 - a driver that cannot tell
-            return None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
 
 
 def _gib(n: float) -> str:
