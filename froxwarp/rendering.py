@@ -77,6 +77,7 @@ from .field import FroxelField
 from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
 from .kernels import splat as splat_kernels
+from .kernels import splat_fast as fast_kernels
 from .kernels import splat_resolve as resolve_kernels
 from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
@@ -193,6 +194,19 @@ def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarr
     return target.K @ target.rotation.T @ a
 
 
+def color_rows(ray_color: wp.array) -> wp.array:
+    """A field's (rays, 3) colours as one 3-vector per ray, sharing their memory (a contiguous copy when they are
+    not contiguous): the splat and resolve kernels read a ray's colour with one index."""
+    vec = wp.types.vector(3, ray_color.dtype)
+    if ray_color.shape[0] == 0:
+        return wp.empty(0, dtype=vec, device=ray_color.device)
+    if not ray_color.is_contiguous:
+        ray_color = wp.clone(ray_color)
+    rows = wp.array(ptr=ray_color.ptr, dtype=vec, shape=(ray_color.shape[0],), device=ray_color.device, copy=False)
+    rows._ref = ray_color  # the view does not own its memory: keep the colours alive with it
+    return rows
+
+
 def _reference_counts(images) -> tuple[int, ...]:
     """Reference counts of an image set and its arrays (a caller holding the set, a result, or a view of one, adds
     to them)."""
@@ -284,10 +298,13 @@ class Renderer:
         self._view = view
         # the generic kernels specialised once for the field's colour dtype (a generic launch infers and hashes
         # the argument types on every call)
-        colors = {"ray_color": wp.array2d(dtype=field.ray_color.dtype)}
+        self._ray_rgb = color_rows(field.ray_color)
+        colors = {"ray_color": wp.array(dtype=self._ray_rgb.dtype)}
         self._splat_multi = wp.overload(splat_kernels.splat_froxels, colors)
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
+        self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
+        self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
         self._raster_key: tuple | None = None
         self._raster = None
@@ -558,6 +575,10 @@ class Renderer:
         self.own_rays_cover = covered
         if soft and not covered:
             self._accum_dirty = True
+        # froxel mode's z-buffer pass over one-ray froxels: the lean kernel; with no multi-ray froxel drawn, its keys
+        # carry ray ids and the resolve reads ray colours (no colour stored per froxel)
+        lean = self.fast_paths and mode == "froxels"
+        ray_ids = lean and all(m_hi == m_lo for (m_lo, m_hi), _ in map(self._list_span, ranges))
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -568,21 +589,32 @@ class Renderer:
                 (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
                 if m_hi > m_lo:
                     wp.launch(self._splat_multi, dim=m_hi - m_lo,
-                              inputs=[view, self._arrays, field.ray_color, camera_order, self._froxel_lists[0][1],
+                              inputs=[view, self._arrays, self._ray_rgb, camera_order, self._froxel_lists[0][1],
                                       m_lo, begin, pass_index], outputs=[buffers], device=dev)
-                if s_hi > s_lo:
+                if s_hi > s_lo and lean and pass_index == 0:
+                    wp.launch(self._zbuffer_single, dim=s_hi - s_lo,
+                              inputs=[view, self._arrays, self._ray_rgb, self._froxel_lists[1][1], s_lo, begin,
+                                      int(ray_ids)], outputs=[buffers], device=dev)
+                elif s_hi > s_lo:
                     wp.launch(self._splat_single, dim=s_hi - s_lo,
-                              inputs=[view, self._arrays, field.ray_color, self._froxel_lists[1][1], s_lo, begin,
+                              inputs=[view, self._arrays, self._ray_rgb, self._froxel_lists[1][1], s_lo, begin,
                                       pass_index], outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images, flat = self._images(height, width)
-        wp.launch(
-            self._resolve, dim=height * width,
-            inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
-                    field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
-            outputs=[flat], device=dev,
-        )
+        resolve_mode = 1 if ray_ids else view.mode
+        if soft or not self.fast_paths:
+            wp.launch(
+                self._resolve, dim=height * width,
+                inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
+                        self._ray_rgb, field.ray_depth, 1.0 / field.color_scale, resolve_mode, 1 if soft else 0],
+                outputs=[flat], device=dev,
+            )
+        else:
+            wp.launch(self._resolve_hard, dim=height * width,
+                      inputs=[self._zbuffer_flat, self._froxel_color, self._ray_rgb, field.ray_depth,
+                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
+                      device=dev)
         if soft:
             self._accum_dirty = False
         stages.mark("resolve")

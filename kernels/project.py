@@ -226,6 +226,48 @@ def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.flo
     return 1
 
 
+
+@wp.func(inline=False)
+def zbuffer_splat_call(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """:func:`zbuffer_splat` as a call, not inlined: the rare case of :func:`zbuffer_splat_fast` stays out of its
+    hot path (on the CPU the inlined general case cost the common one its registers)."""
+    return zbuffer_splat(zbuffer, sp, margin, key)
+
+
+@wp.func(inline=True)
+def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """:func:`zbuffer_splat`, bit for bit, with its common case first: a footprint of 2 × 2 pixels inside the image
+    (a one-pixel splat and its ring; the box's bounds in floats, so nothing out of range becomes an integer), then
+    its early out (a splat off the image); anything else calls :func:`zbuffer_splat`. On the CPU every test counts:
+    tests/test_render_fast_paths.py compares the images with the general path's."""
+    u = sp[0]
+    v = sp[1]
+    r_u = sp[2] + margin
+    r_v = sp[3] + margin
+    fx0 = wp.ceil(u - r_u)  # = span_first / span_last (+ 1) where they are not clamped
+    fx1 = wp.ceil(u + r_u)
+    fy0 = wp.ceil(v - r_v)
+    fy1 = wp.ceil(v + r_v)
+    w = wp.float32(zbuffer.shape[1])
+    h = wp.float32(zbuffer.shape[0])
+    if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
+        x0 = wp.int32(fx0)
+        y0 = wp.int32(fy0)
+        ring = key | RING_FLAG
+        cx0 = in_span(fx0, u - sp[2], u + sp[2])
+        cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])
+        cy0 = in_span(fy0, v - sp[3], v + sp[3])
+        cy1 = in_span(fy0 + wp.float32(1.0), v - sp[3], v + sp[3])
+        min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
+        min_key(zbuffer, y0, x0 + 1, cx1 and cy0, key, ring)
+        min_key(zbuffer, y0 + 1, x0, cx0 and cy1, key, ring)
+        min_key(zbuffer, y0 + 1, x0 + 1, cx1 and cy1, key, ring)
+        return 1
+    if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
+        return 0  # zbuffer_splat's early out: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
+    return zbuffer_splat_call(zbuffer, sp, margin, key)
+
+
 @wp.func
 def blend_pixel(
     raster: Raster,

@@ -122,12 +122,11 @@ def ray_ref_point(field: FieldArrays, q: wp.int32) -> wp.vec3:
 
 
 @wp.func
-def ray_rgb(ray_color: wp.array2d(dtype=Any), q: wp.int32, scale_inv: wp.float32) -> wp.vec3:
-    return wp.vec3(
-        wp.float32(ray_color[q, 0]) * scale_inv,
-        wp.float32(ray_color[q, 1]) * scale_inv,
-        wp.float32(ray_color[q, 2]) * scale_inv,
-    )
+def ray_rgb(ray_color: wp.array(dtype=Any), q: wp.int32, scale_inv: wp.float32) -> wp.vec3:
+    """Ray q's colour on 0–1; ``ray_color``: the field's (rays, 3) colours viewed as one 3-vector per ray (one
+    index instead of three: :func:`froxwarp.rendering.color_rows`)."""
+    c = ray_color[q]
+    return wp.vec3(wp.float32(c[0]) * scale_inv, wp.float32(c[1]) * scale_inv, wp.float32(c[2]) * scale_inv)
 
 
 @wp.func
@@ -236,7 +235,7 @@ def draw_synthetic_rays(
     view: SplatView,
     pass_index: wp.int32,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
     sp: vec5,
@@ -329,7 +328,7 @@ def sw_total(num_synth: wp.int32, real_weight: wp.float32) -> wp.float32:
 def splat_froxels(
     view: SplatView,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     camera_order: wp.array(dtype=wp.int32),  # capture cameras, nearest to the target first
     froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of more than one ray, ascending
     first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
@@ -524,7 +523,7 @@ def splat_froxels(
 def splat_single_ray_froxels(
     view: SplatView,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
     first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
     froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)

@@ -8,7 +8,7 @@ from typing import Any
 import warp as wp
 
 from .image import FlatImage
-from .project import SPLAT_FLAG, key_id, resolve_coverage, resolve_front
+from .project import EMPTY, SPLAT_FLAG, key_id, key_inverse_depth, inverse_to_depth, resolve_coverage, resolve_front
 from .splat import ray_rgb
 
 wp.set_module_options({"enable_backward": False})
@@ -19,7 +19,7 @@ def resolve_froxels(
     zbuffer: wp.array(dtype=wp.uint64),
     accum: wp.array2d(dtype=wp.int64),
     froxel_color: wp.array(dtype=wp.vec3),
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     ray_depth: wp.array(dtype=wp.float32),
     color_scale_inv: wp.float32,
     mode: wp.int32,
@@ -44,3 +44,37 @@ def resolve_froxels(
         out.color[i] = ray_rgb(ray_color, key_id(key), color_scale_inv)
     else:
         out.color[i] = froxel_color[key_id(key)]
+
+
+@wp.kernel
+def resolve_hard(
+    zbuffer: wp.array(dtype=wp.uint64),
+    froxel_color: wp.array(dtype=wp.vec3),
+    ray_color: wp.array(dtype=Any),
+    ray_depth: wp.array(dtype=wp.float32),
+    color_scale_inv: wp.float32,
+    mode: wp.int32,
+    color: wp.array(dtype=wp.vec3),
+    depth: wp.array(dtype=wp.float32),
+    mask: wp.array(dtype=wp.uint8),
+):
+    """:func:`resolve_froxels` of a render without the soft pass (``soft = 0``), bit for bit, on bare arrays (the
+    image flat: pixel ``y · W + x``): one test per pixel fewer, and no struct of arrays to unpack."""
+    i = wp.tid()
+    key = zbuffer[i]
+    if key == EMPTY:
+        color[i] = wp.vec3(0.0, 0.0, 0.0)
+        depth[i] = wp.float32(wp.inf)
+        mask[i] = wp.uint8(0)
+        return
+    mask[i] = wp.uint8(1)
+    q = key_id(key)
+    if (key & SPLAT_FLAG) == wp.uint64(0):
+        color[i] = ray_rgb(ray_color, q, color_scale_inv)
+        depth[i] = ray_depth[q]
+        return
+    depth[i] = inverse_to_depth(key_inverse_depth(key))
+    if mode == 1:
+        color[i] = ray_rgb(ray_color, q, color_scale_inv)
+    else:
+        color[i] = froxel_color[q]

@@ -1,0 +1,52 @@
+"""Lean kernels for the common cases of :mod:`froxwarp.kernels.splat`, bit for bit its images (the renderer uses
+them where ``Renderer.fast_paths`` is on; ``tests/test_render_fast_paths.py`` compares both ways).
+
+On the CPU backend a thread's cost is its instructions: every branch of a general kernel that a case never takes
+still costs its tests, and a colour stored per froxel costs a write per froxel. These kernels keep only what
+their case needs.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .project import SPLAT_FLAG, depth_bits, zbuffer_splat_fast
+from .splat import FieldArrays, SplatBuffers, SplatView, draw_own_ray, froxel_anchor, project_splat, ray_ref_point, ray_rgb
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def zbuffer_one_ray_froxels(
+    view: SplatView,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
+    ray_ids: wp.int32,  # 1: key ids are ray indices and no froxel colour is stored (no multi-ray froxel drawn)
+    buffers: SplatBuffers,
+):
+    """Froxel mode's z-buffer pass (pass 0) over one-ray froxels: :func:`~froxwarp.kernels.splat.splat_single_ray_froxels`
+    with ``mode = 0``, ``pass_index = 0``. With ``ray_ids`` the key's id is the froxel's ray (its index grows with
+    the render slot: the same ties) and the resolve reads the ray's colour (mode 1) instead of a stored one."""
+    f = froxel_ids[first + wp.tid()]
+    q = field.offsets[f]
+    cam = field.ray_camera[q]
+    point = wp.vec3(0.0, 0.0, 0.0)
+    if cam < 0:
+        point = froxel_anchor(view, field, f)
+    else:
+        if cam == view.exact_camera:
+            draw_own_ray(view, field, q, buffers.zbuffer)
+        point = ray_ref_point(field, q)
+    sp = project_splat(view, point, view.half_cell, view.half_cell)
+    if sp[2] < wp.float32(0.0):
+        return
+    slot = view.slot_base + f - froxel_begin
+    splat_id = slot
+    if ray_ids != 0:
+        splat_id = q
+    key = SPLAT_FLAG | depth_bits(sp[4]) | wp.uint64(splat_id)
+    if zbuffer_splat_fast(buffers.zbuffer, sp, view.raster.margin, key) != 0 and ray_ids == 0:
+        buffers.froxel_color[slot] = ray_rgb(ray_color, q, view.color_scale_inv)
