@@ -76,6 +76,7 @@ from .color import to_uint8
 from .field import FroxelField
 from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
+from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_fast as fast_kernels
 from .kernels import splat_resolve as resolve_kernels
@@ -264,6 +265,8 @@ class Renderer:
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
         self._no_accum_flat = self._no_accum.reshape((1, 4))
+        self._no_accum_rows = wp.empty(1, dtype=project_kernels.vec4l, device=self.device)
+        self._accum_rows: wp.array | None = None
         self._accum_flat: wp.array | None = None
         self._zbuffer_flat: wp.array | None = None
         self._accum_dirty = False  # the soft pass ran but its resolve (which clears the sums it reads) did not
@@ -278,8 +281,12 @@ class Renderer:
         counts = field.numpy("counts")  # one host copy per field: which froxels each splat kernel draws
         single = np.flatnonzero(counts == 1).astype(np.int32)
         multi = np.flatnonzero(counts > 1).astype(np.int32)
-        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device)) for ids in (multi, single)]
-        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], tuple[int, int]]] = {}
+        synthetic = field.numpy("ray_camera")[field.numpy("offsets")[single]] < 0 if single.size else np.zeros(0, bool)
+        # multi-ray froxels, one-ray froxels, and the one-ray froxels of a synthetic / a real ray (ray mode draws the
+        # synthetic ones with the lean kernels: cell splats of weight 1, as froxel mode draws every one-ray froxel)
+        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device))
+                              for ids in (multi, single, single[synthetic], single[~synthetic])]
+        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
         self._has_multi = multi.size > 0
         # per-field constants of the projection and the splat view (set once; the per-render fields in _view)
         self._k_ref = np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64)
@@ -303,6 +310,7 @@ class Renderer:
         self._splat_multi = wp.overload(splat_kernels.splat_froxels, colors)
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
         self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
+        self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
         self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
@@ -365,11 +373,13 @@ class Renderer:
         if self._zbuffer is None or self._zbuffer.shape != (height, width):
             self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
             self._zbuffer_flat = self._zbuffer.flatten()
-            self._accum = self._accum_flat = None
+            self._accum = self._accum_flat = self._accum_rows = None
         if soft and self._accum is None:
             # zeroed once: every render's resolve clears the sums it reads (kernels.project.resolve_front)
             self._accum = wp.zeros((height, width, 4), dtype=wp.int64, device=dev)
             self._accum_flat = self._accum.reshape((height * width, 4))
+            self._accum_rows = wp.array(ptr=self._accum.ptr, dtype=project_kernels.vec4l, shape=(height * width,),
+                                        device=dev, copy=False)  # a view: _accum owns the memory
             self._accum_dirty = False
         if soft and self._accum_dirty:  # an earlier soft pass was not resolved (an error in between)
             self._accum.zero_()
@@ -396,9 +406,9 @@ class Renderer:
             self._own_lists[camera] = rays[:n_listed] if n_listed <= rays.shape[0] else rays[:0]
         return self._own_lists[camera]
 
-    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], tuple[int, int]]:
-        """The positions ``[lo, hi)`` of the froxels ``froxels`` in the multi-ray and the one-ray froxel lists
-        (cached per range)."""
+    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], ...]:
+        """The positions ``[lo, hi)`` of the froxels ``froxels`` in each froxel list (multi-ray, one-ray, one-ray
+        synthetic, one-ray real; cached per range)."""
         if froxels not in self._list_spans:
             self._list_spans[froxels] = tuple(
                 (int(np.searchsorted(ids, froxels[0])), int(np.searchsorted(ids, froxels[1]))) for ids, _ in self._froxel_lists)
@@ -566,6 +576,8 @@ class Renderer:
         buffers = splat_kernels.SplatBuffers()
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
+        buffers.zbuffer_flat = self._zbuffer_flat
+        buffers.accum_rows = self._accum_rows if soft else self._no_accum_rows
         covered = False
         if exact >= 0 and self.fast_paths and self._camera_rays(exact).shape[0] >= height * width:
             # enough of the target camera's own rays to cover it (a full field's original view): draw them first
@@ -575,10 +587,12 @@ class Renderer:
         self.own_rays_cover = covered
         if soft and not covered:
             self._accum_dirty = True
-        # froxel mode's z-buffer pass over one-ray froxels: the lean kernel; with no multi-ray froxel drawn, its keys
-        # carry ray ids and the resolve reads ray colours (no colour stored per froxel)
-        lean = self.fast_paths and mode == "froxels"
-        ray_ids = lean and all(m_hi == m_lo for (m_lo, m_hi), _ in map(self._list_span, ranges))
+        # one-ray froxels drawn as cell splats of weight 1 (froxel mode: all; ray mode: the synthetic ones) take the lean
+        # kernels (list 1 or 2), the others the general one (list 1, or 3: ray mode's real ones); with no multi-ray
+        # froxel drawn, froxel mode's keys carry ray ids too and its resolve reads ray colours (none stored per froxel)
+        lean, general = ((1, None) if mode == "froxels" else (2, 3)) if self.fast_paths else (None, 1)
+        ray_ids = mode == "rays" or (lean is not None and all(sp[0][1] == sp[0][0] for sp in map(self._list_span, ranges)))
+        lists = [ids for _, ids in self._froxel_lists]
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -586,23 +600,31 @@ class Renderer:
                 slot_base += end - begin
                 if end == begin:
                     continue
-                (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
+                spans = self._list_span((begin, end))
+                (m_lo, m_hi) = spans[0]
                 if m_hi > m_lo:
                     wp.launch(self._splat_multi, dim=m_hi - m_lo,
-                              inputs=[view, self._arrays, self._ray_rgb, camera_order, self._froxel_lists[0][1],
-                                      m_lo, begin, pass_index], outputs=[buffers], device=dev)
-                if s_hi > s_lo and lean and pass_index == 0:
-                    wp.launch(self._zbuffer_single, dim=s_hi - s_lo,
-                              inputs=[view, self._arrays, self._ray_rgb, self._froxel_lists[1][1], s_lo, begin,
-                                      int(ray_ids)], outputs=[buffers], device=dev)
-                elif s_hi > s_lo:
-                    wp.launch(self._splat_single, dim=s_hi - s_lo,
-                              inputs=[view, self._arrays, self._ray_rgb, self._froxel_lists[1][1], s_lo, begin,
-                                      pass_index], outputs=[buffers], device=dev)
+                              inputs=[view, self._arrays, self._ray_rgb, camera_order, lists[0], m_lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
+                if lean is not None and spans[lean][1] > spans[lean][0]:
+                    lo, hi = spans[lean]
+                    if pass_index == 0:
+                        wp.launch(self._zbuffer_single, dim=hi - lo,
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo, begin, int(ray_ids)],
+                                  outputs=[buffers], device=dev)
+                    else:
+                        wp.launch(self._blend_single, dim=hi - lo,
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo], outputs=[buffers],
+                                  device=dev)
+                if general is not None and spans[general][1] > spans[general][0]:
+                    lo, hi = spans[general]
+                    wp.launch(self._splat_single, dim=hi - lo,
+                              inputs=[view, self._arrays, self._ray_rgb, lists[general], lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images, flat = self._images(height, width)
-        resolve_mode = 1 if ray_ids else view.mode
+        resolve_mode = 1 if ray_ids else 0
         if soft or not self.fast_paths:
             wp.launch(
                 self._resolve, dim=height * width,

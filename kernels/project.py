@@ -46,6 +46,8 @@ _LOW = wp.constant(wp.uint32(3))
 
 #: A projected splat: (u, v, r_u, r_v, 1/z_target) in target pixels; r_u < 0 when culled.
 vec5 = wp.types.vector(length=5, dtype=wp.float32)
+#: A pixel's soft-blend sums (Σ w·r, Σ w·g, Σ w·b, Σ w in int64 fixed point) as one vector.
+vec4l = wp.types.vector(length=4, dtype=wp.int64)
 
 
 @wp.struct
@@ -184,6 +186,15 @@ def min_key(zbuffer: wp.array2d(dtype=wp.uint64), y: wp.int32, x: wp.int32, core
 
 
 @wp.func
+def min_key_flat(flat: wp.array(dtype=wp.uint64), i: wp.int32, core: wp.bool, key: wp.uint64, ring: wp.uint64):
+    """:func:`min_key` on the flat z-buffer (pixel ``i = y · W + x``)."""
+    k = ring
+    if core:
+        k = key
+    wp.atomic_min(flat, i, k)
+
+
+@wp.func
 def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
     """``atomic_min(key)`` over the footprint ``[u ± r_u) × [v ± r_v)`` of the splat ``sp`` and
     ``key | RING_FLAG`` over the margin ring around it. Returns 1 when any pixel was touched."""
@@ -235,11 +246,13 @@ def zbuffer_splat_call(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: w
 
 
 @wp.func(inline=True)
-def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), flat: wp.array(dtype=wp.uint64), sp: vec5, margin: wp.float32,
+                       key: wp.uint64) -> wp.int32:
     """:func:`zbuffer_splat`, bit for bit, with its common case first: a footprint of 2 × 2 pixels inside the image
     (a one-pixel splat and its ring; the box's bounds in floats, so nothing out of range becomes an integer), then
     its early out (a splat off the image); anything else calls :func:`zbuffer_splat`. On the CPU every test counts:
-    tests/test_render_fast_paths.py compares the images with the general path's."""
+    tests/test_render_fast_paths.py compares the images with the general path's. ``flat``: the same z-buffer,
+    pixel y · W + x (one index per pixel)."""
     u = sp[0]
     v = sp[1]
     r_u = sp[2] + margin
@@ -251,17 +264,16 @@ def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: w
     w = wp.float32(zbuffer.shape[1])
     h = wp.float32(zbuffer.shape[0])
     if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
-        x0 = wp.int32(fx0)
-        y0 = wp.int32(fy0)
+        i = wp.int32(fy0) * zbuffer.shape[1] + wp.int32(fx0)
         ring = key | RING_FLAG
         cx0 = in_span(fx0, u - sp[2], u + sp[2])
         cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])
         cy0 = in_span(fy0, v - sp[3], v + sp[3])
         cy1 = in_span(fy0 + wp.float32(1.0), v - sp[3], v + sp[3])
-        min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
-        min_key(zbuffer, y0, x0 + 1, cx1 and cy0, key, ring)
-        min_key(zbuffer, y0 + 1, x0, cx0 and cy1, key, ring)
-        min_key(zbuffer, y0 + 1, x0 + 1, cx1 and cy1, key, ring)
+        min_key_flat(flat, i, cx0 and cy0, key, ring)
+        min_key_flat(flat, i + 1, cx1 and cy0, key, ring)
+        min_key_flat(flat, i + zbuffer.shape[1], cx0 and cy1, key, ring)
+        min_key_flat(flat, i + zbuffer.shape[1] + 1, cx1 and cy1, key, ring)
         return 1
     if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
         return 0  # zbuffer_splat's early out: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
@@ -339,6 +351,75 @@ def blend_splat(
                             wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
                             wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
                             wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+
+
+@wp.func
+def blend_pixel_flat(
+    raster: Raster,
+    flat: wp.array(dtype=wp.uint64),
+    i: wp.int32,
+    wy: wp.float32,
+    wx: wp.float32,
+    inv_depth: wp.float32,
+    need: wp.uint64,
+    color: wp.vec3,
+    weight: wp.float32,
+    rows: wp.array(dtype=vec4l),
+):
+    """:func:`blend_pixel` on the flat z-buffer and sums (pixel ``i = y · W + x``): the same numbers."""
+    if wy > wp.float32(0.0) and wx > wp.float32(0.0):
+        front = flat[i]
+        if (front & need) == need and front != EMPTY:
+            if inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
+                wgt = weight * wy * wx * raster.fixed_scale
+                wp.atomic_add(rows, i, vec4l(wp.int64(color[0] * wgt), wp.int64(color[1] * wgt),
+                                             wp.int64(color[2] * wgt), wp.int64(wgt)))
+
+
+@wp.func(inline=False)
+def blend_splat_call(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, need: wp.uint64, color: wp.vec3,
+                     weight: wp.float32, accum: wp.array3d(dtype=wp.int64)):
+    """:func:`blend_splat` as a call, not inlined (the rare case of :func:`blend_splat_fast`)."""
+    blend_splat(raster, zbuffer, sp, need, color, weight, accum)
+
+
+@wp.func(inline=True)
+def blend_splat_fast(
+    raster: Raster,
+    zbuffer: wp.array2d(dtype=wp.uint64),
+    sp: vec5,
+    need: wp.uint64,
+    color: wp.vec3,
+    weight: wp.float32,
+    accum: wp.array3d(dtype=wp.int64),
+    flat: wp.array(dtype=wp.uint64),
+    rows: wp.array(dtype=vec4l),
+):
+    """:func:`blend_splat`, bit for bit, with its common case first: a tent of 2 × 2 pixels inside the image (bounds
+    in floats), then a splat off the image (nothing to add); anything else calls :func:`blend_splat`. ``flat``, ``rows``: the
+    same z-buffer and sums, one index per pixel (y · W + x)."""
+    big_u = raster.filter_scale * sp[2]
+    big_v = raster.filter_scale * sp[3]
+    fx0 = wp.ceil(sp[0] - big_u)  # = span_first / span_last (+ 1) where they are not clamped
+    fx1 = wp.ceil(sp[0] + big_u)
+    fy0 = wp.ceil(sp[1] - big_v)
+    fy1 = wp.ceil(sp[1] + big_v)
+    w = wp.float32(raster.width)
+    h = wp.float32(raster.height)
+    if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
+        i = wp.int32(fy0) * raster.width + wp.int32(fx0)
+        wx0 = tent_weight(fx0, sp[0], big_u)
+        wx1 = tent_weight(fx0 + wp.float32(1.0), sp[0], big_u)
+        wy0 = tent_weight(fy0, sp[1], big_v)
+        wy1 = tent_weight(fy0 + wp.float32(1.0), sp[1], big_v)
+        blend_pixel_flat(raster, flat, i, wy0, wx0, sp[4], need, color, weight, rows)
+        blend_pixel_flat(raster, flat, i + 1, wy0, wx1, sp[4], need, color, weight, rows)
+        blend_pixel_flat(raster, flat, i + raster.width, wy1, wx0, sp[4], need, color, weight, rows)
+        blend_pixel_flat(raster, flat, i + raster.width + 1, wy1, wx1, sp[4], need, color, weight, rows)
+        return
+    if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
+        return  # every span of blend_splat would be empty
+    blend_splat_call(raster, zbuffer, sp, need, color, weight, accum)
 
 
 @wp.func

@@ -47,6 +47,7 @@ from .project import (
     culled,
     depth_bits,
     splat_box,
+    vec4l,
     vec5,
     zbuffer_splat,
 )
@@ -108,6 +109,8 @@ class SplatBuffers:
     zbuffer: wp.array2d(dtype=wp.uint64)
     froxel_color: wp.array(dtype=wp.vec3)
     accum: wp.array3d(dtype=wp.int64)
+    zbuffer_flat: wp.array(dtype=wp.uint64)  # the same z-buffer, pixel y · W + x (the lean kernels' one index)
+    accum_rows: wp.array(dtype=vec4l)  # the same sums, one 4-vector per pixel
 
 
 @wp.func

@@ -10,10 +10,26 @@ from typing import Any
 
 import warp as wp
 
-from .project import SPLAT_FLAG, depth_bits, zbuffer_splat_fast
+from .project import SPLAT_FLAG, blend_splat_fast, depth_bits, vec5, zbuffer_splat_fast
 from .splat import FieldArrays, SplatBuffers, SplatView, draw_own_ray, froxel_anchor, project_splat, ray_ref_point, ray_rgb
 
 wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def cell_splat_of(view: SplatView, field: FieldArrays, f: wp.int32, q: wp.int32, own: wp.int32,
+                  zbuffer: wp.array2d(dtype=wp.uint64)) -> vec5:
+    """The cell-footprint splat of one-ray froxel f (its ray q): a synthetic ray at the froxel's anchor, a real one at
+    its scene point (with ``own``, also drawn to its own pixel when the target is its camera: the z-buffer pass)."""
+    cam = field.ray_camera[q]
+    point = wp.vec3(0.0, 0.0, 0.0)
+    if cam < 0:
+        point = froxel_anchor(view, field, f)
+    else:
+        if cam == view.exact_camera and own != 0:
+            draw_own_ray(view, field, q, zbuffer)
+        point = ray_ref_point(field, q)
+    return project_splat(view, point, view.half_cell, view.half_cell)
 
 
 @wp.kernel
@@ -32,15 +48,7 @@ def zbuffer_one_ray_froxels(
     the render slot: the same ties) and the resolve reads the ray's colour (mode 1) instead of a stored one."""
     f = froxel_ids[first + wp.tid()]
     q = field.offsets[f]
-    cam = field.ray_camera[q]
-    point = wp.vec3(0.0, 0.0, 0.0)
-    if cam < 0:
-        point = froxel_anchor(view, field, f)
-    else:
-        if cam == view.exact_camera:
-            draw_own_ray(view, field, q, buffers.zbuffer)
-        point = ray_ref_point(field, q)
-    sp = project_splat(view, point, view.half_cell, view.half_cell)
+    sp = cell_splat_of(view, field, f, q, 1, buffers.zbuffer)
     if sp[2] < wp.float32(0.0):
         return
     slot = view.slot_base + f - froxel_begin
@@ -48,5 +56,26 @@ def zbuffer_one_ray_froxels(
     if ray_ids != 0:
         splat_id = q
     key = SPLAT_FLAG | depth_bits(sp[4]) | wp.uint64(splat_id)
-    if zbuffer_splat_fast(buffers.zbuffer, sp, view.raster.margin, key) != 0 and ray_ids == 0:
+    if zbuffer_splat_fast(buffers.zbuffer, buffers.zbuffer_flat, sp, view.raster.margin, key) != 0 and ray_ids == 0:
         buffers.froxel_color[slot] = ray_rgb(ray_color, q, view.color_scale_inv)
+
+
+@wp.kernel
+def blend_one_ray_froxels(
+    view: SplatView,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    froxel_ids: wp.array(dtype=wp.int32),  # one-ray froxels drawn as cell splats of weight 1 (see the host)
+    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    buffers: SplatBuffers,
+):
+    """The soft pass (pass 1) of the splats :func:`zbuffer_one_ray_froxels` drew: each adds its ray's colour with
+    weight 1 on splat keys (:func:`~froxwarp.kernels.splat.splat_single_ray_froxels` with ``pass_index = 1`` for
+    froxel mode, and for ray mode's synthetic one-ray froxels)."""
+    f = froxel_ids[first + wp.tid()]
+    q = field.offsets[f]
+    sp = cell_splat_of(view, field, f, q, 0, buffers.zbuffer)
+    if sp[2] < wp.float32(0.0):
+        return
+    blend_splat_fast(view.raster, buffers.zbuffer, sp, SPLAT_FLAG, ray_rgb(ray_color, q, view.color_scale_inv),
+                     wp.float32(1.0), buffers.accum, buffers.zbuffer_flat, buffers.accum_rows)
