@@ -79,6 +79,7 @@ from .kernels import keys as key_kernels
 from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_fast as fast_kernels
+from .kernels import splat_groups as group_kernels
 from .kernels import splat_resolve as resolve_kernels
 from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
@@ -311,6 +312,11 @@ class Renderer:
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
         self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
         self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
+        self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
+        self._groups: tuple[wp.array, ...] | None | bool = None  # the field's camera groups (lazy)
+        self._rank_key: tuple | None = None
+        self._camera_rank = wp.empty(len(cams), dtype=wp.int32, device=self.device)
+        self._camera_rank_order = wp.empty(len(cams), dtype=wp.int32, device=self.device)
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
         self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
@@ -456,6 +462,47 @@ class Renderer:
         self._pool.append(entry)
         return entry[1], entry[2]
 
+    def _camera_groups(self) -> tuple[wp.array, ...] | None:
+        """The field's camera groups (:mod:`froxwarp.kernels.splat_groups`: per froxel, its groups' first rays and
+        cameras, each froxel's camera mask), built once; None when a froxel holds a synthetic ray (the grouped kernel
+        ranks real groups only) or the field has more than 128 cameras."""
+        if self._groups is None:
+            field, dev = self.field, self.device
+            nf = field.num_froxels
+            counts = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
+            synthetic = wp.zeros(1, dtype=wp.int32, device=dev)
+            wp.launch(group_kernels.count_groups, dim=nf, inputs=[field.offsets, field.ray_camera],
+                      outputs=[counts[1:], synthetic], device=dev)
+            self._groups = False
+            if int(synthetic.numpy()[0]) == 0 and len(field.cameras) <= group_kernels.MAX_CAMERAS:
+                group_offsets = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
+                wp.utils.array_scan(counts[1:], group_offsets[1:], inclusive=True)
+                n_groups = int(group_offsets[nf : nf + 1].numpy()[0])
+                first = wp.empty(n_groups + 1, dtype=wp.int32, device=dev)
+                first[n_groups : n_groups + 1].fill_(field.ray_camera.shape[0])  # the last group's end
+                camera = wp.empty(max(1, n_groups), dtype=wp.int32, device=dev)
+                masks = wp.empty(nf, dtype=group_kernels.vec2u64, device=dev)
+                wp.launch(group_kernels.fill_groups, dim=nf, inputs=[field.offsets, field.ray_camera, group_offsets],
+                          outputs=[first, camera, masks], device=dev)
+                self._groups = (group_offsets, first, camera, masks)
+        return self._groups or None
+
+    def _rank_cameras(self, target_xy: tuple[float, float]) -> tuple[wp.array, wp.array]:
+        """Per capture camera its place in the order by (squared distance to the array-plane point ``target_xy`` as
+        the splat kernels compute it, camera id), and the cameras in that order: the grouped kernel's ranking."""
+        if self._rank_key != target_xy:
+            dev = self.device
+            d = wp.empty(len(self.field.cameras), dtype=wp.float32, device=dev)
+            wp.launch(group_kernels.camera_distances, dim=d.shape[0], inputs=[self._camera_xy, wp.vec2(*target_xy)],
+                      outputs=[d], device=dev)
+            order = np.lexsort((np.arange(d.shape[0]), d.numpy()))
+            rank = np.empty(d.shape[0], np.int32)
+            rank[order] = np.arange(d.shape[0], dtype=np.int32)
+            self._camera_rank.assign(wp.array(rank, dtype=wp.int32, device=dev))
+            self._camera_rank_order.assign(wp.array(order.astype(np.int32), dtype=wp.int32, device=dev))
+            self._rank_key = target_xy
+        return self._camera_rank, self._camera_rank_order
+
     # -- rendering --------------------------------------------------------------------------------
     def render(
         self,
@@ -593,6 +640,10 @@ class Renderer:
         lean, general = ((1, None) if mode == "froxels" else (2, 3)) if self.fast_paths else (None, 1)
         ray_ids = mode == "rays" or (lean is not None and all(sp[0][1] == sp[0][0] for sp in map(self._list_span, ranges)))
         lists = [ids for _, ids in self._froxel_lists]
+        grouped = None  # froxel mode, a target in the array plane, no own rays: multi-ray froxels rank camera groups
+        if self.fast_paths and mode == "froxels" and view.target_z == 0.0 and view.exact_camera < 0 and self._has_multi:
+            groups = self._camera_groups()
+            grouped = None if groups is None else (*groups, *self._rank_cameras(target_xy))
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -602,7 +653,11 @@ class Renderer:
                     continue
                 spans = self._list_span((begin, end))
                 (m_lo, m_hi) = spans[0]
-                if m_hi > m_lo:
+                if m_hi > m_lo and grouped is not None:
+                    wp.launch(self._splat_grouped, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
+                elif m_hi > m_lo:
                     wp.launch(self._splat_multi, dim=m_hi - m_lo,
                               inputs=[view, self._arrays, self._ray_rgb, camera_order, lists[0], m_lo, begin, pass_index],
                               outputs=[buffers], device=dev)

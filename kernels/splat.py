@@ -327,6 +327,65 @@ def sw_total(num_synth: wp.int32, real_weight: wp.float32) -> wp.float32:
     return wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))
 
 
+@wp.func
+def candidate_weights(view: SplatView, squared: vec5, k: wp.int32):
+    """Unstructured-lumigraph weights of the ``k`` best candidates (``squared``: the 5 best squared scores, ascending,
+    ``_NO_SCORE`` where none) and their sum: ``w_i = max(0, 1 − d_i / d_k) / d_i``; a score ≤ ``exact_eps`` takes the
+    first candidate alone; if every one ties with the threshold, the tied ones equally."""
+    score = squared
+    for i in range(5):
+        if score[i] < wp.float32(_NO_SCORE):
+            score[i] = wp.sqrt(score[i])
+    threshold = score[k]
+    weights = wp.vec4(0.0, 0.0, 0.0, 0.0)
+    total = wp.float32(0.0)
+    if score[0] <= view.exact_eps:
+        weights[0] = wp.float32(1.0)
+        total = wp.float32(1.0)
+    else:
+        for i in range(k):
+            wi = wp.max(wp.float32(1.0) - score[i] / threshold, wp.float32(0.0)) / score[i]
+            weights[i] = wi
+            total += wi
+        if total <= wp.float32(0.0):  # every selected candidate ties with the threshold
+            for i in range(k):
+                if score[i] <= score[0]:
+                    weights[i] = wp.float32(1.0)
+                    total += wp.float32(1.0)
+    return weights, total
+
+
+@wp.func
+def blend_candidates(
+    view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), weights: wp.vec4, total: wp.float32,
+    k: wp.int32, gb: wp.vec4i, ge: wp.vec4i, synth: wp.vec3, num_synth: wp.int32, anchor: wp.vec3,
+):
+    """Froxel mode: the weighted mean colour and scene point of the chosen candidates (real groups: rays
+    ``[gb[i], ge[i])``; ``gb[i] < 0``: the synthetic rays, colour sum ``synth``, at ``anchor``)."""
+    color = wp.vec3(0.0, 0.0, 0.0)
+    point = wp.vec3(0.0, 0.0, 0.0)
+    for i in range(k):
+        wi = weights[i] / total
+        if wi > wp.float32(0.0):
+            b = gb[i]
+            if b < 0:
+                color += synth * (wi / wp.float32(num_synth))
+                point += anchor * wi
+            else:
+                e = ge[i]
+                c_sum = wp.vec3(0.0, 0.0, 0.0)
+                p_sum = wp.vec3(0.0, 0.0, 0.0)
+                q = b
+                while q < e:  # a while loop: Warp's range() costs several cycles per step on the CPU
+                    c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
+                    p_sum += ray_ref_point(field, q)
+                    q += 1
+                scale = wi / wp.float32(e - b)
+                color += c_sum * scale
+                point += p_sum * scale
+    return color, point
+
+
 @wp.kernel
 def splat_froxels(
     view: SplatView,
@@ -415,28 +474,9 @@ def splat_froxels(
     if num_candidates == 0:
         return
 
-    for i in range(5):
-        if score[i] < no_score:
-            score[i] = wp.sqrt(score[i])
-
     # 2. weights (unstructured lumigraph)
     k = wp.min(view.blend, num_candidates)
-    threshold = score[k]
-    weights = wp.vec4(0.0, 0.0, 0.0, 0.0)
-    total = wp.float32(0.0)
-    if score[0] <= view.exact_eps:
-        weights[0] = wp.float32(1.0)
-        total = wp.float32(1.0)
-    else:
-        for i in range(k):
-            wi = wp.max(wp.float32(1.0) - score[i] / threshold, wp.float32(0.0)) / score[i]
-            weights[i] = wi
-            total += wi
-        if total <= wp.float32(0.0):  # every selected candidate ties with the threshold
-            for i in range(k):
-                if score[i] <= score[0]:
-                    weights[i] = wp.float32(1.0)
-                    total += wp.float32(1.0)
+    weights, total = candidate_weights(view, score, k)
 
     # 3a. one splat per ray, weighted by the target's nearest capture cameras overall
     if view.mode == 1:
@@ -498,27 +538,7 @@ def splat_froxels(
             if gb[i] < 0:
                 weights[i] = sw_total(num_synth, real_weight)
                 total += weights[i]
-    color = wp.vec3(0.0, 0.0, 0.0)
-    point = wp.vec3(0.0, 0.0, 0.0)
-    for i in range(k):
-        wi = weights[i] / total
-        if wi > wp.float32(0.0):
-            b = gb[i]
-            if b < 0:
-                color += synth * (wi / wp.float32(num_synth))
-                point += anchor * wi
-            else:
-                e = ge[i]
-                c_sum = wp.vec3(0.0, 0.0, 0.0)
-                p_sum = wp.vec3(0.0, 0.0, 0.0)
-                q = b
-                while q < e:  # a while loop: Warp's range() costs several cycles per step on the CPU
-                    c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
-                    p_sum += ray_ref_point(field, q)
-                    q += 1
-                scale = wi / wp.float32(e - b)
-                color += c_sum * scale
-                point += p_sum * scale
+    color, point = blend_candidates(view, field, ray_color, weights, total, k, gb, ge, synth, num_synth, anchor)
     draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
 
 
