@@ -313,6 +313,8 @@ class Renderer:
         self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
         self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
         self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
+        self._splat_rays_grouped = wp.overload(group_kernels.splat_rays_grouped, colors)
+        self._weighted: wp.array | None = None  # the cameras of non-zero ULR weight for the target (ray mode, grouped)
         self._groups: tuple[wp.array, ...] | None | bool = None  # the field's camera groups (lazy)
         self._rank_key: tuple | None = None
         self._camera_rank = wp.empty(len(cams), dtype=wp.int32, device=self.device)
@@ -616,6 +618,7 @@ class Renderer:
                       inputs=[self._camera_xy, wp.vec2(*target_xy), blend, self._exact_eps],
                       outputs=[self._global_ulr, self._camera_weights], device=dev)
             self._ulr_key = (target_xy, blend)
+            self._weighted = None
         camera_order = self._order_dummy
         if self._has_multi:  # only splat_froxels ranks the cameras without rays (synthetic candidates)
             order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable")
@@ -640,10 +643,16 @@ class Renderer:
         lean, general = ((1, None) if mode == "froxels" else (2, 3)) if self.fast_paths else (None, 1)
         ray_ids = mode == "rays" or (lean is not None and all(sp[0][1] == sp[0][0] for sp in map(self._list_span, ranges)))
         lists = [ids for _, ids in self._froxel_lists]
-        grouped = None  # froxel mode, a target in the array plane, no own rays: multi-ray froxels rank camera groups
-        if self.fast_paths and mode == "froxels" and view.target_z == 0.0 and view.exact_camera < 0 and self._has_multi:
+        # a target in the array plane: multi-ray froxels rank their camera groups (froxel mode without own rays, ray mode)
+        grouped = None
+        if self.fast_paths and view.target_z == 0.0 and self._has_multi and (mode == "rays" or view.exact_camera < 0):
             groups = self._camera_groups()
             grouped = None if groups is None else (*groups, *self._rank_cameras(target_xy))
+        if grouped is not None and mode == "rays":
+            if self._weighted is None:
+                weighted = np.flatnonzero(self._camera_weights.numpy() > 0.0).astype(np.int32)
+                self._weighted = wp.array(weighted, dtype=wp.int32, device=dev)
+            grouped = (*grouped, self._weighted)
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -653,7 +662,11 @@ class Renderer:
                     continue
                 spans = self._list_span((begin, end))
                 (m_lo, m_hi) = spans[0]
-                if m_hi > m_lo and grouped is not None:
+                if m_hi > m_lo and grouped is not None and mode == "rays":
+                    wp.launch(self._splat_rays_grouped, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, pass_index],
+                              outputs=[buffers], device=dev)
+                elif m_hi > m_lo and grouped is not None:
                     wp.launch(self._splat_grouped, dim=m_hi - m_lo,
                               inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, begin, pass_index],
                               outputs=[buffers], device=dev)

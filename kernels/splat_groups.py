@@ -16,16 +16,23 @@ from typing import Any
 
 import warp as wp
 
+from .project import FALLBACK_FLAG
 from .splat import (
     FieldArrays,
     SplatBuffers,
     SplatView,
     array_plane_crossing,
     blend_candidates,
+    camera_weight,
     candidate_weights,
     cell_splat,
     draw_froxel,
+    draw_own_ray,
+    draw_splat,
     froxel_anchor,
+    pixel_splat,
+    ray_ref_point,
+    ray_rgb,
     vec5,
 )
 from .ulr import distance_squared
@@ -34,6 +41,7 @@ wp.set_module_options({"enable_backward": False})
 
 _NO_RANK = wp.constant(2147483647)
 _NO_SCORE = wp.constant(1.0e30)
+_NO_FLAGS = wp.constant(wp.uint64(0))
 vec5i = wp.types.vector(length=5, dtype=wp.int32)
 vec2u64 = wp.types.vector(length=2, dtype=wp.uint64)
 #: Most capture cameras a field may have for the grouped kernel (its camera masks' bits).
@@ -43,8 +51,8 @@ MAX_CAMERAS = 128
 @wp.kernel
 def count_groups(offsets: wp.array(dtype=wp.int32), ray_camera: wp.array(dtype=wp.int32),
                  counts: wp.array(dtype=wp.int32), synthetic: wp.array(dtype=wp.int32)):
-    """Per froxel: how many camera groups its rays form (``counts``); ``synthetic[0]`` counts the froxels holding a
-    synthetic ray (camera −1)."""
+    """Per froxel: how many camera groups its rays form (``counts``); ``synthetic[0]`` counts the froxels of more
+    than one ray holding a synthetic ray (camera −1): the grouped kernels draw only the others."""
     f = wp.tid()
     q = offsets[f]
     end = offsets[f + 1]
@@ -60,7 +68,7 @@ def count_groups(offsets: wp.array(dtype=wp.int32), ray_camera: wp.array(dtype=w
             has_synthetic = 1
         q += 1
     counts[f] = n
-    if has_synthetic != 0:
+    if has_synthetic != 0 and end - offsets[f] > 1:
         wp.atomic_add(synthetic, 0, 1)
 
 
@@ -119,6 +127,65 @@ def camera_distances(camera_xy: wp.array(dtype=wp.vec2), s: wp.vec2, out: wp.arr
     out[c] = distance_squared(camera_xy[c], s)
 
 
+@wp.func
+def ranked_groups(
+    f: wp.int32,
+    s: wp.vec2,
+    field: FieldArrays,
+    group_offsets: wp.array(dtype=wp.int32),
+    group_first: wp.array(dtype=wp.int32),
+    group_camera: wp.array(dtype=wp.int32),
+    mask: vec2u64,
+    camera_rank: wp.array(dtype=wp.int32),
+    camera_order: wp.array(dtype=wp.int32),
+):
+    """Froxel f's five best candidates as :func:`~froxwarp.kernels.splat.splat_froxels` ranks them: their squared
+    scores (ascending, ``_NO_SCORE`` where none), the first four's rays ``[gb, ge)`` and the number of groups."""
+    g0 = group_offsets[f]
+    g1 = group_offsets[f + 1]
+    no_rank = int(_NO_RANK)
+    rank = vec5i(no_rank, no_rank, no_rank, no_rank, no_rank)  # the five lowest ranks, ascending, and their groups
+    chosen = vec5i(0, 0, 0, 0, 0)
+    n = g1 - g0
+    if n * n <= 5 * camera_order.shape[0]:  # few groups: rank each (n steps)
+        g = g0
+        while g < g1:  # a while loop: Warp's range() costs several cycles per step on the CPU
+            r = camera_rank[group_camera[g]]
+            if r < rank[4]:
+                j = int(4)
+                while j > 0:
+                    if rank[j - 1] > r:
+                        rank[j] = rank[j - 1]
+                        chosen[j] = chosen[j - 1]
+                        j -= 1
+                    else:
+                        break
+                rank[j] = r
+                chosen[j] = g
+            g += 1
+    else:  # many: the cameras in rank order until five are the froxel's (about 5 · cameras / n steps)
+        found = int(0)
+        idx = int(0)
+        while found < 5:
+            c = camera_order[idx]
+            if holds(mask, c):
+                chosen[found] = g0 + bits_below(mask, c)
+                found += 1
+            idx += 1
+    no_score = wp.float32(_NO_SCORE)
+    score = vec5(no_score, no_score, no_score, no_score, no_score)
+    gb = wp.vec4i(0, 0, 0, 0)
+    ge = wp.vec4i(0, 0, 0, 0)
+    for i in range(5):
+        if i < n:
+            gi = chosen[i]
+            score[i] = distance_squared(field.camera_xy[group_camera[gi]], s)
+            if i < 4:
+                gb[i] = group_first[gi]
+                ge[i] = group_first[gi + 1]
+    return score, gb, ge, n
+
+
 @wp.kernel
 def splat_froxels_grouped(
     view: SplatView,
@@ -139,55 +206,77 @@ def splat_froxels_grouped(
     """:func:`~froxwarp.kernels.splat.splat_froxels` in froxel mode for a target in the array plane (module
     docstring): the five candidates of lowest camera rank, then the same weights, colour, point and splat."""
     f = froxel_ids[first + wp.tid()]
-    slot = f - froxel_begin
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)  # the target's centre (in the array plane)
-    g0 = group_offsets[f]
-    g1 = group_offsets[f + 1]
-    no_rank = int(_NO_RANK)
-    rank = vec5i(no_rank, no_rank, no_rank, no_rank, no_rank)  # the five lowest ranks, ascending, and their groups
-    chosen = vec5i(0, 0, 0, 0, 0)
-    n = g1 - g0
-    num_cameras = camera_order.shape[0]
-    if n * n <= 5 * num_cameras:  # few groups: rank each (n steps)
-        g = g0
-        while g < g1:  # a while loop: Warp's range() costs several cycles per step on the CPU
-            r = camera_rank[group_camera[g]]
-            if r < rank[4]:
-                j = int(4)
-                while j > 0:
-                    if rank[j - 1] > r:
-                        rank[j] = rank[j - 1]
-                        chosen[j] = chosen[j - 1]
-                        j -= 1
-                    else:
-                        break
-                rank[j] = r
-                chosen[j] = g
-            g += 1
-    else:  # many: the cameras in rank order until five are the froxel's (about 5 · cameras / n steps)
-        mask = masks[f]
-        found = int(0)
-        idx = int(0)
-        while found < 5:
-            c = camera_order[idx]
-            if holds(mask, c):
-                chosen[found] = g0 + bits_below(mask, c)
-                found += 1
-            idx += 1
-    no_score = wp.float32(_NO_SCORE)
-    score = vec5(no_score, no_score, no_score, no_score, no_score)
-    gb = wp.vec4i(0, 0, 0, 0)
-    ge = wp.vec4i(0, 0, 0, 0)
-    for i in range(5):
-        if i < n:
-            gi = chosen[i]
-            score[i] = distance_squared(field.camera_xy[group_camera[gi]], s)
-            if i < 4:
-                gb[i] = group_first[gi]
-                ge[i] = group_first[gi + 1]
+    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, masks[f], camera_rank,
+                                     camera_order)
     k = wp.min(view.blend, n)
     weights, total = candidate_weights(view, score, k)
     color, point = blend_candidates(view, field, ray_color, weights, total, k, gb, ge, wp.vec3(0.0, 0.0, 0.0), 0,
                                     anchor)
-    draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
+    draw_froxel(view, pass_index, f - froxel_begin, cell_splat(view, point), color, buffers)
+
+
+@wp.kernel
+def splat_rays_grouped(
+    view: SplatView,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    group_offsets: wp.array(dtype=wp.int32),
+    group_first: wp.array(dtype=wp.int32),
+    group_camera: wp.array(dtype=wp.int32),
+    masks: wp.array(dtype=vec2u64),
+    camera_rank: wp.array(dtype=wp.int32),
+    camera_order: wp.array(dtype=wp.int32),
+    weighted: wp.array(dtype=wp.int32),  # the cameras of non-zero weight for the target, ascending
+    froxel_ids: wp.array(dtype=wp.int32),
+    first: wp.int32,
+    pass_index: wp.int32,
+    buffers: SplatBuffers,
+):
+    """:func:`~froxwarp.kernels.splat.splat_froxels` in ray mode for a target in the array plane: own rays (pass 0),
+    every ray of the target's weighted cameras that the froxel holds (found through its camera mask, not by reading
+    every ray), then the fallback layer of its own candidates of zero weight."""
+    f = froxel_ids[first + wp.tid()]
+    anchor = froxel_anchor(view, field, f)
+    s = array_plane_crossing(view, anchor)
+    g = view.global_ulr[0]
+    mask = masks[f]
+    g0 = group_offsets[f]
+    no_flags = _NO_FLAGS
+    fallback_flag = FALLBACK_FLAG
+    own = view.exact_camera
+    if own >= 0 and pass_index == 0:
+        if holds(mask, own):
+            gi = g0 + bits_below(mask, own)
+            q = group_first[gi]
+            while q < group_first[gi + 1]:
+                draw_own_ray(view, field, q, buffers.zbuffer)
+                q += 1
+    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, mask, camera_rank,
+                                     camera_order)
+    i = int(0)
+    while i < weighted.shape[0]:
+        cam = weighted[i]
+        if holds(mask, cam):
+            gi = g0 + bits_below(mask, cam)
+            gw = camera_weight(view, field, cam, s, g)
+            if gw > wp.float32(0.0):
+                q = group_first[gi]
+                while q < group_first[gi + 1]:
+                    draw_splat(view, pass_index, pixel_splat(view, field, cam, ray_ref_point(field, q)), wp.uint64(q),
+                               no_flags, ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
+                    q += 1
+        i += 1
+    k = wp.min(view.blend, n)
+    weights, total = candidate_weights(view, score, k)
+    for j in range(k):
+        wi = view.fallback_weight * weights[j] / total
+        if wi > wp.float32(0.0):
+            cam = field.ray_camera[gb[j]]
+            if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):
+                q = gb[j]
+                while q < ge[j]:
+                    draw_splat(view, pass_index, pixel_splat(view, field, cam, ray_ref_point(field, q)), wp.uint64(q),
+                               fallback_flag, ray_rgb(ray_color, q, view.color_scale_inv), wi, buffers)
+                    q += 1
