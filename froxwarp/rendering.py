@@ -321,6 +321,7 @@ class Renderer:
         self._camera_rank_order = wp.empty(len(cams), dtype=wp.int32, device=self.device)
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
         self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
+        self._resolve_soft = wp.overload(resolve_kernels.resolve_soft, colors)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
         self._raster_key: tuple | None = None
         self._raster = None
@@ -693,7 +694,12 @@ class Renderer:
 
         images, flat = self._images(height, width)
         resolve_mode = 1 if ray_ids else 0
-        if soft or not self.fast_paths:
+        if soft and self.fast_paths:
+            wp.launch(self._resolve_soft, dim=height * width,
+                      inputs=[self._zbuffer_flat, self._accum_rows, self._froxel_color, self._ray_rgb, field.ray_depth,
+                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
+                      device=dev)
+        elif not self.fast_paths:
             wp.launch(
                 self._resolve, dim=height * width,
                 inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
