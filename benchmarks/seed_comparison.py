@@ -137,6 +137,7 @@ def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
         'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
         "full field, default render": (r_full, camera, {}),
         'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
+        'novel view: full field, mode="froxels"': (r_full, novel, dict(mode="froxels", soft_depth=None)),
         "novel view: full field, default render": (r_full, novel, {}),
     }
     fns = {"seed design": lambda: sd.seed_render(seed_field, camera),

@@ -135,3 +135,58 @@ def test_a_target_outside_the_image_plane_band_and_at_the_borders():
         camera = cams[4].with_(position=pos)
         for options in OPTIONS:
             assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
+
+
+def test_grouped_kernels_with_more_than_64_cameras():
+    """The camera-group kernels of targets in the array plane (kernels/splat_groups.py) on a 9 × 9 array: both halves
+    of the camera masks, froxels of few groups (ranked one by one) and of many (cameras walked in rank order), own
+    rays in ray mode, froxel and ray mode, hard and soft; and a field whose multi-ray froxels hold synthetic rays
+    (adaptive) keeps the general kernel."""
+    cams = small_array(9, 9, width=24, height=18, fx=24.0)
+    full = fw.froxelize(lightfield_of(cams, layered_planes()), device="cpu")
+    fast, slow = Renderer(full), plain(full)
+    mid = (cams[40].position + cams[41].position + cams[49].position + cams[50].position) / 4
+    targets = [cams[70], cams[40].with_(position=mid), cams[13].with_(position=(cams[13].position + cams[14].position) / 2),
+               cams[40].with_(position=mid, fx=40.0, fy=40.0)]
+    for options in (*OPTIONS, {"mode": "froxels", "blend": 1}, {"mode": "froxels", "soft_depth": None, "blend": 3}):
+        for camera in targets:
+            assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
+    assert isinstance(fast._groups, tuple)  # the grouped kernels drew these views
+    counts = np.diff(fast._groups[0].numpy())
+    assert counts.max() > 64 and counts.min() < 9  # masks' upper half; both ranking branches (n² ≤ 5 · 81 or not)
+    adaptive = reduce(full, "adaptive", classification=fw.classify(full))
+    r = Renderer(adaptive)
+    for camera in targets[1:3]:
+        assert_same_image(r.render(camera), plain(adaptive).render(camera))
+
+
+def test_lean_one_ray_kernels_carry_ray_ids_only_without_multi_ray_froxels():
+    """Froxel mode's one-ray z-buffer kernel keys splats by ray index (and stores no colour) only when no multi-ray
+    froxel is drawn; a field of both kinds keeps render slots. Both give the plain path's images."""
+    cams = planes_scene()[0]
+    full, one = planes_field(), fields()["mean-all"]
+    assert Renderer(one)._froxel_lists[0][0].size == 0 and Renderer(full)._froxel_lists[1][0].size > 0
+    target = novel_targets(cams)["between two cameras"]
+    for field in (one, full):
+        for options in ({"mode": "froxels", "soft_depth": None}, {"mode": "froxels"}):
+            assert_same_image(Renderer(field).render(target, **options), plain(field).render(target, **options))
+
+
+def test_render_kernels_compile_for_cuda(tmp_path):
+    """The lean and grouped kernels (vector int64 atomics, bit counts) compile for CUDA (sm_90) with NVRTC, so a GPU
+    run is not the first place a codegen error shows; skipped where this Warp cannot compile CUDA."""
+    import warp as wp
+
+    from froxwarp.kernels import splat, splat_fast, splat_groups, splat_resolve
+
+    cams = planes_scene()[0]
+    r = Renderer(planes_field())  # makes the kernels' overloads for the field's colour type
+    r.render(novel_targets(cams)["between two cameras"])
+    try:
+        for module in (splat_fast, splat_groups, splat_resolve, splat):
+            wp.compile_aot_module(module, arch=90, module_dir=tmp_path)
+    except RuntimeError as exc:
+        if "NVRTC" in str(exc) or "CUDA" in str(exc):
+            pytest.skip(f"this Warp cannot compile CUDA here: {exc}")
+        raise
+    assert len(list(tmp_path.glob("*.cubin"))) + len(list(tmp_path.glob("*.ptx"))) >= 4
