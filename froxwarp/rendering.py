@@ -240,8 +240,12 @@ class Renderer:
     Renders run on ``field.device``.
     """
 
-    #: The shortcuts that give the same images with less work (tests compare both ways): the affine projection of
-    #: targets in the array plane facing +z, and own rays drawn first (splats skipped where they cover the view).
+    #: The shortcuts that give the same images with less work (tests compare both ways, bit for bit): the affine
+    #: projection of targets in the array plane facing +z; own rays drawn first (splats skipped where they cover the
+    #: view); the lean kernels of one-ray froxels drawn as cell splats of weight 1 (kernels/splat_fast.py: froxel
+    #: mode, and ray mode's synthetic ones), with ray ids as splat ids where no multi-ray froxel is drawn; for targets
+    #: in the array plane, multi-ray froxels ranking their camera groups (kernels/splat_groups.py); the resolves on
+    #: bare arrays (kernels/splat_resolve.py).
     fast_paths = True
 
     def __init__(self, field: FroxelField):

@@ -260,13 +260,12 @@ def splat_rays_grouped(
         cam = weighted[i]
         if holds(mask, cam):
             gi = g0 + bits_below(mask, cam)
-            gw = camera_weight(view, field, cam, s, g)
-            if gw > wp.float32(0.0):
-                q = group_first[gi]
-                while q < group_first[gi + 1]:
-                    draw_splat(view, pass_index, pixel_splat(view, field, cam, ray_ref_point(field, q)), wp.uint64(q),
-                               no_flags, ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
-                    q += 1
+            gw = camera_weight(view, field, cam, s, g)  # > 0: the list holds the cameras of non-zero weight at s
+            q = group_first[gi]
+            while q < group_first[gi + 1]:
+                draw_splat(view, pass_index, pixel_splat(view, field, cam, ray_ref_point(field, q)), wp.uint64(q),
+                           no_flags, ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
+                q += 1
         i += 1
     k = wp.min(view.blend, n)
     weights, total = candidate_weights(view, score, k)
