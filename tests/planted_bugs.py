@@ -93,7 +93,7 @@ BUGS = [
     ("G2", G, 172, "chosen[found] = g0 + bits_below(mask, c)", "chosen[found] = g0 + bits_below(mask, c) + 1", "camera-mask walk: off-by-one group of a camera"),
     ("G3", G, 111, "return wp.int32(wp.bit_count(mask[0])) + ", "return ", "group index of cameras >= 64 ignores the mask's lower half"),
     ("G4", G, 253, "while q < group_first[gi + 1]:", "while q < group_first[gi + 1] - 1:", "grouped ray mode: the last own ray of each group not drawn"),
-    ("V1", V, 113, "rows[i] = vec4l(wp.int64(0), wp.int64(0), wp.int64(0), wp.int64(0))", "pass", "soft resolve leaves the sums for the next render"),
+    ("V1", V, 127, "rows[i] = vec4l(wp.int64(0), wp.int64(0), wp.int64(0), wp.int64(0))", "pass", "soft resolve leaves the sums for the next render"),
     ("R5", R, 649, 'ray_ids = mode == "rays" or (lean is not None and all(', 'ray_ids = mode == "rays" or (lean is not None or all(', "froxel mode: ray ids although multi-ray froxels are drawn"),
     ("R6", R, 658, "self._camera_weights.numpy() > 0.0", "self._camera_weights.numpy() > 0.5", "grouped ray mode: the weighted-camera list drops small weights"),
 
