@@ -76,7 +76,10 @@ from .color import to_uint8
 from .field import FroxelField
 from .kernels import image as image_kernels
 from .kernels import keys as key_kernels
+from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
+from .kernels import splat_fast as fast_kernels
+from .kernels import splat_groups as group_kernels
 from .kernels import splat_resolve as resolve_kernels
 from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
@@ -193,6 +196,19 @@ def homogeneous_projection(K_src: np.ndarray, R_src: np.ndarray, C_src: np.ndarr
     return target.K @ target.rotation.T @ a
 
 
+def color_rows(ray_color: wp.array) -> wp.array:
+    """A field's (rays, 3) colours as one 3-vector per ray, sharing their memory (a contiguous copy when they are
+    not contiguous): the splat and resolve kernels read a ray's colour with one index."""
+    vec = wp.types.vector(3, ray_color.dtype)
+    if ray_color.shape[0] == 0:
+        return wp.empty(0, dtype=vec, device=ray_color.device)
+    if not ray_color.is_contiguous:
+        ray_color = wp.clone(ray_color)
+    rows = wp.array(ptr=ray_color.ptr, dtype=vec, shape=(ray_color.shape[0],), device=ray_color.device, copy=False)
+    rows._ref = ray_color  # the view does not own its memory: keep the colours alive with it
+    return rows
+
+
 def _reference_counts(images) -> tuple[int, ...]:
     """Reference counts of an image set and its arrays (a caller holding the set, a result, or a view of one, adds
     to them)."""
@@ -224,8 +240,12 @@ class Renderer:
     Renders run on ``field.device``.
     """
 
-    #: The shortcuts that give the same images with less work (tests compare both ways): the affine projection of
-    #: targets in the array plane facing +z, and own rays drawn first (splats skipped where they cover the view).
+    #: The shortcuts that give the same images with less work (tests compare both ways, bit for bit): the affine
+    #: projection of targets in the array plane facing +z; own rays drawn first (splats skipped where they cover the
+    #: view); the lean kernels of one-ray froxels drawn as cell splats of weight 1 (kernels/splat_fast.py: froxel
+    #: mode, and ray mode's synthetic ones), with ray ids as splat ids where no multi-ray froxel is drawn; for targets
+    #: in the array plane, multi-ray froxels ranking their camera groups (kernels/splat_groups.py); the resolves on
+    #: bare arrays (kernels/splat_resolve.py).
     fast_paths = True
 
     def __init__(self, field: FroxelField):
@@ -250,6 +270,8 @@ class Renderer:
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
         self._no_accum_flat = self._no_accum.reshape((1, 4))
+        self._no_accum_rows = wp.empty(1, dtype=project_kernels.vec4l, device=self.device)
+        self._accum_rows: wp.array | None = None
         self._accum_flat: wp.array | None = None
         self._zbuffer_flat: wp.array | None = None
         self._accum_dirty = False  # the soft pass ran but its resolve (which clears the sums it reads) did not
@@ -264,8 +286,12 @@ class Renderer:
         counts = field.numpy("counts")  # one host copy per field: which froxels each splat kernel draws
         single = np.flatnonzero(counts == 1).astype(np.int32)
         multi = np.flatnonzero(counts > 1).astype(np.int32)
-        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device)) for ids in (multi, single)]
-        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], tuple[int, int]]] = {}
+        synthetic = field.numpy("ray_camera")[field.numpy("offsets")[single]] < 0 if single.size else np.zeros(0, bool)
+        # multi-ray froxels, one-ray froxels, and the one-ray froxels of a synthetic / a real ray (ray mode draws the
+        # synthetic ones with the lean kernels: cell splats of weight 1, as froxel mode draws every one-ray froxel)
+        self._froxel_lists = [(ids, wp.array(ids, dtype=wp.int32, device=self.device))
+                              for ids in (multi, single, single[synthetic], single[~synthetic])]
+        self._list_spans: dict[tuple[int, int], tuple[tuple[int, int], ...]] = {}
         self._has_multi = multi.size > 0
         # per-field constants of the projection and the splat view (set once; the per-render fields in _view)
         self._k_ref = np.array([[grid.fx_ref, 0, grid.cx_ref], [0, grid.fy_ref, grid.cy_ref], [0, 0, 1]], np.float64)
@@ -284,10 +310,22 @@ class Renderer:
         self._view = view
         # the generic kernels specialised once for the field's colour dtype (a generic launch infers and hashes
         # the argument types on every call)
-        colors = {"ray_color": wp.array2d(dtype=field.ray_color.dtype)}
+        self._ray_rgb = color_rows(field.ray_color)
+        colors = {"ray_color": wp.array(dtype=self._ray_rgb.dtype)}
         self._splat_multi = wp.overload(splat_kernels.splat_froxels, colors)
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
+        self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
+        self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
+        self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
+        self._splat_rays_grouped = wp.overload(group_kernels.splat_rays_grouped, colors)
+        self._weighted: wp.array | None = None  # the cameras of non-zero ULR weight for the target (ray mode, grouped)
+        self._groups: tuple[wp.array, ...] | None | bool = None  # the field's camera groups (lazy)
+        self._rank_key: tuple | None = None
+        self._camera_rank = wp.empty(len(cams), dtype=wp.int32, device=self.device)
+        self._camera_rank_order = wp.empty(len(cams), dtype=wp.int32, device=self.device)
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
+        self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
+        self._resolve_soft = wp.overload(resolve_kernels.resolve_soft, colors)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
         self._raster_key: tuple | None = None
         self._raster = None
@@ -348,11 +386,13 @@ class Renderer:
         if self._zbuffer is None or self._zbuffer.shape != (height, width):
             self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
             self._zbuffer_flat = self._zbuffer.flatten()
-            self._accum = self._accum_flat = None
+            self._accum = self._accum_flat = self._accum_rows = None
         if soft and self._accum is None:
             # zeroed once: every render's resolve clears the sums it reads (kernels.project.resolve_front)
             self._accum = wp.zeros((height, width, 4), dtype=wp.int64, device=dev)
             self._accum_flat = self._accum.reshape((height * width, 4))
+            self._accum_rows = wp.array(ptr=self._accum.ptr, dtype=project_kernels.vec4l, shape=(height * width,),
+                                        device=dev, copy=False)  # a view: _accum owns the memory
             self._accum_dirty = False
         if soft and self._accum_dirty:  # an earlier soft pass was not resolved (an error in between)
             self._accum.zero_()
@@ -379,9 +419,9 @@ class Renderer:
             self._own_lists[camera] = rays[:n_listed] if n_listed <= rays.shape[0] else rays[:0]
         return self._own_lists[camera]
 
-    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], tuple[int, int]]:
-        """The positions ``[lo, hi)`` of the froxels ``froxels`` in the multi-ray and the one-ray froxel lists
-        (cached per range)."""
+    def _list_span(self, froxels: tuple[int, int]) -> tuple[tuple[int, int], ...]:
+        """The positions ``[lo, hi)`` of the froxels ``froxels`` in each froxel list (multi-ray, one-ray, one-ray
+        synthetic, one-ray real; cached per range)."""
         if froxels not in self._list_spans:
             self._list_spans[froxels] = tuple(
                 (int(np.searchsorted(ids, froxels[0])), int(np.searchsorted(ids, froxels[1]))) for ids, _ in self._froxel_lists)
@@ -428,6 +468,47 @@ class Renderer:
             self._pool.pop(0)
         self._pool.append(entry)
         return entry[1], entry[2]
+
+    def _camera_groups(self) -> tuple[wp.array, ...] | None:
+        """The field's camera groups (:mod:`froxwarp.kernels.splat_groups`: per froxel, its groups' first rays and
+        cameras, each froxel's camera mask), built once; None when a froxel holds a synthetic ray (the grouped kernel
+        ranks real groups only) or the field has more than 128 cameras."""
+        if self._groups is None:
+            field, dev = self.field, self.device
+            nf = field.num_froxels
+            counts = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
+            synthetic = wp.zeros(1, dtype=wp.int32, device=dev)
+            wp.launch(group_kernels.count_groups, dim=nf, inputs=[field.offsets, field.ray_camera],
+                      outputs=[counts[1:], synthetic], device=dev)
+            self._groups = False
+            if int(synthetic.numpy()[0]) == 0 and len(field.cameras) <= group_kernels.MAX_CAMERAS:
+                group_offsets = wp.zeros(nf + 1, dtype=wp.int32, device=dev)
+                wp.utils.array_scan(counts[1:], group_offsets[1:], inclusive=True)
+                n_groups = int(group_offsets[nf : nf + 1].numpy()[0])
+                first = wp.empty(n_groups + 1, dtype=wp.int32, device=dev)
+                first[n_groups : n_groups + 1].fill_(field.ray_camera.shape[0])  # the last group's end
+                camera = wp.empty(max(1, n_groups), dtype=wp.int32, device=dev)
+                masks = wp.empty(nf, dtype=group_kernels.vec2u64, device=dev)
+                wp.launch(group_kernels.fill_groups, dim=nf, inputs=[field.offsets, field.ray_camera, group_offsets],
+                          outputs=[first, camera, masks], device=dev)
+                self._groups = (group_offsets, first, camera, masks)
+        return self._groups or None
+
+    def _rank_cameras(self, target_xy: tuple[float, float]) -> tuple[wp.array, wp.array]:
+        """Per capture camera its place in the order by (squared distance to the array-plane point ``target_xy`` as
+        the splat kernels compute it, camera id), and the cameras in that order: the grouped kernel's ranking."""
+        if self._rank_key != target_xy:
+            dev = self.device
+            d = wp.empty(len(self.field.cameras), dtype=wp.float32, device=dev)
+            wp.launch(group_kernels.camera_distances, dim=d.shape[0], inputs=[self._camera_xy, wp.vec2(*target_xy)],
+                      outputs=[d], device=dev)
+            order = np.lexsort((np.arange(d.shape[0]), d.numpy()))
+            rank = np.empty(d.shape[0], np.int32)
+            rank[order] = np.arange(d.shape[0], dtype=np.int32)
+            self._camera_rank.assign(wp.array(rank, dtype=wp.int32, device=dev))
+            self._camera_rank_order.assign(wp.array(order.astype(np.int32), dtype=wp.int32, device=dev))
+            self._rank_key = target_xy
+        return self._camera_rank, self._camera_rank_order
 
     # -- rendering --------------------------------------------------------------------------------
     def render(
@@ -542,6 +623,7 @@ class Renderer:
                       inputs=[self._camera_xy, wp.vec2(*target_xy), blend, self._exact_eps],
                       outputs=[self._global_ulr, self._camera_weights], device=dev)
             self._ulr_key = (target_xy, blend)
+            self._weighted = None
         camera_order = self._order_dummy
         if self._has_multi:  # only splat_froxels ranks the cameras without rays (synthetic candidates)
             order = np.argsort(np.linalg.norm(cams.positions - camera.position, axis=1), kind="stable")
@@ -549,6 +631,8 @@ class Renderer:
         buffers = splat_kernels.SplatBuffers()
         buffers.zbuffer, buffers.froxel_color = self._zbuffer, self._froxel_color
         buffers.accum = self._accum if soft else self._no_accum
+        buffers.zbuffer_flat = self._zbuffer_flat
+        buffers.accum_rows = self._accum_rows if soft else self._no_accum_rows
         covered = False
         if exact >= 0 and self.fast_paths and self._camera_rays(exact).shape[0] >= height * width:
             # enough of the target camera's own rays to cover it (a full field's original view): draw them first
@@ -558,6 +642,22 @@ class Renderer:
         self.own_rays_cover = covered
         if soft and not covered:
             self._accum_dirty = True
+        # one-ray froxels drawn as cell splats of weight 1 (froxel mode: all; ray mode: the synthetic ones) take the lean
+        # kernels (list 1 or 2), the others the general one (list 1, or 3: ray mode's real ones); with no multi-ray
+        # froxel drawn, froxel mode's keys carry ray ids too and its resolve reads ray colours (none stored per froxel)
+        lean, general = ((1, None) if mode == "froxels" else (2, 3)) if self.fast_paths else (None, 1)
+        ray_ids = mode == "rays" or (lean is not None and all(sp[0][1] == sp[0][0] for sp in map(self._list_span, ranges)))
+        lists = [ids for _, ids in self._froxel_lists]
+        # a target in the array plane: multi-ray froxels rank their camera groups (froxel mode without own rays, ray mode)
+        grouped = None
+        if self.fast_paths and view.target_z == 0.0 and self._has_multi and (mode == "rays" or view.exact_camera < 0):
+            groups = self._camera_groups()
+            grouped = None if groups is None else (*groups, *self._rank_cameras(target_xy))
+        if grouped is not None and mode == "rays":
+            if self._weighted is None:
+                weighted = np.flatnonzero(self._camera_weights.numpy() > 0.0).astype(np.int32)
+                self._weighted = wp.array(weighted, dtype=wp.int32, device=dev)
+            grouped = (*grouped, self._weighted)
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -565,24 +665,56 @@ class Renderer:
                 slot_base += end - begin
                 if end == begin:
                     continue
-                (m_lo, m_hi), (s_lo, s_hi) = self._list_span((begin, end))
-                if m_hi > m_lo:
+                spans = self._list_span((begin, end))
+                (m_lo, m_hi) = spans[0]
+                if m_hi > m_lo and grouped is not None and mode == "rays":
+                    wp.launch(self._splat_rays_grouped, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, pass_index],
+                              outputs=[buffers], device=dev)
+                elif m_hi > m_lo and grouped is not None:
+                    wp.launch(self._splat_grouped, dim=m_hi - m_lo,
+                              inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
+                elif m_hi > m_lo:
                     wp.launch(self._splat_multi, dim=m_hi - m_lo,
-                              inputs=[view, self._arrays, field.ray_color, camera_order, self._froxel_lists[0][1],
-                                      m_lo, begin, pass_index], outputs=[buffers], device=dev)
-                if s_hi > s_lo:
-                    wp.launch(self._splat_single, dim=s_hi - s_lo,
-                              inputs=[view, self._arrays, field.ray_color, self._froxel_lists[1][1], s_lo, begin,
-                                      pass_index], outputs=[buffers], device=dev)
+                              inputs=[view, self._arrays, self._ray_rgb, camera_order, lists[0], m_lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
+                if lean is not None and spans[lean][1] > spans[lean][0]:
+                    lo, hi = spans[lean]
+                    if pass_index == 0:
+                        wp.launch(self._zbuffer_single, dim=hi - lo,
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo, begin, int(ray_ids)],
+                                  outputs=[buffers], device=dev)
+                    else:
+                        wp.launch(self._blend_single, dim=hi - lo,
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo], outputs=[buffers],
+                                  device=dev)
+                if general is not None and spans[general][1] > spans[general][0]:
+                    lo, hi = spans[general]
+                    wp.launch(self._splat_single, dim=hi - lo,
+                              inputs=[view, self._arrays, self._ray_rgb, lists[general], lo, begin, pass_index],
+                              outputs=[buffers], device=dev)
             stages.mark("splat" if pass_index == 0 else "soft")
 
         images, flat = self._images(height, width)
-        wp.launch(
-            self._resolve, dim=height * width,
-            inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
-                    field.ray_color, field.ray_depth, 1.0 / field.color_scale, view.mode, 1 if soft else 0],
-            outputs=[flat], device=dev,
-        )
+        resolve_mode = 1 if ray_ids else 0
+        if soft and self.fast_paths:
+            wp.launch(self._resolve_soft, dim=height * width,
+                      inputs=[self._zbuffer_flat, self._accum_rows, self._froxel_color, self._ray_rgb, field.ray_depth,
+                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
+                      device=dev)
+        elif not self.fast_paths:
+            wp.launch(
+                self._resolve, dim=height * width,
+                inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
+                        self._ray_rgb, field.ray_depth, 1.0 / field.color_scale, resolve_mode, 1 if soft else 0],
+                outputs=[flat], device=dev,
+            )
+        else:
+            wp.launch(self._resolve_hard, dim=height * width,
+                      inputs=[self._zbuffer_flat, self._froxel_color, self._ray_rgb, field.ray_depth,
+                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
+                      device=dev)
         if soft:
             self._accum_dirty = False
         stages.mark("resolve")

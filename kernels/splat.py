@@ -47,6 +47,7 @@ from .project import (
     culled,
     depth_bits,
     splat_box,
+    vec4l,
     vec5,
     zbuffer_splat,
 )
@@ -108,6 +109,8 @@ class SplatBuffers:
     zbuffer: wp.array2d(dtype=wp.uint64)
     froxel_color: wp.array(dtype=wp.vec3)
     accum: wp.array3d(dtype=wp.int64)
+    zbuffer_flat: wp.array(dtype=wp.uint64)  # the same z-buffer, pixel y · W + x (the lean kernels' one index)
+    accum_rows: wp.array(dtype=vec4l)  # the same sums, one 4-vector per pixel
 
 
 @wp.func
@@ -122,12 +125,11 @@ def ray_ref_point(field: FieldArrays, q: wp.int32) -> wp.vec3:
 
 
 @wp.func
-def ray_rgb(ray_color: wp.array2d(dtype=Any), q: wp.int32, scale_inv: wp.float32) -> wp.vec3:
-    return wp.vec3(
-        wp.float32(ray_color[q, 0]) * scale_inv,
-        wp.float32(ray_color[q, 1]) * scale_inv,
-        wp.float32(ray_color[q, 2]) * scale_inv,
-    )
+def ray_rgb(ray_color: wp.array(dtype=Any), q: wp.int32, scale_inv: wp.float32) -> wp.vec3:
+    """Ray q's colour on 0–1; ``ray_color``: the field's (rays, 3) colours viewed as one 3-vector per ray (one
+    index instead of three: :func:`froxwarp.rendering.color_rows`)."""
+    c = ray_color[q]
+    return wp.vec3(wp.float32(c[0]) * scale_inv, wp.float32(c[1]) * scale_inv, wp.float32(c[2]) * scale_inv)
 
 
 @wp.func
@@ -236,7 +238,7 @@ def draw_synthetic_rays(
     view: SplatView,
     pass_index: wp.int32,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     begin: wp.int32,
     end: wp.int32,
     sp: vec5,
@@ -325,11 +327,70 @@ def sw_total(num_synth: wp.int32, real_weight: wp.float32) -> wp.float32:
     return wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))
 
 
+@wp.func
+def candidate_weights(view: SplatView, squared: vec5, k: wp.int32):
+    """Unstructured-lumigraph weights of the ``k`` best candidates (``squared``: the 5 best squared scores, ascending,
+    ``_NO_SCORE`` where none) and their sum: ``w_i = max(0, 1 − d_i / d_k) / d_i``; a score ≤ ``exact_eps`` takes the
+    first candidate alone; if every one ties with the threshold, the tied ones equally."""
+    score = squared
+    for i in range(5):
+        if score[i] < wp.float32(_NO_SCORE):
+            score[i] = wp.sqrt(score[i])
+    threshold = score[k]
+    weights = wp.vec4(0.0, 0.0, 0.0, 0.0)
+    total = wp.float32(0.0)
+    if score[0] <= view.exact_eps:
+        weights[0] = wp.float32(1.0)
+        total = wp.float32(1.0)
+    else:
+        for i in range(k):
+            wi = wp.max(wp.float32(1.0) - score[i] / threshold, wp.float32(0.0)) / score[i]
+            weights[i] = wi
+            total += wi
+        if total <= wp.float32(0.0):  # every selected candidate ties with the threshold
+            for i in range(k):
+                if score[i] <= score[0]:
+                    weights[i] = wp.float32(1.0)
+                    total += wp.float32(1.0)
+    return weights, total
+
+
+@wp.func
+def blend_candidates(
+    view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), weights: wp.vec4, total: wp.float32,
+    k: wp.int32, gb: wp.vec4i, ge: wp.vec4i, synth: wp.vec3, num_synth: wp.int32, anchor: wp.vec3,
+):
+    """Froxel mode: the weighted mean colour and scene point of the chosen candidates (real groups: rays
+    ``[gb[i], ge[i])``; ``gb[i] < 0``: the synthetic rays, colour sum ``synth``, at ``anchor``)."""
+    color = wp.vec3(0.0, 0.0, 0.0)
+    point = wp.vec3(0.0, 0.0, 0.0)
+    for i in range(k):
+        wi = weights[i] / total
+        if wi > wp.float32(0.0):
+            b = gb[i]
+            if b < 0:
+                color += synth * (wi / wp.float32(num_synth))
+                point += anchor * wi
+            else:
+                e = ge[i]
+                c_sum = wp.vec3(0.0, 0.0, 0.0)
+                p_sum = wp.vec3(0.0, 0.0, 0.0)
+                q = b
+                while q < e:  # a while loop: Warp's range() costs several cycles per step on the CPU
+                    c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
+                    p_sum += ray_ref_point(field, q)
+                    q += 1
+                scale = wi / wp.float32(e - b)
+                color += c_sum * scale
+                point += p_sum * scale
+    return color, point
+
+
 @wp.kernel
 def splat_froxels(
     view: SplatView,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     camera_order: wp.array(dtype=wp.int32),  # capture cameras, nearest to the target first
     froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of more than one ray, ascending
     first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
@@ -413,28 +474,9 @@ def splat_froxels(
     if num_candidates == 0:
         return
 
-    for i in range(5):
-        if score[i] < no_score:
-            score[i] = wp.sqrt(score[i])
-
     # 2. weights (unstructured lumigraph)
     k = wp.min(view.blend, num_candidates)
-    threshold = score[k]
-    weights = wp.vec4(0.0, 0.0, 0.0, 0.0)
-    total = wp.float32(0.0)
-    if score[0] <= view.exact_eps:
-        weights[0] = wp.float32(1.0)
-        total = wp.float32(1.0)
-    else:
-        for i in range(k):
-            wi = wp.max(wp.float32(1.0) - score[i] / threshold, wp.float32(0.0)) / score[i]
-            weights[i] = wi
-            total += wi
-        if total <= wp.float32(0.0):  # every selected candidate ties with the threshold
-            for i in range(k):
-                if score[i] <= score[0]:
-                    weights[i] = wp.float32(1.0)
-                    total += wp.float32(1.0)
+    weights, total = candidate_weights(view, score, k)
 
     # 3a. one splat per ray, weighted by the target's nearest capture cameras overall
     if view.mode == 1:
@@ -496,27 +538,7 @@ def splat_froxels(
             if gb[i] < 0:
                 weights[i] = sw_total(num_synth, real_weight)
                 total += weights[i]
-    color = wp.vec3(0.0, 0.0, 0.0)
-    point = wp.vec3(0.0, 0.0, 0.0)
-    for i in range(k):
-        wi = weights[i] / total
-        if wi > wp.float32(0.0):
-            b = gb[i]
-            if b < 0:
-                color += synth * (wi / wp.float32(num_synth))
-                point += anchor * wi
-            else:
-                e = ge[i]
-                c_sum = wp.vec3(0.0, 0.0, 0.0)
-                p_sum = wp.vec3(0.0, 0.0, 0.0)
-                q = b
-                while q < e:  # a while loop: Warp's range() costs several cycles per step on the CPU
-                    c_sum += ray_rgb(ray_color, q, view.color_scale_inv)
-                    p_sum += ray_ref_point(field, q)
-                    q += 1
-                scale = wi / wp.float32(e - b)
-                color += c_sum * scale
-                point += p_sum * scale
+    color, point = blend_candidates(view, field, ray_color, weights, total, k, gb, ge, synth, num_synth, anchor)
     draw_froxel(view, pass_index, slot, cell_splat(view, point), color, buffers)
 
 
@@ -524,7 +546,7 @@ def splat_froxels(
 def splat_single_ray_froxels(
     view: SplatView,
     field: FieldArrays,
-    ray_color: wp.array2d(dtype=Any),
+    ray_color: wp.array(dtype=Any),
     froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
     first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
     froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
