@@ -158,7 +158,10 @@ def test_huge_page_arrays_are_ordinary_arrays(nbytes):
                 flags = next(x for x in lines[i + 1:] if x.startswith("VmFlags")).split()[1:]
                 break
     assert flags is not None
-    assert ("hg" in flags) == (nbytes >= HUGE_PAGE_MIN_BYTES)
+    if nbytes >= HUGE_PAGE_MIN_BYTES:
+        assert "hg" in flags
+    # below the threshold no advice is given, but the array may land in a mapping an earlier large (advised)
+    # array left behind (seen in a full-suite run): nothing to assert about its flags
 
 
 @pytest.mark.parametrize("chunk", [None, 1, 7])
