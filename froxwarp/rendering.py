@@ -80,6 +80,7 @@ from .kernels import project as project_kernels
 from .kernels import splat as splat_kernels
 from .kernels import splat_fast as fast_kernels
 from .kernels import splat_groups as group_kernels
+from .kernels import splat_points as point_kernels
 from .kernels import splat_resolve as resolve_kernels
 from .kernels import tally as tally_kernels
 from .kernels import ulr as ulr_kernels
@@ -89,6 +90,7 @@ from .raster import RasterOptions, empty_images, flat_images
 __all__ = [
     "FILLED",
     "HOLE",
+    "MODES",
     "SPLATTED",
     "RenderResult",
     "Renderer",
@@ -99,6 +101,10 @@ __all__ = [
     "to_lightfield",
 ]
 
+#: The render modes (:meth:`Renderer.render`): exact rays, one splat per froxel, one pixel per froxel (preview).
+MODES = ("rays", "froxels", "points")
+#: Froxels (and pixels) per thread of the points kernels on the CPU (CUDA: one).
+_POINT_CHUNK = 4096
 #: Coverage mask values.
 HOLE, SPLATTED, FILLED = 0, 1, 2
 
@@ -247,6 +253,9 @@ class Renderer:
     #: in the array plane, multi-ray froxels ranking their camera groups (kernels/splat_groups.py); the resolves on
     #: bare arrays (kernels/splat_resolve.py).
     fast_paths = True
+    #: ``mode="points"``: an empty pixel takes the front-most of its set 3 × 3 neighbours (off: the bare one-pixel
+    #: splat, for measurements).
+    point_fill = True
 
     def __init__(self, field: FroxelField):
         if not isinstance(field, FroxelField):
@@ -326,6 +335,13 @@ class Renderer:
         self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
         self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
         self._resolve_soft = wp.overload(resolve_kernels.resolve_soft, colors)
+        self._point_colors_kernel = wp.overload(point_kernels.point_colors, colors)
+        # mode "points": (resolve, fill) of the froxels' mean colours [0] or, in a field of one-ray froxels, of the
+        # ray colours [1]
+        self._resolve_points = [tuple(wp.overload(k, {"point_color": c}) for k in (point_kernels.resolve_points,
+                                                                                  point_kernels.fill_points))
+                                for c in (wp.array(dtype=wp.vec3), colors["ray_color"])]
+        self._point_color: wp.array | None = None  # per froxel, the mean colour of its rays (mode "points", lazy)
         self._ref_rotation = _EYE3 @ np.linalg.inv(self._k_ref)  # homogeneous_projection's source part, once
         self._raster_key: tuple | None = None
         self._raster = None
@@ -551,8 +567,8 @@ class Renderer:
             raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
         if not 1 <= int(blend) <= 4:
             raise ValueError(f"blend must be 1..4 cameras, got {blend}")
-        if mode not in ("rays", "froxels"):
-            raise ValueError(f"mode must be 'rays' or 'froxels', got {mode!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(map(repr, MODES))}, got {mode!r}")
         if anchor not in ("cell", "centroid"):
             raise ValueError(f"anchor must be 'cell' or 'centroid', got {anchor!r}")
         if soft_depth is not None and not (soft_depth >= 0.0):
@@ -562,7 +578,7 @@ class Renderer:
         dev = self.device
         stages = StageTimer(dev, time_stages)
         window = self.time_window(time, hold)
-        exact = _match_capture_camera(camera, self.field.cameras) if own_rays else -1
+        exact = _match_capture_camera(camera, self.field.cameras) if own_rays and mode != "points" else -1
         matched = exact if own_rays else _match_capture_camera(camera, self.field.cameras)
         options = dict(mode=mode, blend=int(blend), exact=exact, anchor=anchor, soft_depth=soft_depth, raster=opts)
         latest = self.time_window(time, False)
@@ -588,6 +604,8 @@ class Renderer:
               anchor: str, soft_depth: float | None, raster: RasterOptions):
         """Splat and resolve the froxels of ``window`` (and the window layer) into new, unfilled images;
         returns them with the froxel ranges drawn."""
+        if mode == "points":
+            return self._draw_points(camera, window, stages, raster)
         field, dev = self.field, self.device
         grid, cams = field.grid, field.cameras
         height, width = camera.height, camera.width
@@ -601,8 +619,7 @@ class Renderer:
         stages.mark("clear")
 
         view = self._view
-        a = np.hstack([self._ref_rotation, (self._c_ref - camera.position)[:, None]])
-        m = (camera.K @ camera.rotation.T @ a).astype(np.float32)  # = homogeneous_projection(K_ref, I, C_ref, camera)
+        m = self._projection(camera)
         view.m0, view.m1, view.m2 = (wp.vec4(*row) for row in m)
         view.affine = 1 if self.fast_paths and tuple(m[2]) == (0.0, 0.0, 1.0, 0.0) else 0
         inv_delta = 0.0 if not soft else float(soft_depth) * grid.depth_scale / (grid.fx_ref * grid.baseline)
@@ -717,6 +734,64 @@ class Renderer:
                       device=dev)
         if soft:
             self._accum_dirty = False
+        stages.mark("resolve")
+        return images, ranges
+
+
+    def _projection(self, camera: Camera) -> np.ndarray:
+        """(3, 4) float32: reference homogeneous ``(u_ref, v_ref, 1, w)`` → ``camera``'s homogeneous pixel
+        (= :func:`homogeneous_projection` of the reference camera)."""
+        a = np.hstack([self._ref_rotation, (self._c_ref - camera.position)[:, None]])
+        return (camera.K @ camera.rotation.T @ a).astype(np.float32)
+
+    def _point_colors(self) -> tuple[wp.array, float]:
+        """Per froxel its point's colour and the factor to 0–1 (``mode="points"``): a field of one-ray froxels has
+        ``offsets[f] = f``, so its ray colours as they are; else the mean colour of each froxel's rays (made once)."""
+        if not self._has_multi and self.field.num_froxels:  # (the resolve reads a colour for every pixel: never none)
+            return self._ray_rgb, 1.0 / self.field.color_scale
+        if self._point_color is None:
+            nf = self.field.num_froxels
+            self._point_color = wp.empty(max(1, nf), dtype=wp.vec3, device=self.device)
+            if nf:
+                wp.launch(self._point_colors_kernel, dim=nf,
+                          inputs=[self.field.offsets, self._ray_rgb, 1.0 / self.field.color_scale],
+                          outputs=[self._point_color], device=self.device)
+        return self._point_color, 1.0
+
+    def _draw_points(self, camera: Camera, window: tuple[int, int], stages: StageTimer, raster: RasterOptions):
+        """``mode="points"`` (:mod:`froxwarp.kernels.splat_points`): every froxel of ``window`` (and the window
+        layer) to its nearest pixel under a hard z-buffer, then the resolve with its crack fill."""
+        dev = self.device
+        height, width = camera.height, camera.width
+        ranges = self.froxel_ranges(window)
+        stages.mark("select")
+        self._buffers(height, width, 0, False)
+        self._zbuffer.fill_(np.uint64(0xFFFFFFFFFFFFFFFF))
+        stages.mark("clear")
+        m0, m1, m2 = (wp.vec4(*row) for row in self._projection(camera))
+        chunk = 1 if dev.is_cuda else _POINT_CHUNK
+        if self.fast_paths and tuple(m2) == (0.0, 0.0, 1.0, 0.0):
+            kernel, inputs = point_kernels.zbuffer_points_affine, [m0, m1]
+        else:
+            kernel, inputs = point_kernels.zbuffer_points, [m0, m1, m2]
+        inputs = [self.field.centroid_ref, *inputs, width, height, 1.0 / raster.near]
+        for begin, end in ranges:  # whole chunks, then the rest in one thread
+            full = (end - begin) // chunk
+            for first, threads, size in ((begin, full, chunk), (begin + full * chunk, 1, end - begin - full * chunk)):
+                if threads and size:
+                    wp.launch(kernel, dim=threads, inputs=[*inputs, first, size], outputs=[self._zbuffer_flat],
+                              device=dev)
+        stages.mark("splat")
+        images, flat = self._images(height, width)
+        colors, scale_inv = self._point_colors()
+        resolve, fill = self._resolve_points[colors is self._ray_rgb]
+        row = 1 if dev.is_cuda else width  # pixels per thread
+        outputs = [flat.color, flat.depth, flat.mask]
+        wp.launch(resolve, dim=height * width // row, inputs=[self._zbuffer_flat, colors, scale_inv, row],
+                  outputs=outputs, device=dev)
+        wp.launch(fill, dim=height * width // row,
+                  inputs=[self._zbuffer_flat, colors, scale_inv, width, height, row, int(self.point_fill)],
+                  outputs=outputs, device=dev)
         stages.mark("resolve")
         return images, ranges
 
