@@ -19,7 +19,7 @@ Stages (``RenderResult.timings`` when ``time_stages=True``):
 
 Design decisions (see also the kernel docstrings):
 
-* **Two modes.** ``mode="rays"`` (default, quality): every ray of the chosen cameras is its own splat at
+* **Modes.** ``mode="rays"`` (default, quality): every ray of the chosen cameras is its own splat at
   its exact scene point (recorded pixel and depth, back-projected), weighted by its camera's
   unstructured-lumigraph weight for the target (the K = ``blend`` capture cameras nearest to where the
   target ray crosses the array plane); with the soft depth test this is a proper reconstruction filter
@@ -30,6 +30,12 @@ Design decisions (see also the kernel docstrings):
   mean colour (view-dependent); with the same soft depth test by default (measured on the glossy planes of
   ``tests/test_render_floors.py``: leave-one-out 31.7 dB soft vs 30.4 dB with ``soft_depth=None``, the paper's
   hard z-buffer — one splat pass instead of two, the faster choice).
+* **Points** (``mode="points"``, the fastest preview, :mod:`froxwarp.kernels.splat_points`): each froxel is one
+  point, its ray centroid with the mean colour of its rays (one-ray froxels: their ray's colour), drawn to the one
+  target pixel nearest its projection under a hard z-buffer (nearest wins, ties to the lower froxel id); an empty
+  pixel then takes the front-most of its drawn 3 × 3 neighbours (mask 2; ``Renderer.point_fill``). No footprint,
+  no soft depth test, no camera weights, no own rays: on the HCI-style 9×9 × 512² scene's one-ray field about a
+  third of froxel mode's time at nearly its SSIM (docs/DEVELOPING.md). Time windows as the other modes.
 * **Geometry.** Points live in reference coordinates ``(u_ref, v_ref, w = 1/z)``; one 3×4 matrix maps
   the homogeneous ``(u_ref, v_ref, 1, w)`` to the target's pixel, so background froxels (w = 0) project
   as directions with no ``inf`` arithmetic.
@@ -551,6 +557,9 @@ class Renderer:
                 groups only where it leaves holes; ``True``: sample-and-hold all of them alike; ``False``: only
                 the slice of ``time``. Measured on the animated classroom (``benchmarks/results/subframing_cpu.md``):
                 ``"latest"`` puts a moving object 3–5× closer to the truth at sub-frame times.
+            mode: ``"rays"`` (quality), ``"froxels"`` (one view-dependent splat per froxel) or ``"points"`` (the
+                fastest preview: each froxel one pixel, see the module doc; ``blend``, ``own_rays``, ``anchor`` and
+                ``soft_depth`` do not apply to it).
             blend: K, how many capture cameras (with rays in a froxel) are blended, 1–4.
             own_rays: at a capture camera, its recorded rays take their own pixels (exact round trip).
             anchor: lateral position of synthetic (reduced) rays: ``"cell"`` centre or ``"centroid"``.

@@ -268,6 +268,24 @@ def test_render_original_novel_and_exr(work, field_file):
         assert z.shape == (40, 64) and np.isfinite(z).any()
 
 
+def test_render_mode_points(work, field_file):
+    """``--mode points``: the library's points render of the view, and of a novel pose (8-bit PNG)."""
+    from froxwarp.color import to_uint8
+
+    field = load_field(field_file, device="cpu")
+    png = work / "points.png"
+    data = run_json("render", field_file, "--view", 3, "--mode", "points", "-o", png, "--device", "cpu")
+    assert data["images"][0]["coverage"] > 0.9
+    want = fw.render(field, field.cameras[3], mode="points")
+    np.testing.assert_array_equal(np.asarray(Image.open(png).convert("RGB")), to_uint8(want.color))
+    lf = load_lightfield(work / "tiny.lightfield")
+    assert not np.array_equal(np.asarray(Image.open(png).convert("RGB")), lf.color[0, 3])  # no own rays: a preview
+    run("render", field_file, "--position", "0.01,-0.02,0.3", "--look-at", "0,0,4", "--mode", "points",
+        "-o", work / "points_novel.png", "-q")
+    assert_png(work / "points_novel.png", (W, H))
+    run("render", field_file, "--mode", "point", "-o", work / "never.png", expect=2)
+
+
 def test_render_time_sequence_of_a_video(work, video_file):
     field = work / "video.froxel"
     _, _, err = run("froxelize", video_file, "-o", field)  # a redirected log gets the stage lines, no bars

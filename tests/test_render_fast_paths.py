@@ -173,20 +173,22 @@ def test_lean_one_ray_kernels_carry_ray_ids_only_without_multi_ray_froxels():
 
 
 def test_render_kernels_compile_for_cuda(tmp_path):
-    """The lean and grouped kernels (vector int64 atomics, bit counts) compile for CUDA (sm_90) with NVRTC, so a GPU
-    run is not the first place a codegen error shows; skipped where this Warp cannot compile CUDA."""
+    """The lean, grouped and points kernels (vector int64 atomics, bit counts, uint64 atomic_min) compile for CUDA
+    (sm_90) with NVRTC, so a GPU run is not the first place a codegen error shows; skipped where this Warp cannot
+    compile CUDA."""
     import warp as wp
 
-    from froxwarp.kernels import splat, splat_fast, splat_groups, splat_resolve
+    from froxwarp.kernels import splat, splat_fast, splat_groups, splat_points, splat_resolve
 
     cams = planes_scene()[0]
     r = Renderer(planes_field())  # makes the kernels' overloads for the field's colour type
     r.render(novel_targets(cams)["between two cameras"])
+    r.render(novel_targets(cams)["between two cameras"], mode="points")
     try:
-        for module in (splat_fast, splat_groups, splat_resolve, splat):
+        for module in (splat_fast, splat_groups, splat_resolve, splat, splat_points):
             wp.compile_aot_module(module, arch=90, module_dir=tmp_path)
     except RuntimeError as exc:
         if "NVRTC" in str(exc) or "CUDA" in str(exc):
             pytest.skip(f"this Warp cannot compile CUDA here: {exc}")
         raise
-    assert len(list(tmp_path.glob("*.cubin"))) + len(list(tmp_path.glob("*.ptx"))) >= 4
+    assert len(list(tmp_path.glob("*.cubin"))) + len(list(tmp_path.glob("*.ptx"))) >= 5

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..raster import RasterOptions
+from ..rendering import MODES
 from ..summary import dump_json, field_summary
 from .context import CLIError, Context, check_memory
 from .inputs import load_field_input
@@ -48,6 +49,9 @@ def add_parser(subparsers):
                    help="sub-framed video: latest = the slice of the time first, the other camera groups' last "
                         "captures fill its holes; all = every group's last capture alike; none = that slice only")
     g = p.add_argument_group("splatting")
+    g.add_argument("--mode", choices=MODES, default="rays",
+                   help="rays: every chosen ray its own splat (quality); froxels: one splat per froxel; points: one "
+                        "pixel per froxel, the fastest preview")
     g.add_argument("--blend", type=int, choices=(1, 2, 3, 4), default=4,
                    help="capture cameras blended per froxel (view-dependent colour)")
     g.add_argument("--soft-depth", type=non_negative_float, default=None, metavar="R",
@@ -216,7 +220,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
     images = []
     with ctx.stage("render", f"rendering {len(jobs)} view(s) on {field.device}"):
         for stem, cam, t in ctx.progress(jobs, desc="render", total=len(jobs), unit="view"):
-            res = renderer.render(cam, time=t, blend=args.blend, soft_depth=args.soft_depth, hold=_HOLD[args.hold],
+            res = renderer.render(cam, time=t, mode=args.mode, blend=args.blend, soft_depth=args.soft_depth, hold=_HOLD[args.hold],
                                   raster=RasterOptions(fill_holes=args.fill_holes))
             path = out if single else out / f"{stem}.png"
             save_png(path, res.color)

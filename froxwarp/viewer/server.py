@@ -61,7 +61,8 @@ class ViewerOptions:
         settle_seconds: how long the camera must rest before the refined view.
         max_pixels: largest image rendered (a refined view at most this many pixels).
         min_pixels: smallest image rendered while moving.
-        interactive_mode, refined_mode: :meth:`froxwarp.Renderer.render` modes while moving / at rest.
+        interactive_mode, refined_mode: :meth:`froxwarp.Renderer.render` modes while moving / at rest
+            (:data:`froxwarp.rendering.MODES`; ``"points"``, one pixel per froxel, is the fastest preview).
         point_budget: most froxels drawn as points (sub-sampled beyond).
         jpeg_quality: of the images sent to the browser (1–100).
         show_render, show_points, show_cameras: what is drawn at start.
