@@ -12,9 +12,10 @@ one core and numba on one thread (Warp's CPU kernels are single-threaded). Scene
 
 Per scene: transform (seed vs plain ``froxelize(lf)`` vs ``froxelize(upload(lf))`` with its workspace
 reused); render of one original view (camera (rows/4, cols/4), off the reference) at the light field's
-size: the seed render of its froxels vs froxwarp's ``mode="froxels"`` (one splat per froxel, hard
-z-buffer) of the one-ray-per-froxel field (``reduce(field, "mean-all")``), of the full field, and the
-default render of the full field; SSIM against the captured view. The same for a novel view halfway to the
+size: the seed render of its froxels vs froxwarp's ``mode="points"`` (one pixel per froxel, hard z-buffer, 3 × 3
+crack fill; also without the fill) and ``mode="froxels"`` (one splat per froxel, hard z-buffer) of the
+one-ray-per-froxel field (``reduce(field, "mean-all")``), the same modes of the full field, and the default render
+of the full field; SSIM against the captured view. The same for a novel view halfway to the
 next capture camera (time only: no captured image; the seed design renders that camera too). A per-stage
 profile of every froxwarp render (``time_stages=True``). Ratios are seed time / froxwarp time for
 the transform (> 1: froxwarp faster) and froxwarp time / seed time for renders (> 1: froxwarp slower).
@@ -132,10 +133,16 @@ def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
     # froxwarp's renders: (renderer, camera, options); the novel view (halfway to the next capture camera, in
     # the array plane) has no captured image: time only, against the seed design's render of the same camera
     novel = camera.with_(position=(lf.cameras[view].position + lf.cameras[view + 1].position) / 2)
+    r_bare = Renderer(one_ray)
+    r_bare.point_fill = False  # the points render without its crack fill (SSIM with and without)
     configs = {
+        'one ray per froxel, mode="points"': (r_one, camera, dict(mode="points")),
+        'one ray per froxel, mode="points", no crack fill': (r_bare, camera, dict(mode="points")),
         'one ray per froxel, mode="froxels"': (r_one, camera, dict(mode="froxels", soft_depth=None)),
+        'full field, mode="points"': (r_full, camera, dict(mode="points")),
         'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
         "full field, default render": (r_full, camera, {}),
+        'novel view: one ray per froxel, mode="points"': (r_one, novel, dict(mode="points")),
         'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
         'novel view: full field, mode="froxels"': (r_full, novel, dict(mode="froxels", soft_depth=None)),
         "novel view: full field, default render": (r_full, novel, {}),

@@ -1,6 +1,6 @@
 """Plant realistic one-line bugs in ``kernels/splat.py``, ``kernels/ulr.py``, ``kernels/project.py``,
-``kernels/tally.py``, ``kernels/splat_fast.py``, ``kernels/splat_groups.py``, ``kernels/splat_resolve.py`` and
-``froxwarp/rendering.py``, one at a time, and record which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
+``kernels/tally.py``, ``kernels/splat_fast.py``, ``kernels/splat_groups.py``, ``kernels/splat_resolve.py``,
+``kernels/splat_points.py`` and ``froxwarp/rendering.py``, one at a time, and record which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
 
     python tests/planted_bugs.py [--out results.json] [BUG_ID ...]
 
@@ -24,9 +24,11 @@ __all__ = ["BUGS", "TESTS", "main", "plant"]
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The render tests each planted bug runs against.
-TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py", "tests/test_render_fast_paths.py"]
+TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py", "tests/test_render_fast_paths.py",
+         "tests/test_render_points.py"]
 S, U, P, T, R = "kernels/splat.py", "kernels/ulr.py", "kernels/project.py", "kernels/tally.py", "froxwarp/rendering.py"
 F, G, V = "kernels/splat_fast.py", "kernels/splat_groups.py", "kernels/splat_resolve.py"
+Q = "kernels/splat_points.py"
 BUGS = [
     ("S1", S, 121, "w = wp.float32(1.0) / field.ray_depth[q]", "w = field.ray_depth[q]", "inverted depth: w = z instead of 1/z"),
     ("S2", S, 156, "wp.float32(1.0) - point[2] * view.target_z", "wp.float32(1.0) + point[2] * view.target_z", "sign flip in the off-plane array-plane crossing"),
@@ -81,10 +83,10 @@ BUGS = [
     ("S31", S, 166, "if point[2] > view.raster.max_inv_depth:", "if point[2] < view.raster.max_inv_depth:", "flipped near-plane comparison of the affine path"),
     ("S30", S, 563, "slot = f - froxel_begin", "slot = f", "one-ray froxels: render slot ignores the range start"),
     ("T1", T, 110, "== wp.uint64(0):", "!= wp.uint64(0):", "own-ray coverage counts the splats instead"),
-    ("R1", R, 287, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
-    ("R2", R, 454, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
-    ("R3", R, 462, "_reference_counts(entry[1]) == entry[3]:", "_reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),
-    ("R4", R, 621, "if self._ulr_key != (target_xy, blend):", "if self._ulr_key is None:", "ULR weights of the first target kept for all"),
+    ("R1", R, 302, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
+    ("R2", R, 476, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
+    ("R3", R, 484, "_reference_counts(entry[1]) == entry[3]:", "_reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),
+    ("R4", R, 647, "if self._ulr_key != (target_xy, blend):", "if self._ulr_key is None:", "ULR weights of the first target kept for all"),
     # the lean one-ray kernels, the camera-group kernels and the bare-array resolves (fastrender branch)
     ("F1", F, 57, "splat_id = q", "splat_id = f", "lean one-ray kernel: froxel index as the ray id"),
     ("F2", P, 270, "cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])", "cx1 = in_span(fx0, u - sp[2], u + sp[2])", "2x2-first z-buffer: the second column's core test on the first"),
@@ -94,8 +96,15 @@ BUGS = [
     ("G3", G, 111, "return wp.int32(wp.bit_count(mask[0])) + ", "return ", "group index of cameras >= 64 ignores the mask's lower half"),
     ("G4", G, 253, "while q < group_first[gi + 1]:", "while q < group_first[gi + 1] - 1:", "grouped ray mode: the last own ray of each group not drawn"),
     ("V1", V, 127, "rows[i] = vec4l(wp.int64(0), wp.int64(0), wp.int64(0), wp.int64(0))", "pass", "soft resolve leaves the sums for the next render"),
-    ("R5", R, 649, 'ray_ids = mode == "rays" or (lean is not None and all(', 'ray_ids = mode == "rays" or (lean is not None or all(', "froxel mode: ray ids although multi-ray froxels are drawn"),
-    ("R6", R, 658, "self._camera_weights.numpy() > 0.0", "self._camera_weights.numpy() > 0.5", "grouped ray mode: the weighted-camera list drops small weights"),
+    ("R5", R, 675, 'ray_ids = mode == "rays" or (lean is not None and all(', 'ray_ids = mode == "rays" or (lean is not None or all(', "froxel mode: ray ids although multi-ray froxels are drawn"),
+    ("R6", R, 684, "self._camera_weights.numpy() > 0.0", "self._camera_weights.numpy() > 0.5", "grouped ray mode: the weighted-camera list drops small weights"),
+    # mode="points" (points branch): one pixel per froxel, the branch-free resolve and its 3 x 3 crack fill
+    ("Q1", Q, 104, "x = wp.floor(wp.dot(m0, h) + wp.float32(0.5))", "x = wp.floor(wp.dot(m0, h))", "points: truncation instead of the nearest pixel"),
+    ("Q2", Q, 106, "wp.min(wp.min(x, x_max - x), wp.min(y, y_max - y))", "wp.min(x, wp.min(y, y_max - y))", "points: no right-edge test (a point wraps into the next row)"),
+    ("Q3", Q, 72, "inv = p[2] * inv_p2", "inv = p[2]", "points off the plane: source inverse depth in the key"),
+    ("Q4", Q, 116, "y1 = wp.min(y + 1, height - 1)", "y1 = wp.min(y, height - 1)", "crack fill never reads the row below"),
+    ("Q5", Q, 148, "depth[i] = wp.float32(1.0) / key_inverse_depth(key)", "depth[i] = key_inverse_depth(key)", "points: inverse depth written as depth"),
+    ("R7", R, 759, "if not self._has_multi and self.field.num_froxels:", "if self.field.num_froxels:", "points: ray colours read as froxel colours in a field of multi-ray froxels"),
 
 ]
 
