@@ -746,7 +746,6 @@ class Renderer:
         stages.mark("resolve")
         return images, ranges
 
-
     def _projection(self, camera: Camera) -> np.ndarray:
         """(3, 4) float32: reference homogeneous ``(u_ref, v_ref, 1, w)`` → ``camera``'s homogeneous pixel
         (= :func:`homogeneous_projection` of the reference camera)."""

@@ -104,7 +104,7 @@ BUGS = [
     ("Q3", Q, 72, "inv = p[2] * inv_p2", "inv = p[2]", "points off the plane: source inverse depth in the key"),
     ("Q4", Q, 116, "y1 = wp.min(y + 1, height - 1)", "y1 = wp.min(y, height - 1)", "crack fill never reads the row below"),
     ("Q5", Q, 148, "depth[i] = wp.float32(1.0) / key_inverse_depth(key)", "depth[i] = key_inverse_depth(key)", "points: inverse depth written as depth"),
-    ("R7", R, 759, "if not self._has_multi and self.field.num_froxels:", "if self.field.num_froxels:", "points: ray colours read as froxel colours in a field of multi-ray froxels"),
+    ("R7", R, 758, "if not self._has_multi and self.field.num_froxels:", "if self.field.num_froxels:", "points: ray colours read as froxel colours in a field of multi-ray froxels"),
 
 ]
 
