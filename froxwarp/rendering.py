@@ -111,6 +111,8 @@ __all__ = [
 MODES = ("rays", "froxels", "points")
 #: Froxels (and pixels) per thread of the points kernels on the CPU (CUDA: one).
 _POINT_CHUNK = 4096
+#: One-ray froxels per thread of the lean splat kernels on the CPU (CUDA: one).
+_ONE_RAY_CHUNK = 1024
 #: Coverage mask values.
 HOLE, SPLATTED, FILLED = 0, 1, 2
 
@@ -706,15 +708,12 @@ class Renderer:
                               inputs=[view, self._arrays, self._ray_rgb, camera_order, lists[0], m_lo, begin, pass_index],
                               outputs=[buffers], device=dev)
                 if lean is not None and spans[lean][1] > spans[lean][0]:
-                    lo, hi = spans[lean]
-                    if pass_index == 0:
-                        wp.launch(self._zbuffer_single, dim=hi - lo,
-                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo, begin, int(ray_ids)],
+                    kernel, extra = ((self._zbuffer_single, [begin, int(ray_ids)]) if pass_index == 0
+                                     else (self._blend_single, []))
+                    for first, threads, size in self._chunks(*spans[lean]):
+                        wp.launch(kernel, dim=threads,
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], first, size, *extra],
                                   outputs=[buffers], device=dev)
-                    else:
-                        wp.launch(self._blend_single, dim=hi - lo,
-                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], lo], outputs=[buffers],
-                                  device=dev)
                 if general is not None and spans[general][1] > spans[general][0]:
                     lo, hi = spans[general]
                     wp.launch(self._splat_single, dim=hi - lo,
@@ -745,6 +744,13 @@ class Renderer:
             self._accum_dirty = False
         stages.mark("resolve")
         return images, ranges
+
+    def _chunks(self, lo: int, hi: int) -> tuple[tuple[int, int, int], ...]:
+        """The launches ``(first, threads, size)`` of a chunked kernel over the list entries ``[lo, hi)``: whole
+        chunks of ``size`` entries per thread, then the rest in one thread (CUDA: one entry per thread)."""
+        chunk = 1 if self.device.is_cuda else _ONE_RAY_CHUNK
+        full = (hi - lo) // chunk
+        return tuple(c for c in ((lo, full, chunk), (lo + full * chunk, 1, hi - lo - full * chunk)) if c[1] and c[2])
 
     def _projection(self, camera: Camera) -> np.ndarray:
         """(3, 4) float32: reference homogeneous ``(u_ref, v_ref, 1, w)`` → ``camera``'s homogeneous pixel

@@ -32,21 +32,10 @@ def cell_splat_of(view: SplatView, field: FieldArrays, f: wp.int32, q: wp.int32,
     return project_splat(view, point, view.half_cell, view.half_cell)
 
 
-@wp.kernel
-def zbuffer_one_ray_froxels(
-    view: SplatView,
-    field: FieldArrays,
-    ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
-    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
-    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
-    ray_ids: wp.int32,  # 1: key ids are ray indices and no froxel colour is stored (no multi-ray froxel drawn)
-    buffers: SplatBuffers,
-):
-    """Froxel mode's z-buffer pass (pass 0) over one-ray froxels: :func:`~froxwarp.kernels.splat.splat_single_ray_froxels`
-    with ``mode = 0``, ``pass_index = 0``. With ``ray_ids`` the key's id is the froxel's ray (its index grows with
-    the render slot: the same ties) and the resolve reads the ray's colour (mode 1) instead of a stored one."""
-    f = froxel_ids[first + wp.tid()]
+@wp.func
+def zbuffer_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), f: wp.int32,
+                    froxel_begin: wp.int32, ray_ids: wp.int32, buffers: SplatBuffers):
+    """Froxel f's cell splat into the z-buffer (:func:`zbuffer_one_ray_froxels`)."""
     q = field.offsets[f]
     sp = cell_splat_of(view, field, f, q, 1, buffers.zbuffer)
     if sp[2] < wp.float32(0.0):
@@ -61,21 +50,54 @@ def zbuffer_one_ray_froxels(
 
 
 @wp.kernel
-def blend_one_ray_froxels(
+def zbuffer_one_ray_froxels(
     view: SplatView,
     field: FieldArrays,
     ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),  # one-ray froxels drawn as cell splats of weight 1 (see the host)
-    first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
+    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
+    first: wp.int32,  # froxel_ids[first + tid · chunk + j], j < chunk, are this thread's froxels
+    chunk: wp.int32,  # froxels per thread (CPU: a loop of fixed trip count in memory order; CUDA: 1)
+    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
+    ray_ids: wp.int32,  # 1: key ids are ray indices and no froxel colour is stored (no multi-ray froxel drawn)
     buffers: SplatBuffers,
 ):
-    """The soft pass (pass 1) of the splats :func:`zbuffer_one_ray_froxels` drew: each adds its ray's colour with
-    weight 1 on splat keys (:func:`~froxwarp.kernels.splat.splat_single_ray_froxels` with ``pass_index = 1`` for
-    froxel mode, and for ray mode's synthetic one-ray froxels)."""
-    f = froxel_ids[first + wp.tid()]
+    """Froxel mode's z-buffer pass (pass 0) over one-ray froxels: :func:`~froxwarp.kernels.splat.splat_single_ray_froxels`
+    with ``mode = 0``, ``pass_index = 0``. With ``ray_ids`` the key's id is the froxel's ray (its index grows with
+    the render slot: the same ties) and the resolve reads the ray's colour (mode 1) instead of a stored one."""
+    i = first + wp.tid() * chunk
+    stop = i + chunk
+    while i < stop:
+        zbuffer_one_ray(view, field, ray_color, froxel_ids[i], froxel_begin, ray_ids, buffers)
+        i += 1
+
+
+@wp.func
+def blend_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), f: wp.int32,
+                  buffers: SplatBuffers):
+    """Froxel f's cell splat into the soft sums (:func:`blend_one_ray_froxels`)."""
     q = field.offsets[f]
     sp = cell_splat_of(view, field, f, q, 0, buffers.zbuffer)
     if sp[2] < wp.float32(0.0):
         return
     blend_splat_fast(view.raster, buffers.zbuffer, sp, SPLAT_FLAG, ray_rgb(ray_color, q, view.color_scale_inv),
                      wp.float32(1.0), buffers.accum, buffers.zbuffer_flat, buffers.accum_rows)
+
+
+@wp.kernel
+def blend_one_ray_froxels(
+    view: SplatView,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    froxel_ids: wp.array(dtype=wp.int32),  # one-ray froxels drawn as cell splats of weight 1 (see the host)
+    first: wp.int32,  # froxel_ids[first + tid · chunk + j], j < chunk, are this thread's froxels
+    chunk: wp.int32,  # froxels per thread (as zbuffer_one_ray_froxels)
+    buffers: SplatBuffers,
+):
+    """The soft pass (pass 1) of the splats :func:`zbuffer_one_ray_froxels` drew: each adds its ray's colour with
+    weight 1 on splat keys (:func:`~froxwarp.kernels.splat.splat_single_ray_froxels` with ``pass_index = 1`` for
+    froxel mode, and for ray mode's synthetic one-ray froxels)."""
+    i = first + wp.tid() * chunk
+    stop = i + chunk
+    while i < stop:
+        blend_one_ray(view, field, ray_color, froxel_ids[i], buffers)
+        i += 1
