@@ -264,7 +264,8 @@ def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), flat: wp.array(dtyp
     w = wp.float32(zbuffer.shape[1])
     h = wp.float32(zbuffer.shape[0])
     if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
-        i = wp.int32(fy0) * zbuffer.shape[1] + wp.int32(fx0)
+        width = wp.max(zbuffer.shape[1], 0)  # (≥ 0 as every index below: no negative-index wrap compiled)
+        i = wp.max(wp.int32(fy0) * width + wp.int32(fx0), 0)
         ring = key | RING_FLAG
         cx0 = in_span(fx0, u - sp[2], u + sp[2])
         cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])
@@ -272,8 +273,8 @@ def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), flat: wp.array(dtyp
         cy1 = in_span(fy0 + wp.float32(1.0), v - sp[3], v + sp[3])
         min_key_flat(flat, i, cx0 and cy0, key, ring)
         min_key_flat(flat, i + 1, cx1 and cy0, key, ring)
-        min_key_flat(flat, i + zbuffer.shape[1], cx0 and cy1, key, ring)
-        min_key_flat(flat, i + zbuffer.shape[1] + 1, cx1 and cy1, key, ring)
+        min_key_flat(flat, i + width, cx0 and cy1, key, ring)
+        min_key_flat(flat, i + width + 1, cx1 and cy1, key, ring)
         return 1
     if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
         return 0  # zbuffer_splat's early out: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
@@ -407,15 +408,16 @@ def blend_splat_fast(
     w = wp.float32(raster.width)
     h = wp.float32(raster.height)
     if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
-        i = wp.int32(fy0) * raster.width + wp.int32(fx0)
+        width = wp.max(raster.width, 0)  # (≥ 0 as every index below: the compiler drops Warp's negative-index wrap)
+        i = wp.max(wp.int32(fy0) * width + wp.int32(fx0), 0)
         wx0 = tent_weight(fx0, sp[0], big_u)
         wx1 = tent_weight(fx0 + wp.float32(1.0), sp[0], big_u)
         wy0 = tent_weight(fy0, sp[1], big_v)
         wy1 = tent_weight(fy0 + wp.float32(1.0), sp[1], big_v)
         blend_pixel_flat(raster, flat, i, wy0, wx0, sp[4], need, color, weight, rows)
         blend_pixel_flat(raster, flat, i + 1, wy0, wx1, sp[4], need, color, weight, rows)
-        blend_pixel_flat(raster, flat, i + raster.width, wy1, wx0, sp[4], need, color, weight, rows)
-        blend_pixel_flat(raster, flat, i + raster.width + 1, wy1, wx1, sp[4], need, color, weight, rows)
+        blend_pixel_flat(raster, flat, i + width, wy1, wx0, sp[4], need, color, weight, rows)
+        blend_pixel_flat(raster, flat, i + width + 1, wy1, wx1, sp[4], need, color, weight, rows)
         return
     if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
         return  # every span of blend_splat would be empty
