@@ -333,6 +333,8 @@ class Renderer:
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
         self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
         self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
+        self._zbuffer_synthetic = wp.overload(fast_kernels.zbuffer_synthetic_froxels_affine, colors)
+        self._blend_synthetic = wp.overload(fast_kernels.blend_synthetic_froxels_affine, colors)
         self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
         self._splat_rays_grouped = wp.overload(group_kernels.splat_rays_grouped, colors)
         self._weighted: wp.array | None = None  # the cameras of non-zero ULR weight for the target (ray mode, grouped)
@@ -676,9 +678,11 @@ class Renderer:
         lean, general = ((1, None) if mode == "froxels" else (2, 3)) if self.fast_paths else (None, 1)
         ray_ids = mode == "rays" or (lean is not None and all(sp[0][1] == sp[0][0] for sp in map(self._list_span, ranges)))
         lists = [ids for _, ids in self._froxel_lists]
-        # a target in the array plane: multi-ray froxels rank their camera groups (froxel mode without own rays, ray mode)
+        # a target in the array plane: multi-ray froxels rank their camera groups (froxel mode without own rays, ray mode;
+        # not where own rays cover the view: nothing else is drawn)
         grouped = None
-        if self.fast_paths and view.target_z == 0.0 and self._has_multi and (mode == "rays" or view.exact_camera < 0):
+        if (not covered and self.fast_paths and view.target_z == 0.0 and self._has_multi
+                and (mode == "rays" or view.exact_camera < 0)):
             groups = self._camera_groups()
             grouped = None if groups is None else (*groups, *self._rank_cameras(target_xy))
         if grouped is not None and mode == "rays":
@@ -708,8 +712,13 @@ class Renderer:
                               inputs=[view, self._arrays, self._ray_rgb, camera_order, lists[0], m_lo, begin, pass_index],
                               outputs=[buffers], device=dev)
                 if lean is not None and spans[lean][1] > spans[lean][0]:
-                    kernel, extra = ((self._zbuffer_single, [begin, int(ray_ids)]) if pass_index == 0
-                                     else (self._blend_single, []))
+                    # ray mode's list (2) holds only synthetic rays: for an affine view, kernels without the rest
+                    special = lean == 2 and view.affine == 1
+                    if pass_index == 0:
+                        kernel = self._zbuffer_synthetic if special else self._zbuffer_single
+                        extra = [begin, int(ray_ids)]
+                    else:
+                        kernel, extra = (self._blend_synthetic if special else self._blend_single), []
                     for first, threads, size in self._chunks(*spans[lean]):
                         wp.launch(kernel, dim=threads,
                                   inputs=[view, self._arrays, self._ray_rgb, lists[lean], first, size, *extra],

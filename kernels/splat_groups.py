@@ -253,8 +253,6 @@ def splat_rays_grouped(
             while q < group_first[gi + 1]:
                 draw_own_ray(view, field, q, buffers.zbuffer)
                 q += 1
-    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, mask, camera_rank,
-                                     camera_order)
     i = int(0)
     while i < weighted.shape[0]:
         cam = weighted[i]
@@ -267,6 +265,15 @@ def splat_rays_grouped(
                            no_flags, ray_rgb(ray_color, q, view.color_scale_inv), gw, buffers)
                 q += 1
         i += 1
+    # the fallback layer draws nothing where the froxel's best candidate (the held camera of lowest rank) lies on the
+    # target ray and has a weight: it takes that candidate alone (a target that is a capture camera: original views)
+    c0 = camera_order[0]
+    if holds(mask, c0):
+        if wp.sqrt(distance_squared(field.camera_xy[c0], s)) <= view.exact_eps:
+            if camera_weight(view, field, c0, s, g) > wp.float32(0.0):
+                return
+    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, mask, camera_rank,
+                                     camera_order)
     k = wp.min(view.blend, n)
     weights, total = candidate_weights(view, score, k)
     for j in range(k):
