@@ -192,3 +192,22 @@ def test_render_kernels_compile_for_cuda(tmp_path):
             pytest.skip(f"this Warp cannot compile CUDA here: {exc}")
         raise
     assert len(list(tmp_path.glob("*.cubin"))) + len(list(tmp_path.glob("*.ptx"))) >= 5
+
+
+@pytest.mark.parametrize("options", [{}, {"own_rays": False}])
+def test_original_views_of_a_reduced_field_in_ray_mode(options):
+    """Every original view of the median-lambertian field in ray mode (the paper's anchor render, soft depth test):
+    the lean kernels of synthetic one-ray froxels for affine views (kernels/splat_fast.py), and the grouped ray-mode
+    kernel's shortcut past its ranking and fallback layer where a froxel holds the target camera (here some of its
+    multi-ray froxels hold it and some do not: both ways are drawn)."""
+    cams = planes_scene()[0]
+    field = fields()["median-lambertian"]
+    counts, ray_camera = field.numpy("counts"), field.numpy("ray_camera")
+    froxel_of_ray = np.repeat(np.arange(counts.size), counts)
+    multi = counts > 1
+    assert np.count_nonzero(ray_camera[field.numpy("offsets")[np.flatnonzero(counts == 1)]] < 0) > 0
+    fast, slow = Renderer(field), plain(field)
+    for k in range(len(cams)):
+        holding = np.unique(froxel_of_ray[(ray_camera == k) & multi[froxel_of_ray]])
+        assert 0 < holding.size < np.count_nonzero(multi)
+        assert_same_image(fast.render(cams[k], **options), slow.render(cams[k], **options))
