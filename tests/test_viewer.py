@@ -291,7 +291,7 @@ def _view_until_ctrl_c(source, *, prelude: str = "") -> tuple[int, str, str, flo
         url = line.split(": ", 1)[1].strip()
         assert urllib.request.urlopen(url, timeout=20).status == 200
         browser = HeadlessClient(int(url.rsplit(":", 1)[1]), width=W, height=H)
-        image = browser.wait_background(1, timeout=60)
+        image = browser.wait_background(1, timeout=120)  # a cold kernel cache compiles first (loaded CI: slow)
         assert image.shape == (H, W, 3) and image.std() > 10
         browser.close()
         proc.send_signal(signal.SIGINT)

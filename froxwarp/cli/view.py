@@ -82,12 +82,11 @@ def run(ctx: Context, args) -> dict[str, Any]:
     finally:
         viewer.stop()
     lingering = _lingering_threads(viewer.threads, seconds=5.0)
-    if lingering:
-        # seen on a loaded 2-core machine: a thread still running after the server stopped would keep the
-        # interpreter from exiting after Ctrl-C; the viewer holds no files, so the process may end without it
-        ctx.end_process = True
-        if ctx.args.debug:
-            print(f"froxwarp view: not waiting for threads {', '.join(lingering)}", file=ctx.stderr)
+    # seen on a loaded 2-core machine: after Ctrl-C something (a thread, an exit handler) kept the interpreter
+    # from exiting; the viewer holds no files, so once its output is out the process ends without waiting
+    ctx.end_process = interrupted or bool(lingering)
+    if lingering and ctx.args.debug:
+        print(f"froxwarp view: not waiting for threads {', '.join(lingering)}", file=ctx.stderr)
     if ctx.show_progress:
         print("froxwarp view: stopped", file=ctx.stderr)
     summary = {"input": args.input, "url": viewer.url, "port": viewer.port, "interrupted": interrupted,
