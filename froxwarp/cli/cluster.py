@@ -13,7 +13,6 @@ an interrupted store resumes it (only missing windows run).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -177,10 +176,7 @@ def _info(ctx: Context, args) -> dict[str, Any]:
 
 
 def _render(ctx: Context, args) -> dict[str, Any]:
-    import numpy as np
-
-    from ..evaluate import central_camera
-    from ..io.images import save_png
+    from .video import render_times
 
     store = _open(args.store)
     player = store.video(device=ctx.device)
@@ -191,21 +187,10 @@ def _render(ctx: Context, args) -> dict[str, Any]:
     cams = store.cameras
     if args.view is not None and not 0 <= args.view < len(cams):
         raise CLIError(f"--view {args.view}: the cameras are 0..{len(cams) - 1}")
-    if args.position is not None:
-        camera = cams.reference.with_(position=np.asarray(args.position, dtype=np.float64))
-    else:
-        camera = cams[central_camera(cams) if args.view is None else args.view]
     outputs = Outputs([store.path], overwrite=args.overwrite)
     folder = outputs.create(outputs.folder("-o", args.output, writes=("t*.png",), describe="a folder of frames"))
-    count = int(math.floor((stop - start) / step + 1e-9)) + 1
-    images = []
-    with ctx.stage("render", f"rendering {count} time(s) from {store.path}"):
-        for i in ctx.progress(range(count), desc="render", total=count, unit="frame"):
-            t = start + i * step
-            image = player.render(camera, time=t)
-            path = folder / f"t{i:05d}.png"
-            save_png(path, image.color)
-            images.append({"time": t, "png": str(path), "coverage": image.coverage})
+    images = render_times(ctx, player, cams, args.times, folder, view=args.view, position=args.position,
+                          source=str(store.path))
     if not ctx.json:
-        print(f"wrote {count} frame(s) to {folder}", file=ctx.stdout)
+        print(f"wrote {len(images)} frame(s) to {folder}", file=ctx.stdout)
     return {"output": str(folder), "frames": images}

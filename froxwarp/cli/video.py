@@ -62,7 +62,6 @@ def _output_folder(args, source: Path) -> Path:
 
 
 def run(ctx: Context, args) -> dict[str, Any]:
-    from ..io.images import save_png
     from ..io.store import save_field
     from ..video import WindowedVideo, open_video, stream, window_ranges
 
@@ -103,30 +102,40 @@ def run(ctx: Context, args) -> dict[str, Any]:
     (out / MANIFEST).write_text(dump_json(manifest, indent=1) + "\n")
     result: dict[str, Any] = {"output": str(out), "manifest": str(out / MANIFEST), "windows": len(windows), **totals}
     if args.render_times is not None:
-        result["frames"] = _render(ctx, args, WindowedVideo(fields), out / "frames", save_png)
+        result["frames"] = _render(ctx, args, WindowedVideo(fields), out / "frames")
     if not ctx.json:
         print(f"{len(windows)} window(s) -> {out}: {totals['rays']:,} rays, {totals['rays_4d']:,} after the 4D "
               f"reduction, {totals['rays_5d']:,} after the 5D one", file=ctx.stdout)
     return result
 
 
-def _render(ctx: Context, args, player, folder: Path, save_png) -> list[dict[str, Any]]:
+def _render(ctx: Context, args, player, folder: Path) -> list[dict[str, Any]]:
+    folder.mkdir(exist_ok=True)
+    return render_times(ctx, player, player.fields[0].cameras, args.render_times, folder, view=args.render_view,
+                        position=args.render_position)
+
+
+def render_times(ctx: Context, player, cams, times: tuple[float, float, float], folder: Path, *,
+                 view: int | None, position, source: str | None = None) -> list[dict[str, Any]]:
+    """Render ``player`` (anything with ``render(camera, time=...)``: a WindowedVideo, a store's video) at the
+    times ``start:stop:step`` (frames) from capture camera ``view`` (default: the central one) or the reference
+    camera moved to ``position`` (metres), one ``t00000.png`` … into the existing ``folder``; returns a record per
+    frame (time, PNG path, coverage)."""
     import math
 
     import numpy as np
 
     from ..evaluate import central_camera
+    from ..io.images import save_png
 
-    start, stop, step = args.render_times
+    start, stop, step = times
     count = int(math.floor((stop - start) / step + 1e-9)) + 1
-    cams = player.fields[0].cameras
-    if args.render_position is not None:
-        camera = cams.reference.with_(position=np.asarray(args.render_position, dtype=np.float64))
+    if position is not None:
+        camera = cams.reference.with_(position=np.asarray(position, dtype=np.float64))
     else:
-        camera = cams[central_camera(cams) if args.render_view is None else args.render_view]
-    folder.mkdir(exist_ok=True)
+        camera = cams[central_camera(cams) if view is None else view]
     out = []
-    with ctx.stage("render", f"rendering {count} time(s)"):
+    with ctx.stage("render", f"rendering {count} time(s)" + (f" from {source}" if source else "")):
         for i in ctx.progress(range(count), desc="render", total=count, unit="frame"):
             t = start + i * step
             image = player.render(camera, time=t)
