@@ -101,6 +101,17 @@ def cholesky_solve(lo: mat16d, keep: vec16d, rhs: vec16d, n: wp.int32) -> vec16d
     return x
 
 
+@wp.func
+def ray_basis(geometry: RayGeometry, cam: wp.int32, pixel: wp.vec2i, n: int) -> vec16d:
+    """The SH basis of a ray's direction for ``n`` coefficients; the constant term alone for degree 0 or a
+    synthetic ray (camera < 0: no direction)."""
+    if n > 1 and cam >= 0:
+        return sh_basis(ray_direction(geometry, cam, pixel))
+    b = vec16d()
+    b[0] = SH_C0
+    return b
+
+
 @wp.kernel
 def fit_sh(
     offsets: wp.array(dtype=wp.int32),
@@ -123,10 +134,7 @@ def fit_sh(
     count = wp.float64(0.0)
     for q in range(offsets[f], offsets[f + 1]):
         c = ray_value(ray_color, q, display) / wp.float64(255.0) - wp.vec3d(0.5, 0.5, 0.5)
-        b = vec16d()
-        b[0] = SH_C0
-        if n > 1 and ray_camera[q] >= 0:
-            b = sh_basis(ray_direction(geometry, ray_camera[q], ray_pixel[q]))
+        b = ray_basis(geometry, ray_camera[q], ray_pixel[q], n)
         for i in range(n):
             rhs_r[i] += b[i] * c[0]
             rhs_g[i] += b[i] * c[1]
@@ -167,10 +175,7 @@ def fit_sh(
     err = wp.float64(0.0)
     for q in range(offsets[f], offsets[f + 1]):
         c = ray_value(ray_color, q, display) / wp.float64(255.0) - wp.vec3d(0.5, 0.5, 0.5)
-        b = vec16d()
-        b[0] = SH_C0
-        if n > 1 and ray_camera[q] >= 0:
-            b = sh_basis(ray_direction(geometry, ray_camera[q], ray_pixel[q]))
+        b = ray_basis(geometry, ray_camera[q], ray_pixel[q], n)
         p = wp.vec3d()
         for i in range(n):
             p += b[i] * wp.vec3d(sol_r[i], sol_g[i], sol_b[i])
