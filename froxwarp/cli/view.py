@@ -81,9 +81,10 @@ def run(ctx: Context, args) -> dict[str, Any]:
         interrupted = True
     finally:
         viewer.stop()
-    lingering = _lingering_threads(viewer.threads, seconds=5.0)
     # seen on a loaded 2-core machine: after Ctrl-C something (a thread, an exit handler) kept the interpreter
-    # from exiting; the viewer holds no files, so once its output is out the process ends without waiting
+    # from exiting; the viewer holds no files, so once its output is out the process ends without waiting (after
+    # --duration, threads still running get 5 s first)
+    lingering = [] if interrupted else _lingering_threads(viewer.threads, seconds=5.0)
     ctx.end_process = interrupted or bool(lingering)
     if lingering and ctx.args.debug:
         print(f"froxwarp view: not waiting for threads {', '.join(lingering)}", file=ctx.stderr)
