@@ -8,6 +8,10 @@ Array layout: colour ``(T, N, H, W, 3)`` and depth ``(T, N, H, W)``, with ``T`` 
   (0–1 nominal, HDR values above 1 allowed). :meth:`LightField.color_float` reads it as 0–1 float32.
 * Depth is planar depth in metres, float32; ``+inf`` is background (a ray from infinitely far away).
   NaN, ``-inf`` and values ``<= 0`` are **invalid rays**: counted, reported, never binned.
+* Depth may be absent (``LightField(cameras, color, None)``: a real capture is colour only): ``has_depth``
+  is False, ``depth`` is None, and everything that needs depth (the transform, DIBR, ray validity) raises
+  :class:`NoDepthError`, one line saying to estimate it first (:func:`froxwarp.estimate_depth`, or
+  ``--depth estimate`` on the command line). ``replace(depth=...)`` adds it, ``without_depth()`` drops it.
 * Colour encoding (:data:`COLOR_ENCODINGS`): ``"srgb"`` — display-referred values (8-bit PNG, pyrender,
   the HCI benchmark); ``"linear"`` — scene-referred radiance (EXR renders; may exceed 1). The paper's
   classification thresholds are defined on the 8-bit sRGB display scale; the classifier converts
@@ -26,7 +30,8 @@ import numpy as np
 
 from .cameras import CameraArray
 
-__all__ = ["LightField", "COLOR_DTYPES", "COLOR_ENCODINGS", "check_color_encoding", "default_color_encoding"]
+__all__ = ["LightField", "COLOR_DTYPES", "COLOR_ENCODINGS", "NoDepthError", "check_color_encoding",
+           "default_color_encoding"]
 
 #: Colour dtypes a light field may hold, with the value that maps to 1.0.
 COLOR_DTYPES = {np.dtype(np.uint8): 255.0, np.dtype(np.float16): 1.0, np.dtype(np.float32): 1.0}
@@ -37,6 +42,10 @@ COLOR_ENCODINGS = ("srgb", "linear")
 def default_color_encoding(dtype: np.dtype) -> str:
     """The encoding assumed when none is given: ``srgb`` for uint8 colour, ``linear`` for float colour."""
     return "srgb" if np.dtype(dtype) == np.uint8 else "linear"
+
+
+class NoDepthError(ValueError):
+    """An operation that needs depth got a light field without it (one line: estimate depth first)."""
 
 
 def check_color_encoding(encoding: str, *, where: str = "color_encoding") -> str:
@@ -52,7 +61,9 @@ class LightField:
     Args:
         cameras: the capture array (its image size must match the arrays).
         color: ``(T, N, H, W, 3)`` or, for 4D, ``(N, H, W, 3)``; uint8, float16 or float32.
-        depth: ``(T, N, H, W)`` or ``(N, H, W)``; planar depth in metres (float32), ``inf`` = background.
+        depth: ``(T, N, H, W)`` or ``(N, H, W)``; planar depth in metres (float32), ``inf`` = background;
+            ``None`` for a light field without depth (colour only: estimate it with
+            :func:`froxwarp.estimate_depth` before the transform).
         labels: optional integer label per pixel, ``(T, N, H, W)`` or ``(N, H, W)`` (stored int32).
         color_encoding: ``"srgb"`` or ``"linear"`` (see the module docstring); None: ``srgb`` for
             uint8 colour, ``linear`` for float colour.
@@ -72,7 +83,7 @@ class LightField:
         self,
         cameras: CameraArray,
         color: np.ndarray,
-        depth: np.ndarray,
+        depth: np.ndarray | None,
         *,
         labels: np.ndarray | None = None,
         color_encoding: str | None = None,
@@ -84,20 +95,21 @@ class LightField:
         if not isinstance(cameras, CameraArray):
             raise TypeError(f"cameras must be a CameraArray, got {type(cameras).__name__}")
         color = np.asarray(color)
-        depth = np.asarray(depth)
         if color.ndim == 4:
             color = color[None]
-        if depth.ndim == 3:
-            depth = depth[None]
         if color.ndim != 5 or color.shape[-1] != 3:
             raise ValueError(f"color must have shape (T, N, H, W, 3) or (N, H, W, 3), got {color.shape}")
-        if depth.ndim != 4:
-            raise ValueError(f"depth must have shape (T, N, H, W) or (N, H, W), got {depth.shape}")
-        if color.shape[:4] != depth.shape:
-            raise ValueError(f"color shape {color.shape} and depth shape {depth.shape} disagree in (T, N, H, W)")
-        t, n, h, w = depth.shape
+        if depth is not None:
+            depth = np.asarray(depth)
+            if depth.ndim == 3:
+                depth = depth[None]
+            if depth.ndim != 4:
+                raise ValueError(f"depth must have shape (T, N, H, W) or (N, H, W), got {depth.shape}")
+            if color.shape[:4] != depth.shape:
+                raise ValueError(f"color shape {color.shape} and depth shape {depth.shape} disagree in (T, N, H, W)")
+        t, n, h, w = color.shape[:4]
         if t == 0:
-            raise ValueError(f"light field has no frames (color {color.shape}, depth {depth.shape}); it needs at least one")
+            raise ValueError(f"light field has no frames (color {color.shape}); it needs at least one")
         if n != len(cameras):
             raise ValueError(f"light field has {n} views but the camera array has {len(cameras)} cameras")
         if (w, h) != (cameras.width, cameras.height):
@@ -111,12 +123,13 @@ class LightField:
                 raise ValueError(
                     f"color dtype {color.dtype} is not supported: use uint8 (0-255), float16 or float32 (0-1)"
                 )
-        if depth.dtype != np.float32:
+        if depth is not None and depth.dtype != np.float32:
             if not np.issubdtype(depth.dtype, np.floating):
                 raise ValueError(f"depth must be floating point metres, got dtype {depth.dtype}")
             depth = depth.astype(np.float32)
         color = np.array(color, copy=True, order="C") if copy else np.ascontiguousarray(color)
-        depth = np.array(depth, copy=True, order="C") if copy else np.ascontiguousarray(depth)
+        if depth is not None:
+            depth = np.array(depth, copy=True, order="C") if copy else np.ascontiguousarray(depth)
         if color.dtype != np.uint8:
             for fi in range(t):
                 for ci in range(n):
@@ -134,7 +147,7 @@ class LightField:
                             f"{color[fi, ci, v, u, ch]} is negative; colours must be >= 0"
                         )
         if labels is not None:
-            labels = _check_labels(labels, depth.shape, copy=copy)
+            labels = _check_labels(labels, color.shape[:4], copy=copy)
         color_encoding = (default_color_encoding(color.dtype) if color_encoding is None
                           else check_color_encoding(color_encoding))
         if frame_rate is not None and not (np.isfinite(frame_rate) and frame_rate > 0):
@@ -154,24 +167,43 @@ class LightField:
     # -- shape ------------------------------------------------------------------------------------
     @property
     def num_frames(self) -> int:
-        return self.depth.shape[0]
+        return self.color.shape[0]
 
     @property
     def num_cameras(self) -> int:
-        return self.depth.shape[1]
+        return self.color.shape[1]
 
     @property
     def height(self) -> int:
-        return self.depth.shape[2]
+        return self.color.shape[2]
 
     @property
     def width(self) -> int:
-        return self.depth.shape[3]
+        return self.color.shape[3]
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        """``(T, N, H, W)``: frames, cameras, image height and width (pixels)."""
+        return tuple(int(x) for x in self.color.shape[:4])
 
     @property
     def num_rays(self) -> int:
         """All rays (valid or not): T · N · H · W."""
-        return int(self.depth.size)
+        t, n, h, w = self.shape
+        return t * n * h * w
+
+    @property
+    def has_depth(self) -> bool:
+        """Whether the light field has per-view depth (False: colour only; estimate it before the transform)."""
+        return self.depth is not None
+
+    def require_depth(self, where: str = "this operation") -> np.ndarray:
+        """The depth ``(T, N, H, W)``; :class:`NoDepthError` (one line naming ``where``) when there is none."""
+        if self.depth is None:
+            name = f" {self.name!r}" if self.name else ""
+            raise NoDepthError(f"{where}: the light field{name} has no depth; estimate it first with "
+                               "fw.estimate_depth(lf) (command line: --depth estimate)")
+        return self.depth
 
     @property
     def is_video(self) -> bool:
@@ -184,7 +216,8 @@ class LightField:
 
     @property
     def nbytes(self) -> int:
-        return int(self.color.nbytes + self.depth.nbytes + (0 if self.labels is None else self.labels.nbytes))
+        return int(self.color.nbytes + (0 if self.depth is None else self.depth.nbytes)
+                   + (0 if self.labels is None else self.labels.nbytes))
 
     @property
     def has_labels(self) -> bool:
@@ -192,7 +225,12 @@ class LightField:
 
     # -- validity ---------------------------------------------------------------------------------
     def invalid_counts(self) -> np.ndarray:
-        """Invalid rays (NaN, −inf or ≤ 0 depth) per (frame, camera), shape (T, N), int64."""
+        """Invalid rays (NaN, −inf or ≤ 0 depth) per (frame, camera), shape (T, N), int64.
+
+        Raises:
+            NoDepthError: the light field has no depth (validity is a property of depth).
+        """
+        self.require_depth("invalid_counts()")
         if self._invalid_counts is None:
             counts = np.zeros(self.depth.shape[:2], dtype=np.int64)
             for fi in range(self.num_frames):
@@ -211,7 +249,10 @@ class LightField:
         return self.num_rays - self.num_invalid_rays
 
     def validity_report(self) -> str:
-        """One line per (frame, camera) that has invalid rays; empty string when all rays are valid."""
+        """One line per (frame, camera) that has invalid rays; empty string when all rays are valid; one line
+        saying so for a light field without depth."""
+        if self.depth is None:
+            return "no depth: every ray's validity is unknown until depth is estimated (fw.estimate_depth)"
         lines = []
         counts = self.invalid_counts()
         for fi, ci in zip(*np.nonzero(counts)):
@@ -227,9 +268,9 @@ class LightField:
         c = self.color[frame] if camera is None else self.color[frame, camera]
         return c.astype(np.float32) / np.float32(self.color_scale)
 
-    def view(self, camera: int, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(colour (H, W, 3) in source dtype, depth (H, W) metres) of one camera and frame."""
-        return self.color[frame, camera], self.depth[frame, camera]
+    def view(self, camera: int, frame: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+        """(colour (H, W, 3) in source dtype, depth (H, W) metres or None without depth) of one camera and frame."""
+        return self.color[frame, camera], None if self.depth is None else self.depth[frame, camera]
 
     def frames(self, frames: Sequence[int] | slice) -> LightField:
         """The light field restricted to some of its frames (indices 0 … T − 1 of these arrays; views, no copy
@@ -237,7 +278,7 @@ class LightField:
         index = np.arange(self.num_frames)[frames]
         if index.size == 0:
             raise IndexError(f"frames {frames} selects none of the light field's {self.num_frames} frame(s)")
-        return LightField(self.cameras, self.color[frames], self.depth[frames],
+        return LightField(self.cameras, self.color[frames], None if self.depth is None else self.depth[frames],
                           labels=None if self.labels is None else self.labels[frames],
                           **dict(self._metadata(), first_frame=self.first_frame + int(np.atleast_1d(index)[0])))
 
@@ -252,18 +293,23 @@ class LightField:
         """A light field of the cameras ``keep`` (copies)."""
         keep = list(keep)
         return LightField(
-            self.cameras.subset(keep), self.color[:, keep], self.depth[:, keep],
+            self.cameras.subset(keep), self.color[:, keep], None if self.depth is None else self.depth[:, keep],
             labels=None if self.labels is None else self.labels[:, keep], **self._metadata(),
         )
 
     def replace(self, **changes) -> LightField:
-        """A light field with some of ``cameras``, ``color``, ``depth``, ``labels`` replaced (no copies)."""
+        """A light field with some of ``cameras``, ``color``, ``depth``, ``labels`` replaced (no copies); the new
+        arrays are checked as by the constructor (``depth=None`` drops depth, an array adds or replaces it)."""
         unknown = sorted(set(changes) - {"cameras", "color", "depth", "labels"})
         if unknown:
             raise TypeError(f"replace() got unknown field(s) {unknown}")
         parts = {"cameras": self.cameras, "color": self.color, "depth": self.depth, "labels": self.labels, **changes}
         return LightField(parts.pop("cameras"), parts.pop("color"), parts.pop("depth"), labels=parts.pop("labels"),
                           **self._metadata())
+
+    def without_depth(self) -> LightField:
+        """The same colour, cameras and labels without depth (no copies): what a real capture delivers."""
+        return self.replace(depth=None)
 
     def _metadata(self) -> dict:
         return {"color_encoding": self.color_encoding, "frame_rate": self.frame_rate, "first_frame": self.first_frame,
@@ -275,7 +321,8 @@ class LightField:
             f"LightField({kind}, {self.num_frames} frame(s), {self.cameras.rows}x{self.cameras.cols} cameras, "
             f"{self.width}x{self.height} px, colour {self.color.dtype} {self.color_encoding}, "
             f"{'labels, ' if self.labels is not None else ''}{self.num_rays} rays, "
-            f"{self.num_invalid_rays} invalid{', ' + self.name if self.name else ''})"
+            f"{f'{self.num_invalid_rays} invalid' if self.has_depth else 'no depth'}"
+            f"{', ' + self.name if self.name else ''})"
         )
 
 

@@ -282,7 +282,9 @@ class DeviceLightField:
 
 
 def upload(lightfield: LightField, device: str | wp.context.Device | None = None) -> DeviceLightField:
-    """Copy a light field to a Warp device (no copy on the CPU)."""
+    """Copy a light field to a Warp device (no copy on the CPU); :class:`~froxwarp.lightfield.NoDepthError` for
+    one without depth."""
+    lightfield.require_depth("upload")
     device = resolve_device(device)
     color_dtype = warp_color_dtype(lightfield.color.dtype)
     return DeviceLightField(
@@ -331,7 +333,11 @@ def froxelize(
         ValueError: one frame of 2^31 rays or more, 2^31 valid rays or more in all (Warp's int32 indices), or a
             ``hash_capacity`` / ``max_probes`` that is not a positive integer (``hash_capacity`` at most 2^30).
         MemoryError: an allocation failed on the device (one line naming the light field's size).
+        NoDepthError: the light field has no depth (a ``ValueError`` saying to estimate it first with
+            :func:`froxwarp.estimate_depth`).
     """
+    if isinstance(lightfield, LightField):
+        lightfield.require_depth("froxelize")
     if isinstance(lightfield, DeviceLightField):
         if device is not None and resolve_device(device) != lightfield.device:
             raise ValueError(f"light field was uploaded to {lightfield.device}, not {device}")

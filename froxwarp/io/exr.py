@@ -2,7 +2,8 @@
 
 :func:`write_exr_lightfield` / :func:`read_exr_lightfield`: a folder of
 ``frame{t:04d}_cam{k:03d}.exr`` files, each a single-part scanline image with channels ``R, G, B``
-(half or float), ``Z`` (float32 planar depth in metres, ``inf`` = background, NaN kept) and, when the
+(half or float), ``Z`` (float32 planar depth in metres, ``inf`` = background, NaN kept; absent for a light
+field without depth, and then in every view) and, when the
 light field has labels, ``label`` (UINT: the int32 label's bit pattern, so negative labels survive),
 and these header attributes:
 
@@ -109,7 +110,8 @@ def write_exr_lightfield(
             if color.dtype == np.uint8:
                 color = color / 255.0  # float64, rounded once to the channel type below
             channels = {name: np.ascontiguousarray(color[:, :, c], dtype=channel_dtype) for c, name in enumerate("RGB")}
-            channels["Z"] = np.ascontiguousarray(depth, dtype=np.float32)
+            if depth is not None:  # a light field without depth is written without Z
+                channels["Z"] = np.ascontiguousarray(depth, dtype=np.float32)
             if lf.labels is not None:  # EXR's UINT type; the int32 bit pattern keeps negative labels
                 channels[_LABEL_CHANNEL] = np.ascontiguousarray(lf.labels[t, k], dtype=np.int32).view(np.uint32)
             header = dict(header_common, **{"froxwarp.camera": k, "froxwarp.frame": t})
@@ -152,8 +154,8 @@ def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = Non
     Raises:
         FileNotFoundError: the folder has no ``frame*_cam*.exr`` files, or lacks one for some frame/camera.
         IndexError: ``frames`` reaches outside the recorded frames.
-        FormatError: a file is not readable, lacks the froxwarp header or an ``R, G, B, Z`` (or, when the
-            first view has labels, ``label``) channel, has the wrong image size, disagrees with the other
+        FormatError: a file is not readable, lacks the froxwarp header or an ``R, G, B`` (when the first view
+            has them: ``Z``, ``label``) channel, has the wrong image size, disagrees with the other
             files' header, or lies outside the light field.
     """
     folder = Path(folder)
@@ -194,7 +196,9 @@ def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = Non
         raise IndexError(f"{folder}: frames {frames} must be a non-empty step-1 range within the {num_frames} "
                          "recorded frame(s)")
     h, w = cameras.height, cameras.width
-    wanted = ("R", "G", "B", "Z") + ((_LABEL_CHANNEL,) if _LABEL_CHANNEL in first_exr.names else ())
+    has_depth = "Z" in first_exr.names  # the first view decides: views without Z are a light field without depth
+    wanted = ("R", "G", "B") + (("Z",) if has_depth else ()) + ((_LABEL_CHANNEL,) if _LABEL_CHANNEL in first_exr.names
+                                                              else ())
     for t in frames:  # every file is there before the arrays are allocated
         for k in range(n):
             if (t, k) not in found:
@@ -221,13 +225,14 @@ def read_exr_lightfield(folder: str | os.PathLike, *, frames: range | None = Non
                     raise FormatError(f"{path}: channel {c} is {cw}x{ch} px but the cameras are {w}x{h}")
             if color is None:
                 color = np.empty((len(frames), n, h, w, 3), dtype=color_dtype)
-                depth = np.empty((len(frames), n, h, w), dtype=np.float32)
+                depth = np.empty((len(frames), n, h, w), dtype=np.float32) if has_depth else None
                 labels = np.empty((len(frames), n, h, w), dtype=np.int32) if _LABEL_CHANNEL in wanted else None
             rgb = np.stack([exr.pixels(c) for c in "RGB"], axis=-1)
             if color_dtype == np.uint8:
                 rgb = np.rint(np.clip(rgb.astype(np.float32) * np.float32(255.0), 0.0, 255.0))
             color[local, k] = rgb
-            depth[local, k] = exr.pixels("Z")
+            if depth is not None:
+                depth[local, k] = exr.pixels("Z")
             if labels is not None:
                 stored = exr.pixels(_LABEL_CHANNEL)
                 if stored.dtype != np.uint32:

@@ -175,7 +175,9 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
 
     Depth per camera comes from ``gt_depth_lowres_CamNNN.pfm``; else from ``gt_disp_lowres_CamNNN.pfm``
     via :func:`disparity_to_depth`; for the centre camera also from ``gt_depth_lowres.pfm`` or
-    ``gt_disp_lowres.pfm``. The camera array models the shifted sensors as per-camera principal points
+    ``gt_disp_lowres.pfm``. A folder with none of these maps (the benchmark's test scenes, a real capture
+    in HCI layout) is read as a light field without depth (``lf.has_depth`` False: estimate it with
+    :func:`froxwarp.estimate_depth`); one that has maps for some cameras and not others is an error. The camera array models the shifted sensors as per-camera principal points
     (see the module docstring) and carries ``pixel_pitch_m = sensor_size_mm / 1000 / max(W, H)`` and
     ``focal_length_m``. The centre camera's pose (``center_cam_*``) is not used: the light field is in
     the array's own frame.
@@ -186,8 +188,8 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
 
     Raises:
         FileNotFoundError: ``parameters.cfg``, every input view, an ``input_CamNNN.png`` inside the
-            camera range, or every depth/disparity map of some camera is missing (the message names the
-            camera and the files tried).
+            camera range, or every depth/disparity map of some camera while other cameras have one, is
+            missing (the message names the camera and the files tried).
         FormatError: a missing or malformed key in ``parameters.cfg``; a broken PNG or PFM; an image size
             that disagrees with ``parameters.cfg``; input views that end before or beyond the declared
             camera grid (the message names ``num_cams_x``, ``num_cams_y`` and the views found).
@@ -219,9 +221,13 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
     centre = (rows // 2) * cols + cols // 2 if rows % 2 == 1 and cols % 2 == 1 else None
     first = _read_png(folder / "input_Cam000.png", width, height)  # its size is checked before n views are allocated
     color = np.empty((n, height, width, 3), dtype=np.uint8)
-    depth = np.empty((n, height, width), dtype=np.float32)
+    has_depth = any(f.name.startswith(("gt_depth_lowres", "gt_disp_lowres")) and f.suffix == ".pfm"
+                    for f in folder.iterdir())
+    depth = np.empty((n, height, width), dtype=np.float32) if has_depth else None
     for k in range(n):
         color[k] = first if k == 0 else _read_png(folder / f"input_Cam{k:03d}.png", width, height)
+        if depth is None:
+            continue
         sources = [(f"gt_depth_lowres_Cam{k:03d}.pfm", "depth"), (f"gt_disp_lowres_Cam{k:03d}.pfm", "disp")]
         if k == centre:
             sources += [("gt_depth_lowres.pfm", "depth"), ("gt_disp_lowres.pfm", "disp")]
@@ -238,7 +244,8 @@ def read_hci(folder: str | os.PathLike, *, frame_rate: float | None = None) -> L
                 break
         else:
             raise FileNotFoundError(
-                f"{folder}: no depth for camera {k}: none of {', '.join(name for name, _ in sources)} exists"
+                f"{folder}: no depth for camera {k}: none of {', '.join(name for name, _ in sources)} exists "
+                "(other cameras have maps; remove them all to read the folder without depth)"
             )
     return LightField(cameras, color, depth, color_encoding="srgb", frame_rate=frame_rate,
                       name=p["scene"] or folder.name)
@@ -306,7 +313,8 @@ def write_hci(
     Writes ``parameters.cfg``, ``input_CamNNN.png`` (8-bit: uint8 colour exactly, float colour clipped to
     0–1 and rounded), ``gt_depth_lowres_CamNNN.pfm`` (float32 metres, background inf written as 1e11, NaN
     kept), ``gt_disp_lowres_CamNNN.pfm`` (float32 pixels, NaN where depth is invalid) and, when the grid
-    has a centre camera, ``gt_depth_lowres.pfm`` / ``gt_disp_lowres.pfm``.
+    has a centre camera, ``gt_depth_lowres.pfm`` / ``gt_disp_lowres.pfm``. A light field without depth
+    gets the views and ``parameters.cfg`` only (:func:`read_hci` reads it back without depth).
 
     Args:
         folder: output folder (created if needed).
@@ -336,12 +344,17 @@ def write_hci(
     color = lf.color[0]
     if color.dtype != np.uint8:
         color = np.rint(np.clip(lf.color_float(0), 0.0, 1.0) * 255.0).astype(np.uint8)
-    depth = lf.depth[0]
-    disparity = depth_to_disparity(depth, baseline_m=baseline, focal_length_px=f_px, focus_distance_m=focus)
-    stored_depth = np.where(np.isposinf(depth), np.float32(HCI_BACKGROUND_DEPTH_M), depth)
+    if lf.has_depth:
+        depth = lf.depth[0]
+        disparity = depth_to_disparity(depth, baseline_m=baseline, focal_length_px=f_px, focus_distance_m=focus)
+        stored_depth = np.where(np.isposinf(depth), np.float32(HCI_BACKGROUND_DEPTH_M), depth)
+    else:  # a light field without depth: the views and parameters.cfg only
+        disparity = np.zeros((0,), np.float32)
     centre = (cams.rows // 2) * cams.cols + cams.cols // 2 if cams.rows % 2 == 1 and cams.cols % 2 == 1 else None
     for k in range(len(cams)):
         Image.fromarray(np.ascontiguousarray(color[k])).save(folder / f"input_Cam{k:03d}.png")
+        if not lf.has_depth:
+            continue
         write_pfm(folder / f"gt_depth_lowres_Cam{k:03d}.pfm", stored_depth[k])
         write_pfm(folder / f"gt_disp_lowres_Cam{k:03d}.pfm", disparity[k])
         if k == centre:

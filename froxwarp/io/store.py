@@ -72,8 +72,9 @@ Members the manifest does not name are ignored. In the shapes below ``F`` is the
     ``name``, ``color_encoding`` (as for fields; without it: ``srgb`` for ``|u1`` colour, else ``linear``),
     ``first_frame`` (as for fields).
     Arrays: ``color`` (T, N, H, W, 3) ``|u1`` (0–255), ``<f2`` or ``<f4`` (0–1 nominal), ``depth``
-    (T, N, H, W) ``<f4``, planar metres (``inf`` = background; NaN, −inf, ≤ 0 = invalid ray), and
-    ``labels`` (T, N, H, W) ``<i4``, present only for a light field with labels.
+    (T, N, H, W) ``<f4``, planar metres (``inf`` = background; NaN, −inf, ≤ 0 = invalid ray), absent for a
+    light field without depth (a colour-only capture; metadata ``has_depth: false``), and ``labels``
+    (T, N, H, W) ``<i4``, present only for a light field with labels.
 
 Saving streams one array at a time into the archive, so it needs at most one host copy of one array
 (none for CPU fields and light fields) on top of the data itself. The container (atomic writes, ``.npy``
@@ -173,7 +174,8 @@ def save_field(path: str | os.PathLike, field: FroxelField, *, compress: bool = 
 def save_lightfield(path: str | os.PathLike, lightfield: LightField, *, compress: bool = False) -> None:
     """Write ``lightfield`` to ``path`` (a ``.lightfield`` file, format in the module docstring), atomically.
 
-    Colour stays in its source dtype and depth is float32 as stored (NaN and inf kept bit-exactly).
+    Colour stays in its source dtype and depth is float32 as stored (NaN and inf kept bit-exactly); a light
+    field without depth is saved without its ``depth`` array and loads back without depth.
 
     Args:
         path: destination file; an existing file is replaced only once the new one is complete.
@@ -189,8 +191,11 @@ def save_lightfield(path: str | os.PathLike, lightfield: LightField, *, compress
         "name": lightfield.name,
         "color_encoding": lightfield.color_encoding,
         "first_frame": int(lightfield.first_frame),
+        "has_depth": lightfield.has_depth,
     }
-    arrays = [("color", lambda: lightfield.color), ("depth", lambda: lightfield.depth)]
+    arrays = [("color", lambda: lightfield.color)]
+    if lightfield.has_depth:
+        arrays.append(("depth", lambda: lightfield.depth))
     if lightfield.labels is not None:
         arrays.append(("labels", lambda: lightfield.labels))
     write_archive(path, LIGHTFIELD_FORMAT, metadata, arrays, compress=compress)
@@ -304,15 +309,18 @@ def load_lightfield(path: str | os.PathLike, *, frames: range | None = None) -> 
         frame_rate = checked(meta, "frame_rate", (float, int, type(None)), path, "metadata")
         name = checked(meta, "name", str, path, "metadata")
         first_frame = _first_frame(meta, path)
-        for array_name in ("color", "depth"):
+        has_depth = checked(meta, "has_depth", bool, path, "metadata") if "has_depth" in meta else True
+        for array_name in ("color", "depth") if has_depth else ("color",):
             if array_name not in entries:
                 raise FormatError(f"{path}: the manifest lists no array {array_name!r}")
+        if not has_depth and "depth" in entries:
+            raise FormatError(f"{path}: metadata has_depth is false but the manifest lists an array 'depth'")
         views = (num_frames, cameras.num_cameras, cameras.height, cameras.width)
         color_dtype, color_shape = entries["color"]
         if color_dtype not in _LIGHTFIELD_COLOR_DTYPES or color_shape != views + (3,):
             raise FormatError(f"{path}: array 'color' is {color_dtype.str} {color_shape}; expected |u1, <f2 or "
                               f"<f4 {views + (3,)}")
-        if entries["depth"] != (np.dtype("<f4"), views):
+        if has_depth and entries["depth"] != (np.dtype("<f4"), views):
             raise FormatError(f"{path}: array 'depth' is {entries['depth'][0].str} {entries['depth'][1]}; "
                               f"expected <f4 {views}")
         color_encoding = _encoding(meta, default_color_encoding(color_dtype), path)
@@ -320,16 +328,19 @@ def load_lightfield(path: str | os.PathLike, *, frames: range | None = None) -> 
             raise FormatError(f"{path}: array 'labels' is {entries['labels'][0].str} {entries['labels'][1]}; "
                               f"expected <i4 {views}")
         names = ("color", "depth") + (("labels",) if "labels" in entries else ())
+        if not has_depth:
+            names = tuple(n for n in names if n != "depth")
         if frames is None:
-            color, depth, *labels = (read_npy(zf, n, entries[n], path) for n in names)
+            arrays = {n: read_npy(zf, n, entries[n], path) for n in names}
         else:
             if not isinstance(frames, range) or frames.step != 1 or not 0 <= frames.start < frames.stop <= num_frames:
                 raise IndexError(f"{path}: frames {frames} must be a non-empty step-1 range within the file's "
                                  f"{num_frames} frame(s)")
-            color, depth, *labels = (read_npy_rows(zf, n, entries[n], path, frames) for n in names)
+            arrays = {n: read_npy_rows(zf, n, entries[n], path, frames) for n in names}
             first_frame += frames.start
     try:
-        return LightField(cameras, color, depth, labels=labels[0] if labels else None, color_encoding=color_encoding,
+        return LightField(cameras, arrays["color"], arrays.get("depth"), labels=arrays.get("labels"),
+                          color_encoding=color_encoding,
                           frame_rate=frame_rate, first_frame=first_frame, name=name)
     except ValueError as exc:
         raise FormatError(f"{path}: the stored light field is invalid: {exc}") from None
