@@ -129,6 +129,7 @@ class _Setup:
                  min_agree: int, device):
         if not isinstance(lightfield, LightField):
             raise TypeError(f"lightfield must be a LightField, got {type(lightfield).__name__}")
+        lightfield.require_depth("the depth check")  # NoDepthError: it checks depth, it cannot make any
         cams = lightfield.cameras
         grid = grid or FroxelGrid.from_cameras(cams)
         self.device = resolve_device(device)

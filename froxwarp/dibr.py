@@ -48,6 +48,7 @@ class DibrRenderer:
     def __init__(self, lightfield: LightField, *, device=None):
         if not isinstance(lightfield, LightField):
             raise TypeError(f"DibrRenderer needs a LightField, got {type(lightfield).__name__}")
+        lightfield.require_depth("DIBR")  # NoDepthError: views are warped with their depth
         self.lightfield = lightfield
         self.device = resolve_device(device)
         self._color_dtype = warp_color_dtype(lightfield.color.dtype)

@@ -30,8 +30,9 @@ def object_lightfield(lightfield: LightField, labels: np.ndarray, objects: Seque
     """``lightfield``'s geometry with colour 255 (all channels) where ``labels`` (T, N, H, W) is one of
     ``objects``, 0 elsewhere (uint8, ``srgb``)."""
     labels = np.asarray(labels)
-    if labels.shape != lightfield.depth.shape:
-        raise ValueError(f"labels have shape {labels.shape}; the light field's views are {lightfield.depth.shape}")
+    if labels.shape != lightfield.shape:
+        raise ValueError(f"labels have shape {labels.shape}; the light field's views are {lightfield.shape}")
+    lightfield.require_depth("object_lightfield")
     mask = np.isin(labels, np.asarray(list(objects)))
     color = np.repeat((mask * np.uint8(255))[..., None], 3, axis=-1).astype(np.uint8)
     return LightField(lightfield.cameras, color, lightfield.depth, color_encoding="srgb",

@@ -43,12 +43,14 @@ def dump_json(value: Any, *, indent: int | None = None) -> str:
 
 
 def lightfield_summary(lf) -> dict[str, Any]:
-    """Sizes of a :class:`froxwarp.LightField`: frames, array, pixels, rays, baseline (metres), bytes."""
+    """Sizes of a :class:`froxwarp.LightField`: frames, array, pixels, rays, baseline (metres), bytes; ``depth``
+    whether it has depth (``invalid_rays`` is None without)."""
     cams = lf.cameras
     return {
         "name": lf.name, "frames": lf.num_frames, "cameras": {"rows": cams.rows, "cols": cams.cols},
         "width": lf.width, "height": lf.height, "color_dtype": str(lf.color.dtype), "rays": lf.num_rays,
-        "invalid_rays": lf.num_invalid_rays, "frame_rate": lf.frame_rate, "baseline_m": cams.baseline,
+        "depth": lf.has_depth, "invalid_rays": lf.num_invalid_rays if lf.has_depth else None,
+        "frame_rate": lf.frame_rate, "baseline_m": cams.baseline,
         "bytes": lf.nbytes, "color_encoding": lf.color_encoding, "labels": lf.labels is not None,
     }
 

@@ -3,7 +3,7 @@
 * :mod:`froxwarp.io.pfm` — portable float maps (HCI depth and disparity).
 * :mod:`froxwarp.io.exr` — one OpenEXR file per camera and frame (lossless), Blender render layouts
   (single-part and multi-part files).
-* :mod:`froxwarp.io.capture` — a capture folder: EXR views plus a ``cameras.json`` sidecar
+* :mod:`froxwarp.io.capture` — a capture folder: EXR or PNG / JPEG views (depth optional) plus a ``cameras.json`` sidecar
   (``docs/CAPTURE_FORMAT.md``), and the camera-array JSON file.
 * :mod:`froxwarp.io.hci` — the HCI 4D light-field benchmark folder layout (read and write).
 * :mod:`froxwarp.io.store` — froxwarp's own versioned ``.froxel`` / ``.lightfield`` files (lossless, atomic).
@@ -33,7 +33,7 @@ class FormatError(ValueError):
 # The submodules import FormatError from this package, so they are imported after it is defined.
 from .exr import read_exr_lightfield, write_exr_lightfield  # noqa: E402
 from .exr_views import ExrView, lightfield_from_exr_views, read_exr_passes, read_exr_view  # noqa: E402
-from .capture import CAPTURE_FORMAT, CAPTURE_VERSION, read_cameras_json, read_capture  # noqa: E402
+from .capture import CAPTURE_FORMAT, CAPTURE_VERSION, read_cameras_json, read_capture, write_capture  # noqa: E402
 from .hci import depth_to_disparity, disparity_to_depth, read_hci, write_hci  # noqa: E402
 from .pfm import background_to_inf, read_pfm, write_pfm  # noqa: E402
 from .ply import export_ply  # noqa: E402
@@ -64,6 +64,7 @@ __all__ = [
     "ExrView",
     "lightfield_from_exr_views",
     "read_capture",
+    "write_capture",
     "read_cameras_json",
     "CAPTURE_FORMAT",
     "CAPTURE_VERSION",

@@ -1,9 +1,13 @@
 """Input discovery: read whatever light field or froxel field a path holds, sniffing its format.
 
 A path may be a ``.lightfield`` / ``.froxel`` store file, a froxwarp EXR folder (``frame*_cam*.exr``), an HCI
-benchmark folder (``parameters.cfg``), a capture folder (EXR views + ``cameras.json`` sidecar,
+benchmark folder (``parameters.cfg``), a capture folder (EXR or PNG / JPEG views + ``cameras.json`` sidecar,
 ``docs/CAPTURE_FORMAT.md``) or its sidecar, or, with a camera-array JSON, a folder of foreign EXR views.
 Errors are :class:`froxwarp.io.FormatError` or ``FileNotFoundError``, each naming the path.
+
+Depth is optional in every layout: an HCI folder without its depth / disparity maps, PNG / JPEG capture views,
+EXR views without a depth channel and a ``.lightfield`` saved without depth read as a light field without depth
+(``lf.has_depth`` False; :func:`froxwarp.estimate_depth` makes it).
 """
 
 from __future__ import annotations
@@ -53,8 +57,8 @@ def load_lightfield_any(
     """Read the light field at ``path``, whatever of the layouts above it is.
 
     With ``cameras`` (a camera-array JSON file, :func:`froxwarp.io.read_cameras_json`), ``path`` is a folder
-    of foreign EXR views (Blender renders, NeRF depth maps: colour linear 0–1, planar depth in metres): one
-    ``.exr`` per camera, or one subfolder of them per frame. ``frame_rate`` (frames per second),
+    of foreign EXR views (Blender renders, NeRF depth maps: colour linear 0–1, planar depth in metres, or no
+    depth channel: then the light field has none): one ``.exr`` per camera, or one subfolder of them per frame. ``frame_rate`` (frames per second),
     ``depth_channel`` and ``background_depth`` (metres) override a sidecar's values. ``frames`` (a step-1
     ``range``) reads only those frames of a video, in their memory alone (:mod:`froxwarp.video`).
     """
@@ -80,7 +84,7 @@ def _reader(path: str | os.PathLike, *, cameras=None, frame_rate=None, depth_cha
             return lightfield_from_exr_views(
                 path, read_cameras_json(cameras), frame_rate=frame_rate, name=path.name, depth_channel=depth_channel,
                 background_depth=BLENDER_BACKGROUND_DEPTH_M if background_depth is None else background_depth,
-                frames=frames)
+                frames=frames, depth="auto" if depth_channel is None else "required")
 
         def count_views():
             direct = any(p.suffix.lower() == ".exr" for p in path.iterdir() if p.is_file())

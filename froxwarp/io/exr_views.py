@@ -31,8 +31,8 @@ from . import FormatError
 from .exr_file import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, ExrFile, natural_key, read_exr_file
 from .pfm import background_to_inf
 
-__all__ = ["ExrView", "read_exr_passes", "read_exr_view", "lightfield_from_exr_views", "BLENDER_BACKGROUND_DEPTH_M",
-           "LABEL_PASSES"]
+__all__ = ["DEPTH_MODES", "ExrView", "read_exr_passes", "read_exr_view", "lightfield_from_exr_views",
+           "BLENDER_BACKGROUND_DEPTH_M", "LABEL_PASSES"]
 
 _INT32_MAX = np.iinfo(np.int32).max
 
@@ -44,19 +44,20 @@ class ExrView:
     Attributes:
         path: the file.
         color: ``(H, W, 3)`` float32 as stored — scene-referred linear, 0–1 nominal, may exceed 1.
-        depth: ``(H, W)`` float32 planar depth in metres, ``inf`` = background, NaN / ≤ 0 invalid.
+        depth: ``(H, W)`` float32 planar depth in metres, ``inf`` = background, NaN / ≤ 0 invalid; ``None``
+            when read without depth (``depth="auto"`` on a file that has none, or ``depth="none"``).
         labels: ``(H, W)`` int32 label image (object or material index), or ``None``.
         color_channels: the names of the red, green and blue channels read.
-        depth_channel: the name of the depth channel read.
+        depth_channel: the name of the depth channel read, or ``None``.
         label_channel: the name of the label channel read, or ``None``.
     """
 
     path: Path
     color: np.ndarray
-    depth: np.ndarray
+    depth: np.ndarray | None
     labels: np.ndarray | None
     color_channels: tuple[str, str, str]
-    depth_channel: str
+    depth_channel: str | None
     label_channel: str | None
 
 
@@ -87,17 +88,23 @@ def _color_channels(exr: ExrFile) -> tuple[str, str, str]:
     return prefix + "R", prefix + "G", prefix + "B"
 
 
-def _depth_channel(exr: ExrFile) -> str:
+def _depth_channel(exr: ExrFile, *, required: bool = True) -> str | None:
+    """The planar-depth channel found automatically; ``None`` when there is none and it is not ``required``."""
     names = sorted(exr.names)
     split = [(n, *_pass_and_channel(n)) for n in names]
-    return _pick(
-        exr, "depth", "depth_channel",
-        [
-            [n for n in names if n == "Z"],
-            [n for n, pas, ch in split if pas.lower() == "depth" and ch == "Z"],
-            [n for n, pas, ch in split if pas.lower() == "depth" and ch == "V"],
-        ],
-    )
+    ranked = [
+        [n for n in names if n == "Z"],
+        [n for n, pas, ch in split if pas.lower() == "depth" and ch == "Z"],
+        [n for n, pas, ch in split if pas.lower() == "depth" and ch == "V"],
+    ]
+    if not required and not any(ranked):
+        return None
+    return _pick(exr, "depth", "depth_channel", ranked)
+
+
+#: What the readers do about depth: ``"required"`` (a view without a depth channel is an error), ``"auto"``
+#: (read it where the file has one; the first view of a light field decides for all), ``"none"`` (colour only).
+DEPTH_MODES = ("required", "auto", "none")
 
 
 def _label_channel(exr: ExrFile, labels: str) -> str | None:
@@ -140,6 +147,7 @@ def read_exr_passes(
     labels: Literal["auto", "object_index", "material_index"] | None = "auto",
     label_channel: str | None = None,
     background_depth: float = BLENDER_BACKGROUND_DEPTH_M,
+    depth: Literal["required", "auto", "none"] = "required",
 ) -> ExrView:
     """Colour, depth and an optional label image of one rendered view, from all parts of an EXR file.
 
@@ -158,6 +166,9 @@ def read_exr_passes(
             absent); ``None`` no labels.
         label_channel: explicit name of the label channel (overrides ``labels``).
         background_depth: depths at or above this (metres) become ``inf`` (Blender's background ≈ 1e10).
+        depth: ``"required"`` (default: no depth channel is an error), ``"auto"`` (``view.depth`` is ``None``
+            when the file has no depth channel and ``depth_channel`` is not given), ``"none"`` (colour only:
+            depth is not read).
 
     Raises:
         FileNotFoundError: no such file.
@@ -167,6 +178,8 @@ def read_exr_passes(
     """
     if labels not in ("auto", "object_index", "material_index", None):
         raise ValueError(f"labels must be 'auto', 'object_index', 'material_index' or None, got {labels!r}")
+    if depth not in DEPTH_MODES:
+        raise ValueError(f"depth must be one of {list(DEPTH_MODES)}, got {depth!r}")
     path = Path(path)
     exr = read_exr_file(path)
     if color_channels is not None:
@@ -175,22 +188,28 @@ def read_exr_passes(
         names = tuple(exr.resolve(c, "color_channels") for c in color_channels)
     else:
         names = _color_channels(exr)
-    zname = exr.resolve(depth_channel, "depth_channel") if depth_channel is not None else _depth_channel(exr)
+    if depth == "none":
+        zname = None
+    elif depth_channel is not None:
+        zname = exr.resolve(depth_channel, "depth_channel")
+    else:
+        zname = _depth_channel(exr, required=depth == "required")
     if label_channel is not None:
         lname = exr.resolve(label_channel, "label_channel")
     else:
         lname = None if labels is None else _label_channel(exr, labels)
     color = np.stack([exr.pixels(c).astype(np.float32) for c in names], axis=-1)
-    depth = background_to_inf(exr.pixels(zname), threshold=background_depth)
-    if color.shape[:2] != depth.shape:
-        raise FormatError(f"{path}: colour is {color.shape[1::-1]} px but depth {zname} is {depth.shape[::-1]} px")
+    depth_image = None if zname is None else background_to_inf(exr.pixels(zname), threshold=background_depth)
+    if depth_image is not None and color.shape[:2] != depth_image.shape:
+        raise FormatError(f"{path}: colour is {color.shape[1::-1]} px but depth {zname} is "
+                          f"{depth_image.shape[::-1]} px")
     label_image = None
     if lname is not None:
         label_image = _to_labels(exr, lname)
-        if label_image.shape != depth.shape:
-            raise FormatError(f"{path}: labels {lname} are {label_image.shape[::-1]} px but depth {zname} is "
-                              f"{depth.shape[::-1]} px")
-    return ExrView(path, color, depth, label_image, names, zname, lname)
+        if label_image.shape != color.shape[:2]:
+            raise FormatError(f"{path}: labels {lname} are {label_image.shape[::-1]} px but colour {names[0]} is "
+                              f"{color.shape[1::-1]} px")
+    return ExrView(path, color, depth_image, label_image, names, zname, lname)
 
 
 def read_exr_view(
@@ -227,6 +246,7 @@ def lightfield_from_exr_views(
     background_depth: float = BLENDER_BACKGROUND_DEPTH_M,
     color_encoding: Literal["linear", "srgb"] = "linear",
     frames: range | None = None,
+    depth: Literal["required", "auto", "none"] = "required",
 ) -> LightField:
     """Build a light field from per-camera EXR renders (e.g. Blender, or depth maps from a NeRF).
 
@@ -244,16 +264,21 @@ def lightfield_from_exr_views(
             EXR) or ``"srgb"`` (display values stored in an EXR).
         frames: read only these frames of ``views`` (a step-1 ``range``, default all) — a window of a video
             (:mod:`froxwarp.video`); the light field's ``first_frame`` is ``frames.start``.
+        depth: ``"required"`` (default: every view needs a depth channel), ``"auto"`` (the first view
+            decides: with a depth channel every view needs it, without one the light field has no depth),
+            ``"none"`` (colour only; depth channels are not read).
 
     Returns:
-        A light field with float32 colour (as stored), float32 depth (metres, inf background), int32
-        labels or ``None``, and ``color_encoding`` set.
+        A light field with float32 colour (as stored), float32 depth (metres, inf background; ``None`` without
+        depth), int32 labels or ``None``, and ``color_encoding`` set.
 
     Raises:
         FileNotFoundError: a file or folder is missing; FormatError: a file is broken, or the number of
         files or an image size does not fit ``cameras``.
     """
     check_color_encoding(color_encoding)
+    if depth not in DEPTH_MODES:
+        raise ValueError(f"depth must be one of {list(DEPTH_MODES)}, got {depth!r}")
     frames_range = frames
     n = len(cameras)
     if isinstance(views, (str, os.PathLike)):
@@ -287,26 +312,32 @@ def lightfield_from_exr_views(
                              "frame(s) of the views")
         frames, first_frame = frames[frames_range.start:frames_range.stop], frames_range.start
     shape = (len(frames), n, cameras.height, cameras.width)
-    color = depth = label_image = None  # allocated once the first view has the cameras' image size
+    color = depth_image = label_image = None  # allocated once the first view has the cameras' image size
     for t, frame in enumerate(frames):
         for k, path in enumerate(frame):
             view = read_exr_passes(
                 path, color_channels=color_channels, depth_channel=depth_channel, labels=labels,
-                label_channel=label_channel, background_depth=background_depth,
+                label_channel=label_channel, background_depth=background_depth, depth=depth,
             )
-            if view.depth.shape != shape[2:]:
+            if view.color.shape[:2] != shape[2:]:
                 raise FormatError(
-                    f"{path}: image is {view.depth.shape[1]}x{view.depth.shape[0]} px but camera {k} expects "
+                    f"{path}: image is {view.color.shape[1]}x{view.color.shape[0]} px but camera {k} expects "
                     f"{cameras.width}x{cameras.height}"
                 )
-            if t == 0 and k == 0:  # the first view fixes the channels of all views
-                color, depth = np.empty((*shape, 3), dtype=np.float32), np.empty(shape, dtype=np.float32)
+            if t == 0 and k == 0:  # the first view fixes the channels of all views (and whether there is depth)
+                color = np.empty((*shape, 3), dtype=np.float32)
                 color_channels, depth_channel = view.color_channels, view.depth_channel
                 label_channel, labels = view.label_channel, None
+                if view.depth is not None:
+                    depth_image, depth = np.empty(shape, dtype=np.float32), "required"
+                else:
+                    depth = "none"
                 if view.labels is not None:
                     label_image = np.empty(shape, dtype=np.int32)
-            color[t, k], depth[t, k] = view.color, view.depth
+            color[t, k] = view.color
+            if depth_image is not None:
+                depth_image[t, k] = view.depth
             if label_image is not None:
                 label_image[t, k] = view.labels
-    return LightField(cameras, color, depth, labels=label_image, color_encoding=color_encoding,
+    return LightField(cameras, color, depth_image, labels=label_image, color_encoding=color_encoding,
                       frame_rate=frame_rate, first_frame=first_frame, name=name)
