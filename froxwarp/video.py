@@ -11,7 +11,9 @@ recording (``fw.render(field, camera, time=t)``).
 
 :func:`stream` runs the video pipeline per window — froxelize, classify, temporal classes, 5D reduction
 (:func:`froxwarp.reduce_temporal`) — and yields a :class:`WindowResult` per window, whose ``report`` holds
-rays kept (5D against the 4D reduction frame by frame), seconds per stage and bytes per stage. A window's
+rays kept (5D against the 4D reduction frame by frame), seconds per stage and bytes per stage. A video without
+depth (a real capture: colour only) streams with ``depth="estimate"``: each window's depth is estimated
+(:func:`froxwarp.estimate_depth`, frame by frame) with the last frame of the window before as its prior. A window's
 working set is released before the next window is read, so memory is bounded by the window, not the video:
 
 * the light field: 7 bytes per ray (uint8 RGB + float32 depth; 15 with float32 colour; +4 with labels);
@@ -166,7 +168,8 @@ def _iterator_source(frames_iter: Iterator[LightField], num_frames: int | None) 
 def _concat(frames: list[LightField]) -> LightField:
     first = frames[0]
     labels = None if first.labels is None else np.concatenate([f.labels for f in frames])
-    return LightField(first.cameras, np.concatenate([f.color for f in frames]), np.concatenate([f.depth for f in frames]),
+    depth = None if first.depth is None else np.concatenate([f.require_depth("open_video") for f in frames])
+    return LightField(first.cameras, np.concatenate([f.color for f in frames]), depth,
                       labels=labels, color_encoding=first.color_encoding, frame_rate=first.frame_rate,
                       first_frame=first.first_frame, name=first.name)
 
@@ -237,8 +240,11 @@ def stream(
     mode: str = "median-lambertian",
     keep_full: bool = False,
     keep_lightfield: bool = False,
+    depth: str = "given",
+    depth_options=None,
 ) -> Iterator[WindowResult]:
-    """The video pipeline per window: froxelize → classify → classify_temporal → reduce_temporal.
+    """The video pipeline per window: [estimate depth →] froxelize → classify → classify_temporal →
+    reduce_temporal.
 
     Args:
         source: from :func:`open_video`.
@@ -249,16 +255,35 @@ def stream(
         mode: the 4D reduction inside the 5D one.
         keep_full: keep each window's full field, classification and temporal classes in its result (more
             memory); by default only the reduced field and the report stay.
-        keep_lightfield: keep each window's input light field in its result (to score renders against it).
+        keep_lightfield: keep each window's input light field in its result (to score renders against it; with
+            ``depth="estimate"`` it carries the estimated depth).
+        depth: ``"given"`` (the source's own depth; a window without depth raises
+            :class:`~froxwarp.lightfield.NoDepthError`) or ``"estimate"`` (:func:`froxwarp.estimate_depth` per
+            window, any given depth ignored; the window before passes its last frame as ``previous=``: sweep
+            range and, with ``reuse_previous``, the temporal prior). The report's ``depth`` says which, with the
+            estimate's seconds, unreliable (NaN) share and warnings.
+        depth_options: a :class:`froxwarp.DepthOptions` for ``depth="estimate"`` (default: the estimator's).
     """
+    if depth not in ("given", "estimate"):
+        raise ValueError(f"depth = {depth!r}: expected 'given' or 'estimate'")
     dev = resolve_device(device)
     options = dict(grid=grid, classify_options={"method": "aware", **(classify_options or {})},
                    temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full,
                    keep_lightfield=keep_lightfield)
     it = windows(source, window=window, step=step, frames=frames)
+    previous = None  # the last frame of the window before's depth estimate
     while (lf := next(it, None)) is not None:
-        result = _run_window(lf, dev, **options)
-        lf = None  # release this window's light field before the next one is read
+        estimate = None
+        if depth == "estimate":
+            from .depth_estimation import estimate_depth
+
+            t0 = _time.perf_counter()
+            estimate = estimate_depth(lf.without_depth(), device=dev, options=depth_options, previous=previous)
+            estimate.info["wall_seconds"] = _time.perf_counter() - t0
+            estimate.info["previous_window"] = previous is not None
+            lf, previous = estimate.lightfield, _last_frame(estimate)
+        result = _run_window(lf, dev, estimate=estimate, **options)
+        lf = estimate = None  # release this window's light field before the next one is read
         yield result
         result = None
         if not dev.is_cuda:
@@ -284,10 +309,24 @@ def _return_freed_memory() -> None:
 _MALLOC_TRIM = None
 
 
+def _last_frame(estimate):
+    """``estimate`` cut to its last frame (copies), which is all the next window's ``previous=`` reads: the
+    window's colour and depth are not kept alive for the next window."""
+    last = estimate.depth.shape[0] - 1
+    lf = estimate.lightfield.frames(slice(last, last + 1))
+    lf = lf.replace(color=lf.color.copy(), depth=lf.depth.copy(),
+                    labels=None if lf.labels is None else lf.labels.copy())
+    return dataclasses.replace(estimate, depth=lf.depth, confidence=estimate.confidence[last:].copy(), lightfield=lf)
+
+
 def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full,
-                keep_lightfield) -> WindowResult:
+                keep_lightfield, estimate=None) -> WindowResult:
     """One window through the pipeline; only what the result keeps outlives the call."""
     seconds: dict[str, float] = {}
+    if estimate is not None:
+        seconds["depth"] = float(estimate.info.get("wall_seconds", estimate.info.get("seconds", 0.0)))
+    else:
+        lf.require_depth(f"window of frames {lf.first_frame}..{lf.first_frame + lf.num_frames - 1}")
 
     def timed(name, fn, *args, **kwargs):
         wp.synchronize_device(dev)
@@ -311,6 +350,10 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
         "points": temporal.point_counts, "classes": temporal.counts, "changed_by": temporal.changed_by(),
         "seconds": seconds,
         "bytes": {"lightfield": lf.nbytes, "field": field.nbytes, "reduced": reduced.nbytes},
+        "depth": {"source": "given"} if estimate is None else {
+            "source": "estimate", "seconds": seconds["depth"], "warnings": list(estimate.warnings),
+            "unreliable_fraction": float(np.count_nonzero(np.isnan(estimate.depth))) / max(1, estimate.depth.size),
+            "previous_window": bool(estimate.info.get("previous_window", False))},
     }
     kept = lf if keep_lightfield else None
     if keep_full:

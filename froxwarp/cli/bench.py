@@ -7,7 +7,7 @@ from typing import Any
 
 from ..summary import lightfield_summary
 from .context import CLIError, Context, scene_rendering
-from .inputs import read_lightfield
+from .inputs import read_lightfield, require_input_depth
 from .options import add_command, positive_int
 
 
@@ -36,6 +36,9 @@ def run(ctx: Context, args) -> dict[str, Any]:
     if args.input:
         with ctx.stage("load", f"reading {args.input}"):
             lf = read_lightfield(args.input)
+        require_input_depth(lf, args.input, hint="froxwarp bench times the transform, which needs depth: save a light "
+                                                 "field with estimated depth first (Python: fw.io.save_lightfield(PATH, "
+                                                 "fw.estimate_depth(lf).lightfield))")
     else:
         with ctx.stage("scene", f"rendering the classroom ({args.rows}x{args.cols}, {args.width}x{args.height})"), \
                 scene_rendering():

@@ -7,7 +7,7 @@ from typing import Any
 
 from ..summary import field_summary, lightfield_summary
 from .context import CLIError, Context
-from .inputs import froxelize_with_progress, read_lightfield
+from .inputs import froxelize_with_progress, read_lightfield, require_input_depth
 from .options import add_classify_options, add_command, camera_list, classify_kwargs
 
 
@@ -89,6 +89,9 @@ def run(ctx: Context, args) -> dict[str, Any]:
     modes = _parse_modes(args.modes)
     with ctx.stage("load", f"reading {args.input}"):
         lf = read_lightfield(args.input)
+    require_input_depth(lf, args.input, hint="froxwarp eval scores views against depth it is given (leave-one-out "
+                                             "froxelizes the other views): save one with estimated depth first "
+                                             "(Python: fw.io.save_lightfield(PATH, fw.estimate_depth(lf).lightfield))")
     views, holdouts = _check_values(args, lf)
     field = _load_field(ctx, args, lf)
     cls = None

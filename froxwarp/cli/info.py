@@ -14,7 +14,7 @@ from .options import add_command
 def add_parser(subparsers):
     p = add_command(subparsers, "info", "describe a .froxel / .lightfield file or a light-field folder",
                     "Print sizes, cameras and conservation numbers of a froxwarp file or light-field folder.")
-    p.add_argument("input", help=".froxel, .lightfield, EXR folder or HCI folder")
+    p.add_argument("input", help=".froxel, .lightfield, EXR, HCI or capture folder (with or without depth)")
     return p
 
 
@@ -37,6 +37,8 @@ def run(ctx: Context, args) -> dict[str, Any]:
         result = {"kind": "light field", "path": str(path), "lightfield": lightfield_summary(lf),
                   "cameras": lf.cameras.to_dict()}
         text = repr(lf) + "\n" + repr(lf.cameras)
+        if not lf.has_depth:
+            text += (f"\nno depth (colour only): estimate it with froxwarp froxelize {path} --depth estimate")
     if not ctx.json:
         print(text, file=ctx.stdout)
     return result

@@ -8,7 +8,8 @@ from pathlib import Path
 from ..io.discover import is_field_file, load_lightfield_any
 from .context import CLIError, Context
 
-__all__ = ["froxelize_with_progress", "load_field_input", "read_lightfield"]
+__all__ = ["depth_summary", "froxelize_with_progress", "load_field_input", "read_lightfield", "require_input_depth",
+           "with_depth"]
 
 
 def read_lightfield(path: str | os.PathLike | None, *, exr_folder=None, cameras=None, frame_rate=None,
@@ -30,6 +31,51 @@ def read_lightfield(path: str | os.PathLike | None, *, exr_folder=None, cameras=
                                frames=frames)
 
 
+def require_input_depth(lf, source, *, command: str | None = None, hint: str | None = None) -> None:
+    """:class:`CLIError` (one line naming the input ``source``) when ``lf`` has no depth. ``command``: the
+    subcommand, when it has ``--depth estimate``; else ``hint`` or a pointer to ``froxwarp froxelize``."""
+    if lf.has_depth:
+        return
+    if hint is None and command is not None:
+        hint = (f"rerun with --depth estimate to estimate it from the colour (froxwarp {command} {source} --depth "
+                "estimate)")
+    elif hint is None:
+        hint = f"estimate it first: froxwarp froxelize {source} --depth estimate -o FIELD.froxel, then use FIELD.froxel"
+    raise CLIError(f"{source}: the light field has no depth (colour only); {hint}")
+
+
+def with_depth(ctx: Context, lf, args, source, *, command: str, previous=None):
+    """``(light field with depth, DepthEstimate or None)`` as ``--depth`` says: ``given`` keeps the input's depth
+    (:class:`CLIError` without any), ``estimate`` runs :func:`froxwarp.estimate_depth` on ``ctx.device`` with
+    ``--depth-views`` (``previous``: the last estimate of an earlier window of a video)."""
+    from .options import depth_options
+
+    options = depth_options(args)
+    if options is None:
+        require_input_depth(lf, source, command=command)
+        return lf, None
+    from .. import estimate_depth
+
+    if lf.has_depth:
+        ctx.log(f"{source}: has depth of its own; --depth estimate replaces it with the estimate")
+    with ctx.stage("depth", f"estimating depth of {lf.num_cameras} cameras x {lf.num_frames} frame(s) on "
+                            f"{ctx.device}"):
+        est = estimate_depth(lf.without_depth(), device=ctx.device, options=options, previous=previous)
+    for w in est.warnings:
+        ctx.log(f"warning: depth estimate: {w}")
+    return est.lightfield, est
+
+
+def depth_summary(est) -> dict:
+    """What ``--json`` reports of a depth estimate: its info, warnings and the share of pixels it left unreliable."""
+    import numpy as np
+
+    depth = est.depth
+    return {"source": "estimate", "info": est.info, "warnings": list(est.warnings),
+            "unreliable_fraction": float(np.count_nonzero(np.isnan(depth))) / max(1, depth.size),
+            "background_fraction": float(np.count_nonzero(np.isposinf(depth))) / max(1, depth.size)}
+
+
 def load_field_input(ctx: Context, path: str | os.PathLike, *, grid_args=None):
     """``(field, light field or None)``: a ``.froxel`` file, or any light-field input froxelized on the fly."""
     from ..io.store import load_field
@@ -42,6 +88,7 @@ def load_field_input(ctx: Context, path: str | os.PathLike, *, grid_args=None):
             return load_field(path, device=ctx.device), None
     with ctx.stage("load", f"reading light field {path}"):
         lf = load_lightfield_any(path)
+    require_input_depth(lf, path)
     return froxelize_with_progress(ctx, lf, grid_args), lf
 
 

@@ -11,9 +11,9 @@ import numpy as np
 from ..aware import AwareOptions
 from .context import CLIError
 
-__all__ = ["EPILOG", "HelpFormatter", "add_classify_options", "add_command", "add_grid_options", "add_scene_options",
-           "camera_list", "classify_kwargs", "non_negative_float", "positive_float", "positive_int", "size",
-           "frame_span", "time_range", "vector3"]
+__all__ = ["DEPTH_SOURCES", "EPILOG", "HelpFormatter", "add_classify_options", "add_command", "add_depth_options",
+           "add_grid_options", "add_scene_options", "camera_list", "classify_kwargs", "depth_options",
+           "non_negative_float", "positive_float", "positive_int", "size", "frame_span", "time_range", "vector3"]
 
 EPILOG = """\
 units: metres (positions, depth, spacing), pixels (image sizes, focal lengths), frames (time),
@@ -29,6 +29,7 @@ examples:
   froxwarp scene -o classroom.lightfield         # 4x4 cameras at 320x200
   froxwarp froxelize classroom.lightfield        # -> classroom.froxel
   froxwarp froxelize --exr-folder nerf_views/ --cameras cameras.json -o nerf.froxel
+  froxwarp froxelize capture/ --depth estimate -o capture.froxel   # PNG views + cameras.json, no depth
   froxwarp stats classroom.froxel                # -> classroom-stats/ (figures + stats.json)
   froxwarp reduce classroom.froxel --mode adaptive
   froxwarp render classroom.adaptive.froxel --view all -o renders/
@@ -206,6 +207,39 @@ def classify_kwargs(args) -> dict[str, Any]:
         except ValueError as exc:
             raise CLIError(f"--noise-sigma {args.noise_sigma!r}: {exc}") from None
     return kw
+
+
+#: Where ``--depth`` takes the light field's depth from: the input's own maps, or estimated from its colour.
+DEPTH_SOURCES = ("given", "estimate")
+
+
+def add_depth_options(p: argparse.ArgumentParser, *, given: str = "the input's own depth maps") -> None:
+    """``--depth {given,estimate}`` and ``--depth-views`` (:func:`froxwarp.estimate_depth`)."""
+    g = p.add_argument_group("depth (a capture of colour only has none: estimate it)")
+    g.add_argument("--depth", choices=DEPTH_SOURCES, default="given",
+                   help=f"given: {given} (an input without depth is an error); estimate: estimate depth from the "
+                        "colour by a plane sweep over the froxel raster's depth slices (froxwarp.estimate_depth)")
+    g.add_argument("--depth-views", default=None, metavar="VIEWS",
+                   help="with --depth estimate: the views each camera is matched against: all, cross (the centre "
+                        "row and column), sub3 / sub5 / ... (the NxN sub-array around it); default: the "
+                        "estimator's (all)")
+
+
+def depth_options(args):
+    """The :class:`froxwarp.DepthOptions` of ``--depth estimate`` (None for ``--depth given``); :class:`CLIError`
+    for ``--depth-views`` without ``--depth estimate`` or a value the estimator rejects."""
+    views = getattr(args, "depth_views", None)
+    if getattr(args, "depth", "given") != "estimate":
+        if views is not None:
+            raise CLIError(f"--depth-views {views}: only goes with --depth estimate (the input's own depth is used "
+                           "as given)")
+        return None
+    from .. import DepthOptions
+
+    try:
+        return DepthOptions() if views is None else DepthOptions(views=views)
+    except (TypeError, ValueError) as exc:
+        raise CLIError(f"--depth-views {views!r}: {exc}") from None
 
 
 def add_scene_options(p: argparse.ArgumentParser, *, defaults: dict[str, int]) -> None:

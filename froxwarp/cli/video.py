@@ -8,8 +8,9 @@ from typing import Any
 
 from ..summary import dump_json
 from .context import CLIError, Context
-from .options import (add_classify_options, add_command, classify_kwargs, frame_span, positive_int, time_range,
-                      vector3)
+from .inputs import require_input_depth
+from .options import (add_classify_options, add_command, add_depth_options, classify_kwargs, depth_options,
+                      frame_span, positive_int, time_range, vector3)
 from .outputs import Outputs, add_overwrite_option
 
 #: The manifest of an output folder.
@@ -24,7 +25,9 @@ def add_parser(subparsers):
                     "a Blender EXR sequence with cameras.json) in windows of --window frames: froxelize, classify, "
                     "static/changing per scene point, 5D reduction (static points stored once per window). Only one "
                     "window is in memory at a time. Writes one .froxel per window and video.json (per-window rays, "
-                    "classes and timings) into the output folder; --render-times renders frames from them.")
+                    "classes and timings) into the output folder; --render-times renders frames from them. A video "
+                    "without depth (PNG/JPEG views + cameras.json) needs --depth estimate: each window's depth is "
+                    "estimated frame by frame, the window before's last frame as its prior.")
     p.add_argument("input", help="light-field video: .lightfield file, EXR folder or capture folder")
     p.add_argument("-o", "--output", required=True, help="output folder (created; must be new or empty unless "
                                                          "--overwrite)")
@@ -35,6 +38,7 @@ def add_parser(subparsers):
                    help="only these recording frames (LAST included)")
     p.add_argument("--mode", choices=MODES, default="median-lambertian", help="the 4D reduction inside the 5D one")
     add_overwrite_option(p, "an earlier video output in the folder (its windows, video.json, frames)")
+    add_depth_options(p)
     add_classify_options(p)
     p.set_defaults(method="aware")
     g = p.add_argument_group("rendering frames from the windows")
@@ -70,8 +74,12 @@ def run(ctx: Context, args) -> dict[str, Any]:
         raise CLIError(f"{source_path}: no such file or folder")
     if args.step is not None and args.step > args.window:
         raise CLIError(f"--step {args.step} > --window {args.window} would skip frames")
+    estimate = depth_options(args)
     with ctx.stage("open", f"opening {source_path}"):
         source = open_video(source_path)
+        if estimate is None:  # --depth given: a video without depth is heard of before any work
+            first = 0 if args.frames is None else min(args.frames.start, source.num_frames - 1)
+            require_input_depth(source.read(range(first, first + 1)), source_path, command="video")
     if args.frames is not None and args.frames.stop > source.num_frames:
         raise CLIError(f"--frames {args.frames.start}:{args.frames.stop - 1}: the video has frames "
                        f"0..{source.num_frames - 1}")
@@ -87,20 +95,24 @@ def run(ctx: Context, args) -> dict[str, Any]:
     windows, fields = [], []
     with ctx.stage("stream", f"{len(planned)} window(s) of {min(args.window, len(planned[0]))} frames on {ctx.device}"):
         results = stream(source, window=args.window, step=args.step, frames=args.frames, device=ctx.device,
-                         classify_options=classify_kwargs(args), mode=args.mode)
+                         classify_options=classify_kwargs(args), mode=args.mode,
+                         depth="given" if estimate is None else "estimate", depth_options=estimate)
         for result in ctx.progress(results, desc="windows", total=len(planned), unit="window"):
             name = f"window_{result.frames.start:06d}-{result.frames.stop - 1:06d}.froxel"
             save_field(out / name, result.reduced)
             windows.append({"file": name, **result.report})
+            for warning in result.report["depth"].get("warnings", []):
+                ctx.log(f"warning: depth estimate of frames {result.frames.start}..{result.frames.stop - 1}: {warning}")
             if args.render_times is not None:
                 fields.append(result.reduced)
     totals = {k: sum(w[k] for w in windows) for k in ("rays", "rays_4d", "rays_5d")}
     manifest = {"format": "froxwarp.video-windows", "version": 1, "source": str(source_path),
                 "frames": [planned[0].start, planned[-1].stop - 1], "window": args.window,
-                "step": args.step or args.window, "mode": args.mode, "classify": args.method, **totals,
-                "windows": windows}
+                "step": args.step or args.window, "mode": args.mode, "classify": args.method, "depth": args.depth,
+                **totals, "windows": windows}
     (out / MANIFEST).write_text(dump_json(manifest, indent=1) + "\n")
-    result: dict[str, Any] = {"output": str(out), "manifest": str(out / MANIFEST), "windows": len(windows), **totals}
+    result: dict[str, Any] = {"output": str(out), "manifest": str(out / MANIFEST), "windows": len(windows),
+                              "depth": args.depth, **totals}
     if args.render_times is not None:
         result["frames"] = _render(ctx, args, WindowedVideo(fields), out / "frames")
     if not ctx.json:
