@@ -13,7 +13,9 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 
 * :mod:`froxwarp.cameras`, :mod:`froxwarp.lightfield`, :mod:`froxwarp.color` — the capture (planar camera array,
   colour in its encoding (sRGB / linear) + planar depth, optional per-pixel labels).
-* :mod:`froxwarp.depth_consistency` — cross-view check and repair of estimated depth before the transform.
+* :mod:`froxwarp.depth_estimation` — depth from the colour of a capture without depth (multi-view plane sweep);
+  :mod:`froxwarp.depth_consistency` — cross-view check and repair of estimated depth before the transform;
+  :mod:`froxwarp.depth_metrics` — the HCI benchmark's depth scores.
 * :mod:`froxwarp.grid`, :mod:`froxwarp.transform`, :mod:`froxwarp.field` — the froxel transform.
 * :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
   :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
@@ -54,10 +56,12 @@ from .rendering import Renderer, RenderResult, render, render_views, to_lightfie
 from .transform import DeviceLightField, froxelize, upload
 
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
-_LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "dibr",
+_LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "depth_estimation",
+                 "depth_metrics", "dibr",
                  "distributed", "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "plots",
                  "reduction", "rendering", "scenes", "temporal", "temporal_reduction", "transform", "video", "viewer")
-_LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth_noise": "depth_consistency",
+_LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth": "depth_estimation",
+               "DepthOptions": "depth_estimation", "DepthEstimate": "depth_estimation", "estimate_depth_noise": "depth_consistency",
                "psnr": "metrics", "ssim": "metrics", "classify_temporal": "temporal",
                "reduce_temporal": "temporal_reduction", "view": "viewer"}
 
@@ -79,6 +83,8 @@ __all__ = [
     "Camera",
     "CameraArray",
     "Classification",
+    "DepthEstimate",
+    "DepthOptions",
     "DeviceLightField",
     "Fristogram",
     "FroxelClass",
@@ -93,6 +99,7 @@ __all__ = [
     "check_depth",
     "classify",
     "classify_temporal",
+    "estimate_depth",
     "estimate_depth_noise",
     "fristogram",
     "froxelize",

@@ -1,0 +1,238 @@
+"""Cost aggregation and slice selection of the plane sweep (:mod:`froxwarp.kernels.stereo_cost`).
+
+* :func:`sgm_path` — one path of semi-global matching (Hirschmüller, PAMI 2008) along rows or columns,
+  added to the aggregated volume::
+
+      L(p, d) = C(p, d) + min(L(p−r, d), L(p−r, d±1) + P1, min_k L(p−r, k) + P2(p)) − min_k L(p−r, k)
+
+  with the edge-aware penalty ``P2(p) = max(P1, P2 / (1 + |ΔL| / edge))`` (``ΔL``: the reference
+  luminance step from the previous pixel), so a depth jump is cheap where the colour jumps too.
+  One thread per (camera of the batch, scan line) walks the line; ``scratch`` holds two rows of K
+  values per thread.
+* :func:`box_filter` — a (2r + 1)-tap box mean of the volume along rows or columns (the cheap,
+  edge-blind alternative).
+* :func:`select_slices` — winner-take-all slice, the sub-slice parabola through its neighbours, and a
+  confidence from the gap to the best cost outside ±2 slices.
+
+Volumes are ``(B, H, W, K)`` float32 flat, as the sweep writes them.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+from .stereo_cost import luminance  # noqa: E402
+
+#: Directions of :func:`sgm_path` and :func:`box_filter`.
+ALONG_ROWS_FORWARD = wp.constant(0)
+ALONG_ROWS_BACKWARD = wp.constant(1)
+ALONG_COLUMNS_FORWARD = wp.constant(2)
+ALONG_COLUMNS_BACKWARD = wp.constant(3)
+
+
+@wp.struct
+class Volume:
+    """Shape of a cost volume: batch cameras, image size, slices."""
+
+    batch: wp.int32
+    width: wp.int32
+    height: wp.int32
+    num_slices: wp.int32
+
+
+@wp.kernel
+def sgm_path(
+    vol: Volume,
+    direction: wp.int32,
+    p1: wp.float32,
+    p2: wp.float32,
+    edge: wp.float32,
+    refs: wp.array(dtype=wp.int32),
+    rgb: wp.array(dtype=wp.vec3),
+    cost: wp.array(dtype=wp.float32),
+    scratch: wp.array(dtype=wp.float32),
+    first_path: wp.int32,
+    total: wp.array(dtype=wp.float32),
+):
+    """Adds one SGM path's L to ``total`` (or writes it, ``first_path`` = 1); thread = (b, line)."""
+    b, line = wp.tid()
+    w = vol.width
+    h = vol.height
+    k = vol.num_slices
+    length = w
+    lines = h
+    if direction >= ALONG_COLUMNS_FORWARD:
+        length = h
+        lines = w
+    if line >= lines:
+        return
+    plane = w * h
+    ref_base = refs[b] * plane
+    thread = b * wp.max(w, h) + line
+    prev = thread * 2 * k
+    cur = prev + k
+    prev_min = wp.float32(0.0)
+    prev_lum = wp.float32(0.0)
+    for step in range(length):
+        pos = step
+        if direction == ALONG_ROWS_BACKWARD or direction == ALONG_COLUMNS_BACKWARD:
+            pos = length - 1 - step
+        u = pos
+        v = line
+        if direction >= ALONG_COLUMNS_FORWARD:
+            u = line
+            v = pos
+        pixel = (b * h + v) * w + u
+        lum = luminance(rgb[ref_base + v * w + u])
+        base = pixel * k
+        cur_min = wp.float32(wp.inf)
+        if step == 0:
+            for d in range(k):
+                value = cost[base + d]
+                scratch[cur + d] = value
+                cur_min = wp.min(cur_min, value)
+        else:
+            pen2 = wp.max(p1, p2 / (wp.float32(1.0) + wp.abs(lum - prev_lum) / edge))
+            jump = prev_min + pen2
+            for d in range(k):
+                best = scratch[prev + d]
+                if d > 0:
+                    best = wp.min(best, scratch[prev + d - 1] + p1)
+                if d + 1 < k:
+                    best = wp.min(best, scratch[prev + d + 1] + p1)
+                best = wp.min(best, jump)
+                value = cost[base + d] + best - prev_min
+                scratch[cur + d] = value
+                cur_min = wp.min(cur_min, value)
+        for d in range(k):
+            value = scratch[cur + d]
+            if first_path != 0:
+                total[base + d] = value
+            else:
+                total[base + d] = total[base + d] + value
+        # the row just written becomes the previous one
+        swap = prev
+        prev = cur
+        cur = swap
+        prev_min = cur_min
+        prev_lum = lum
+
+
+@wp.kernel
+def box_filter(vol: Volume, direction: wp.int32, radius: wp.int32, src: wp.array(dtype=wp.float32),
+               dst: wp.array(dtype=wp.float32)):
+    """Mean of the (2 · radius + 1) pixels around each pixel along rows (direction 0) or columns (2),
+    clipped at the border; thread = (b, v, u)."""
+    b, v, u = wp.tid()
+    w = vol.width
+    h = vol.height
+    k = vol.num_slices
+    out = ((b * h + v) * w + u) * k
+    lo = wp.int32(0)
+    hi = wp.int32(0)
+    if direction == ALONG_ROWS_FORWARD:
+        lo = wp.max(u - radius, 0)
+        hi = wp.min(u + radius, w - 1)
+    else:
+        lo = wp.max(v - radius, 0)
+        hi = wp.min(v + radius, h - 1)
+    inv = wp.float32(1.0) / wp.float32(hi - lo + 1)
+    for d in range(k):
+        acc = wp.float32(0.0)
+        for q in range(lo, hi + 1):
+            if direction == ALONG_ROWS_FORWARD:
+                acc += src[((b * h + v) * w + q) * k + d]
+            else:
+                acc += src[((b * h + q) * w + u) * k + d]
+        dst[out + d] = acc * inv
+
+
+@wp.kernel
+def select_slices(
+    vol: Volume,
+    refs: wp.array(dtype=wp.int32),
+    total: wp.array(dtype=wp.float32),
+    refine: wp.int32,
+    w0: wp.float32,
+    dw: wp.float32,
+    infinity_w: wp.float32,
+    far_bound: wp.int32,
+    frame_depth: wp.array(dtype=wp.float32),
+    frame_conf: wp.array(dtype=wp.float32),
+    frame_slice: wp.array(dtype=wp.float32),
+):
+    """Best slice of every pixel, refined to a sub-slice by the parabola through its neighbours.
+
+    Writes, at camera ``refs[b]`` of the frame arrays (N · H · W): planar depth (``inf`` where the
+    inverse depth is ≤ ``infinity_w``; NaN where the best slice is the nearest one — the surface may lie
+    nearer than the sweep, so the slice is a bound, not an estimate — and, with ``far_bound``, where it is
+    the farthest one of a sweep that stops short of infinity), the cost confidence
+    ``(C₂ − C₁) / C₂`` in [0, 1] (``C₁`` the best cost, ``C₂`` the best outside ±2 slices of it) and the
+    continuous sweep slice (−1 where NaN).
+    """
+    b, v, u = wp.tid()
+    w = vol.width
+    h = vol.height
+    k = vol.num_slices
+    base = ((b * h + v) * w + u) * k
+    best = wp.int32(0)
+    c1 = wp.float32(wp.inf)
+    for d in range(k):
+        value = total[base + d]
+        if value < c1:
+            c1 = value
+            best = d
+    c2 = wp.float32(wp.inf)
+    for d in range(k):
+        if d < best - 2 or d > best + 2:
+            c2 = wp.min(c2, total[base + d])
+    conf = wp.float32(1.0)
+    if c2 < wp.float32(wp.inf):
+        if c2 > wp.float32(0.0):
+            conf = wp.clamp((c2 - c1) / c2, 0.0, 1.0)
+        else:
+            conf = wp.float32(0.0)
+    offset = wp.float32(0.0)
+    if refine != 0 and best > 0 and best < k - 1:
+        cm = total[base + best - 1]
+        cp = total[base + best + 1]
+        denom = cm - wp.float32(2.0) * c1 + cp
+        if denom > wp.float32(1e-12):
+            offset = wp.clamp(wp.float32(0.5) * (cm - cp) / denom, -0.5, 0.5)
+    out = refs[b] * w * h + v * w + u
+    if (best == k - 1 or (far_bound != 0 and best == 0)) and k > 1:
+        frame_depth[out] = wp.float32(wp.nan)
+        frame_conf[out] = wp.float32(0.0)
+        frame_slice[out] = wp.float32(-1.0)
+        return
+    slice_f = wp.float32(best) + offset
+    wd = w0 + slice_f * dw
+    depth = wp.float32(wp.inf)
+    if wd > infinity_w:
+        depth = wp.float32(1.0) / wd
+    frame_depth[out] = depth
+    frame_conf[out] = conf
+    frame_slice[out] = slice_f
+
+
+@wp.kernel
+def finalize(
+    checked_depth: wp.array(dtype=wp.float32),
+    min_confidence: wp.float32,
+    camera_ok: wp.array(dtype=wp.int32),
+    plane: wp.int32,
+    frame_conf: wp.array(dtype=wp.float32),
+    frame_depth: wp.array(dtype=wp.float32),
+):
+    """The frame's final depth: the consistency-checked depth, NaN where the confidence is below
+    ``min_confidence`` or the camera was excluded (``camera_ok`` 0: a blank view); confidence 0 where NaN.
+    Thread = camera · H · W + pixel (``plane`` = H · W)."""
+    t = wp.tid()
+    z = checked_depth[t]
+    c = frame_conf[t]
+    if camera_ok[t / plane] == 0 or c < min_confidence or wp.isnan(z):
+        z = wp.float32(wp.nan)
+    if wp.isnan(z):
+        c = wp.float32(0.0)
+    frame_depth[t] = z
+    frame_conf[t] = c
