@@ -4,6 +4,8 @@
 classification method against the scene's materials), reduces in every mode, renders original views,
 leave-one-out and novel views, measures SSIM and PSNR and writes ``index.html`` (:mod:`froxwarp.report`),
 the figures and images as PNG and every number in ``report.json``. ``froxwarp demo`` is this function.
+With ``depth_estimate`` it also estimates depth from the colour alone and compares it with the true depth
+and downstream (:mod:`froxwarp.demo_depth`).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ def run_demo(
     diff_gain: float = 4.0,
     save_data: bool = False,
     frames: int = 1,
+    depth_estimate=None,
     device=None,
     stages: StageTimer | None = None,
     command: str = "froxwarp demo",
@@ -65,6 +68,10 @@ def run_demo(
         save_data: also write ``data/classroom.lightfield``, ``.froxel`` and ``.ply``.
         frames: with 2 or more, add the light-field video section (:mod:`froxwarp.demo_video`): the animated
             classroom over ``frames`` frames — temporal classes, the 5D reduction, sub-framed vs synchronous capture.
+        depth_estimate: a :class:`froxwarp.DepthOptions` (or True: the default options) adds the estimated-depth
+            section (:mod:`froxwarp.demo_depth`): depth estimated from the colour of the still light field, its
+            HCI scores against the true depth, and froxels, classes, reductions and leave-one-out with it
+            next to those with the true depth. None (default): true depth only.
         stages: stage timings, log lines and progress bars (default: silent).
     """
     from . import plots
@@ -76,6 +83,7 @@ def run_demo(
     from .transform import froxelize
 
     check_demo_options(rows=rows, cols=cols, width=width, height=height, view=view, holdout=holdout)
+    depth_estimate = _depth_options(depth_estimate)
     out = _prepare_folder(Path(out_dir))
     stages = stages or StageTimer(enabled=False)
     stages.device = dev = resolve_device(device)
@@ -142,6 +150,14 @@ def run_demo(
                                "methods": loo_images}
     novel = _novel_views(fields, lf, sr, out, gain=gain, device=dev, stages=stages)
     images["novel"] = novel.pop("images")
+    depth_section = None
+    if depth_estimate is not None:
+        from .demo_depth import run_depth_demo
+
+        depth_section, images["depth"] = run_depth_demo(
+            out, lf=lf, sr=sr, field=field, classification=cls, round_trip=round_trip, leave_one_out=loo, view=view,
+            holdout=holdout, depth_options=depth_estimate, classify_options=options, diff_gain=gain, device=dev,
+            stages=stages)
     data_files = _save_data(out, lf, field, stages) if save_data else {}
     video = None
     if frames > 1:
@@ -168,6 +184,8 @@ def run_demo(
         "timings": dict(stages.seconds), "total_seconds": time.perf_counter() - wall0,
         "environment": describe_machine(dev), "command": command,
     }
+    if depth_section is not None:
+        report["depth_estimate"] = depth_section
     with stages.stage("report", "writing the report"):
         (out / "report.json").write_text(dump_json(report, indent=1) + "\n")
         report["index"] = str(rep.write_report(out, report))
@@ -190,6 +208,19 @@ def check_demo_options(*, rows: int, cols: int, width: int, height: int, view: i
             raise ValueError(f"{name} {k}: the array has cameras 0..{rows * cols - 1}")
 
 
+def _depth_options(depth_estimate):
+    """None, or the :class:`froxwarp.DepthOptions` of ``run_demo(depth_estimate=...)`` (True: the defaults)."""
+    if depth_estimate is None or depth_estimate is False:
+        return None
+    from .depth_estimation import DepthOptions
+
+    if depth_estimate is True:
+        return DepthOptions()
+    if not isinstance(depth_estimate, DepthOptions):
+        raise TypeError(f"depth_estimate must be a DepthOptions, True or None, got {type(depth_estimate).__name__}")
+    return depth_estimate
+
+
 def _prepare_folder(out: Path) -> Path:
     """``out`` created, or emptied of an earlier report's images; never a folder that holds something else."""
     if out.exists() and not out.is_dir():
@@ -197,7 +228,8 @@ def _prepare_folder(out: Path) -> Path:
     if out.is_dir() and any(out.iterdir()) and not (out / "report.json").is_file():
         raise FileExistsError(f"{out}: is a non-empty folder that holds no froxwarp report; choose a new or empty "
                               "folder")
-    for sub in ("inputs", "figures", "renders", "novel", "video"):  # images of an earlier run (e.g. a larger array)
+    # images of an earlier run (e.g. a larger array)
+    for sub in ("inputs", "figures", "renders", "novel", "video", "depth"):
         for old in (out / sub).glob("*.png") if (out / sub).is_dir() else ():
             old.unlink()
     out.mkdir(parents=True, exist_ok=True)

@@ -209,6 +209,7 @@ def write_report(folder: str | os.PathLike, report: dict[str, Any], *, filename:
         _section_ray_charts(report),
         _section_reduction(report),
         _section_novel(report),
+        _section_depth(report),
         _section_video(report),
         _section_environment(report),
     ]
@@ -222,6 +223,7 @@ def write_report(folder: str | os.PathLike, report: dict[str, Any], *, filename:
     nav = "".join(f'<a href="#{a}">{t}</a>' for a, t in (
         ("summary", "Summary"), ("inputs", "Input views"), ("froxels", "Fristogram"), ("classes", "Classes"),
         ("raycharts", "Ray charts"), ("reduction", "Reduction"), ("novel", "Novel views"))
+        + ((("depth", "Estimated depth"),) if report.get("depth_estimate") else ())
         + ((("video", "Video"),) if report.get("video") else ()) + (("env", "Environment"),))
     generated = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     page = f"""<!DOCTYPE html>
@@ -484,6 +486,99 @@ def _section_novel(r: dict) -> str:
                      + (_table(["method", "SSIM", "PSNR", "coverage"], rows) if gt else "")
                      + f'<div class="modes">{"".join(cards)}</div>')
     return f'<section id="novel"><h2>Novel views</h2>{"".join(parts)}</section>'
+
+
+def _section_depth(r: dict) -> str:
+    """Depth estimated from the colour alone against the true depth: maps, HCI scores, what it does downstream."""
+    d = r.get("depth_estimate")
+    if not d:
+        return ""
+    images = r.get("images", {}).get("depth", {})
+    sc = d.get("scores", {})
+    info = d.get("info", {})
+    ds = d.get("downstream", {})
+    gain = r.get("diff_gain", 4)
+    near, far = (info.get("depth_range_m") or [None, None])[:2]
+    far_text = "∞" if far is None else _num(far, 2) + " m"
+    text = (f"The same light field with its depth thrown away: depth estimated from the colour alone "
+            f"(<code>froxwarp.estimate_depth</code>, views <code>{_e(d.get('views'))}</code>: "
+            f"{_num(info.get('views_per_camera_mean'), 1)} matching views per camera, {_num(info.get('num_slices'))} "
+            f"slices from {_num(near, 2)} m to {far_text}, {_ms(info.get('seconds'))} on "
+            f"{_e(info.get('device'))}), {_pct(d.get('valid_fraction'), 1)} of the rays estimated (the rest NaN: "
+            f"unreliable, not binned), {_pct(d.get('background_fraction'), 1)} background (∞; true depth: "
+            f"{_pct(d.get('true_background_fraction'), 1)}).")
+    warns = "".join(f'<div class="warn">{_e(w)}</div>' for w in d.get("warnings", []))
+    fig = _img(images.get("maps"), "estimated and true depth",
+               caption=f"Camera {_e(sc.get('view'))}. Top: true and estimated depth (colours uniform in 1/depth, "
+                       f"magenta = no estimate) and the disparity error in pixels between adjacent views (blue: "
+                       f"estimate too far, red: too near; saturates at ±{_num(d.get('error_range_px'), 2)} px; "
+                       "black = no estimate). Bottom: the class of each ray's froxel with true and with estimated "
+                       "depth (black: no ray), and the estimate's confidence.", cls="wide")
+    names = [("badpix_0.07", "BadPix(0.07)"), ("badpix_0.03", "BadPix(0.03)"), ("badpix_0.01", "BadPix(0.01)")]
+    rows = []
+    for label, key in (("centre view (camera " + _e(sc.get("view")) + ")", "centre_view"),
+                       ("mean over all views", "mean_over_views")):
+        s = sc.get(key, {})
+        rows.append([label] + [_num(s.get(k), 2) + " %" for k, _ in names]
+                    + [_num(s.get("mse_x100"), 3), _num(s.get("median_abs_error_px"), 3),
+                       _num(s.get("coverage"), 1) + " %"])
+    scores = _table(["", *(n for _, n in names), "MSE × 100", "median |error| (px)", "estimated"], rows)
+    score_note = (f"The HCI 4D light-field benchmark's scores (Honauer et al. 2016): disparity error in pixels between "
+                  f"adjacent views ({_num(sc.get('pitch_m'), 3)} m pitch, f = {_num(sc.get('focal_px'), 1)} px), "
+                  "BadPix(t) = share of pixels with |error| > t (a pixel without an estimate counts as bad), "
+                  f"MSE × 100 over the estimated pixels; {_e(sc.get('boundary_px'))} px along the border left out.")
+
+    def pair_row(label, p, fmt):
+        return [label, fmt(p.get("true")), fmt(p.get("estimated"))]
+
+    agree = ds.get("class_agreement", {})
+    mats = ds.get("material_balanced_accuracy", {})
+    down = [pair_row("froxels", ds.get("froxels", {}), _num), pair_row("rays binned", ds.get("rays_binned", {}), _num),
+            pair_row("balanced accuracy against the materials", mats, lambda v: _num(v, 3))]
+    for name, p in ds.get("rays_kept", {}).items():
+        if name != "full":
+            down.append(pair_row(f"rays kept: {_e(name)}", p, _pct))
+    for name, p in ds.get("view_ssim", {}).items():
+        down.append(pair_row(f"SSIM of camera {_e(sc.get('view'))}: {_e(name)}", p, _num))
+    loo = ds.get("leave_one_out", {})
+    for name, p in loo.items():
+        down.append([f"leave-one-out SSIM: {_e(name)}", _num(p["true"].get("ssim")), _num(p["estimated"].get("ssim"))])
+        down.append([f"leave-one-out PSNR: {_e(name)}", _psnr(p["true"].get("psnr")),
+                     _psnr(p["estimated"].get("psnr"))])
+    down_table = _table(["", "true depth", "estimated depth"], down)
+    down_note = (f"The same pipeline with each depth. Classes of the rays: {_pct(agree.get('same_class'), 1)} of the "
+                 f"{_num(agree.get('rays_compared'))} rays binned in both fields are in a froxel of the same class "
+                 f"({_pct(agree.get('same_class_determined'), 1)} of those determined in both). Rays kept are shares "
+                 "of the captured rays. The original view is scored against the captured colour where the true depth "
+                 "is valid. Leave-one-out: camera " + _e(d.get("leave_one_out", {}).get("camera")) + " is held out and "
+                 "the depth of the others is estimated without it; DIBR warps its 4 nearest remaining views with "
+                 "the same depth.")
+    conf = agree.get("confusion", {})
+    if conf:
+        cols = list(next(iter(conf.values())).keys())
+        conf_rows = [[_e(t)] + [_num(v) for v in row.values()] for t, row in conf.items()]
+        conf_table = ("<h3>Rays by class: true depth (rows) × estimated depth (columns)</h3>"
+                      + _table(["true ↓ · estimated →", *(_e(c) for c in cols)], conf_rows))
+    else:
+        conf_table = ""
+    li = images.get("leave_one_out", {})
+    loo_rows = d.get("leave_one_out", {}).get("methods", {})
+    cards = []
+    for name, im in li.items():
+        m = loo_rows.get(name, {})
+        cap = f"SSIM {_num(m.get('ssim'))} · PSNR {_psnr(m.get('psnr'))}"
+        cards.append(f'<div class="mode"><h3>{_e(name)}, estimated depth</h3><div class="stack">'
+                     f'{_img(im.get("render"), name, caption=cap)}'
+                     f'{_img(im.get("diff"), name + " difference", caption=f"|render − captured| × {gain:g}")}'
+                     "</div></div>")
+    loo_note = d.get("leave_one_out", {}).get("note")
+    loo_cards = (f"<h3>Leave-one-out with estimated depth: camera {_e(d.get('leave_one_out', {}).get('camera'))}</h3>"
+                 + (f'<div class="warn">{_e(loo_note)}</div>' if loo_note else "")
+                 + f'<div class="modes">{"".join(cards)}</div>') if cards else ""
+    return (f'<section id="depth"><h2>Estimated depth</h2><p class="note">{text}</p>{warns}{fig}'
+            f'<h3>Depth scores against the true depth</h3><p class="note">{score_note}</p>{scores}'
+            f'<h3>Downstream: true vs estimated depth</h3><p class="note">{down_note}</p>{down_table}{conf_table}'
+            f"{loo_cards}</section>")
 
 
 def _section_video(r: dict) -> str:

@@ -8,8 +8,8 @@ from typing import Any
 
 from ..demo import DEMO_SIZE, MIN_SIDE, check_demo_options, run_demo
 from .context import CLIError, Context, check_memory, scene_rendering
-from .options import (add_classify_options, add_command, add_scene_options, classify_kwargs, positive_float,
-                      positive_int)
+from .options import (add_classify_options, add_command, add_depth_options, add_scene_options, classify_kwargs,
+                      depth_options, positive_float, positive_int)
 from .outputs import Outputs, add_overwrite_option
 
 #: A lower bound of the demo's memory per ray: the light field (9 bytes per pixel) and its froxel field.
@@ -21,7 +21,10 @@ def add_parser(subparsers):
                     "Render the classroom scene, froxelize, classify, reduce in each mode, render original and "
                     "novel views, measure SSIM and PSNR against the input (and against pyrender ground truth for a "
                     "novel pose) and write a self-contained report folder: index.html, the figures and images as "
-                    "PNG and all numbers in report.json. The default size runs in about a minute on a laptop CPU.")
+                    "PNG and all numbers in report.json. The default size runs in about a minute on a laptop CPU. "
+                    "With --depth estimate the report also gets an estimated-depth section: depth from the colour "
+                    "alone, scored against the scene's true depth, and what it does to froxels, classes, ray "
+                    "reduction and leave-one-out views.")
     p.add_argument("-o", "--output", default="froxwarp-demo", help="report folder")
     add_scene_options(p, defaults=DEMO_SIZE)
     add_classify_options(p)
@@ -33,6 +36,12 @@ def add_parser(subparsers):
     p.add_argument("--frames", type=positive_int, default=1,
                    help="with N >= 2: add the light-field video section (the animated classroom over N frames: "
                         "temporal classes, 5D reduction, sub-framed vs synchronous capture)")
+    add_depth_options(p)
+    for action in p._actions:  # the demo has no input: say what the two choices do here
+        if "--depth" in action.option_strings:
+            action.help = ("given: the scene's true (rendered) depth only; estimate: also estimate depth from the "
+                           "colour alone (froxwarp.estimate_depth) and add the estimated-depth section to the report "
+                           "(the still light field; the video section keeps the true depth)")
     p.add_argument("--save-data", action="store_true",
                    help="also save data/classroom.lightfield, data/classroom.froxel and data/classroom.ply")
     add_overwrite_option(p, "the report of an earlier run in the output folder")
@@ -50,6 +59,7 @@ def check_options(args) -> Path:
     for option, k in (("--view", args.view), ("--holdout", args.holdout)):
         if k is not None and not 0 <= k < n:
             raise CLIError(f"{option} {k}: the array has cameras 0..{n - 1}")
+    depth_options(args)  # --depth-views without --depth estimate, or a view set the estimator rejects
     check_demo_options(rows=args.rows, cols=args.cols, width=args.width, height=args.height, view=args.view,
                        holdout=args.holdout)
     out = Outputs([], overwrite=args.overwrite).folder("-o", args.output, writes=("report.json",),
@@ -80,7 +90,8 @@ def _run(ctx: Context, args) -> dict[str, Any]:
             args.output, rows=args.rows, cols=args.cols, width=args.width, height=args.height, spacing=args.spacing,
             hfov_deg=args.hfov, seed=args.seed, noise_sigma=args.noise, supersample=args.supersample,
             cache=not args.no_cache, classify_options=classify_kwargs(args), view=args.view, holdout=args.holdout,
-            diff_gain=args.diff_gain, save_data=args.save_data, frames=args.frames, device=ctx.device,
+            diff_gain=args.diff_gain, save_data=args.save_data, frames=args.frames,
+            depth_estimate=depth_options(args), device=ctx.device,
             stages=ctx.stages,
             command="froxwarp demo " + " ".join(args.argv))
 
@@ -99,6 +110,15 @@ def _summary(ctx: Context, out: Path, report: dict[str, Any]) -> dict[str, Any]:
         v = report["video"]
         result["video"] = {k: v[k] for k in ("frames", "rays", "rays_4d", "rays_5d", "points", "ssim_original_views",
                                             "subframing")}
+    if report.get("depth_estimate"):
+        d = report["depth_estimate"]
+        result["depth_estimate"] = {"views": d["views"], "seconds": d["info"]["seconds"],
+                                    "valid_fraction": d["valid_fraction"],
+                                    "centre_view": d["scores"]["centre_view"],
+                                    "mean_over_views": d["scores"]["mean_over_views"],
+                                    "downstream": {k: d["downstream"][k] for k in ("froxels", "rays_kept",
+                                                                                  "leave_one_out")},
+                                    "same_class": d["downstream"]["class_agreement"]["same_class"]}
     if not ctx.json:
         print(f"report: {Path(report['index']).resolve()}  ({result['total_seconds']:.1f} s)", file=ctx.stdout)
     return result
