@@ -20,7 +20,8 @@ variant         scene                        samples  denoise           folder (
 
 A folder is named by the scene (``noisy``/``textured`` = textured without/with denoising, ``reference`` =
 flat), its samples and ``_denoised``, so changing a variant's samples (``--noisy256-samples 512``) gives
-another folder. Needs the PyPI ``bpy`` module (``pip install bpy``, not a froxwarp dependency). A variant
+another folder. Needs the PyPI ``bpy`` module (``pip install bpy``, not a froxwarp dependency), in this
+interpreter or in the one ``$FROXWARP_BPY_PYTHON`` names (a separate environment: bpy pins numpy 1.26). A variant
 whose folder already holds a ``cameras.json`` is not rendered again (``--force`` re-renders). Each
 variant renders in its own subprocess (building a scene resets Blender's file). Usage::
 
@@ -141,7 +142,9 @@ def lab_folder(variant: str, out: str | os.PathLike | None = None, *, force: boo
     )
     print(f"[blender_lab] rendering {variant} ({spec.description}, {samples} spp) into {folder}",
           file=sys.stderr, flush=True)
-    subprocess.run([sys.executable, "-c", code, json.dumps(args)], check=True,
+    from froxwarp.capture.hci_scenes import bpy_python  # this interpreter, or $FROXWARP_BPY_PYTHON's
+
+    subprocess.run([bpy_python(), "-c", code, json.dumps(args)], check=True,
                    cwd=Path(__file__).resolve().parents[1])
     meta = json.loads((folder / "cameras.json").read_text())["generator"]
     print(f"[blender_lab] {variant}: {meta['seconds']} s ({meta['seconds_per_view']} s per view)",
