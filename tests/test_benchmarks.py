@@ -213,3 +213,51 @@ def test_subframing_suite_quick(tmp_path):
     assert rows["columns"]["rays_per_froxel"] < rows["sync"]["rays_per_froxel"]
     for name in ("trade", "fig. 10 comparison", "fig. 9 timelines"):
         assert (tmp_path / data["figures"][name]).stat().st_size > 0, name
+
+
+def test_sgbm_baseline_depth_from_disparity():
+    """The OpenCV baseline's disparity → depth conversion: unshifted sensors and HCI's shifted ones (the
+    focus plane at zero disparity, signed disparities) both come out unbiased on an exact light field."""
+    pytest.importorskip("cv2")
+    from benchmarks.common import hci_like_lightfield
+    from benchmarks.depth_estimation import sgbm_depth
+    from froxwarp.depth_metrics import adjacent_disparity_error
+    from froxwarp.evaluate import central_camera
+
+    for lf in (slanted_plane_lightfield(3, 3, 160, 120), hci_like_lightfield(3, 4, 128, background_fraction=0.2)):
+        depth, info = sgbm_depth(lf)
+        c = central_camera(lf.cameras)
+        assert info["pair"] == [c, c + 1] and depth.shape == lf.depth.shape[2:]
+        truth = lf.depth[0, c]
+        e = adjacent_disparity_error(depth, truth, focal_px=float(lf.cameras.fx[c]),
+                                     pitch_m=float(lf.cameras.spacing[0]))
+        surface = np.isfinite(e) & (truth < 1e10)
+        assert surface.mean() > 0.6
+        assert abs(float(np.median(e[surface]))) < 0.1 and float(np.median(np.abs(e[surface]))) < 0.3
+
+
+def test_depth_estimation_benchmark_quick(tmp_path):
+    """The issue-24 depth benchmark end to end on a tiny classroom (every table), results named by machine."""
+    from benchmarks import depth_estimation
+
+    assert depth_estimation.main(["--quick", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "depth_estimation_cpu.json").read_text())
+    assert data["machine"]["device"] == "cpu" and data["machine"]["commit"]
+    (scene,) = data["scenes"]
+    assert scene["scene"] == "classroom" and set(scene["methods"]) == {"full", "plain", "sgbm"}
+    centre = scene["methods"]["full"]["scores"]["centre"]
+    assert {"all", "edges", "non_edges", "specular"} <= set(centre)
+    for key in ("badpix_0.07", "badpix_0.03", "badpix_0.01", "mse_x100"):
+        assert 0 <= centre["all"][key] < float("inf")
+    assert centre["all"]["badpix_0.01"] >= centre["all"]["badpix_0.03"] >= centre["all"]["badpix_0.07"]
+    assert "views_mean" in scene["methods"]["full"]["scores"] and "views_mean" not in scene["methods"]["sgbm"]["scores"]
+    variants = [a["variant"] for a in scene["ablation"]]
+    assert variants == [name for name, _ in depth_estimation.ABLATION] + ["plain"]
+    down = scene["downstream"]["by_depth"]
+    assert down["true"]["invalid_rays"] == 0 and set(down) == {"true", "full", "plain"}
+    assert all("loo" in v and v["loo"]["psnr"] > 10 for v in down.values())
+    assert 0 <= down["full"]["agreement_paper"]["same_class"] <= 1
+    (speed,) = data["speed"]
+    assert speed["size"] == "3x3x64x48" and speed["median_wall_s"] > 0
+    md = (tmp_path / "depth_estimation_cpu.md").read_text()
+    assert md.startswith("# Depth from the light field's colour") and "## Ablation" in md and "## Speed" in md
