@@ -53,6 +53,8 @@ _COARSE_SLICES = 96          # slices of the range-finding sweep
 _COARSE_CAMERAS = 5          # reference cameras of the range-finding sweep (centre and four around it)
 _BLANK_FRACTION = 0.98       # a view this clipped (black or saturated) carries no texture
 _END_WARN_FRACTION = 0.01    # of the rays at a sweep's end slice before a warning
+_AUTO_SMOOTH_NOISE = 1.0     # 8-bit noise sigma (Immerkaer) from which views are pre-filtered
+_AUTO_SMOOTH_SIGMA = 1.0     # pixels
 _MEMORY_SHARE = 0.4          # of the available memory, for one batch's cost volumes
 
 
@@ -77,13 +79,20 @@ class DepthOptions:
             it best, so a camera that cannot see it does not count.
         exposure: compensate per-camera exposure gains (mean luminance), beyond ``exposure_tolerance``.
         nearest: sample the views at the nearest pixel (the plain sweep) instead of bilinearly.
+        smooth_sigma: Gaussian pre-filter of every view before matching (pixels; 0: none; None: 1 px where the
+            views' noise, :meth:`noise_level`, is 1 or more on the 8-bit scale). Sensor noise in the reference
+            pixel shifts every view's match the same way, which no number of views averages out; on clean
+            views the filter only blurs depth edges.
         min_seen: share (0–1) of a half-array's views (without ``occlusion``: of all views) that must see a
             point inside their image for it to be scored there (else the slice costs the maximum, 1).
     Aggregation and selection:
         aggregation: :data:`AGGREGATIONS`; ``sgm_p1`` / ``sgm_p2`` the semi-global penalties (cost units per
             pixel) for a one-slice step and a jump, ``sgm_edge`` the luminance step that halves P2;
             ``box_radius`` the box filter's radius in pixels.
-        refine: sub-slice parabola through the best slice's neighbours.
+        refine: sub-slice refinement: a fine sweep of ``refine_subdivisions`` steps per slice around the
+            winner, its cost averaged over a colour-weighted ``refine_radius`` window of the pixels on the
+            same surface (colour L1 difference on 0–1 scaled by ``refine_sigma``), then a parabola (off: the
+            parabola through the coarse slices alone).
         consistency: cross-view check (:mod:`froxwarp.depth_consistency`, flag mode) with
             ``consistency_tolerance`` native slices and ``consistency_neighbours`` voting cameras.
         min_confidence: depth with a lower confidence (0–1) becomes NaN.
@@ -105,6 +114,7 @@ class DepthOptions:
     exposure: bool = True
     exposure_tolerance: float = 0.02
     nearest: bool = False
+    smooth_sigma: float | None = None
     min_seen: float = 0.5
     aggregation: str = "sgm"
     sgm_p1: float = 0.03
@@ -112,6 +122,9 @@ class DepthOptions:
     sgm_edge: float = 0.05
     box_radius: int = 2
     refine: bool = True
+    refine_subdivisions: int = 4
+    refine_radius: int = 2
+    refine_sigma: float = 0.2
     consistency: bool = True
     consistency_tolerance: float = 1.5
     consistency_neighbours: int = 8
@@ -135,24 +148,29 @@ class DepthOptions:
                 raise ValueError(f"depth_range must be (near_m, far_m) with 0 < near < far (far may be inf), got "
                                  f"{self.depth_range!r}")
             object.__setattr__(self, "depth_range", (near, far))
-        for name in ("slice_step", "max_slices", "consistency_neighbours"):
+        for name in ("slice_step", "max_slices", "consistency_neighbours", "refine_subdivisions"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {value!r}")
         if self.max_slices < 3:
             raise ValueError(f"max_slices must be >= 3, got {self.max_slices}")
-        if isinstance(self.box_radius, bool) or not isinstance(self.box_radius, (int, np.integer)) or self.box_radius < 0:
-            raise ValueError(f"box_radius must be a whole number >= 0, got {self.box_radius!r}")
+        for name in ("box_radius", "refine_radius"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name} must be a whole number >= 0, got {value!r}")
         if self.max_batch is not None and (not isinstance(self.max_batch, (int, np.integer)) or self.max_batch < 1):
             raise ValueError(f"max_batch must be a whole number >= 1 or None, got {self.max_batch!r}")
         for name in ("alpha", "min_confidence", "min_seen"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name} must be in [0, 1], got {value!r}")
-        for name in ("tau_color", "tau_grad", "sgm_edge", "prior_slices"):
+        for name in ("tau_color", "tau_grad", "sgm_edge", "prior_slices", "refine_sigma"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if self.smooth_sigma is not None and not (isinstance(self.smooth_sigma, (int, float))
+                                                  and math.isfinite(self.smooth_sigma) and self.smooth_sigma >= 0):
+            raise ValueError(f"smooth_sigma must be None (auto) or a finite number >= 0, got {self.smooth_sigma!r}")
         for name in ("sgm_p1", "sgm_p2", "prior_weight", "exposure_tolerance", "consistency_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -162,7 +180,7 @@ class DepthOptions:
     def plain(cls, **changes) -> DepthOptions:
         """The plain one-pixel plane sweep: colour differences at the nearest pixel, mean over all views,
         no gradient term, exposure, occlusion handling, aggregation, refinement or consistency check."""
-        base = dict(views="all", alpha=0.0, tau_color=1.0, occlusion=False, exposure=False, nearest=True, min_seen=0.0,
+        base = dict(views="all", alpha=0.0, tau_color=1.0, occlusion=False, exposure=False, nearest=True, smooth_sigma=0.0, min_seen=0.0,
                     aggregation="none", refine=False, consistency=False, reuse_previous=False)
         return cls(**{**base, **changes})
 
@@ -276,6 +294,7 @@ class _Estimator:
         self.color_dtype = warp_color_dtype(lf.color.dtype)
         self.gains = np.ones(self.n, np.float32)
         self.excluded = np.zeros(self.n, bool)
+        self.fine_slices = 2 * (2 * opts.refine_subdivisions + 1) + 1
 
     # -- per frame: colour to display scale, gradients, gains
     def prepare(self, frame: int) -> dict[str, Any]:
@@ -285,6 +304,21 @@ class _Estimator:
         wp.launch(_ks.prepare_views, dim=rays,
                   inputs=[color, 1.0 / float(lf.color_scale), int(lf.color_encoding == "linear")],
                   outputs=[self.rgb, self.lum], device=dev)
+        sigma = self.opts.smooth_sigma
+        noise = self.noise_level(rays)
+        if sigma is None:
+            sigma = _AUTO_SMOOTH_SIGMA if noise >= _AUTO_SMOOTH_NOISE else 0.0
+        self.smooth_sigma = float(sigma)
+        if sigma > 0:
+            r = max(1, int(math.ceil(2.5 * sigma)))
+            x = np.arange(-r, r + 1, dtype=np.float64)
+            taps = np.exp(-0.5 * (x / sigma) ** 2)
+            taps = wp.array((taps / taps.sum()).astype(np.float32), dtype=wp.float32, device=dev)
+            temp = wp.empty_like(self.rgb)
+            wp.launch(_ks.blur, dim=rays, inputs=[self.rgb, self.w, self.h, taps, 0], outputs=[temp, self.lum],
+                      device=dev)
+            wp.launch(_ks.blur, dim=rays, inputs=[temp, self.w, self.h, taps, 1], outputs=[self.rgb, self.lum],
+                      device=dev)
         wp.launch(_ks.gradients, dim=rays, inputs=[self.lum, self.w, self.h], outputs=[self.grad], device=dev)
         sums = wp.zeros(3 * self.n, dtype=wp.float64, device=dev)
         wp.launch(_ks.camera_statistics, dim=(self.n, self.h), inputs=[self.lum, self.w, self.h], outputs=[sums],
@@ -300,8 +334,20 @@ class _Estimator:
             g = np.where(ok, ref / np.where(ok, mean, 1.0), 1.0)
             gains = np.where(np.abs(g - 1.0) > self.opts.exposure_tolerance, g, 1.0).astype(np.float32)
         self.gains = gains
-        return {"mean_luminance": mean.tolist(), "gains": gains.tolist(),
+        return {"mean_luminance": mean.tolist(), "gains": gains.tolist(), "noise_level": noise,
+                "smooth_sigma": self.smooth_sigma,
                 "excluded": np.flatnonzero(self.excluded).tolist()}
+
+    def noise_level(self, rays: int) -> float:
+        """Sensor noise σ of the frame on the 8-bit scale: the robust (median) Laplacian estimate of
+        Immerkær (CVIU 1996) over every view's luminance; texture and edges barely move a median."""
+        lap = wp.empty(rays, dtype=wp.float32, device=self.device)
+        wp.launch(_ks.noise_laplacian, dim=rays, inputs=[self.lum, self.w, self.h], outputs=[lap], device=self.device)
+        values = lap.numpy()
+        values = values[values >= 0]
+        if values.size == 0:
+            return 0.0
+        return float(255.0 * 1.4826 * np.median(values) / 6.0)
 
     def cameras_struct(self, views: str, *, gains: bool) -> _ks.Cameras:
         start, cams, halves = matching_views(self.lf.cameras, views, exclude=self.excluded)
@@ -316,7 +362,8 @@ class _Estimator:
 
     def batch_size(self, num_slices: int, aggregation: str) -> int:
         volumes = {"sgm": 2, "box": 3, "none": 1}[aggregation]
-        per_camera = volumes * self.plane * num_slices * 4 + (2 * max(self.w, self.h) * num_slices * 4)
+        fine = self.fine_slices if self.opts.refine else 0
+        per_camera = (volumes * num_slices + fine) * self.plane * 4 + (2 * max(self.w, self.h) * num_slices * 4)
         budget = available_memory(self.device)
         budget = int(_MEMORY_SHARE * budget) if budget else 1 << 30
         b = max(1, budget // max(1, per_camera))
@@ -336,6 +383,16 @@ class _Estimator:
         s.prior_weight = float(opts.prior_weight) if prior is not None else 0.0
         s.prior_slices = float(opts.prior_slices)
         s.min_seen = float(opts.min_seen)
+        s.centred, s.subdiv = 0, int(opts.refine_subdivisions)
+        fine = None
+        if opts.refine:
+            f = _ks.Sweep()
+            for name in ("width", "height", "w0", "dw", "alpha", "tau_color", "tau_grad", "occlusion", "nearest",
+                         "prior_slices", "min_seen", "subdiv"):
+                setattr(f, name, getattr(s, name))
+            f.num_slices, f.prior_weight, f.centred = self.fine_slices, 0.0, 1
+            fine = (f, wp.empty(batch * self.plane * self.fine_slices, dtype=wp.float32, device=dev),
+                    wp.empty_like(self.frame_slice))
         cells = batch * self.plane * k
         cost = wp.empty(cells, dtype=wp.float32, device=dev)
         total = wp.empty(cells, dtype=wp.float32, device=dev) if aggregation != "none" else cost
@@ -354,7 +411,8 @@ class _Estimator:
                                                                     np.full((batch - b) * self.plane, -1, np.float32)]))
             else:
                 prior_dev.fill_(-1.0)
-            wp.launch(_ks.sweep_cost, dim=(b, h, w), inputs=[s, cams, refs_dev, self.rgb, self.grad, prior_dev],
+            wp.launch(_ks.sweep_cost, dim=(b, h, w),
+                      inputs=[s, cams, refs_dev, self.rgb, self.grad, prior_dev, self.frame_slice],
                       outputs=[cost], device=dev)
             vol = _ka.Volume()
             vol.batch, vol.width, vol.height, vol.num_slices = b, w, h, k
@@ -373,6 +431,19 @@ class _Estimator:
                       inputs=[vol, refs_dev, total, int(opts.refine), float(w0), float(dw), float(infinity_w),
                               int(far_bound)],
                       outputs=[self.frame_depth, self.frame_conf, self.frame_slice], device=dev)
+            if fine is not None:
+                f, fine_cost, coarse = fine
+                wp.launch(_ks.sweep_cost, dim=(b, h, w),
+                          inputs=[f, cams, refs_dev, self.rgb, self.grad, prior_dev, self.frame_slice],
+                          outputs=[fine_cost], device=dev)
+                wp.copy(coarse, self.frame_slice)
+                fvol = _ka.Volume()
+                fvol.batch, fvol.width, fvol.height, fvol.num_slices = b, w, h, self.fine_slices
+                wp.launch(_ka.refine_slices, dim=(b, h, w),
+                          inputs=[fvol, refs_dev, fine_cost, self.rgb, int(opts.refine_radius),
+                                  float(opts.refine_sigma), int(opts.refine_subdivisions), float(w0), float(dw),
+                                  float(infinity_w), coarse],
+                          outputs=[self.frame_depth, self.frame_slice], device=dev)
 
     def check(self, opts: DepthOptions) -> None:
         """Cross-view consistency of the frame's depth (flag mode: contradicted → NaN) into ``checked``."""

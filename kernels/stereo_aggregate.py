@@ -13,6 +13,10 @@
   edge-blind alternative).
 * :func:`select_slices` — winner-take-all slice, the sub-slice parabola through its neighbours, and a
   confidence from the gap to the best cost outside ±2 slices.
+* :func:`refine_slices` — the fine sweep's winner (``subdiv`` steps per slice around the coarse winner):
+  its cost aggregated over a colour-weighted window of the neighbours on the same surface, then a
+  parabola. A parabola through coarse slices alone is biased towards whole slices (one pixel of
+  disparity across the largest baseline), which the HCI scores at 0.03 px and 0.01 px see.
 
 Volumes are ``(B, H, W, K)`` float32 flat, as the sweep writes them.
 """
@@ -212,6 +216,98 @@ def select_slices(
         depth = wp.float32(1.0) / wd
     frame_depth[out] = depth
     frame_conf[out] = conf
+    frame_slice[out] = slice_f
+
+
+@wp.func
+def window_cost(vol: Volume, cost: wp.array(dtype=wp.float32), frame_slice: wp.array(dtype=wp.float32),
+                rgb: wp.array(dtype=wp.vec3), cam_base: wp.int32, b: wp.int32, u: wp.int32, v: wp.int32,
+                c_p: wp.int32, i: wp.int32, radius: wp.int32, sigma: wp.float32, subdiv: wp.int32) -> wp.float32:
+    """Colour-weighted mean of fine slice ``i`` of pixel (u, v) over its window: neighbour q contributes its
+    own fine slice at the same inverse depth when its coarse slice is within one of ``c_p``."""
+    w = vol.width
+    h = vol.height
+    k = vol.num_slices
+    ref = rgb[cam_base + v * w + u]
+    total = wp.float32(0.0)
+    weight = wp.float32(0.0)
+    for dv in range(-radius, radius + 1):
+        y = v + dv
+        if y < 0 or y >= h:
+            continue
+        for du in range(-radius, radius + 1):
+            x = u + du
+            if x < 0 or x >= w:
+                continue
+            s_q = frame_slice[cam_base + y * w + x]
+            if s_q < wp.float32(0.0):
+                continue
+            c_q = wp.int32(wp.floor(s_q + wp.float32(0.5)))
+            if wp.abs(c_q - c_p) > 1:
+                continue
+            i_q = i + subdiv * (c_p - c_q)
+            if i_q < 0 or i_q >= k:
+                continue
+            diff = rgb[cam_base + y * w + x] - ref
+            wq = wp.exp(-(wp.abs(diff[0]) + wp.abs(diff[1]) + wp.abs(diff[2])) / sigma)
+            total += wq * cost[((b * h + y) * w + x) * k + i_q]
+            weight += wq
+    if weight <= wp.float32(0.0):
+        return wp.float32(wp.inf)
+    return total / weight
+
+
+@wp.kernel
+def refine_slices(
+    vol: Volume,
+    refs: wp.array(dtype=wp.int32),
+    fine: wp.array(dtype=wp.float32),
+    rgb: wp.array(dtype=wp.vec3),
+    radius: wp.int32,
+    sigma: wp.float32,
+    subdiv: wp.int32,
+    w0: wp.float32,
+    dw: wp.float32,
+    infinity_w: wp.float32,
+    coarse_slice: wp.array(dtype=wp.float32),
+    frame_depth: wp.array(dtype=wp.float32),
+    frame_slice: wp.array(dtype=wp.float32),
+):
+    """Sub-slice depth of every pixel with a coarse estimate from the fine volume (K = 2 · (2 · subdiv + 1) + 1
+    slices centred on the rounded coarse slice; thread = (b, v, u)). ``coarse_slice`` is a copy of the frame's
+    slices before this launch (read by the neighbours), ``frame_slice`` / ``frame_depth`` are written."""
+    b, v, u = wp.tid()
+    w = vol.width
+    h = vol.height
+    cam_base = refs[b] * w * h
+    out = cam_base + v * w + u
+    s_p = coarse_slice[out]
+    if s_p < wp.float32(0.0):
+        return
+    c_p = wp.int32(wp.floor(s_p + wp.float32(0.5)))
+    half = (vol.num_slices - 1) / 2
+    best = half
+    c1 = wp.float32(wp.inf)
+    for i in range(half - subdiv, half + subdiv + 1):
+        value = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, i, radius, sigma, subdiv)
+        if value < c1:
+            c1 = value
+            best = i
+    if c1 == wp.float32(wp.inf):
+        return
+    cm = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, best - 1, radius, sigma, subdiv)
+    cp = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, best + 1, radius, sigma, subdiv)
+    offset = wp.float32(0.0)
+    denom = cm - wp.float32(2.0) * c1 + cp
+    if cm < wp.float32(wp.inf) and cp < wp.float32(wp.inf) and denom > wp.float32(1e-12):
+        offset = wp.clamp(wp.float32(0.5) * (cm - cp) / denom, -0.5, 0.5)
+    slice_f = wp.float32(c_p) + (wp.float32(best - half) + offset) / wp.float32(subdiv)
+    slice_f = wp.max(slice_f, -w0 / dw)  # not beyond infinity
+    wd = w0 + slice_f * dw
+    depth = wp.float32(wp.inf)
+    if wd > infinity_w:
+        depth = wp.float32(1.0) / wd
+    frame_depth[out] = depth
     frame_slice[out] = slice_f
 
 

@@ -51,6 +51,8 @@ class Sweep:
     prior_weight: wp.float32
     prior_slices: wp.float32
     min_seen: wp.float32
+    centred: wp.int32
+    subdiv: wp.int32
 
 
 @wp.struct
@@ -97,6 +99,52 @@ def prepare_views(
     c = wp.vec3(wp.min(c[0], 1.0), wp.min(c[1], 1.0), wp.min(c[2], 1.0))
     rgb[t] = c
     lum[t] = luminance(c)
+
+
+@wp.kernel
+def blur(rgb: wp.array(dtype=wp.vec3), width: wp.int32, height: wp.int32, taps: wp.array(dtype=wp.float32),
+         along_columns: wp.int32, out: wp.array(dtype=wp.vec3), lum: wp.array(dtype=wp.float32)):
+    """One pass of a separable Gaussian (``taps``: the 2r + 1 normalised weights; edge pixels repeated) along
+    rows or columns of every view; writes the blurred colour and its luminance (thread = camera · H · W + pixel)."""
+    t = wp.tid()
+    plane = width * height
+    cam = t / plane
+    pix = t - cam * plane
+    v = pix / width
+    u = pix - v * width
+    base = cam * plane
+    r = (taps.shape[0] - 1) / 2
+    acc = wp.vec3(0.0)
+    for i in range(-r, r + 1):
+        x = u
+        y = v
+        if along_columns != 0:
+            y = wp.clamp(v + i, 0, height - 1)
+        else:
+            x = wp.clamp(u + i, 0, width - 1)
+        acc += rgb[base + y * width + x] * taps[i + r]
+    out[t] = acc
+    lum[t] = luminance(acc)
+
+
+@wp.kernel
+def noise_laplacian(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp.int32,
+                    out: wp.array(dtype=wp.float32)):
+    """|I * N| of Immerkær's noise mask N = [[1, −2, 1], [−2, 4, −2], [1, −2, 1]] at every interior pixel
+    (−1 on the border); σ ≈ 1.4826 · median / 6."""
+    t = wp.tid()
+    plane = width * height
+    cam = t / plane
+    pix = t - cam * plane
+    v = pix / width
+    u = pix - v * width
+    if u < 1 or v < 1 or u >= width - 1 or v >= height - 1:
+        out[t] = wp.float32(-1.0)
+        return
+    i = cam * plane + v * width + u
+    corners = lum[i - width - 1] + lum[i - width + 1] + lum[i + width - 1] + lum[i + width + 1]
+    sides = lum[i - width] + lum[i + width] + lum[i - 1] + lum[i + 1]
+    out[t] = wp.abs(corners - wp.float32(2.0) * sides + wp.float32(4.0) * lum[i])
 
 
 @wp.kernel
@@ -202,12 +250,17 @@ def sweep_cost(
     rgb: wp.array(dtype=wp.vec3),
     grad: wp.array(dtype=wp.vec2),
     prior: wp.array(dtype=wp.float32),
+    centre: wp.array(dtype=wp.float32),
     cost: wp.array(dtype=wp.float32),
 ):
     """Cost of every slice of every pixel of the batch's reference cameras (thread = (b, v, u)).
 
     ``prior`` (B · H · W): a previous estimate's sweep slice per pixel (< 0: none); with
     ``prior_weight`` > 0 a slice ``d`` pays ``prior_weight · min(|d − prior|, prior_slices) / prior_slices``.
+
+    With ``centred`` (the fine sweep of the refinement) slice ``d`` of pixel p is the inverse depth
+    ``w0 + (c_p + (d − (K − 1) / 2) / subdiv) · dw``, ``c_p`` the rounded coarse slice ``centre[p]``
+    (``centre`` is the frame's (N · H · W) slice array, < 0: no estimate, every slice costs the maximum).
     """
     b, v, u = wp.tid()
     r = refs[b]
@@ -224,6 +277,17 @@ def sweep_cost(
     pixel = (b * h + v) * w + u
     out = pixel * s.num_slices
     p = prior[pixel]
+    w_first = s.w0
+    w_step = s.dw
+    if s.centred != 0:
+        c_p = centre[r * plane + v * w + u]
+        if c_p < wp.float32(0.0):
+            for d in range(s.num_slices):
+                cost[out + d] = UNSEEN_COST
+            return
+        half = wp.float32(s.num_slices - 1) * wp.float32(0.5)
+        w_step = s.dw / wp.float32(s.subdiv)
+        w_first = s.w0 + wp.floor(c_p + wp.float32(0.5)) * s.dw - half * w_step
     uf = wp.float32(u)
     vf = wp.float32(v)
     members = wp.vec4(0.0)
@@ -234,7 +298,7 @@ def sweep_cost(
                 members[k] = members[k] + wp.float32(1.0)
     num_views = wp.float32(last - first)
     for d in range(s.num_slices):
-        wd = s.w0 + wp.float32(d) * s.dw
+        wd = w_first + wp.float32(d) * w_step
         sums = wp.vec4(0.0)
         counts = wp.vec4(0.0)
         total = wp.float32(0.0)
