@@ -75,8 +75,9 @@ class DepthOptions:
         max_slices: cap on the sweep's slices (a wider range gets a coarser ``slice_step``).
         alpha: weight of the gradient term of the cost (0: colour only).
         tau_color, tau_grad: truncation of the colour (mean |ΔRGB| on 0–1) and gradient differences.
-        occlusion: score a point only against the half of the array (left/right/top/bottom) that matches
-            it best, so a camera that cannot see it does not count.
+        occlusion: score a point against the half of the array (left/right/top/bottom) that matches it best
+            where that half's cost is lower than all views' by more than ``occlusion_margin`` (cost units,
+            0–1), so a camera that cannot see it does not count.
         exposure: compensate per-camera exposure gains (mean luminance), beyond ``exposure_tolerance``.
         nearest: sample the views at the nearest pixel (the plain sweep) instead of bilinearly.
         smooth_sigma: Gaussian pre-filter of every view before matching (pixels; 0: none; None: 1 px where the
@@ -111,6 +112,7 @@ class DepthOptions:
     tau_color: float = 0.08
     tau_grad: float = 0.04
     occlusion: bool = True
+    occlusion_margin: float = 0.02
     exposure: bool = True
     exposure_tolerance: float = 0.02
     nearest: bool = False
@@ -171,7 +173,7 @@ class DepthOptions:
         if self.smooth_sigma is not None and not (isinstance(self.smooth_sigma, (int, float))
                                                   and math.isfinite(self.smooth_sigma) and self.smooth_sigma >= 0):
             raise ValueError(f"smooth_sigma must be None (auto) or a finite number >= 0, got {self.smooth_sigma!r}")
-        for name in ("sgm_p1", "sgm_p2", "prior_weight", "exposure_tolerance", "consistency_tolerance"):
+        for name in ("occlusion_margin", "sgm_p1", "sgm_p2", "prior_weight", "exposure_tolerance", "consistency_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -232,15 +234,20 @@ def matching_views(cameras: CameraArray, views: str, *, exclude: np.ndarray | No
     """Each camera's matching views as CSR lists: ``(start (N + 1), camera, halves)`` int32.
 
     ``halves`` is a bit mask of the half-arrays of the reference the view lies in (1 left, 2 right, 4 above,
-    8 below, by centre position). Views at the reference's own position (zero baseline) and ``exclude``\\ d
+    8 below, by centre position). Rows, columns and the ``subK`` windows are those of the centres on the
+    array's grid (its pitch), so a subset of an array keeps its neighbourhoods. Views at the reference's own position (zero baseline) and ``exclude``\\ d
     cameras are left out.
     """
     if views not in VIEW_SETS:
         raise ValueError(f"views must be one of {VIEW_SETS}, got {views!r}")
     n = cameras.num_cameras
-    rc = np.array([cameras.row_col(k) for k in range(n)])
     pos = cameras.positions[:, :2]
     scale = max(cameras.baseline, 1e-300)
+    # grid rows / columns from the centres (not the index: a subset of an array, e.g. leave-one-out's
+    # 1 x (N - 1) one, keeps its cameras' places), in units of the array's pitch
+    pitch = np.where(np.asarray(cameras.spacing, np.float64) > 0, cameras.spacing, scale)
+    rc = np.rint((pos[:, ::-1] - pos[:, ::-1].min(axis=0)) / pitch[::-1]).astype(np.int64)
+    grid_rows, grid_cols = int(rc[:, 0].max()) + 1, int(rc[:, 1].max()) + 1
     excluded = np.zeros(n, bool) if exclude is None else np.asarray(exclude, bool)
     half = int(views[3:]) // 2 if views.startswith("sub") else 0
     start, cams, halves = [0], [], []
@@ -251,8 +258,8 @@ def matching_views(cameras: CameraArray, views: str, *, exclude: np.ndarray | No
         elif views == "cross":
             members = (rc[:, 0] == rr) | (rc[:, 1] == cr)
         else:  # the K x K window around r, shifted inwards at the array's border
-            r0 = int(np.clip(rr - half, 0, max(0, cameras.rows - 2 * half - 1)))
-            c0 = int(np.clip(cr - half, 0, max(0, cameras.cols - 2 * half - 1)))
+            r0 = int(np.clip(rr - half, 0, max(0, grid_rows - 2 * half - 1)))
+            c0 = int(np.clip(cr - half, 0, max(0, grid_cols - 2 * half - 1)))
             members = ((rc[:, 0] >= r0) & (rc[:, 0] <= r0 + 2 * half) & (rc[:, 1] >= c0) & (rc[:, 1] <= c0 + 2 * half))
         d = pos - pos[r]
         members &= ~excluded & (np.abs(d).max(axis=1) > 1e-9 * scale)
@@ -383,12 +390,13 @@ class _Estimator:
         s.prior_weight = float(opts.prior_weight) if prior is not None else 0.0
         s.prior_slices = float(opts.prior_slices)
         s.min_seen = float(opts.min_seen)
+        s.occlusion_margin = float(opts.occlusion_margin)
         s.centred, s.subdiv = 0, int(opts.refine_subdivisions)
         fine = None
         if opts.refine:
             f = _ks.Sweep()
             for name in ("width", "height", "w0", "dw", "alpha", "tau_color", "tau_grad", "occlusion", "nearest",
-                         "prior_slices", "min_seen", "subdiv"):
+                         "prior_slices", "min_seen", "occlusion_margin", "subdiv"):
                 setattr(f, name, getattr(s, name))
             f.num_slices, f.prior_weight, f.centred = self.fine_slices, 0.0, 1
             fine = (f, wp.empty(batch * self.plane * self.fine_slices, dtype=wp.float32, device=dev),
@@ -442,13 +450,15 @@ class _Estimator:
                 wp.launch(_ka.refine_slices, dim=(b, h, w),
                           inputs=[fvol, refs_dev, fine_cost, self.rgb, int(opts.refine_radius),
                                   float(opts.refine_sigma), int(opts.refine_subdivisions), float(w0), float(dw),
-                                  float(infinity_w), coarse],
+                                  float(infinity_w), int(k), coarse],
                           outputs=[self.frame_depth, self.frame_slice], device=dev)
 
     def check(self, opts: DepthOptions) -> None:
         """Cross-view consistency of the frame's depth (flag mode: contradicted → NaN) into ``checked``."""
         dev = self.device
         rays = self.n * self.plane
+        for c in np.flatnonzero(self.excluded):  # a blank view's sweep depth must not vote
+            self.frame_depth[int(c) * self.plane:(int(c) + 1) * self.plane].fill_(float("nan"))
         if not opts.consistency or self.n < 2:
             wp.copy(self.checked, self.frame_depth)
             return
@@ -470,8 +480,10 @@ class _Estimator:
 
     def finalize(self, opts: DepthOptions) -> None:
         ok = wp.array((~self.excluded).astype(np.int32), dtype=wp.int32, device=self.device)
+        near, far = opts.depth_range if opts.depth_range is not None else (0.0, math.inf)
         wp.launch(_ka.finalize, dim=self.n * self.plane,
-                  inputs=[self.checked, float(opts.min_confidence), ok, self.plane, self.frame_conf],
+                  inputs=[self.checked, float(opts.min_confidence), ok, self.plane, float(near), float(far),
+                          self.frame_conf],
                   outputs=[self.frame_depth], device=self.device)
 
     # -- the sweep's range
@@ -592,6 +604,7 @@ def estimate_depth(
             sweep_range = _sweep_range(est, opts, cams)
         w0, dw, k, far_bound = (sweep_range[key] for key in ("w0", "dw", "num_slices", "far_bound"))
         batch = est.batch_size(k, opts.aggregation)
+        used_prior = prior is not None and opts.reuse_previous
         est.sweep(all_refs, cams, w0=w0, dw=dw, num_slices=k, opts=opts, aggregation=opts.aggregation,
                   prior=prior if opts.reuse_previous else None, far_bound=far_bound, batch=batch)
         slices = est.frame_slice.numpy().reshape(n, h, w)
@@ -602,7 +615,9 @@ def estimate_depth(
         conf[t] = est.frame_conf.numpy().reshape(n, h, w)
         if opts.reuse_previous or t == t_frames - 1:
             prior = np.where(np.isnan(depth[t]), -1.0, slices).astype(np.float32)
-        frame_info.append({"gains": prep["gains"], "excluded": prep["excluded"], "batch": batch})
+        frame_info.append({"gains": prep["gains"], "excluded": prep["excluded"], "noise_level": prep["noise_level"],
+                           "smooth_sigma": prep["smooth_sigma"], "prior": used_prior,
+                           "batch": batch})
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start_time
     if excluded_any:

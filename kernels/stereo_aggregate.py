@@ -269,6 +269,7 @@ def refine_slices(
     w0: wp.float32,
     dw: wp.float32,
     infinity_w: wp.float32,
+    num_coarse: wp.int32,
     coarse_slice: wp.array(dtype=wp.float32),
     frame_depth: wp.array(dtype=wp.float32),
     frame_slice: wp.array(dtype=wp.float32),
@@ -302,7 +303,8 @@ def refine_slices(
     if cm < wp.float32(wp.inf) and cp < wp.float32(wp.inf) and denom > wp.float32(1e-12):
         offset = wp.clamp(wp.float32(0.5) * (cm - cp) / denom, -0.5, 0.5)
     slice_f = wp.float32(c_p) + (wp.float32(best - half) + offset) / wp.float32(subdiv)
-    slice_f = wp.max(slice_f, -w0 / dw)  # not beyond infinity
+    # within the sweep (its end slices are bounds) and not beyond infinity
+    slice_f = wp.clamp(slice_f, wp.max(wp.float32(0.0), -w0 / dw), wp.float32(num_coarse - 1))
     wd = w0 + slice_f * dw
     depth = wp.float32(wp.inf)
     if wd > infinity_w:
@@ -317,16 +319,19 @@ def finalize(
     min_confidence: wp.float32,
     camera_ok: wp.array(dtype=wp.int32),
     plane: wp.int32,
+    near: wp.float32,
+    far: wp.float32,
     frame_conf: wp.array(dtype=wp.float32),
     frame_depth: wp.array(dtype=wp.float32),
 ):
     """The frame's final depth: the consistency-checked depth, NaN where the confidence is below
-    ``min_confidence`` or the camera was excluded (``camera_ok`` 0: a blank view); confidence 0 where NaN.
-    Thread = camera · H · W + pixel (``plane`` = H · W)."""
+    ``min_confidence``, the camera was excluded (``camera_ok`` 0: a blank view) or the depth lies outside
+    [``near``, ``far``] metres (a range the user gave: the sweep's whole slices reach past it); confidence 0
+    where NaN. Thread = camera · H · W + pixel (``plane`` = H · W)."""
     t = wp.tid()
     z = checked_depth[t]
     c = frame_conf[t]
-    if camera_ok[t / plane] == 0 or c < min_confidence or wp.isnan(z):
+    if camera_ok[t / plane] == 0 or c < min_confidence or wp.isnan(z) or z < near or z > far:
         z = wp.float32(wp.nan)
     if wp.isnan(z):
         c = wp.float32(0.0)

@@ -14,7 +14,9 @@ can add). A cost lies in [0, 1].
 
 Occlusion: a point hidden from part of the array is seen by the cameras on the other side. Each view
 belongs to the half-arrays (left / right / top / bottom of ``r``, bit mask) it lies in; the pixel's cost
-is the lowest mean over the halves that saw it (``occlusion = 0``: the mean over all views). A half (or,
+is the mean over all views unless a half that saw it has a mean lower by more than ``occlusion_margin``,
+then the lowest such half's mean plus the margin (``occlusion = 0``: the mean over all views): a point every
+camera sees keeps the precision of the whole array. A half (or,
 without occlusion handling, the whole set) counts only where at least ``min_seen`` of its views saw the
 point inside their image: at a large disparity the few views that still do would otherwise match by chance.
 ``nearest = 1`` is the plain sweep: colour only, nearest pixel, no gains.
@@ -51,6 +53,7 @@ class Sweep:
     prior_weight: wp.float32
     prior_slices: wp.float32
     min_seen: wp.float32
+    occlusion_margin: wp.float32
     centred: wp.int32
     subdiv: wp.int32
 
@@ -316,12 +319,12 @@ def sweep_cost(
                         sums[k] = sums[k] + vc
                         counts[k] = counts[k] + wp.float32(1.0)
         value = UNSEEN_COST
+        if n > wp.float32(0.0) and n >= s.min_seen * num_views:
+            value = total / n
         if s.occlusion != 0:
             for k in range(4):
                 if counts[k] > wp.float32(0.0) and counts[k] >= s.min_seen * members[k]:
-                    value = wp.min(value, sums[k] / counts[k])
-        elif n > wp.float32(0.0) and n >= s.min_seen * num_views:
-            value = total / n
+                    value = wp.min(value, sums[k] / counts[k] + s.occlusion_margin)
         if p >= wp.float32(0.0) and s.prior_weight > wp.float32(0.0):
             value += s.prior_weight * wp.min(wp.abs(wp.float32(d) - p), s.prior_slices) / s.prior_slices
         cost[out + d] = value
