@@ -41,13 +41,15 @@ from .kernels import stereo_aggregate as _ka
 from .kernels import stereo_cost as _ks
 from .lightfield import LightField
 
-__all__ = ["AGGREGATIONS", "DepthEstimate", "DepthEstimationWarning", "DepthOptions", "VIEW_SETS", "estimate_depth",
+__all__ = ["AGGREGATIONS", "REFINEMENTS", "DepthEstimate", "DepthEstimationWarning", "DepthOptions", "VIEW_SETS", "estimate_depth",
            "matching_views"]
 
 #: View sets a reference camera is matched against (``sub<K>``: the K × K sub-array around it, K odd ≥ 3).
 VIEW_SETS = ("all", "cross", "sub3", "sub5", "sub7")
 #: Cost aggregations: semi-global matching (edge-aware), a box filter, none.
 AGGREGATIONS = ("sgm", "box", "none")
+#: Sub-slice refinements of :class:`DepthOptions`.
+REFINEMENTS = ("fine", "parabola", "none")
 
 _COARSE_SLICES = 96          # slices of the range-finding sweep
 _COARSE_CAMERAS = 5          # reference cameras of the range-finding sweep (centre and four around it)
@@ -90,10 +92,11 @@ class DepthOptions:
         aggregation: :data:`AGGREGATIONS`; ``sgm_p1`` / ``sgm_p2`` the semi-global penalties (cost units per
             pixel) for a one-slice step and a jump, ``sgm_edge`` the luminance step that halves P2;
             ``box_radius`` the box filter's radius in pixels.
-        refine: sub-slice refinement: a fine sweep of ``refine_subdivisions`` steps per slice around the
-            winner, its cost averaged over a colour-weighted ``refine_radius`` window of the pixels on the
-            same surface (colour L1 difference on 0–1 scaled by ``refine_sigma``), then a parabola (off: the
-            parabola through the coarse slices alone).
+        refine: :data:`REFINEMENTS`; ``"fine"``: a fine sweep of ``refine_subdivisions`` steps per slice
+            around the winner, its cost averaged over a colour-weighted ``refine_radius`` window of the pixels on the
+            same surface (colour L1 difference on 0–1 scaled by ``refine_sigma``), then a parabola;
+            ``"parabola"``: the parabola through the aggregated cost of the winner's neighbours alone;
+            ``"none"``: whole slices (``True`` / ``False`` mean ``"fine"`` / ``"none"``).
         consistency: cross-view check (:mod:`froxwarp.depth_consistency`, flag mode) with
             ``consistency_tolerance`` native slices and ``consistency_neighbours`` voting cameras.
         min_confidence: depth with a lower confidence (0–1) becomes NaN.
@@ -123,7 +126,7 @@ class DepthOptions:
     sgm_p2: float = 0.4
     sgm_edge: float = 0.05
     box_radius: int = 2
-    refine: bool = True
+    refine: str = "fine"
     refine_subdivisions: int = 4
     refine_radius: int = 2
     refine_sigma: float = 0.2
@@ -137,6 +140,10 @@ class DepthOptions:
     max_batch: int | None = None
 
     def __post_init__(self):
+        if isinstance(self.refine, (bool, np.bool_)):
+            object.__setattr__(self, "refine", "fine" if self.refine else "none")
+        if self.refine not in REFINEMENTS:
+            raise ValueError(f"refine must be one of {REFINEMENTS}, got {self.refine!r}")
         if self.views not in VIEW_SETS:
             raise ValueError(f"views must be one of {VIEW_SETS}, got {self.views!r}")
         if self.aggregation not in AGGREGATIONS:
@@ -183,7 +190,7 @@ class DepthOptions:
         """The plain one-pixel plane sweep: colour differences at the nearest pixel, mean over all views,
         no gradient term, exposure, occlusion handling, aggregation, refinement or consistency check."""
         base = dict(views="all", alpha=0.0, tau_color=1.0, occlusion=False, exposure=False, nearest=True, smooth_sigma=0.0, min_seen=0.0,
-                    aggregation="none", refine=False, consistency=False, reuse_previous=False)
+                    aggregation="none", refine="none", consistency=False, reuse_previous=False)
         return cls(**{**base, **changes})
 
     def replace(self, **changes) -> DepthOptions:
@@ -369,7 +376,7 @@ class _Estimator:
 
     def batch_size(self, num_slices: int, aggregation: str) -> int:
         volumes = {"sgm": 2, "box": 3, "none": 1}[aggregation]
-        fine = self.fine_slices if self.opts.refine else 0
+        fine = self.fine_slices if self.opts.refine == "fine" else 0
         per_camera = (volumes * num_slices + fine) * self.plane * 4 + (2 * max(self.w, self.h) * num_slices * 4)
         budget = available_memory(self.device)
         budget = int(_MEMORY_SHARE * budget) if budget else 1 << 30
@@ -393,7 +400,7 @@ class _Estimator:
         s.occlusion_margin = float(opts.occlusion_margin)
         s.centred, s.subdiv = 0, int(opts.refine_subdivisions)
         fine = None
-        if opts.refine:
+        if opts.refine == "fine":
             f = _ks.Sweep()
             for name in ("width", "height", "w0", "dw", "alpha", "tau_color", "tau_grad", "occlusion", "nearest",
                          "prior_slices", "min_seen", "occlusion_margin", "subdiv"):
@@ -436,7 +443,7 @@ class _Estimator:
                 wp.launch(_ka.box_filter, dim=(b, h, w), inputs=[vol, 2, int(opts.box_radius), temp], outputs=[total],
                           device=dev)
             wp.launch(_ka.select_slices, dim=(b, h, w),
-                      inputs=[vol, refs_dev, total, int(opts.refine), float(w0), float(dw), float(infinity_w),
+                      inputs=[vol, refs_dev, total, int(opts.refine != "none"), float(w0), float(dw), float(infinity_w),
                               int(far_bound)],
                       outputs=[self.frame_depth, self.frame_conf, self.frame_slice], device=dev)
             if fine is not None:
@@ -505,7 +512,7 @@ class _Estimator:
         k = _COARSE_SLICES
         dw = w_max / (k - 1)
         refs = self._range_cameras()
-        coarse = self.opts.replace(aggregation="box", box_radius=3, refine=False, nearest=False, occlusion=True)
+        coarse = self.opts.replace(aggregation="box", box_radius=3, refine="none", nearest=False, occlusion=True)
         self.sweep(refs, cams_all, w0=0.0, dw=dw, num_slices=k, opts=coarse, aggregation="box", prior=None,
                    far_bound=False, batch=self.batch_size(k, "box"))
         slices = self.frame_slice.numpy().reshape(self.n, self.plane)[refs]

@@ -142,6 +142,159 @@ def test_plain_sweep_matches_the_numpy_oracle(device):
     assert np.nanmedian(np.abs(e)) < 0.3
 
 
+def cost_oracle(est, sweep, ref: int) -> np.ndarray:
+    """The full matching cost (bilinear views, gains, gradient term, truncation, half-arrays with the
+    occlusion margin, min_seen) of camera ``ref`` as (H, W, K), in numpy from the estimator's prepared views."""
+    n, h, w = est.n, est.h, est.w
+    rgb = est.rgb.numpy().reshape(n, h, w, 3).astype(np.float64)
+    grad = est.grad.numpy().reshape(n, h, w, 2).astype(np.float64)
+    gain = est.gains.astype(np.float64)
+    intr = est.intr.numpy().astype(np.float64)
+    xy = est.xy.numpy().astype(np.float64)
+    start, cams, halves = matching_views(est.lf.cameras, sweep.opts.views, exclude=est.excluded)
+    members = cams[start[ref]:start[ref + 1]]
+    masks = halves[start[ref]:start[ref + 1]]
+    o = sweep.opts
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    ref_rgb, ref_grad = rgb[ref] * gain[ref], grad[ref] * gain[ref]
+    out = np.empty((h, w, sweep.k))
+
+    def sample(img, x, y):
+        x0 = np.minimum(np.floor(x).astype(int), w - 1)
+        y0 = np.minimum(np.floor(y).astype(int), h - 1)
+        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+        fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+        top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
+        bottom = img[y1, x0] * (1 - fx) + img[y1, x1] * fx
+        return top * (1 - fy) + bottom * fy
+
+    for d in range(sweep.k):
+        wd = np.float32(sweep.w0) + np.float32(d) * np.float32(sweep.dw)
+        total, count = np.zeros((h, w)), np.zeros((h, w))
+        hs, hc = np.zeros((4, h, w)), np.zeros((4, h, w))
+        for c, mask in zip(members, masks):
+            fa, fb = intr[ref], intr[c]
+            x = fb[0] / fa[0] * (u - fa[2]) + fb[2] + fb[0] * (xy[ref, 0] - xy[c, 0]) * wd
+            y = fb[1] / fa[1] * (v - fa[3]) + fb[3] + fb[1] * (xy[ref, 1] - xy[c, 1]) * wd
+            inside = (x >= 0) & (y >= 0) & (x <= w - 1) & (y <= h - 1)
+            xs, ys = np.clip(x, 0, w - 1), np.clip(y, 0, h - 1)
+            ad = np.abs(sample(rgb[c], xs, ys) * gain[c] - ref_rgb).sum(-1) / 3
+            gd = np.abs(sample(grad[c], xs, ys) * gain[c] - ref_grad).sum(-1)
+            vc = (1 - o.alpha) * np.minimum(ad, o.tau_color) / o.tau_color + o.alpha * np.minimum(gd, o.tau_grad) / o.tau_grad
+            total += np.where(inside, vc, 0)
+            count += inside
+            for k in range(4):
+                if (mask >> k) & 1:
+                    hs[k] += np.where(inside, vc, 0)
+                    hc[k] += inside
+        value = np.ones((h, w))
+        ok = (count > 0) & (count >= o.min_seen * len(members))
+        value[ok] = total[ok] / count[ok]
+        if o.occlusion:
+            for k in range(4):
+                size = sum(1 for mask in masks if (mask >> k) & 1)
+                ok = (hc[k] > 0) & (hc[k] >= o.min_seen * size)
+                value[ok] = np.minimum(value[ok], hs[k][ok] / hc[k][ok] + o.occlusion_margin)
+        out[:, :, d] = value
+    return out
+
+
+@each_device
+def test_matching_cost_matches_the_numpy_oracle(device):
+    """The cost volume itself (no aggregation), against :func:`cost_oracle`, with exposure differences and an
+    occluder so that gains, halves and the margin all matter."""
+    from types import SimpleNamespace
+
+    import warp as wp
+
+    from froxwarp.depth_estimation import _Estimator
+    from froxwarp.kernels import stereo_cost as ks
+
+    gains = np.random.default_rng(3).uniform(0.8, 1.2, 9)
+    lf, _ = analytic_scene(3, 3, 32, 20, bar=(0.9, -0.06, 0.04), gains=gains)
+    opts = DepthOptions(aggregation="none", refine=False, consistency=False, smooth_sigma=0.0)
+    est = _Estimator(lf, opts, wp.get_device(device))
+    est.prepare(0)
+    assert not np.allclose(est.gains, 1.0)
+    cams = est.cameras_struct(opts.views, gains=True)
+    sweep = SimpleNamespace(opts=opts, w0=0.2, dw=est.native_dw, k=12)
+    s = ks.Sweep()
+    s.width, s.height, s.num_slices, s.w0, s.dw = est.w, est.h, sweep.k, sweep.w0, sweep.dw
+    s.alpha, s.tau_color, s.tau_grad = opts.alpha, opts.tau_color, opts.tau_grad
+    s.occlusion, s.nearest, s.min_seen, s.occlusion_margin = 1, 0, opts.min_seen, opts.occlusion_margin
+    s.prior_weight, s.prior_slices, s.centred, s.subdiv = 0.0, 1.0, 0, 1
+    for ref in (4, 0):
+        cost = wp.empty(est.plane * sweep.k, dtype=wp.float32, device=device)
+        none = wp.full(est.plane, -1.0, dtype=wp.float32, device=device)
+        wp.launch(ks.sweep_cost, dim=(1, est.h, est.w),
+                  inputs=[s, cams, wp.array([ref], dtype=wp.int32, device=device), est.rgb, est.grad, none,
+                          est.frame_slice], outputs=[cost], device=device)
+        got = cost.numpy().reshape(est.h, est.w, sweep.k)
+        want = cost_oracle(est, sweep, ref)
+        np.testing.assert_allclose(got, want, atol=2e-5, err_msg=f"camera {ref}")
+
+
+def sgm_oracle(cost: np.ndarray, lum: np.ndarray, p1: float, p2: float, edge: float) -> np.ndarray:
+    """Semi-global aggregation (Hirschmüller 2008) over the four row / column paths of one (H, W, K) volume,
+    with the edge-aware P2 of :mod:`froxwarp.kernels.stereo_aggregate`, in float64 numpy."""
+    h, w, k = cost.shape
+    total = np.zeros_like(cost, dtype=np.float64)
+    for axis, flip in ((1, False), (1, True), (0, False), (0, True)):
+        c, l = (cost, lum) if axis == 1 else (cost.transpose(1, 0, 2), lum.T)
+        if flip:
+            c, l = c[:, ::-1], l[:, ::-1]
+        out = np.empty_like(c, dtype=np.float64)
+        out[:, 0] = c[:, 0]
+        for x in range(1, c.shape[1]):
+            prev = out[:, x - 1]
+            pmin = prev.min(axis=1, keepdims=True)
+            pen2 = np.maximum(p1, p2 / (1 + np.abs(l[:, x] - l[:, x - 1]) / edge))[:, None]
+            best = prev.copy()
+            best[:, 1:] = np.minimum(best[:, 1:], prev[:, :-1] + p1)
+            best[:, :-1] = np.minimum(best[:, :-1], prev[:, 1:] + p1)
+            best = np.minimum(best, pmin + pen2)
+            out[:, x] = c[:, x] + best - pmin
+        if flip:
+            out = out[:, ::-1]
+        total += out if axis == 1 else out.transpose(1, 0, 2)
+    return total
+
+
+@each_device
+def test_sgm_matches_the_numpy_oracle(device):
+    import warp as wp
+
+    from froxwarp.kernels import stereo_aggregate as ka
+
+    h, w, k = 9, 13, 7
+    rng = np.random.default_rng(4)
+    cost = rng.uniform(0, 1, (h, w, k)).astype(np.float32)
+    rgb = rng.uniform(0, 1, (h * w, 3)).astype(np.float32)
+    lum = rgb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    vol = ka.Volume()
+    vol.batch, vol.width, vol.height, vol.num_slices = 1, w, h, k
+    c = wp.array(cost.reshape(-1), dtype=wp.float32, device=device)
+    total = wp.empty(h * w * k, dtype=wp.float32, device=device)
+    scratch = wp.empty(max(w, h) * 2 * k, dtype=wp.float32, device=device)
+    refs = wp.array([0], dtype=wp.int32, device=device)
+    colours = wp.array(rgb, dtype=wp.vec3, device=device)
+    for direction in range(4):
+        wp.launch(ka.sgm_path, dim=(1, max(w, h)), inputs=[vol, direction, 0.03, 0.4, 0.05, refs, colours, c, scratch,
+                                                            int(direction == 0)], outputs=[total], device=device)
+    want = sgm_oracle(cost, lum.reshape(h, w), 0.03, 0.4, 0.05)
+    np.testing.assert_allclose(total.numpy().reshape(h, w, k), want, rtol=1e-5, atol=1e-5)
+
+
+@each_device
+def test_coarse_parabola_without_the_fine_sweep(device):
+    # refine="parabola": the parabola through the aggregated cost of the winner's neighbours; whole slices
+    # (refine="none") are off by a uniform quarter slice at the median (0.125 px here, 1 slice = 1/2 px)
+    lf, truth = analytic_scene(3, 3, 96, 60)
+    s = scores(estimate_depth(lf, device=device, refine="parabola"), truth)
+    whole = scores(estimate_depth(lf, device=device, refine="none"), truth)
+    assert whole["median_abs_error_px"] > 0.1 and s["median_abs_error_px"] < 0.6 * whole["median_abs_error_px"], (s, whole)
+
+
 def test_plain_options_turn_every_part_off():
     p = DepthOptions.plain()
     assert (p.aggregation, p.refine, p.consistency, p.occlusion, p.exposure, p.nearest, p.alpha) == \
