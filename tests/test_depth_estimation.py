@@ -298,7 +298,7 @@ def test_coarse_parabola_without_the_fine_sweep(device):
 def test_plain_options_turn_every_part_off():
     p = DepthOptions.plain()
     assert (p.aggregation, p.refine, p.consistency, p.occlusion, p.exposure, p.nearest, p.alpha) == \
-        ("none", False, False, False, False, True, 0.0)
+        ("none", "none", False, False, False, True, 0.0)
     assert p.smooth_sigma == 0.0 and p.min_seen == 0.0
 
 
