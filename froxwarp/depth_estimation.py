@@ -371,7 +371,6 @@ class _Estimator:
         c.view_start = wp.array(start, dtype=wp.int32, device=self.device)
         c.view_camera = wp.array(cams if cams.size else np.zeros(1, np.int32), dtype=wp.int32, device=self.device)
         c.view_halves = wp.array(halves if halves.size else np.zeros(1, np.int32), dtype=wp.int32, device=self.device)
-        self.views_per_camera = np.diff(start)
         return c
 
     def batch_size(self, num_slices: int, aggregation: str) -> int:
@@ -494,9 +493,11 @@ class _Estimator:
                   outputs=[self.frame_depth], device=self.device)
 
     # -- the sweep's range
-    def auto_range(self, cams_all: _ks.Cameras) -> tuple[float, float, bool]:
-        """(w_lo, w_hi, background) of the scene in inverse metres, from a coarse sweep of a few cameras."""
+    def auto_range(self) -> tuple[float, float, bool]:
+        """(w_lo, w_hi, background) of the scene in inverse metres, from a coarse sweep of a few cameras
+        against the cross of their row and column (the range needs no more views)."""
         lf = self.lf
+        cams_all = self.cameras_struct("cross", gains=self.opts.exposure)
         # the nearest a point can be and still be seen by a matching view: half the image of disparity
         # across the closest view
         pos = lf.cameras.positions[:, :2]
@@ -608,7 +609,7 @@ def estimate_depth(
                              "(black or saturated); at least 2 views need texture")
         cams = est.cameras_struct(opts.views, gains=opts.exposure)
         if sweep_range is None:
-            sweep_range = _sweep_range(est, opts, cams)
+            sweep_range = _sweep_range(est, opts)
         w0, dw, k, far_bound = (sweep_range[key] for key in ("w0", "dw", "num_slices", "far_bound"))
         batch = est.batch_size(k, opts.aggregation)
         used_prior = prior is not None and opts.reuse_previous
@@ -642,7 +643,7 @@ def estimate_depth(
         "depth_range_m": [1.0 / (sweep_range["w0"] + (sweep_range["num_slices"] - 1) * sweep_range["dw"]),
                           math.inf if sweep_range["w0"] <= 0 else 1.0 / sweep_range["w0"]],
         "native_slices_per_sweep_slice": sweep_range["dw"] / est.native_dw,
-        "views_per_camera": est.views_per_camera.tolist(),
+        "views_per_camera": np.diff(cams.view_start.numpy()).tolist(),
         "device": str(dev),
         "frames": frame_info,
         "nan_fraction": float(np.mean(np.isnan(depth))),
@@ -654,14 +655,14 @@ def estimate_depth(
                          info=info, warnings=notes, last_slices=prior)
 
 
-def _sweep_range(est: _Estimator, opts: DepthOptions, cams: _ks.Cameras) -> dict[str, Any]:
+def _sweep_range(est: _Estimator, opts: DepthOptions) -> dict[str, Any]:
     """The sweep's first inverse depth ``w0``, step ``dw`` (inverse metres) and slice count."""
     native = est.native_dw
     if opts.depth_range is not None:
         near, far = opts.depth_range
         w_lo, w_hi, far_bound = (0.0 if math.isinf(far) else 1.0 / far), 1.0 / near, not math.isinf(far)
     else:
-        w_lo, w_hi, background = est.auto_range(cams)
+        w_lo, w_hi, background = est.auto_range()
         far_bound = False
         if background:
             w_lo = 0.0
