@@ -127,7 +127,7 @@ class DepthOptions:
     sgm_edge: float = 0.05
     box_radius: int = 2
     refine: str = "fine"
-    refine_subdivisions: int = 4
+    refine_subdivisions: int = 3
     refine_radius: int = 2
     refine_sigma: float = 0.2
     consistency: bool = True
