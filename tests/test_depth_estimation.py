@@ -534,3 +534,16 @@ def test_warnings_are_quiet_for_a_good_capture():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         estimate_depth(lf, device=DEVICES[0])
+
+
+def test_views_of_different_sizes(tmp_path):
+    from PIL import Image
+
+    from froxwarp.io.capture import read_capture, write_capture
+
+    lf, _ = analytic_scene(2, 2, 32, 20)
+    sidecar = write_capture(tmp_path / "cap", lf)
+    view = sorted((tmp_path / "cap").rglob("cam002.png"))[0]
+    Image.fromarray(lf.color[0, 2, :16, :24]).save(view)
+    with pytest.raises(Exception, match=r"cam002\.png.*24x16 px but the cameras are"):
+        read_capture(sidecar)
