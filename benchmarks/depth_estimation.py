@@ -538,7 +538,9 @@ def markdown(p: dict) -> str:
     if abl:
         lines += ["", "## Ablation (each part of the full method off; view sets)", "",
                   "Centre view BadPix / MSE; *edges*: BadPix(0.07) within 2 px of a true depth edge (centre); *views*: "
-                  "mean BadPix(0.07) over all views; *views/cam*: cameras each reference is matched against.", ""]
+                  "mean BadPix(0.07) over all views; *views/cam*: cameras each reference is matched against; "
+                  "*seconds*: wall clock of `estimate_depth` (all views), *CPU s*: this process's CPU seconds in it "
+                  "(below the wall time where other work shared the cores).", ""]
         t = []
         for s in abl:
             for a in s["ablation"]:
@@ -546,9 +548,10 @@ def markdown(p: dict) -> str:
                 v = a["scores"].get("views_mean", {}).get("all")
                 t.append([s["scene"], a["variant"], _b(c, "badpix_0.07"), _b(c, "badpix_0.03"), _b(c, "badpix_0.01"),
                           _b(c, "mse_x100", 2), _b(e, "badpix_0.07"), _b(v, "badpix_0.07"), _b(v, "mse_x100", 2),
-                          _b(c, "coverage"), fmt(a["views_per_camera"], 0), a["num_slices"], fmt(a["seconds"], 2)])
+                          _b(c, "coverage"), fmt(a["views_per_camera"], 0), a["num_slices"], fmt(a["seconds"], 2),
+                          fmt(a.get("cpu_seconds"), 2)])
         lines += md_table(["scene", "variant", "BadPix .07", ".03", ".01", "MSE×100", "edges .07", "views .07",
-                           "views MSE×100", "coverage %", "views/cam", "slices", "seconds"], t)
+                           "views MSE×100", "coverage %", "views/cam", "slices", "seconds", "CPU s"], t)
     down = [s for s in scenes if "downstream" in s]
     if down:
         lines += ["", "## Downstream, against the true depth", "",
@@ -642,14 +645,27 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny smoke run: classroom 3x3x64x40, one holdout, tiny speed")
     ap.add_argument("--name", default=None, help="result name (default depth_estimation[_speed]_<cpu|cuda>)")
     ap.add_argument("--out", default=None, help="results folder (default benchmarks/results)")
+    ap.add_argument("--rewrite", action="store_true",
+                    help="rewrite the markdown (and goals) of an existing result JSON, --name, without measuring")
     args = ap.parse_args(argv)
+    if args.out:
+        common.RESULTS = Path(args.out)
+    if args.rewrite:
+        name = args.name or "depth_estimation_cpu"
+        payload = json.loads((common.RESULTS / f"{name}.json").read_text())
+        payload["goals"] = goals(payload)
+        common.write_result(name, {k: v for k, v in payload.items() if k != "date"}, markdown(payload))
+        # keep the measurement's date: write_result stamps a new one
+        data = json.loads((common.RESULTS / f"{name}.json").read_text())
+        data["date"] = payload["date"]
+        (common.RESULTS / f"{name}.json").write_text(json.dumps(data, indent=2, default=float) + "\n")
+        print(f"rewrote {common.RESULTS / name}.md")
+        return 0
     if args.quick:
         args.scenes, args.classroom, args.loo = "classroom", "3x3x64x40", 1
         args.speed_sizes = args.speed_sizes or "3x3x64x48"
         args.speed_views = args.speed_views or "cross"
         args.speed_repeats = args.speed_repeats or 1
-    if args.out:
-        common.RESULTS = Path(args.out)
     device = device_of(args.device)
     kind = "cuda" if device.is_cuda else "cpu"
     names = [s.strip() for s in args.scenes.split(",") if s.strip()]
