@@ -431,7 +431,7 @@ def speed_lightfield(size: str) -> fw.LightField:
     return common.slanted_plane_lightfield(rows, cols, w, h)
 
 
-def run_speed(sizes: list[str], views: list[str], device, repeats: int) -> list[dict]:
+def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batch: int | None = None) -> list[dict]:
     """Seconds of ``estimate_depth`` per size and view set. The warm-up call (kernel compilation) is the
     same size on CUDA (also the memory pool's first allocations) and a 3×3 × 32² one on the CPU, where a
     call at the big sizes takes minutes."""
@@ -441,7 +441,7 @@ def run_speed(sizes: list[str], views: list[str], device, repeats: int) -> list[
         lf = speed_lightfield(size)
         bare = lf.without_depth()
         for v in views:
-            opts = DepthOptions(views=v)
+            opts = DepthOptions(views=v, max_batch=max_batch)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 t0 = time.perf_counter()
@@ -461,7 +461,7 @@ def run_speed(sizes: list[str], views: list[str], device, repeats: int) -> list[
             cells = lf.num_cameras * lf.height * lf.width * k
             rec = {"size": size, "views": v, "content": lf.name, "repeats": len(walls), "wall_s": walls,
                    "median_wall_s": med, "median_estimate_s": float(np.median(secs)), "first_call_s": warm_s,
-                   "warmup": "same size" if device.is_cuda else "3x3x32x32", "num_slices": k,
+                   "warmup": "same size" if device.is_cuda else "3x3x32x32", "max_batch": max_batch, "num_slices": k,
                    "views_per_camera": vpc, "cost_cells": cells,
                    "view_samples_per_s": cells * vpc / med, "cpu_over_wall": cpu_s / max(1e-9, sum(walls)),
                    "nan_fraction": est.info["nan_fraction"]}
@@ -641,6 +641,9 @@ def main(argv=None) -> int:
         f"{k}: {v}" for k, v in DEFAULTS["speed_views"].items()) + ")")
     ap.add_argument("--speed-repeats", type=int, default=None, help="timed calls per size (default 3 CPU, 10 CUDA)")
     ap.add_argument("--speed-only", action="store_true", help="only the speed table")
+    ap.add_argument("--speed-max-batch", type=int, default=None,
+                    help="DepthOptions.max_batch of the speed runs (reference cameras per cost volume; default: "
+                         "as many as fit)")
     ap.add_argument("--no-speed", dest="speed", action="store_false")
     ap.add_argument("--quick", action="store_true", help="tiny smoke run: classroom 3x3x64x40, one holdout, tiny speed")
     ap.add_argument("--name", default=None, help="result name (default depth_estimation[_speed]_<cpu|cuda>)")
@@ -693,7 +696,7 @@ def main(argv=None) -> int:
         sizes = [s for s in (args.speed_sizes or DEFAULTS["speed"][kind]).split(",") if s]
         views = [v for v in (args.speed_views or DEFAULTS["speed_views"][kind]).split(",") if v]
         repeats = args.speed_repeats or (10 if device.is_cuda else 3)
-        payload["speed"] = run_speed(sizes, views, device, repeats)
+        payload["speed"] = run_speed(sizes, views, device, repeats, args.speed_max_batch)
     payload["seconds"] = time.perf_counter() - t_start
     payload["goals"] = goals(payload)
     import datetime
