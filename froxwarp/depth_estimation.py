@@ -57,6 +57,8 @@ _BLANK_FRACTION = 0.98       # a view this clipped (black or saturated) carries 
 _END_WARN_FRACTION = 0.01    # of the rays at a sweep's end slice before a warning
 _AUTO_SMOOTH_NOISE = 1.0     # 8-bit noise sigma (Immerkaer) from which views are pre-filtered
 _AUTO_SMOOTH_SIGMA = 1.0     # pixels
+_NOISE_SAMPLES = 1 << 20      # pixels the noise estimate looks at
+_RANGE_SAMPLES = 1 << 21      # slices the range-finding percentiles look at
 _MEMORY_SHARE = 0.4          # of the available memory, for one batch's cost volumes
 
 
@@ -161,6 +163,8 @@ class DepthOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {value!r}")
+        if self.refine_subdivisions > _ka.MAX_SUBDIVISIONS:
+            raise ValueError(f"refine_subdivisions must be <= {_ka.MAX_SUBDIVISIONS}, got {self.refine_subdivisions}")
         if self.max_slices < 3:
             raise ValueError(f"max_slices must be >= 3, got {self.max_slices}")
         for name in ("box_radius", "refine_radius"):
@@ -354,9 +358,13 @@ class _Estimator:
 
     def noise_level(self, rays: int) -> float:
         """Sensor noise σ of the frame on the 8-bit scale: the robust (median) Laplacian estimate of
-        Immerkær (CVIU 1996) over every view's luminance; texture and edges barely move a median."""
-        lap = wp.empty(rays, dtype=wp.float32, device=self.device)
-        wp.launch(_ks.noise_laplacian, dim=rays, inputs=[self.lum, self.w, self.h], outputs=[lap], device=self.device)
+        Immerkær (CVIU 1996) over every view's luminance (at most ~1 M pixels, evenly strided); texture and
+        edges barely move a median."""
+        stride = max(1, rays // _NOISE_SAMPLES) | 1  # odd: the samples walk over columns and views
+        count = (rays + stride - 1) // stride
+        lap = wp.empty(count, dtype=wp.float32, device=self.device)
+        wp.launch(_ks.noise_laplacian, dim=count, inputs=[self.lum, self.w, self.h, stride], outputs=[lap],
+                  device=self.device)
         values = lap.numpy()
         values = values[values >= 0]
         if values.size == 0:
@@ -380,6 +388,8 @@ class _Estimator:
         budget = available_memory(self.device)
         budget = int(_MEMORY_SHARE * budget) if budget else 1 << 30
         b = max(1, budget // max(1, per_camera))
+        # the kernels index volumes with int32: one batch's volume stays below 2^31 cells
+        b = min(b, max(1, (2**31 - 1) // (self.plane * max(num_slices, self.fine_slices))))
         if self.opts.max_batch is not None:
             b = min(b, int(self.opts.max_batch))
         return int(min(b, self.n))
@@ -522,7 +532,8 @@ class _Estimator:
         near_hit = float(np.mean(slices < 0))
         if not good.any():
             return 0.0, w_max, True
-        lo_s, hi_s = np.percentile(slices[good], [0.5, 99.5])
+        found = slices[good]
+        lo_s, hi_s = np.percentile(found[::max(1, found.size // _RANGE_SAMPLES)], [0.5, 99.5])
         w_lo = max(0.0, (lo_s - 1.5) * dw)
         w_hi = min(w_max, (hi_s + 1.5) * dw) if near_hit < 0.02 else w_max
         return w_lo, max(w_hi, w_lo + 3 * self.native_dw), lo_s < 1.0

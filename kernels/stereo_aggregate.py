@@ -219,42 +219,10 @@ def select_slices(
     frame_slice[out] = slice_f
 
 
-@wp.func
-def window_cost(vol: Volume, cost: wp.array(dtype=wp.float32), frame_slice: wp.array(dtype=wp.float32),
-                rgb: wp.array(dtype=wp.vec3), cam_base: wp.int32, b: wp.int32, u: wp.int32, v: wp.int32,
-                c_p: wp.int32, i: wp.int32, radius: wp.int32, sigma: wp.float32, subdiv: wp.int32) -> wp.float32:
-    """Colour-weighted mean of fine slice ``i`` of pixel (u, v) over its window: neighbour q contributes its
-    own fine slice at the same inverse depth when its coarse slice is within one of ``c_p``."""
-    w = vol.width
-    h = vol.height
-    k = vol.num_slices
-    ref = rgb[cam_base + v * w + u]
-    total = wp.float32(0.0)
-    weight = wp.float32(0.0)
-    for dv in range(-radius, radius + 1):
-        y = v + dv
-        if y < 0 or y >= h:
-            continue
-        for du in range(-radius, radius + 1):
-            x = u + du
-            if x < 0 or x >= w:
-                continue
-            s_q = frame_slice[cam_base + y * w + x]
-            if s_q < wp.float32(0.0):
-                continue
-            c_q = wp.int32(wp.floor(s_q + wp.float32(0.5)))
-            if wp.abs(c_q - c_p) > 1:
-                continue
-            i_q = i + subdiv * (c_p - c_q)
-            if i_q < 0 or i_q >= k:
-                continue
-            diff = rgb[cam_base + y * w + x] - ref
-            wq = wp.exp(-(wp.abs(diff[0]) + wp.abs(diff[1]) + wp.abs(diff[2])) / sigma)
-            total += wq * cost[((b * h + y) * w + x) * k + i_q]
-            weight += wq
-    if weight <= wp.float32(0.0):
-        return wp.float32(wp.inf)
-    return total / weight
+#: Most fine steps per slice :func:`refine_slices` takes (its window sums live in a fixed-size vector).
+MAX_SUBDIVISIONS = 4
+_WINDOW = 2 * MAX_SUBDIVISIONS + 3
+window_vec = wp.types.vector(length=_WINDOW, dtype=wp.float32)
 
 
 @wp.kernel
@@ -275,34 +243,65 @@ def refine_slices(
     frame_slice: wp.array(dtype=wp.float32),
 ):
     """Sub-slice depth of every pixel with a coarse estimate from the fine volume (K = 2 · (2 · subdiv + 1) + 1
-    slices centred on the rounded coarse slice; thread = (b, v, u)). ``coarse_slice`` is a copy of the frame's
-    slices before this launch (read by the neighbours), ``frame_slice`` / ``frame_depth`` are written."""
+    slices centred on the rounded coarse slice; thread = (b, v, u)).
+
+    The fine cost of the 2 · subdiv + 3 fine slices within one slice (and one more) of the coarse winner is
+    averaged over the ``radius`` window, each neighbour q weighted by ``exp(−|ΔRGB|₁ / sigma)`` and taken at
+    the same inverse depth in its own fine volume (its coarse slice within one of ours); then the best fine
+    slice and the parabola through its neighbours. ``coarse_slice`` is a copy of the frame's slices before this
+    launch (read by the neighbours); ``frame_slice`` / ``frame_depth`` are written.
+    """
     b, v, u = wp.tid()
     w = vol.width
     h = vol.height
+    k = vol.num_slices
     cam_base = refs[b] * w * h
     out = cam_base + v * w + u
     s_p = coarse_slice[out]
     if s_p < wp.float32(0.0):
         return
     c_p = wp.int32(wp.floor(s_p + wp.float32(0.5)))
-    half = (vol.num_slices - 1) / 2
-    best = half
-    c1 = wp.float32(wp.inf)
-    for i in range(half - subdiv, half + subdiv + 1):
-        value = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, i, radius, sigma, subdiv)
-        if value < c1:
-            c1 = value
-            best = i
-    if c1 == wp.float32(wp.inf):
+    half = (k - 1) / 2
+    first = half - subdiv - 1  # fine slice of window entry 0
+    count = 2 * subdiv + 3
+    ref = rgb[out]
+    sums = window_vec()
+    weight = wp.float32(0.0)
+    for dv in range(-radius, radius + 1):
+        y = v + dv
+        if y < 0 or y >= h:
+            continue
+        for du in range(-radius, radius + 1):
+            x = u + du
+            if x < 0 or x >= w:
+                continue
+            s_q = coarse_slice[cam_base + y * w + x]
+            if s_q < wp.float32(0.0):
+                continue
+            c_q = wp.int32(wp.floor(s_q + wp.float32(0.5)))
+            if wp.abs(c_q - c_p) > 1:
+                continue
+            diff = rgb[cam_base + y * w + x] - ref
+            wq = wp.exp(-(wp.abs(diff[0]) + wp.abs(diff[1]) + wp.abs(diff[2])) / sigma)
+            base_q = ((b * h + y) * w + x) * k + first + subdiv * (c_p - c_q)
+            for j in range(count):
+                sums[j] = sums[j] + wq * fine[base_q + j]
+            weight += wq
+    if weight <= wp.float32(0.0):
         return
-    cm = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, best - 1, radius, sigma, subdiv)
-    cp = window_cost(vol, fine, coarse_slice, rgb, cam_base, b, u, v, c_p, best + 1, radius, sigma, subdiv)
+    best = wp.int32(1)
+    c1 = sums[1]
+    for j in range(2, count - 1):
+        if sums[j] < c1:
+            c1 = sums[j]
+            best = j
+    cm = sums[best - 1]
+    cp = sums[best + 1]
     offset = wp.float32(0.0)
     denom = cm - wp.float32(2.0) * c1 + cp
-    if cm < wp.float32(wp.inf) and cp < wp.float32(wp.inf) and denom > wp.float32(1e-12):
+    if denom > wp.float32(1e-12) * weight:
         offset = wp.clamp(wp.float32(0.5) * (cm - cp) / denom, -0.5, 0.5)
-    slice_f = wp.float32(c_p) + (wp.float32(best - half) + offset) / wp.float32(subdiv)
+    slice_f = wp.float32(c_p) + (wp.float32(first + best - half) + offset) / wp.float32(subdiv)
     # within the sweep (its end slices are bounds) and not beyond infinity
     slice_f = wp.clamp(slice_f, wp.max(wp.float32(0.0), -w0 / dw), wp.float32(num_coarse - 1))
     wd = w0 + slice_f * dw

@@ -131,23 +131,24 @@ def blur(rgb: wp.array(dtype=wp.vec3), width: wp.int32, height: wp.int32, taps: 
 
 
 @wp.kernel
-def noise_laplacian(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp.int32,
+def noise_laplacian(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp.int32, stride: wp.int32,
                     out: wp.array(dtype=wp.float32)):
-    """|I * N| of Immerkær's noise mask N = [[1, −2, 1], [−2, 4, −2], [1, −2, 1]] at every interior pixel
-    (−1 on the border); σ ≈ 1.4826 · median / 6."""
-    t = wp.tid()
+    """|I * N| of Immerkær's noise mask N = [[1, −2, 1], [−2, 4, −2], [1, −2, 1]] at every ``stride``-th
+    pixel of the frame (thread i: pixel i · stride; −1 on the border); σ ≈ 1.4826 · median / 6."""
+    i_out = wp.tid()
+    t = i_out * stride
     plane = width * height
     cam = t / plane
     pix = t - cam * plane
     v = pix / width
     u = pix - v * width
     if u < 1 or v < 1 or u >= width - 1 or v >= height - 1:
-        out[t] = wp.float32(-1.0)
+        out[i_out] = wp.float32(-1.0)
         return
     i = cam * plane + v * width + u
     corners = lum[i - width - 1] + lum[i - width + 1] + lum[i + width - 1] + lum[i + width + 1]
     sides = lum[i - width] + lum[i + width] + lum[i - 1] + lum[i + 1]
-    out[t] = wp.abs(corners - wp.float32(2.0) * sides + wp.float32(4.0) * lum[i])
+    out[i_out] = wp.abs(corners - wp.float32(2.0) * sides + wp.float32(4.0) * lum[i])
 
 
 @wp.kernel
