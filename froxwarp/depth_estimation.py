@@ -59,6 +59,7 @@ _AUTO_SMOOTH_NOISE = 1.0     # 8-bit noise sigma (Immerkaer) from which views ar
 _AUTO_SMOOTH_SIGMA = 1.0     # pixels
 _NOISE_SAMPLES = 1 << 20      # pixels the noise estimate looks at
 _RANGE_SAMPLES = 1 << 21      # slices the range-finding percentiles look at
+_SGM_LANES = 32               # CUDA threads sharing one SGM scan line's slices
 _MEMORY_SHARE = 0.4          # of the available memory, for one batch's cost volumes
 
 
@@ -441,11 +442,13 @@ class _Estimator:
             vol = _ka.Volume()
             vol.batch, vol.width, vol.height, vol.num_slices = b, w, h, k
             if aggregation == "sgm":
+                lanes = _SGM_LANES if dev.is_cuda else 1
                 for direction in range(4):
-                    wp.launch(_ka.sgm_path, dim=(b, max(w, h)),
-                              inputs=[vol, direction, float(opts.sgm_p1), float(opts.sgm_p2), float(opts.sgm_edge),
-                                      refs_dev, self.rgb, cost, scratch, int(direction == 0)],
-                              outputs=[total], device=dev)
+                    wp.launch_tiled(_ka.sgm_path, dim=(b, max(w, h)),
+                                    inputs=[vol, direction, float(opts.sgm_p1), float(opts.sgm_p2),
+                                            float(opts.sgm_edge), refs_dev, self.rgb, cost, scratch,
+                                            int(direction == 0), lanes],
+                                    outputs=[total], block_dim=lanes, device=dev)
             elif aggregation == "box":
                 wp.launch(_ka.box_filter, dim=(b, h, w), inputs=[vol, 0, int(opts.box_radius), cost], outputs=[temp],
                           device=dev)

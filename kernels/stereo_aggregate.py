@@ -7,8 +7,8 @@
 
   with the edge-aware penalty ``P2(p) = max(P1, P2 / (1 + |ΔL| / edge))`` (``ΔL``: the reference
   luminance step from the previous pixel), so a depth jump is cheap where the colour jumps too.
-  One thread per (camera of the batch, scan line) walks the line; ``scratch`` holds two rows of K
-  values per thread.
+  One block per (camera of the batch, scan line) walks the line, its threads sharing the slices;
+  ``scratch`` holds two rows of K values per line.
 * :func:`box_filter` — a (2r + 1)-tap box mean of the volume along rows or columns (the cheap,
   edge-blind alternative).
 * :func:`select_slices` — winner-take-all slice, the sub-slice parabola through its neighbours, and a
@@ -56,10 +56,16 @@ def sgm_path(
     cost: wp.array(dtype=wp.float32),
     scratch: wp.array(dtype=wp.float32),
     first_path: wp.int32,
+    lanes: wp.int32,
     total: wp.array(dtype=wp.float32),
 ):
-    """Adds one SGM path's L to ``total`` (or writes it, ``first_path`` = 1); thread = (b, line)."""
-    b, line = wp.tid()
+    """Adds one SGM path's L to ``total`` (or writes it, ``first_path`` = 1).
+
+    Launched tiled (``wp.launch_tiled``, ``block_dim = lanes``): one block per (b, line) walks the line, its
+    ``lanes`` threads sharing the slices (thread ``lane`` takes d = lane, lane + lanes, …) and the minimum
+    over the slices of each step (``wp.tile_min``, which also orders the steps' scratch writes and reads).
+    ``lanes`` is 1 on the CPU (Warp runs one thread per block there), 32 on CUDA."""
+    b, line, lane = wp.tid()
     w = vol.width
     h = vol.height
     k = vol.num_slices
@@ -69,7 +75,7 @@ def sgm_path(
         length = h
         lines = w
     if line >= lines:
-        return
+        return  # the whole block: every lane has this line
     plane = w * h
     ref_base = refs[b] * plane
     thread = b * wp.max(w, h) + line
@@ -89,36 +95,31 @@ def sgm_path(
         pixel = (b * h + v) * w + u
         lum = luminance(rgb[ref_base + v * w + u])
         base = pixel * k
-        cur_min = wp.float32(wp.inf)
-        if step == 0:
-            for d in range(k):
-                value = cost[base + d]
-                scratch[cur + d] = value
-                cur_min = wp.min(cur_min, value)
-        else:
-            pen2 = wp.max(p1, p2 / (wp.float32(1.0) + wp.abs(lum - prev_lum) / edge))
-            jump = prev_min + pen2
-            for d in range(k):
+        pen2 = wp.max(p1, p2 / (wp.float32(1.0) + wp.abs(lum - prev_lum) / edge))
+        jump = prev_min + pen2
+        own_min = wp.float32(wp.inf)
+        for d in range(lane, k, lanes):
+            value = cost[base + d]
+            if step > 0:
                 best = scratch[prev + d]
                 if d > 0:
                     best = wp.min(best, scratch[prev + d - 1] + p1)
                 if d + 1 < k:
                     best = wp.min(best, scratch[prev + d + 1] + p1)
                 best = wp.min(best, jump)
-                value = cost[base + d] + best - prev_min
-                scratch[cur + d] = value
-                cur_min = wp.min(cur_min, value)
-        for d in range(k):
-            value = scratch[cur + d]
+                value = value + best - prev_min
+            scratch[cur + d] = value
+            own_min = wp.min(own_min, value)
             if first_path != 0:
                 total[base + d] = value
             else:
                 total[base + d] = total[base + d] + value
+        step_min = wp.tile_min(wp.tile(own_min))
         # the row just written becomes the previous one
         swap = prev
         prev = cur
         cur = swap
-        prev_min = cur_min
+        prev_min = step_min[0]
         prev_lum = lum
 
 

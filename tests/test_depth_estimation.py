@@ -266,7 +266,7 @@ def test_sgm_matches_the_numpy_oracle(device):
 
     from froxwarp.kernels import stereo_aggregate as ka
 
-    h, w, k = 9, 13, 7
+    h, w, k = 9, 13, 40  # more slices than the 32 CUDA lanes
     rng = np.random.default_rng(4)
     cost = rng.uniform(0, 1, (h, w, k)).astype(np.float32)
     rgb = rng.uniform(0, 1, (h * w, 3)).astype(np.float32)
@@ -278,9 +278,11 @@ def test_sgm_matches_the_numpy_oracle(device):
     scratch = wp.empty(max(w, h) * 2 * k, dtype=wp.float32, device=device)
     refs = wp.array([0], dtype=wp.int32, device=device)
     colours = wp.array(rgb, dtype=wp.vec3, device=device)
+    lanes = 32 if wp.get_device(device).is_cuda else 1
     for direction in range(4):
-        wp.launch(ka.sgm_path, dim=(1, max(w, h)), inputs=[vol, direction, 0.03, 0.4, 0.05, refs, colours, c, scratch,
-                                                            int(direction == 0)], outputs=[total], device=device)
+        wp.launch_tiled(ka.sgm_path, dim=(1, max(w, h)),
+                        inputs=[vol, direction, 0.03, 0.4, 0.05, refs, colours, c, scratch, int(direction == 0), lanes],
+                        outputs=[total], block_dim=lanes, device=device)
     want = sgm_oracle(cost, lum.reshape(h, w), 0.03, 0.4, 0.05)
     np.testing.assert_allclose(total.numpy().reshape(h, w, k), want, rtol=1e-5, atol=1e-5)
 
