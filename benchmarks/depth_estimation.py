@@ -431,7 +431,12 @@ def speed_lightfield(size: str) -> fw.LightField:
     return common.slanted_plane_lightfield(rows, cols, w, h)
 
 
-def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batch: int | None = None) -> list[dict]:
+#: Warp arrays hold at most 2^31 − 1 elements: a cost volume of more cells fails (see ``run_speed``).
+_MAX_CELLS = 2**31 - 1
+
+
+def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batch: int | None = None,
+              partial: Path | None = None) -> list[dict]:
     """Seconds of ``estimate_depth`` per size and view set. The warm-up call (kernel compilation) is the
     same size on CUDA (also the memory pool's first allocations) and a 3×3 × 32² one on the CPU, where a
     call at the big sizes takes minutes."""
@@ -440,8 +445,12 @@ def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batc
     for size in sizes:
         lf = speed_lightfield(size)
         bare = lf.without_depth()
+        # estimate_depth sizes its batch by free memory only; on a large card a batch of cost volumes can
+        # exceed a Warp array's 2^31 − 1 elements (measured on an H200: 4.6 G cells at 9x9x512²): cap it here
+        cap = max(1, _MAX_CELLS // (lf.height * lf.width * DepthOptions().max_slices))
+        batch = min(max_batch, cap) if max_batch else cap
         for v in views:
-            opts = DepthOptions(views=v, max_batch=max_batch)
+            opts = DepthOptions(views=v, max_batch=batch)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 t0 = time.perf_counter()
@@ -461,7 +470,7 @@ def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batc
             cells = lf.num_cameras * lf.height * lf.width * k
             rec = {"size": size, "views": v, "content": lf.name, "repeats": len(walls), "wall_s": walls,
                    "median_wall_s": med, "median_estimate_s": float(np.median(secs)), "first_call_s": warm_s,
-                   "warmup": "same size" if device.is_cuda else "3x3x32x32", "max_batch": max_batch, "num_slices": k,
+                   "warmup": "same size" if device.is_cuda else "3x3x32x32", "max_batch": batch, "num_slices": k,
                    "views_per_camera": vpc, "cost_cells": cells,
                    "view_samples_per_s": cells * vpc / med, "cpu_over_wall": cpu_s / max(1e-9, sum(walls)),
                    "nan_fraction": est.info["nan_fraction"]}
@@ -471,6 +480,9 @@ def run_speed(sizes: list[str], views: list[str], device, repeats: int, max_batc
                                       pitch_m=_pitch(lf.cameras), boundary=min(BOUNDARY_PX, lf.height // 8))
             rec["centre_badpix_0.07"] = scores["badpix_0.07"]
             out.append(rec)
+            if partial is not None:  # what a run cut short by a time limit has measured so far
+                partial.parent.mkdir(parents=True, exist_ok=True)
+                partial.write_text(json.dumps(out, indent=2, default=float) + "\n")
             print(f"[depth] speed {size} views={v}: {med:.3f} s (median of {len(walls)}; {k} slices, "
                   f"{vpc:.0f} views per camera; warm-up {warm_s:.1f} s)", flush=True)
     return out
@@ -643,7 +655,7 @@ def main(argv=None) -> int:
     ap.add_argument("--speed-only", action="store_true", help="only the speed table")
     ap.add_argument("--speed-max-batch", type=int, default=None,
                     help="DepthOptions.max_batch of the speed runs (reference cameras per cost volume; default: "
-                         "as many as fit)")
+                         "as many as fit in memory and in a Warp array of 2^31 - 1 cells)")
     ap.add_argument("--no-speed", dest="speed", action="store_false")
     ap.add_argument("--quick", action="store_true", help="tiny smoke run: classroom 3x3x64x40, one holdout, tiny speed")
     ap.add_argument("--name", default=None, help="result name (default depth_estimation[_speed]_<cpu|cuda>)")
@@ -696,7 +708,9 @@ def main(argv=None) -> int:
         sizes = [s for s in (args.speed_sizes or DEFAULTS["speed"][kind]).split(",") if s]
         views = [v for v in (args.speed_views or DEFAULTS["speed_views"][kind]).split(",") if v]
         repeats = args.speed_repeats or (10 if device.is_cuda else 3)
-        payload["speed"] = run_speed(sizes, views, device, repeats, args.speed_max_batch)
+        partial = common.RESULTS / f"{args.name or 'depth_estimation_speed_' + kind}.partial.json"
+        payload["speed"] = run_speed(sizes, views, device, repeats, args.speed_max_batch, partial)
+        partial.unlink(missing_ok=True)
     payload["seconds"] = time.perf_counter() - t_start
     payload["goals"] = goals(payload)
     import datetime
