@@ -529,7 +529,7 @@ def markdown(p: dict) -> str:
                 t.append([s["scene"], meth, _b(c, "badpix_0.07"), _b(c, "badpix_0.03"), _b(c, "badpix_0.01"),
                           _b(c, "mse_x100", 2), _b(c, "coverage"), _b(c, "median_abs_error_px", 3),
                           _b(v, "badpix_0.07"), _b(v, "badpix_0.03"), _b(v, "badpix_0.01"), _b(v, "mse_x100", 2),
-                          fmt(r["seconds"], 2)])
+                          fmt(r["seconds"], 3 if meth == "sgbm" else 2)])
         lines += md_table(["scene", "method", "BadPix .07", "BadPix .03", "BadPix .01", "MSE×100", "coverage %",
                            "median |e| px", "views: BadPix .07", ".03", ".01", "MSE×100", "seconds"], t)
         lines += ["", "## Per region (centre view: BadPix(0.07) % / MSE×100; views: mean BadPix(0.07) over all views)", ""]
@@ -620,8 +620,9 @@ def goals(p: dict) -> list[str]:
         d = s.get("downstream", {}).get("by_depth", {})
         if "loo" in d.get("true", {}) and "loo" in d.get("full", {}):
             gap = d["true"]["loo"]["psnr"] - d["full"]["loo"]["psnr"]
+            side = f"{gap:.2f} dB below" if gap >= 0 else f"{-gap:.2f} dB above"
             out.append(f"Leave-one-out PSNR within 1 dB of the true-depth froxels — {s['scene']}: "
-                       f"{d['full']['loo']['psnr']:.2f} vs {d['true']['loo']['psnr']:.2f} dB ({gap:.2f} dB below: "
+                       f"{d['full']['loo']['psnr']:.2f} vs {d['true']['loo']['psnr']:.2f} dB ({side}: "
                        f"{'met' if gap <= 1.0 else 'not met'}).")
     for r in p.get("speed", []):
         target = {("9x9x512x512", "cuda"): 0.1, ("4x4x1920x1200", "cuda"): 0.2, ("9x9x512x512", "cpu"): 30.0}.get(
@@ -669,6 +670,7 @@ def main(argv=None) -> int:
         name = args.name or "depth_estimation_cpu"
         payload = json.loads((common.RESULTS / f"{name}.json").read_text())
         payload["goals"] = goals(payload)
+        payload["command"] = payload["command"].strip()
         common.write_result(name, {k: v for k, v in payload.items() if k != "date"}, markdown(payload))
         # keep the measurement's date: write_result stamps a new one
         data = json.loads((common.RESULTS / f"{name}.json").read_text())
@@ -688,8 +690,8 @@ def main(argv=None) -> int:
     if bad:
         ap.error(f"--scenes: unknown {bad}; choose from {', '.join(ALL_SCENES)}")
     t_start = time.perf_counter()
-    payload: dict[str, Any] = {"command": "python -m benchmarks.depth_estimation " + " ".join(argv if argv is not None
-                                                                                            else sys.argv[1:]),
+    cli = " ".join(argv if argv is not None else sys.argv[1:])
+    payload: dict[str, Any] = {"command": ("python -m benchmarks.depth_estimation " + cli).strip(),
                                "device_kind": kind, "machine": common.machine(str(device))}
     try:
         import cv2
