@@ -499,14 +499,19 @@ def markdown(p: dict) -> str:
     dev = m.get("gpu", "").split(",")[0] or m["cpu"]
     lines = [f"# Depth from the light field's colour (issue 24) — {p['device_kind']}", "",
              f"`{p['command']}` — {p['date']}, commit {m.get('commit')}, device {m['device']} ({dev}; CPU {m['cpu']}, "
-             f"{m['cpu_count']} CPU threads; Warp's CPU backend runs each launch on one core), Warp {m['warp']}, "
+             f"{m['cpu_count']} CPU threads" + ("; Warp's CPU backend runs each launch on one core" if
+                                               p["device_kind"] == "cpu" else "") + f"), Warp {m['warp']}, "
              f"OpenCV {p.get('opencv', '–')}. Whole run {p['seconds']:.0f} s.", ""]
-    lines += ["Scores as the HCI 4D benchmark's toolkit computes them (`froxwarp.depth_metrics`): disparity error "
-              "in pixels between adjacent views, BadPix(t) = % of pixels with |error| > t (a NaN estimate counts as "
-              f"bad), MSE × 100, a {BOUNDARY_PX} px border left out. *Centre*: the central camera; *views*: the mean of "
-              "the per-view scores over all cameras. `full` = `DepthOptions()`, `plain` = `DepthOptions.plain()` (one-"
-              "pixel plane sweep), `sgbm` = OpenCV StereoSGBM on the centre view and its right neighbour (search "
-              "range from the true depth). Seconds: `estimate_depth` for all views (full, plain), one pair (sgbm).", ""]
+    if p.get("provenance"):
+        lines += [f"Provenance: {p['provenance']}.", ""]
+    if p.get("scenes"):
+        lines += ["Scores as the HCI 4D benchmark's toolkit computes them (`froxwarp.depth_metrics`): disparity "
+                  "error in pixels between adjacent views, BadPix(t) = % of pixels with |error| > t (a NaN estimate "
+                  f"counts as bad), MSE × 100, a {BOUNDARY_PX} px border left out. *Centre*: the central camera; "
+                  "*views*: the mean of the per-view scores over all cameras. `full` = `DepthOptions()`, `plain` = "
+                  "`DepthOptions.plain()` (one-pixel plane sweep), `sgbm` = OpenCV StereoSGBM on the centre view and "
+                  "its right neighbour (search range from the true depth). Seconds: `estimate_depth` for all views "
+                  "(full, plain), one pair (sgbm).", ""]
     if p.get("skipped"):
         lines += ["Skipped scenes: " + "; ".join(f"**{k}** ({v})" for k, v in p["skipped"].items()), ""]
     scenes = p.get("scenes", [])
