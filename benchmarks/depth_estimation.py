@@ -705,6 +705,12 @@ def main(argv=None) -> int:
     except ImportError:
         payload["opencv"] = None
     if not args.speed_only:
+        # kernel compilation (and CUDA's first allocations) outside the timed estimates of the first scene
+        tiny = common.slanted_plane_lightfield(3, 3, 32, 32).without_depth()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for opts in (DepthOptions(), DepthOptions.plain(), DepthOptions(aggregation="box")):
+                estimate_depth(tiny, device=device, options=opts)
         scenes, skipped = load_scenes(names, args)
         payload["skipped"] = skipped
         payload["scenes"] = [run_scene(s, device, args) for s in scenes]
