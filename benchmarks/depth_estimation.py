@@ -14,7 +14,8 @@ textured, textureless, repeated, thin, specular, glass; the classroom's diffuse 
   is set from the true depth, a favour to the baseline), scored on the centre view; and the plain
   one-pixel plane sweep :meth:`DepthOptions.plain() <froxwarp.depth_estimation.DepthOptions.plain>`.
 * **Ablation**: the full estimator, then each part off (``occlusion=False``, ``aggregation="box"`` and
-  ``"none"``, ``refine=False``, ``consistency=False``, ``exposure=False``) and the view sets
+  ``"none"``, ``refine="parabola"`` and ``False`` (none), ``consistency=False``, ``exposure=False``, the noise
+  pre-filter ``smooth_sigma=0``) and the view sets
   ``views="cross"`` / ``"sub3"`` (the full method uses ``"all"``), with the seconds of each.
 * **Downstream, against the true depth**: froxels, invalid rays, classification agreement (per ray: the
   class of its froxel with estimated depth against the class of its froxel with true depth; rules
@@ -74,9 +75,11 @@ ABLATION = (
     ("occlusion off", {"occlusion": False}),
     ("aggregation box", {"aggregation": "box"}),
     ("aggregation none", {"aggregation": "none"}),
+    ("refine parabola", {"refine": "parabola"}),
     ("refine off", {"refine": False}),
     ("consistency off", {"consistency": False}),
     ("exposure off", {"exposure": False}),
+    ("pre-filter off", {"smooth_sigma": 0.0}),
     ("views cross", {"views": "cross"}),
     ("views sub3", {"views": "sub3"}),
 )
