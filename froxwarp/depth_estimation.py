@@ -59,6 +59,7 @@ _AUTO_SMOOTH_NOISE = 1.0     # 8-bit noise sigma (Immerkaer) from which views ar
 _AUTO_SMOOTH_SIGMA = 1.0     # pixels
 _NOISE_SAMPLES = 1 << 20      # pixels the noise estimate looks at
 _RANGE_SAMPLES = 1 << 21      # slices the range-finding percentiles look at
+_FLAT_COST = 0.1             # matching cost (0-1) below which a cost curve's gap says little (confidence)
 _SGM_LANES = 32               # CUDA threads sharing one SGM scan line's slices
 _MEMORY_SHARE = 0.4          # of the available memory, for one batch's cost volumes
 
@@ -215,8 +216,9 @@ class DepthEstimate:
 
     Attributes:
         depth: (T, N, H, W) float32 planar metres; ``inf`` = background, NaN = unreliable (no estimate).
-        confidence: (T, N, H, W) float32 in [0, 1] (0 where depth is NaN): the gap between the best cost and
-            the best one more than two slices away, relative to the latter.
+        confidence: (T, N, H, W) float32 in [0, 1] (0 where depth is NaN): the matching cost's gap between the
+            chosen slice and the best one more than two slices away, relative to the latter (at least 0.1): ~0
+            in plain regions that match at every depth, near 1 on texture.
         lightfield: the input light field with this depth (shares its colour).
         options: the options used.
         info: sweep range (``w0``, ``dw`` inverse metres, ``num_slices``, ``depth_range_m``), views per camera,
@@ -455,7 +457,7 @@ class _Estimator:
                 wp.launch(_ka.box_filter, dim=(b, h, w), inputs=[vol, 2, int(opts.box_radius), temp], outputs=[total],
                           device=dev)
             wp.launch(_ka.select_slices, dim=(b, h, w),
-                      inputs=[vol, refs_dev, total, int(opts.refine != "none"), float(w0), float(dw), float(infinity_w),
+                      inputs=[vol, refs_dev, total, cost, _FLAT_COST, int(opts.refine != "none"), float(w0), float(dw), float(infinity_w),
                               int(far_bound)],
                       outputs=[self.frame_depth, self.frame_conf, self.frame_slice], device=dev)
             if fine is not None:
@@ -676,10 +678,11 @@ def _sweep_range(est: _Estimator, opts: DepthOptions) -> dict[str, Any]:
         near, far = opts.depth_range
         w_lo, w_hi, far_bound = (0.0 if math.isinf(far) else 1.0 / far), 1.0 / near, not math.isinf(far)
     else:
-        w_lo, w_hi, background = est.auto_range()
-        far_bound = False
-        if background:
-            w_lo = 0.0
+        # the sweep always reaches infinity: background seen through a window or above a horizon is often
+        # too plain for the coarse sweep to be sure of, and the slices out to it are few where disparities
+        # are small (one per pixel of disparity across the largest baseline)
+        _, w_hi, _ = est.auto_range()
+        w_lo, far_bound = 0.0, False
     step = int(opts.slice_step)
     span = (w_hi - w_lo) / native
     step = max(step, int(math.ceil(span / (opts.max_slices - 1))))

@@ -12,7 +12,7 @@
 * :func:`box_filter` — a (2r + 1)-tap box mean of the volume along rows or columns (the cheap,
   edge-blind alternative).
 * :func:`select_slices` — winner-take-all slice, the sub-slice parabola through its neighbours, and a
-  confidence from the gap to the best cost outside ±2 slices.
+  confidence from the matching cost's gap to its best outside ±2 slices.
 * :func:`refine_slices` — the fine sweep's winner (``subdiv`` steps per slice around the coarse winner):
   its cost aggregated over a colour-weighted window of the neighbours on the same surface, then a
   parabola. A parabola through coarse slices alone is biased towards whole slices (one pixel of
@@ -157,6 +157,8 @@ def select_slices(
     vol: Volume,
     refs: wp.array(dtype=wp.int32),
     total: wp.array(dtype=wp.float32),
+    raw: wp.array(dtype=wp.float32),
+    flat: wp.float32,
     refine: wp.int32,
     w0: wp.float32,
     dw: wp.float32,
@@ -171,9 +173,10 @@ def select_slices(
     Writes, at camera ``refs[b]`` of the frame arrays (N · H · W): planar depth (``inf`` where the
     inverse depth is ≤ ``infinity_w``; NaN where the best slice is the nearest one — the surface may lie
     nearer than the sweep, so the slice is a bound, not an estimate — and, with ``far_bound``, where it is
-    the farthest one of a sweep that stops short of infinity), the cost confidence
-    ``(C₂ − C₁) / C₂`` in [0, 1] (``C₁`` the best cost, ``C₂`` the best outside ±2 slices of it) and the
-    continuous sweep slice (−1 where NaN).
+    the farthest one of a sweep that stops short of infinity), the confidence
+    ``(R₂ − R₁) / max(R₂, flat)`` in [0, 1] of the matching cost ``raw`` (``R₁`` at the best slice of
+    ``total``, ``R₂`` the lowest outside ±2 slices of it: a plain region, whose costs are all low, gets ~0)
+    and the continuous sweep slice (−1 where NaN).
     """
     b, v, u = wp.tid()
     w = vol.width
@@ -187,16 +190,16 @@ def select_slices(
         if value < c1:
             c1 = value
             best = d
-    c2 = wp.float32(wp.inf)
+    # confidence from the matching cost itself (not the aggregated one, whose minimum in a plain region is
+    # only the smoothness penalties carried in from its borders)
+    r1 = raw[base + best]
+    r2 = wp.float32(wp.inf)
     for d in range(k):
         if d < best - 2 or d > best + 2:
-            c2 = wp.min(c2, total[base + d])
+            r2 = wp.min(r2, raw[base + d])
     conf = wp.float32(1.0)
-    if c2 < wp.float32(wp.inf):
-        if c2 > wp.float32(0.0):
-            conf = wp.clamp((c2 - c1) / c2, 0.0, 1.0)
-        else:
-            conf = wp.float32(0.0)
+    if r2 < wp.float32(wp.inf):
+        conf = wp.clamp((r2 - r1) / wp.max(r2, flat), 0.0, 1.0)
     offset = wp.float32(0.0)
     if refine != 0 and best > 0 and best < k - 1:
         cm = total[base + best - 1]

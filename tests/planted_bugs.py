@@ -126,10 +126,10 @@ DEPTH_BUGS = [
     ("D6", SC, 241, "bilinear_rgb(rgb, base, w, x, y, x0, y0) * gain - ref_rgb", "bilinear_rgb(rgb, base, w, x, y, x0, y0) - ref_rgb", "exposure gain not applied to the view"),
     ("D7", SC, 294, "* s.dw - half * w_step", "* s.dw + half * w_step", "fine sweep not centred on the coarse winner"),
     ("D8", SC, 314, "if vc >= wp.float32(0.0):", "if vc > wp.float32(0.0):", "a perfect match (cost 0) counted as unseen"),
-    ("D9", SA, 206, "(cm - cp) / denom", "(cp - cm) / denom", "coarse parabola offset of the wrong sign"),
-    ("D10", SA, 287, "first + subdiv * (c_p - c_q)", "first + subdiv * (c_q - c_p)", "neighbour's fine slice shifted the wrong way"),
-    ("D11", SA, 187, "        if value < c1:", "        if value > c1:", "winner-take-all picks the worst slice"),
-    ("D12", SA, 304, "(cm - cp) / denom", "(cp - cm) / denom", "fine parabola offset of the wrong sign"),
+    ("D9", SA, 209, "(cm - cp) / denom", "(cp - cm) / denom", "coarse parabola offset of the wrong sign"),
+    ("D10", SA, 290, "first + subdiv * (c_p - c_q)", "first + subdiv * (c_q - c_p)", "neighbour's fine slice shifted the wrong way"),
+    ("D11", SA, 190, "        if value < c1:", "        if value > c1:", "winner-take-all picks the worst slice"),
+    ("D12", SA, 307, "(cm - cp) / denom", "(cp - cm) / denom", "fine parabola offset of the wrong sign"),
     ("D13", SA, 108, "scratch[prev + d + 1] + p1", "scratch[prev + d + 1]", "SGM: a one-slice step is free on one side"),
 ]
 
