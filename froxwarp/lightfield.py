@@ -109,7 +109,8 @@ class LightField:
                 raise ValueError(f"color shape {color.shape} and depth shape {depth.shape} disagree in (T, N, H, W)")
         t, n, h, w = color.shape[:4]
         if t == 0:
-            raise ValueError(f"light field has no frames (color {color.shape}); it needs at least one")
+            shapes = f"color {color.shape}" + (f", depth {depth.shape}" if depth is not None else "")
+            raise ValueError(f"light field has no frames ({shapes}); it needs at least one")
         if n != len(cameras):
             raise ValueError(f"light field has {n} views but the camera array has {len(cameras)} cameras")
         if (w, h) != (cameras.width, cameras.height):
