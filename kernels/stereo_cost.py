@@ -191,8 +191,9 @@ def camera_statistics(lum: wp.array(dtype=wp.float32), width: wp.int32, height: 
 
 
 @wp.func
-def bilinear_rgb(rgb: wp.array(dtype=wp.vec3), base: wp.int32, width: wp.int32, x: wp.float32, y: wp.float32,
-                 x0: wp.int32, y0: wp.int32) -> wp.vec3:
+def bilinear(values: wp.array(dtype=Any), base: wp.int32, width: wp.int32, x: wp.float32, y: wp.float32,
+             x0: wp.int32, y0: wp.int32):
+    """Bilinear sample at (x, y) of view ``base`` (x0 = ⌊x⌋, y0 = ⌊y⌋; the last row / column repeated)."""
     fx = x - wp.float32(x0)
     fy = y - wp.float32(y0)
     x1 = wp.min(x0 + 1, width - 1)
@@ -200,23 +201,8 @@ def bilinear_rgb(rgb: wp.array(dtype=wp.vec3), base: wp.int32, width: wp.int32, 
     i1 = i0 + width
     if fy == wp.float32(0.0):
         i1 = i0
-    top = rgb[i0 + x0] * (wp.float32(1.0) - fx) + rgb[i0 + x1] * fx
-    bottom = rgb[i1 + x0] * (wp.float32(1.0) - fx) + rgb[i1 + x1] * fx
-    return top * (wp.float32(1.0) - fy) + bottom * fy
-
-
-@wp.func
-def bilinear_grad(grad: wp.array(dtype=wp.vec2), base: wp.int32, width: wp.int32, x: wp.float32, y: wp.float32,
-                  x0: wp.int32, y0: wp.int32) -> wp.vec2:
-    fx = x - wp.float32(x0)
-    fy = y - wp.float32(y0)
-    x1 = wp.min(x0 + 1, width - 1)
-    i0 = base + y0 * width
-    i1 = i0 + width
-    if fy == wp.float32(0.0):
-        i1 = i0
-    top = grad[i0 + x0] * (wp.float32(1.0) - fx) + grad[i0 + x1] * fx
-    bottom = grad[i1 + x0] * (wp.float32(1.0) - fx) + grad[i1 + x1] * fx
+    top = values[i0 + x0] * (wp.float32(1.0) - fx) + values[i0 + x1] * fx
+    bottom = values[i1 + x0] * (wp.float32(1.0) - fx) + values[i1 + x1] * fx
     return top * (wp.float32(1.0) - fy) + bottom * fy
 
 
@@ -238,8 +224,8 @@ def view_cost(s: Sweep, ref_rgb: wp.vec3, ref_grad: wp.vec2, rgb: wp.array(dtype
         return wp.float32(-1.0)
     x0 = wp.min(wp.int32(x), w - 1)
     y0 = wp.min(wp.int32(y), h - 1)
-    c = bilinear_rgb(rgb, base, w, x, y, x0, y0) * gain - ref_rgb
-    g = bilinear_grad(grad, base, w, x, y, x0, y0) * gain - ref_grad
+    c = bilinear(rgb, base, w, x, y, x0, y0) * gain - ref_rgb
+    g = bilinear(grad, base, w, x, y, x0, y0) * gain - ref_grad
     ad = (wp.abs(c[0]) + wp.abs(c[1]) + wp.abs(c[2])) / wp.float32(3.0)
     gd = wp.abs(g[0]) + wp.abs(g[1])
     return ((wp.float32(1.0) - s.alpha) * wp.min(ad, s.tau_color) / s.tau_color
