@@ -701,6 +701,10 @@ def main(argv=None) -> int:
     cli = " ".join(argv if argv is not None else sys.argv[1:])
     payload: dict[str, Any] = {"command": ("python -m benchmarks.depth_estimation " + cli).strip(),
                                "device_kind": kind, "machine": common.machine(str(device))}
+    if os.environ.get("FROXWARP_COMMIT"):  # depth_gpu.sh: the committed files laid over a device's copy
+        payload["provenance"] = (f"the files of commit {os.environ['FROXWARP_COMMIT']} (git archive) laid over this "
+                                 f"machine's copy of the working tree, whose git said {payload['machine']['commit']}")
+        payload["machine"]["commit"] = os.environ["FROXWARP_COMMIT"]
     try:
         import cv2
 

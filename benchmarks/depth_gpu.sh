@@ -7,7 +7,8 @@
 #
 #   here, once:   ../shared/device/stage-warp                 # .device/a (39 MB) and .device/b (47 MB): Warp, pyrender, EGL
 #                 bash benchmarks/depth_gpu.sh stage          # .device/d (20 MB): the Blender renders (HCI-layout
-#                                                             #   scenes, lab scene); the classroom renders there
+#                                                             #   scenes, lab scene; the classroom renders there)
+#                                                             #   and HEAD's code (stage after committing)
 #   call 1:       carry [".device/a"], command: true
 #   call 2:       carry [".device/b"], command: bash .device/b/install-warp.sh
 #   call 3:       carry [".device/d"], command: bash benchmarks/depth_gpu.sh run
@@ -32,13 +33,21 @@ if [ "$cmd" = stage ]; then
   # the renders the default run reads (render them here first: python -m benchmarks.depth_estimation --no-speed)
   for d in "$src"/hci/*_5x5_128x128_48spp; do cp -r "$d" "$cache/froxwarp/hci/"; done
   cp -r "$src"/blender/lab_4x4_200x125_noisy_256spp "$cache/froxwarp/blender/"
-  echo "staged: $cache ($(du -sh "$cache" | cut -f1))"
+  # the device gets a copy of the working tree, uncommitted edits (yours or a colleague's) included: the
+  # committed code goes along and is laid over it there, so the results belong to one commit
+  git archive HEAD froxwarp kernels $(git ls-files "benchmarks/*.py" "benchmarks/*.sh") | gzip > "$cache/head.tgz"
+  git rev-parse --short HEAD > "$cache/COMMIT"
+  echo "staged: $cache ($(du -sh "$cache" | cut -f1)), code of $(cat "$cache/COMMIT")"
   exit 0
 fi
 
 [ "$cmd" = run ] || { echo "usage: bash benchmarks/depth_gpu.sh [stage|run]"; exit 2; }
 export PYTHONPATH=$PWD:/tmp/site:${PYTHONPATH:-} PYOPENGL_PLATFORM=egl PYGLET_HEADLESS=true PYTHONUNBUFFERED=1
 test -f /tmp/site/.complete || { echo "warp is not staged in /tmp/site on this machine (calls 1 and 2 above)"; exit 3; }
+if [ -f .device/d/head.tgz ]; then
+  tar xzf .device/d/head.tgz && export FROXWARP_COMMIT=$(cat .device/d/COMMIT)
+  echo "code of commit $FROXWARP_COMMIT laid over the copy"
+fi
 python -c "import froxwarp.kernels" 2>/dev/null \
   || python -m pip install -q --no-deps --no-build-isolation -e . >"$OUT/editable_install.txt" 2>&1 \
   || ln -sfn ../kernels froxwarp/kernels
