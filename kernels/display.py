@@ -22,11 +22,12 @@ class Display:
 
 
 @wp.func
-def srgb_encode(x: wp.float64) -> wp.float64:
-    """The sRGB transfer function (IEC 61966-2-1) of a linear value ≥ 0, continued as its power law above 1."""
-    if x <= wp.float64(0.0031308):
-        return wp.float64(12.92) * x
-    return wp.float64(1.055) * wp.pow(x, wp.float64(1.0 / 2.4)) - wp.float64(0.055)
+def srgb_encode(x: Any):
+    """The sRGB transfer function (IEC 61966-2-1) of a linear value ≥ 0, continued as its power law above 1
+    (in the precision of ``x``: float64 here, float32 for the depth sweep's views)."""
+    if x <= type(x)(0.0031308):
+        return type(x)(12.92) * x
+    return type(x)(1.055) * wp.pow(x, type(x)(1.0 / 2.4)) - type(x)(0.055)
 
 
 @wp.func

@@ -31,6 +31,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})
 
 from .depth_consistency import project  # noqa: E402
+from .display import srgb_encode  # noqa: E402
 
 #: Cost of a pixel/slice no view could test (outside every other image).
 UNSEEN_COST = wp.constant(wp.float32(1.0))
@@ -77,13 +78,6 @@ def luminance(c: wp.vec3) -> wp.float32:
     return wp.float32(0.2126) * c[0] + wp.float32(0.7152) * c[1] + wp.float32(0.0722) * c[2]
 
 
-@wp.func
-def srgb_encode32(x: wp.float32) -> wp.float32:
-    if x <= wp.float32(0.0031308):
-        return wp.float32(12.92) * x
-    return wp.float32(1.055) * wp.pow(x, wp.float32(1.0 / 2.4)) - wp.float32(0.055)
-
-
 @wp.kernel
 def prepare_views(
     color: wp.array(dtype=Any),
@@ -97,8 +91,8 @@ def prepare_views(
     t = wp.tid()
     c = wp.vec3(wp.float32(color[3 * t]), wp.float32(color[3 * t + 1]), wp.float32(color[3 * t + 2])) * scale
     if linear != 0:
-        c = wp.vec3(srgb_encode32(wp.max(c[0], 0.0)), srgb_encode32(wp.max(c[1], 0.0)),
-                    srgb_encode32(wp.max(c[2], 0.0)))
+        c = wp.vec3(srgb_encode(wp.max(c[0], 0.0)), srgb_encode(wp.max(c[1], 0.0)),
+                    srgb_encode(wp.max(c[2], 0.0)))
     c = wp.vec3(wp.min(c[0], 1.0), wp.min(c[1], 1.0), wp.min(c[2], 1.0))
     rgb[t] = c
     lum[t] = luminance(c)

@@ -549,3 +549,21 @@ def test_views_of_different_sizes(tmp_path):
     Image.fromarray(lf.color[0, 2, :16, :24]).save(view)
     with pytest.raises(Exception, match=r"cam002\.png.*24x16 px but the cameras are"):
         read_capture(sidecar)
+
+
+@each_device
+def test_linear_views_are_srgb_encoded_for_matching(device):
+    """Linear (HDR) colour is matched on the sRGB display scale, clipped at 1 (the numpy twin: froxwarp.color)."""
+    import warp as wp
+
+    from froxwarp.color import srgb_encode
+    from froxwarp.kernels import stereo_cost as ks
+
+    x = np.random.default_rng(0).uniform(0, 1.2, (4000, 3)).astype(np.float32)
+    rgb = wp.empty(len(x), dtype=wp.vec3, device=device)
+    lum = wp.empty(len(x), dtype=wp.float32, device=device)
+    wp.launch(ks.prepare_views, dim=len(x), inputs=[wp.array(x.reshape(-1), dtype=wp.float32, device=device), 1.0, 1],
+              outputs=[rgb, lum], device=device)
+    want = np.minimum(srgb_encode(x.astype(np.float64)), 1.0)
+    np.testing.assert_allclose(rgb.numpy(), want, atol=1e-6)
+    np.testing.assert_allclose(lum.numpy(), want @ [0.2126, 0.7152, 0.0722], atol=1e-6)
