@@ -78,6 +78,16 @@ def luminance(c: wp.vec3) -> wp.float32:
     return wp.float32(0.2126) * c[0] + wp.float32(0.7152) * c[1] + wp.float32(0.0722) * c[2]
 
 
+@wp.func
+def view_pixel(t: wp.int32, width: wp.int32, height: wp.int32) -> wp.vec3i:
+    """(camera, u, v) of flat index ``t`` = camera · H · W + v · W + u."""
+    plane = width * height
+    cam = t / plane
+    pix = t - cam * plane
+    v = pix / width
+    return wp.vec3i(cam, pix - v * width, v)
+
+
 @wp.kernel
 def prepare_views(
     color: wp.array(dtype=Any),
@@ -104,12 +114,10 @@ def blur(rgb: wp.array(dtype=wp.vec3), width: wp.int32, height: wp.int32, taps: 
     """One pass of a separable Gaussian (``taps``: the 2r + 1 normalised weights; edge pixels repeated) along
     rows or columns of every view; writes the blurred colour and its luminance (thread = camera · H · W + pixel)."""
     t = wp.tid()
-    plane = width * height
-    cam = t / plane
-    pix = t - cam * plane
-    v = pix / width
-    u = pix - v * width
-    base = cam * plane
+    p = view_pixel(t, width, height)
+    u = p[1]
+    v = p[2]
+    base = p[0] * width * height
     r = (taps.shape[0] - 1) / 2
     acc = wp.vec3(0.0)
     for i in range(-r, r + 1):
@@ -130,16 +138,13 @@ def noise_laplacian(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp
     """|I * N| of Immerkær's noise mask N = [[1, −2, 1], [−2, 4, −2], [1, −2, 1]] at every ``stride``-th
     pixel of the frame (thread i: pixel i · stride; −1 on the border); σ ≈ 1.4826 · median / 6."""
     i_out = wp.tid()
-    t = i_out * stride
-    plane = width * height
-    cam = t / plane
-    pix = t - cam * plane
-    v = pix / width
-    u = pix - v * width
+    i = i_out * stride
+    p = view_pixel(i, width, height)
+    u = p[1]
+    v = p[2]
     if u < 1 or v < 1 or u >= width - 1 or v >= height - 1:
         out[i_out] = wp.float32(-1.0)
         return
-    i = cam * plane + v * width + u
     corners = lum[i - width - 1] + lum[i - width + 1] + lum[i + width - 1] + lum[i + width + 1]
     sides = lum[i - width] + lum[i + width] + lum[i - 1] + lum[i + 1]
     out[i_out] = wp.abs(corners - wp.float32(2.0) * sides + wp.float32(4.0) * lum[i])
@@ -149,12 +154,10 @@ def noise_laplacian(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp
 def gradients(lum: wp.array(dtype=wp.float32), width: wp.int32, height: wp.int32, grad: wp.array(dtype=wp.vec2)):
     """Central-difference luminance gradient (half the difference of the neighbours; one-sided at the border)."""
     t = wp.tid()
-    plane = width * height
-    cam = t / plane
-    pix = t - cam * plane
-    v = pix / width
-    u = pix - v * width
-    base = cam * plane
+    p = view_pixel(t, width, height)
+    u = p[1]
+    v = p[2]
+    base = p[0] * width * height
     ul = wp.max(u - 1, 0)
     ur = wp.min(u + 1, width - 1)
     vu = wp.max(v - 1, 0)
