@@ -397,27 +397,30 @@ class _Estimator:
             b = min(b, int(self.opts.max_batch))
         return int(min(b, self.n))
 
+    def sweep_struct(self, opts: DepthOptions, *, w0: float, dw: float, num_slices: int, prior: bool,
+                     centred: bool) -> _ks.Sweep:
+        """The constants of one sweep launch: the coarse sweep over ``num_slices`` slices from ``w0``, or
+        (``centred``) the fine sweep around each pixel's coarse winner."""
+        s = _ks.Sweep()
+        s.width, s.height, s.num_slices, s.w0, s.dw = self.w, self.h, int(num_slices), float(w0), float(dw)
+        s.alpha, s.tau_color, s.tau_grad = float(opts.alpha), float(opts.tau_color), float(opts.tau_grad)
+        s.occlusion, s.nearest = int(opts.occlusion), int(opts.nearest)
+        s.prior_weight = float(opts.prior_weight) if prior else 0.0
+        s.prior_slices = float(opts.prior_slices)
+        s.min_seen = float(opts.min_seen)
+        s.occlusion_margin = float(opts.occlusion_margin)
+        s.centred, s.subdiv = int(centred), int(opts.refine_subdivisions)
+        return s
+
     def sweep(self, refs: np.ndarray, cams: _ks.Cameras, *, w0: float, dw: float, num_slices: int,
               opts: DepthOptions, aggregation: str, prior: np.ndarray | None, far_bound: bool,
               batch: int) -> None:
         """Depth, confidence and slice of the cameras ``refs`` into the frame arrays, ``batch`` at a time."""
         dev, w, h, k = self.device, self.w, self.h, num_slices
-        s = _ks.Sweep()
-        s.width, s.height, s.num_slices, s.w0, s.dw = w, h, k, float(w0), float(dw)
-        s.alpha, s.tau_color, s.tau_grad = float(opts.alpha), float(opts.tau_color), float(opts.tau_grad)
-        s.occlusion, s.nearest = int(opts.occlusion), int(opts.nearest)
-        s.prior_weight = float(opts.prior_weight) if prior is not None else 0.0
-        s.prior_slices = float(opts.prior_slices)
-        s.min_seen = float(opts.min_seen)
-        s.occlusion_margin = float(opts.occlusion_margin)
-        s.centred, s.subdiv = 0, int(opts.refine_subdivisions)
+        s = self.sweep_struct(opts, w0=w0, dw=dw, num_slices=k, prior=prior is not None, centred=False)
         fine = None
         if opts.refine == "fine":
-            f = _ks.Sweep()
-            for name in ("width", "height", "w0", "dw", "alpha", "tau_color", "tau_grad", "occlusion", "nearest",
-                         "prior_slices", "min_seen", "occlusion_margin", "subdiv"):
-                setattr(f, name, getattr(s, name))
-            f.num_slices, f.prior_weight, f.centred = self.fine_slices, 0.0, 1
+            f = self.sweep_struct(opts, w0=w0, dw=dw, num_slices=self.fine_slices, prior=False, centred=True)
             fine = (f, wp.empty(batch * self.plane * self.fine_slices, dtype=wp.float32, device=dev),
                     wp.empty_like(self.frame_slice))
         cells = batch * self.plane * k
@@ -457,8 +460,8 @@ class _Estimator:
                 wp.launch(_ka.box_filter, dim=(b, h, w), inputs=[vol, 2, int(opts.box_radius), temp], outputs=[total],
                           device=dev)
             wp.launch(_ka.select_slices, dim=(b, h, w),
-                      inputs=[vol, refs_dev, total, cost, _FLAT_COST, int(opts.refine != "none"), float(w0), float(dw), float(infinity_w),
-                              int(far_bound)],
+                      inputs=[vol, refs_dev, total, cost, _FLAT_COST, int(opts.refine != "none"), float(w0), float(dw),
+                              float(infinity_w), int(far_bound)],
                       outputs=[self.frame_depth, self.frame_conf, self.frame_slice], device=dev)
             if fine is not None:
                 f, fine_cost, coarse = fine

@@ -218,11 +218,8 @@ def test_matching_cost_matches_the_numpy_oracle(device):
     assert not np.allclose(est.gains, 1.0)
     cams = est.cameras_struct(opts.views, gains=True)
     sweep = SimpleNamespace(opts=opts, w0=0.2, dw=est.native_dw, k=12)
-    s = ks.Sweep()
-    s.width, s.height, s.num_slices, s.w0, s.dw = est.w, est.h, sweep.k, sweep.w0, sweep.dw
-    s.alpha, s.tau_color, s.tau_grad = opts.alpha, opts.tau_color, opts.tau_grad
-    s.occlusion, s.nearest, s.min_seen, s.occlusion_margin = 1, 0, opts.min_seen, opts.occlusion_margin
-    s.prior_weight, s.prior_slices, s.centred, s.subdiv = 0.0, 1.0, 0, 1
+    s = est.sweep_struct(opts, w0=sweep.w0, dw=sweep.dw, num_slices=sweep.k, prior=False, centred=False)
+    assert (s.occlusion, s.nearest) == (1, 0)
     for ref in (4, 0):
         cost = wp.empty(est.plane * sweep.k, dtype=wp.float32, device=device)
         none = wp.full(est.plane, -1.0, dtype=wp.float32, device=device)
