@@ -118,14 +118,14 @@ BUGS = [
 DEPTH_TESTS = ["tests/test_depth_estimation.py"]
 SC, SA = "kernels/stereo_cost.py", "kernels/stereo_aggregate.py"
 DEPTH_BUGS = [
-    ("D1", SC, 291, "wd = w_first + wp.float32(d) * w_step", "wd = w_first + wp.float32(d + 1) * w_step", "off-by-one sweep slice"),
-    ("D2", SC, 216, "wp.floor(x + wp.float32(0.5))", "wp.floor(x)", "nearest pixel truncated instead of rounded"),
-    ("D3", SC, 221, "wp.abs(d[1]) + wp.abs(d[2])", "wp.abs(d[1])", "blue channel left out of the plain cost"),
-    ("D4", SC, 314, "sums[k] / counts[k] + s.occlusion_margin", "sums[k] + s.occlusion_margin", "half-array sum, not mean"),
-    ("D5", SC, 197, "fx = x - wp.float32(x0)", "fx = wp.float32(0.0)", "bilinear samples taken at the left pixel"),
-    ("D6", SC, 227, "bilinear(rgb, base, w, x, y, x0, y0) * gain - ref_rgb", "bilinear(rgb, base, w, x, y, x0, y0) - ref_rgb", "exposure gain not applied to the view"),
-    ("D7", SC, 280, "* s.dw - half * w_step", "* s.dw + half * w_step", "fine sweep not centred on the coarse winner"),
-    ("D8", SC, 300, "if vc >= wp.float32(0.0):", "if vc > wp.float32(0.0):", "a perfect match (cost 0) counted as unseen"),
+    ("D1", SC, 288, "wd = w_first + wp.float32(d) * w_step", "wd = w_first + wp.float32(d + 1) * w_step", "off-by-one sweep slice"),
+    ("D2", SC, 213, "wp.floor(x + wp.float32(0.5))", "wp.floor(x)", "nearest pixel truncated instead of rounded"),
+    ("D3", SC, 218, "wp.abs(d[1]) + wp.abs(d[2])", "wp.abs(d[1])", "blue channel left out of the plain cost"),
+    ("D4", SC, 311, "sums[k] / counts[k] + s.occlusion_margin", "sums[k] + s.occlusion_margin", "half-array sum, not mean"),
+    ("D5", SC, 194, "fx = x - wp.float32(x0)", "fx = wp.float32(0.0)", "bilinear samples taken at the left pixel"),
+    ("D6", SC, 224, "bilinear(rgb, base, w, x, y, x0, y0) * gain - ref_rgb", "bilinear(rgb, base, w, x, y, x0, y0) - ref_rgb", "exposure gain not applied to the view"),
+    ("D7", SC, 277, "* s.dw - half * w_step", "* s.dw + half * w_step", "fine sweep not centred on the coarse winner"),
+    ("D8", SC, 297, "if vc >= wp.float32(0.0):", "if vc > wp.float32(0.0):", "a perfect match (cost 0) counted as unseen"),
     ("D9", SA, 209, "(cm - cp) / denom", "(cp - cm) / denom", "coarse parabola offset of the wrong sign"),
     ("D10", SA, 290, "first + subdiv * (c_p - c_q)", "first + subdiv * (c_q - c_p)", "neighbour's fine slice shifted the wrong way"),
     ("D11", SA, 190, "        if value < c1:", "        if value > c1:", "winner-take-all picks the worst slice"),
