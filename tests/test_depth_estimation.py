@@ -564,3 +564,14 @@ def test_linear_views_are_srgb_encoded_for_matching(device):
     want = np.minimum(srgb_encode(x.astype(np.float64)), 1.0)
     np.testing.assert_allclose(rgb.numpy(), want, atol=1e-6)
     np.testing.assert_allclose(lum.numpy(), want @ [0.2126, 0.7152, 0.0722], atol=1e-6)
+
+
+@pytest.mark.parametrize("views", ["png", "exr"])
+def test_capture_frames_outside_the_views(tmp_path, views):
+    from froxwarp.io.capture import read_capture, write_capture
+
+    lf, _ = analytic_scene(2, 2, 32, 20)
+    sidecar = write_capture(tmp_path / "cap", lf, views=views)
+    assert read_capture(sidecar, frames=range(0, 1)).color.shape[0] == 1
+    with pytest.raises(IndexError, match=r"frames range\(1, 3\) must be a non-empty step-1 range within the 1 frame"):
+        read_capture(sidecar, frames=range(1, 3))

@@ -29,7 +29,7 @@ import numpy as np
 from ..cameras import CameraArray, focal_from_hfov
 from ..lightfield import COLOR_ENCODINGS, LightField
 from . import FormatError
-from .exr_views import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views
+from .exr_views import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, lightfield_from_exr_views, select_frames
 
 __all__ = ["CAPTURE_FORMAT", "CAPTURE_VERSION", "IMAGE_SUFFIXES", "SIDECAR_NAME", "capture_frame_count",
            "read_capture", "read_cameras_json", "write_capture"]
@@ -286,13 +286,7 @@ def _read_image(path: Path, width: int, height: int, where: str) -> np.ndarray:
 def _lightfield_from_images(views: list[list[Path]], cameras: CameraArray, *, frame_rate: float | None, name: str,
                             color_encoding: str, frames: range | None) -> LightField:
     """A light field without depth from 8-bit image views (T lists of N files)."""
-    first_frame = 0
-    if frames is not None:
-        if (not isinstance(frames, range) or frames.step != 1
-                or not 0 <= frames.start < frames.stop <= len(views)):
-            raise IndexError(f"frames {frames} must be a non-empty step-1 range within the {len(views)} frame(s) "
-                             "of the views")
-        views, first_frame = views[frames.start:frames.stop], frames.start
+    views, first_frame = select_frames(views, frames)
     n, h, w = len(cameras), cameras.height, cameras.width
     color = np.empty((len(views), n, h, w, 3), dtype=np.uint8)
     for t, frame in enumerate(views):

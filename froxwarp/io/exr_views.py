@@ -31,7 +31,7 @@ from . import FormatError
 from .exr_file import BLENDER_BACKGROUND_DEPTH_M, LABEL_PASSES, ExrFile, natural_key, read_exr_file
 from .pfm import background_to_inf
 
-__all__ = ["DEPTH_MODES", "ExrView", "read_exr_passes", "read_exr_view", "lightfield_from_exr_views",
+__all__ = ["DEPTH_MODES", "ExrView", "read_exr_passes", "read_exr_view", "lightfield_from_exr_views", "select_frames",
            "BLENDER_BACKGROUND_DEPTH_M", "LABEL_PASSES"]
 
 _INT32_MAX = np.iinfo(np.int32).max
@@ -233,6 +233,17 @@ def _exr_files(folder: Path) -> list[Path]:
     return sorted((p for p in folder.iterdir() if p.suffix.lower() == ".exr"), key=natural_key)
 
 
+def select_frames(frames: list, frames_range: range | None) -> tuple[list, int]:
+    """The frames (lists of views) of ``frames_range`` (None: all) and the recording index of the first."""
+    if frames_range is None:
+        return frames, 0
+    if (not isinstance(frames_range, range) or frames_range.step != 1
+            or not 0 <= frames_range.start < frames_range.stop <= len(frames)):
+        raise IndexError(f"frames {frames_range} must be a non-empty step-1 range within the {len(frames)} "
+                         "frame(s) of the views")
+    return frames[frames_range.start:frames_range.stop], frames_range.start
+
+
 def lightfield_from_exr_views(
     views: str | os.PathLike | Sequence[str | os.PathLike] | Sequence[Sequence[str | os.PathLike]],
     cameras: CameraArray,
@@ -304,13 +315,7 @@ def lightfield_from_exr_views(
     for t, frame in enumerate(frames):
         if len(frame) != n:
             raise FormatError(f"frame {t} lists {len(frame)} EXR files but the camera array has {n} cameras")
-    first_frame = 0
-    if frames_range is not None:
-        if (not isinstance(frames_range, range) or frames_range.step != 1
-                or not 0 <= frames_range.start < frames_range.stop <= len(frames)):
-            raise IndexError(f"frames {frames_range} must be a non-empty step-1 range within the {len(frames)} "
-                             "frame(s) of the views")
-        frames, first_frame = frames[frames_range.start:frames_range.stop], frames_range.start
+    frames, first_frame = select_frames(frames, frames_range)
     shape = (len(frames), n, cameras.height, cameras.width)
     color = depth_image = label_image = None  # allocated once the first view has the cameras' image size
     for t, frame in enumerate(frames):
