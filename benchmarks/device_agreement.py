@@ -88,21 +88,63 @@ def results(device):
     return out
 
 
+def _is_float(a: np.ndarray) -> bool:
+    return np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.complexfloating)
+
+
+def _nan_positions(a: np.ndarray) -> np.ndarray:
+    """Where ``a`` holds NaN (all False for arrays that cannot hold one)."""
+    return np.isnan(a) if _is_float(a) else np.zeros(a.shape, dtype=bool)
+
+
 def _max_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest |a − b| over the elements that differ (equal infinities count as equal)."""
+    """Largest |a − b| over the elements that differ and are numbers in both (equal infinities and NaN in
+    both count as equal; NaN in one only is counted by :func:`compare_arrays`, not here)."""
     a, b = a.astype(np.float64), b.astype(np.float64)
-    differ = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    differ = ~((a == b) | np.isnan(a) | np.isnan(b))
     return float(np.max(np.abs(a[differ] - b[differ]))) if differ.any() else 0.0
 
 
-def main():
+def compare_arrays(name: str, mine: np.ndarray, other: np.ndarray | None) -> dict:
+    """One row of the agreement table: this machine's array against the dump's.
+
+    NaN counts as equal to NaN at the same position, so arrays that hold NaN (invalid depth, say) and are
+    otherwise equal are bit-identical; NaN in one array and not the other is a difference whatever the
+    tolerance, reported as ``nan_mismatch`` (the number of such positions). Arrays named ``*_sigma``,
+    ``*_noise`` or ``*_float`` may differ within rtol/atol 1e-5; every other array must be bit-identical.
+    """
+    tolerant = name.endswith("_sigma") or name.endswith("_noise") or name.endswith("_float")
+    row = {"array": name, "shape": list(mine.shape), "identical": False, "max_abs_diff": 0.0, "nan_mismatch": 0,
+           "tolerance": "rtol/atol 1e-5" if tolerant else "bit-identical", "ok": False}
+    if other is None:
+        row["problem"] = "missing from the dump"
+        return row
+    if mine.shape != other.shape:
+        row["problem"] = f"shape {list(other.shape)} in the dump"
+        return row
+    nan_mismatch = int(np.count_nonzero(_nan_positions(mine) != _nan_positions(other)))
+    both_nan = _nan_positions(mine) & _nan_positions(other)
+    if _is_float(mine) or _is_float(other):
+        equal = (mine == other) | both_nan
+        identical = bool(np.all(equal))
+    else:
+        identical = bool(np.array_equal(mine, other))
+    row["identical"] = identical
+    row["nan_mismatch"] = nan_mismatch
+    row["max_abs_diff"] = _max_abs_diff(mine, other) if mine.size else 0.0
+    row["ok"] = identical or (tolerant and nan_mismatch == 0
+                              and bool(np.allclose(mine, other, rtol=1e-5, atol=1e-5, equal_nan=True)))
+    return row
+
+
+def main(argv: list[str] | None = None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dump", help="write this device's results to an .npz")
     ap.add_argument("--compare", help="compare this device's results with a dump")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--dump-machine", default=None,
                     help="GPU that made the dump, for dumps that predate the embedded machine record")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     if a.dump:
         np.savez_compressed(a.dump, _machine=np.array(json.dumps(machine(a.device))), **results(a.device))
         print("dumped", a.dump)
@@ -110,23 +152,17 @@ def main():
     other = np.load(a.compare)
     other_machine = json.loads(str(other["_machine"])) if "_machine" in other else {"gpu": a.dump_machine}
     mine = results(a.device)
-    bad, rows = [], []
-    exact = 0
-    for k, v in mine.items():
-        w = other[k]
-        tolerant = k.endswith("_sigma") or k.endswith("_noise") or k.endswith("_float")
-        same_shape = v.shape == w.shape
-        identical = same_shape and np.array_equal(v, w)
-        exact += identical
-        ok = identical or (tolerant and same_shape and np.allclose(v, w, rtol=1e-5, atol=1e-5))
-        diff = _max_abs_diff(v, w) if same_shape and v.size else 0.0
-        rows.append({"array": k, "shape": list(v.shape), "identical": bool(identical), "max_abs_diff": diff,
-                     "tolerance": "rtol/atol 1e-5" if tolerant else "bit-identical", "ok": bool(ok)})
-        if not ok:
-            bad.append(k)
+    rows = [compare_arrays(k, v, other[k] if k in other else None) for k, v in mine.items()]
+    bad = [r["array"] for r in rows if not r["ok"]]
+    exact = sum(r["identical"] for r in rows)
+    nan_rows = [r for r in rows if r["nan_mismatch"]]
     here = machine(a.device)
-    summary = (f"{len(mine)} arrays compared, {exact} bit-identical, {len(bad)} differ"
-               + (": " + ", ".join(bad[:20]) if bad else ""))
+    summary = (f"{len(mine)} arrays compared, {exact} bit-identical (NaN = NaN at the same positions), "
+               f"{len(bad)} differ" + (": " + ", ".join(bad[:20]) if bad else ""))
+    if nan_rows:
+        summary += ("; NaN in one device's array only: "
+                    + ", ".join(f"{r['array']} ({r['nan_mismatch']} position{'s' if r['nan_mismatch'] != 1 else ''})"
+                              for r in nan_rows[:20]))
     print(summary)
     worst = max((r for r in rows if not r["identical"]), key=lambda r: r["max_abs_diff"], default=None)
     md = ["# CPU ↔ CUDA agreement (transform, classification, reduction)", "",
@@ -136,9 +172,13 @@ def main():
           "on the sRGB scale), noisy planes for the three classifiers and every reduction mode, the "
           "depth-consistency check on noisy, spiky depth).", "",
           f"**{summary}.** Integer arrays, classes, outlier flags and every reduced field must be bit-identical; "
-          "float statistics (mean, spread, centroid, depth range, σ) within rtol/atol 1e-5."]
+          "float statistics (mean, spread, centroid, depth range, σ) within rtol/atol 1e-5. NaN equals NaN at the "
+          "same position (invalid depth stays NaN); NaN on one device only is a difference at any tolerance."]
     if worst is not None:
         md += ["", f"Largest float difference: `{worst['array']}` {worst['max_abs_diff']:.3g}."]
+    for r in rows:
+        if r.get("problem"):
+            md += ["", f"`{r['array']}`: {r['problem']}."]
     md += ["", "Command: `python benchmarks/device_agreement.py --dump X.npz --device cuda:0` on the GPU machine, "
            "then `python benchmarks/device_agreement.py --compare X.npz` here."]
     write_result("device_agreement", {"cuda_machine": other_machine, "cpu_machine": here, "summary": summary,
