@@ -308,6 +308,28 @@ class LightField:
         return LightField(parts.pop("cameras"), parts.pop("color"), parts.pop("depth"), labels=parts.pop("labels"),
                           **self._metadata())
 
+    def restaged(self, color: np.ndarray, depth: np.ndarray, *, labels: np.ndarray | None,
+                 first_frame: int) -> LightField:
+        """This light field's cameras and metadata over other (T, N, H, W[, 3]) arrays that hold values already
+        checked by the constructor — frames copied into staging memory (:mod:`froxwarp.streaming`); no checks,
+        no copies."""
+        if color.shape[1:] != self.color.shape[1:] or color.dtype != self.color.dtype or depth.shape != color.shape[:4]:
+            raise ValueError(f"restaged arrays {color.shape} {color.dtype} / {depth.shape} do not fit the light "
+                             f"field's {self.color.shape[1:]} {self.color.dtype}")
+        lf = object.__new__(LightField)
+        lf.__dict__.update(self.__dict__)
+        lf.color, lf.depth, lf.labels, lf.first_frame = color, depth, labels, int(first_frame)
+        lf._invalid_counts = None
+        return lf
+
+    def set_invalid_counts(self, counts: np.ndarray) -> None:
+        """Invalid rays per (frame, camera) counted elsewhere (on the device, :mod:`froxwarp.streaming`), so that
+        :meth:`invalid_counts` does not count them again on the host."""
+        counts = np.asarray(counts, dtype=np.int64)
+        if counts.shape != self.depth.shape[:2]:
+            raise ValueError(f"invalid counts of shape {counts.shape}; the light field has (T, N) = {self.depth.shape[:2]}")
+        self._invalid_counts = counts
+
     def without_depth(self) -> LightField:
         """The same colour, cameras and labels without depth (no copies): what a real capture delivers."""
         return self.replace(depth=None)

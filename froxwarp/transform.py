@@ -168,8 +168,9 @@ class _Workspace:
         coef_u, coef_v = grid.camera_coefficients(cams)
         self.coef_u = wp.array(coef_u, dtype=wp.vec3d, device=device)
         self.coef_v = wp.array(coef_v, dtype=wp.vec3d, device=device)
-        self.camera_time = [wp.array(grid.camera_time_slices(cams, f), dtype=wp.int32, device=device)
-                            for f in range(lightfield.num_frames)]
+        self._time_slices = functools.partial(grid.camera_time_slices, cams)
+        self.camera_time: list[wp.array] = []
+        self.cover_frames(lightfield.num_frames)
         self.params = key_kernels.RasterParams()
         self.params.width, self.params.height = lightfield.width, lightfield.height
         self.params.num_cameras = lightfield.num_cameras
@@ -193,6 +194,12 @@ class _Workspace:
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
         self.layout = (grid, lightfield.width, lightfield.height, lightfield.num_cameras, str(device))
         self.froxel_room = 0
+
+    def cover_frames(self, num_frames: int) -> None:
+        """Make the per-frame camera time slices reach ``num_frames`` frames (a shared workspace may meet a
+        longer window than the one it was made for)."""
+        for f in range(len(self.camera_time), num_frames):
+            self.camera_time.append(wp.array(self._time_slices(f), dtype=wp.int32, device=self.device))
 
     def line_mul(self, capacity: int) -> int:
         """The home slot's fixed-point lines per window cell for a table of ``capacity`` slots: at least one
@@ -254,7 +261,9 @@ class DeviceLightField:
     device: wp.context.Device
     depth: tuple[wp.array, ...]  # per frame, (N·H·W,) float32 metres
     color: tuple[wp.array, ...]  # per frame, (N·H·W, 3) source dtype
-    _workspaces: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+    #: transform workspaces by (grid, tuning); light fields of one layout may share one dict (the windows of a
+    #: video: :mod:`froxwarp.streaming`), as their transforms run in stream order
+    workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @functools.cached_property
     def native_grid(self) -> FroxelGrid:
@@ -265,20 +274,21 @@ class DeviceLightField:
                   ) -> _Workspace:
         """The cached constants and scratch arrays of transforms on ``grid`` with these tuning choices."""
         key = (grid, *_tuning(self.device, thread_order, segment_sort))
-        ws = self._workspaces.get(key)
+        ws = self.workspaces.get(key)
         if ws is None:
-            ws = self._workspaces[key] = _Workspace(self.lightfield, grid, self.device, thread_order=key[1],
-                                                    segment_sort=key[2])
+            ws = self.workspaces[key] = _Workspace(self.lightfield, grid, self.device, thread_order=key[1],
+                                                   segment_sort=key[2])
+        ws.cover_frames(self.lightfield.num_frames)
         return ws
 
     @property
     def scratch_bytes(self) -> int:
         """Device bytes held by the cached transform scratch arrays."""
-        return sum(ws.nbytes for ws in self._workspaces.values())
+        return sum(ws.nbytes for ws in self.workspaces.values())
 
     def release(self) -> None:
         """Free the cached transform scratch arrays (the next transform allocates them again)."""
-        self._workspaces.clear()
+        self.workspaces.clear()
 
 
 def upload(lightfield: LightField, device: str | wp.context.Device | None = None) -> DeviceLightField:

@@ -64,18 +64,29 @@ class VideoSource:
     """
 
     def __init__(self, read: Callable[[range], LightField], *, cameras: CameraArray, num_frames: int | None,
-                 name: str = "", sequential: bool = False):
+                 name: str = "", sequential: bool = False,
+                 read_parts: Callable[[range], list[LightField]] | None = None):
         self._read = read
+        self._read_parts = read_parts
         self.cameras = cameras
         self.num_frames = num_frames
         self.name = name
         self.sequential = sequential
 
     def read(self, frames: range) -> LightField:
+        self._check(frames)
+        return self._read(frames)
+
+    def read_parts(self, frames: range) -> list[LightField]:
+        """The frames ``frames`` as consecutive light fields that together hold them (an iterator source's
+        frames as they came, without joining them: a stager copies them straight into its slot)."""
+        self._check(frames)
+        return self._read_parts(frames) if self._read_parts is not None else [self._read(frames)]
+
+    def _check(self, frames: range) -> None:
         if self.num_frames is not None and not (0 <= frames.start < frames.stop <= self.num_frames):
             raise IndexError(f"{self.name or 'video'}: frames {frames.start}..{frames.stop - 1} outside the "
                              f"{self.num_frames} frame(s)")
-        return self._read(frames)
 
     def __repr__(self) -> str:
         n = "?" if self.num_frames is None else self.num_frames
@@ -144,7 +155,7 @@ def _iterator_source(frames_iter: Iterator[LightField], num_frames: int | None) 
         state["next"] += 1
         return frame
 
-    def read_iter(frames: range) -> LightField:
+    def read_parts(frames: range) -> list[LightField]:
         for old in [f for f in buffer if f < frames.start]:
             del buffer[old]  # windows move forward: earlier frames are never read again
         if buffer and frames.start < next(iter(buffer)):
@@ -158,11 +169,14 @@ def _iterator_source(frames_iter: Iterator[LightField], num_frames: int | None) 
         present = [buffer[f] for f in frames if f in buffer]
         if not present:
             raise EOFError(f"the frame iterator ended before frame {frames.start}")
-        if len(present) == 1:
-            return present[0]
-        return _concat(present)
+        return present
 
-    return VideoSource(read_iter, cameras=head.cameras, num_frames=num_frames, name=head.name, sequential=True)
+    def read_iter(frames: range) -> LightField:
+        present = read_parts(frames)
+        return present[0] if len(present) == 1 else _concat(present)
+
+    return VideoSource(read_iter, cameras=head.cameras, num_frames=num_frames, name=head.name, sequential=True,
+                       read_parts=read_parts)
 
 
 def _concat(frames: list[LightField]) -> LightField:
@@ -196,19 +210,28 @@ def windows(source: VideoSource, *, window: int, step: int | None = None,
             frames: range | None = None) -> Iterator[LightField]:
     """The light fields of the windows of ``source`` (see :func:`window_ranges`); an iterator source of unknown
     length runs until its frames end."""
+    for _, parts in window_parts(source, window=window, step=step, frames=frames):
+        yield parts[0] if len(parts) == 1 else _concat(parts)
+
+
+def window_parts(source: VideoSource, *, window: int, step: int | None = None,
+                 frames: range | None = None) -> Iterator[tuple[range, list[LightField]]]:
+    """(recording frames, the light fields that hold them) of each window of :func:`windows`, unjoined
+    (:meth:`VideoSource.read_parts`)."""
     if source.num_frames is not None:
         for rng in window_ranges(source.num_frames, window=window, step=step, frames=frames):
-            yield source.read(rng)
+            yield rng, source.read_parts(rng)
         return
     step = int(window) if step is None else int(step)
     start = 0 if frames is None else frames.start
     while True:
         try:
-            lf = source.read(range(start, start + int(window)))
+            parts = source.read_parts(range(start, start + int(window)))
         except EOFError:
             return
-        yield lf
-        if lf.num_frames < window:
+        got = sum(p.num_frames for p in parts)
+        yield range(start, start + got), parts
+        if got < window:
             return
         start += step
 
@@ -242,6 +265,8 @@ def stream(
     keep_lightfield: bool = False,
     depth: str = "given",
     depth_options=None,
+    read_ahead: bool = True,
+    slots: int = 2,
 ) -> Iterator[WindowResult]:
     """The video pipeline per window: [estimate depth →] froxelize → classify → classify_temporal →
     reduce_temporal.
@@ -263,6 +288,11 @@ def stream(
             range and, with ``reuse_previous``, the temporal prior). The report's ``depth`` says which, with the
             estimate's seconds, unreliable (NaN) share and warnings.
         depth_options: a :class:`froxwarp.DepthOptions` for ``depth="estimate"`` (default: the estimator's).
+        read_ahead, slots: with given depth, windows are staged ahead by a :class:`froxwarp.streaming.WindowStager`
+            — read in a thread (``read_ahead``) into a ring of ``slots`` pre-allocated windows (pinned host memory
+            on CUDA) and uploaded on a copy stream while the window before computes. The report's ``seconds``
+            then hold ``read``, ``stage``, ``upload`` and ``wait`` beside the stages, and ``latency``: the time
+            from the arrival of the window's last frame to its reduced field.
     """
     if depth not in ("given", "estimate"):
         raise ValueError(f"depth = {depth!r}: expected 'given' or 'estimate'")
@@ -270,6 +300,10 @@ def stream(
     options = dict(grid=grid, classify_options={"method": "aware", **(classify_options or {})},
                    temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full,
                    keep_lightfield=keep_lightfield)
+    if depth == "given":
+        yield from _stream_staged(source, dev, window=window, step=step, frames=frames, read_ahead=read_ahead,
+                                  slots=slots, options=options)
+        return
     it = windows(source, window=window, step=step, frames=frames)
     previous = None  # the last frame of the window before's depth estimate
     while (lf := next(it, None)) is not None:
@@ -288,6 +322,22 @@ def stream(
         result = None
         if not dev.is_cuda:
             _return_freed_memory()
+
+
+def _stream_staged(source: VideoSource, dev, *, window, step, frames, read_ahead, slots, options
+                   ) -> Iterator[WindowResult]:
+    """:func:`stream` with given depth: windows staged ahead (:class:`~froxwarp.streaming.WindowStager`)."""
+    from .streaming import WindowStager
+
+    with WindowStager(source, window=window, step=step, frames=frames, device=dev, slots=slots,
+                      read_ahead=read_ahead) as stager:
+        for staged in stager:
+            result = _run_window(staged.lightfield, dev, staged=staged, **options)
+            staged = None
+            yield result
+            result = None
+            if not dev.is_cuda:
+                _return_freed_memory()
 
 
 def _return_freed_memory() -> None:
@@ -320,23 +370,36 @@ def _last_frame(estimate):
 
 
 def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options, mode, keep_full,
-                keep_lightfield, estimate=None) -> WindowResult:
-    """One window through the pipeline; only what the result keeps outlives the call."""
+                keep_lightfield, estimate=None, staged=None) -> WindowResult:
+    """One window through the pipeline; only what the result keeps outlives the call. A ``staged`` window
+    (:class:`~froxwarp.streaming.StagedWindow`) is transformed from its device slot, which is given back as
+    soon as the transform is enqueued."""
     seconds: dict[str, float] = {}
     if estimate is not None:
         seconds["depth"] = float(estimate.info.get("wall_seconds", estimate.info.get("seconds", 0.0)))
     else:
         lf.require_depth(f"window of frames {lf.first_frame}..{lf.first_frame + lf.num_frames - 1}")
+    compute = wp.get_stream(dev) if dev.is_cuda else None
 
     def timed(name, fn, *args, **kwargs):
-        wp.synchronize_device(dev)
+        # the compute stream only: a device-wide synchronisation would wait for the next window's upload
+        if compute is not None:
+            wp.synchronize_stream(compute)
         t0 = _time.perf_counter()
         out = fn(*args, **kwargs)
-        wp.synchronize_device(dev)
+        if compute is not None:
+            wp.synchronize_stream(compute)
         seconds[name] = _time.perf_counter() - t0
         return out
 
-    field = timed("transform", froxelize, lf, grid, device=dev)
+    if staged is not None:
+        seconds.update(staged.seconds)
+        field = timed("transform", froxelize, staged.resident, grid, device=dev)
+        kept = staged.release(keep_lightfield=keep_lightfield)
+        lf = staged.lightfield  # metadata only from here on (its memory may be refilled)
+    else:
+        field = timed("transform", froxelize, lf, grid, device=dev)
+        kept = lf if keep_lightfield else None
     classes = timed("classify", classify, field, assign=False, **classify_options)
     temporal = timed("temporal", classify_temporal, field, classes, **temporal_options)
     reduced = timed("reduce", reduce_temporal, field, temporal, classes, mode=mode)
@@ -355,7 +418,8 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
             "unreliable_fraction": float(np.count_nonzero(np.isnan(estimate.depth))) / max(1, estimate.depth.size),
             "previous_window": bool(estimate.info.get("previous_window", False))},
     }
-    kept = lf if keep_lightfield else None
+    if staged is not None:
+        seconds["latency"] = _time.perf_counter() - staged.arrived
     if keep_full:
         return WindowResult(rng, field, classes, temporal, reduced, report, kept)
     return WindowResult(rng, None, None, None, reduced, report, kept)

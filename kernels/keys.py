@@ -102,6 +102,13 @@ class RasterParams:
 
 
 @wp.func
+def valid_depth(z: wp.float32) -> bool:
+    """Whether a ray of planar depth ``z`` (metres) is valid: z > 0, +inf (background) included; NaN, −inf and
+    z ≤ 0 are invalid (:meth:`froxwarp.LightField.invalid_counts` is the same rule on the host)."""
+    return z > wp.float32(0.0)
+
+
+@wp.func
 def inverse_depth(z: wp.float32) -> wp.float64:
     """1/z for planar depth z in metres (0 for +inf); caller guarantees z > 0."""
     return wp.float64(1.0) / wp.float64(z)
@@ -123,7 +130,7 @@ def pixel_key(
     v_ref, the same for every ray of the row), ``t`` its time slice. Returns ``EMPTY_KEY`` for invalid depth
     (NaN, <= 0) and ``RANGE_KEY`` for a froxel outside the key's bit fields; neither is ever a valid key.
     """
-    if not (z > wp.float32(0.0)):
+    if not valid_depth(z):
         return EMPTY_KEY
     w = inverse_depth(z)
     i_f = (cu[0] * wp.float64(u) + cu[1] + cu[2] * w) * params.inv_lateral_scale + wp.float64(0.5) + _IJ_BIAS
@@ -187,3 +194,24 @@ def find_slice_range(keys: wp.array(dtype=wp.uint64), t_lo: wp.int64, t_hi: wp.i
             else:
                 hi = mid
         out[which] = lo
+
+
+@wp.kernel
+def count_invalid_rays(depth: wp.array(dtype=wp.float32), width: wp.int32, chunk: wp.int32, rows_per_camera: wp.int32,
+                       counts: wp.array(dtype=wp.int64)):
+    """``counts[c] +=`` the invalid rays (:func:`valid_depth`) of camera c in one frame's depth (camera-major
+    (N · H · W,)); ``counts`` zeroed by the caller. Thread = a run of ``chunk`` pixels of one image row
+    (``N · H · ceil(W / chunk)`` threads: one 128-byte line each on CUDA, whole rows on the CPU); one atomic per
+    run that holds an invalid ray."""
+    tid = wp.tid()
+    runs = (width + chunk - 1) / chunk
+    row = tid / runs
+    u0 = (tid - row * runs) * chunk
+    u1 = wp.min(u0 + chunk, width)
+    base = row * width
+    n = wp.int64(0)
+    for u in range(u0, u1):
+        if not valid_depth(depth[base + u]):
+            n += wp.int64(1)
+    if n > wp.int64(0):
+        wp.atomic_add(counts, row / rows_per_camera, n)

@@ -106,7 +106,8 @@ def test_windows_match_the_whole_video_where_they_coincide(video):
         assert np.array_equal(a.color, b.color)
         report = r.report
         assert report["rays_5d"] == r.reduced.num_rays < report["rays_4d"] and set(report["seconds"]) == {
-            "transform", "classify", "temporal", "reduce"}
+            "read", "stage", "upload", "wait", "transform", "classify", "temporal", "reduce", "latency"}
+        assert report["seconds"]["latency"] > report["seconds"]["transform"] and report["seconds"]["upload"] == 0.0
     # One window over the whole video is the whole-video pipeline.
     (single,) = fv.stream(fv.open_video(video), window=FRAMES, device="cpu")
     classes = fw.classify(whole, method="aware")
