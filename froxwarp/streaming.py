@@ -178,16 +178,17 @@ class WindowStager:
                             self)
 
     def _take_slot(self, parts: list[LightField]):
-        first = parts[0]
-        layout = (np.dtype(first.color.dtype), first.labels is not None)
         if self._layout is None:
-            self._layout = layout
+            self._layout = (np.dtype(parts[0].color.dtype), parts[0].labels is not None)
             for index in range(self.num_slots):
-                self._slots.append(self._new_slot(index, first.color.dtype))
+                self._slots.append(self._new_slot(index, parts[0].color.dtype))
                 self._free.put(self._slots[-1])
-        elif layout != self._layout:
-            raise ValueError(f"frames {first.first_frame}..: colour dtype {layout[0]} / labels {layout[1]} differ from "
-                             f"the first window's {self._layout[0]} / {self._layout[1]}; a video keeps one layout")
+        for part in parts:
+            layout = (np.dtype(part.color.dtype), part.labels is not None)
+            if layout != self._layout:
+                raise ValueError(f"frames {part.first_frame}..: colour dtype {layout[0]} / labels {layout[1]} differ "
+                                 f"from the first window's {self._layout[0]} / {self._layout[1]}; a video keeps one "
+                                 "layout")
         slot = self._free.get()
         return _STOP if self._closed else slot
 
@@ -248,8 +249,7 @@ class WindowStager:
             stream.record_event(slot.upload_begin)
             wp.copy(slot.device_color, slot.host_color, count=rays, stream=stream)
             wp.copy(slot.device_depth, slot.host_depth, count=rays, stream=stream)
-        slot.invalid.zero_() if stream is None else wp.launch(_zero_int64, dim=slot.invalid.shape[0],
-                                                              inputs=[slot.invalid], device=dev, stream=stream)
+        wp.launch(_zero_int64, dim=slot.invalid.shape[0], inputs=[slot.invalid], device=dev, stream=stream)
         chunk = _COUNT_CHUNK_CUDA if dev.is_cuda else cams.width
         threads = len(cams) * cams.height * -(-cams.width // chunk)
         for f in range(frames):

@@ -1,0 +1,169 @@
+"""Windows staged ahead (froxwarp.streaming): the ring's slots are reused and never refilled while a window
+still uses them, staged windows are their source's frames, the invalid-ray count on the device is the host's,
+and stream() through the stager gives fields bit-identical to the unstreamed pipeline."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+import warp as wp
+
+import froxwarp as fw
+from froxwarp import video as fv
+from froxwarp.kernels import keys as key_kernels
+from froxwarp.scenes import render_classroom_video
+from froxwarp.streaming import WindowStager
+
+from handbuilt import small_cameras
+
+FRAMES = 7
+ARRAY = dict(frame_rate=6.0, rows=3, cols=3, width=40, height=24, progress=False, trigger_offsets="columns")
+CPU = wp.get_device("cpu")
+
+
+@pytest.fixture(scope="module")
+def video():
+    return render_classroom_video(frames=FRAMES, **ARRAY).labelled_lightfield()
+
+
+def _frames_iter(video, fail_at=None):
+    for f in range(video.num_frames):
+        if f == fail_at:
+            raise RuntimeError(f"camera driver lost frame {f}")
+        yield video.frames([f])
+
+
+def _window(video, rng):
+    return video.frames(slice(rng.start, rng.stop))
+
+
+def _no_read_ahead_threads():
+    return not any(t.name == "froxwarp-read-ahead" and t.is_alive() for t in threading.enumerate())
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 32, 40])
+def test_the_device_counts_the_invalid_rays_the_host_counts(chunk):
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.5, 9.0, size=(5, 7, 40)).astype(np.float32)  # 5 cameras of 40x7
+    flat = depth.reshape(-1)
+    for value, n in [(np.nan, 37), (-np.inf, 5), (0.0, 11), (-1.0, 9), (np.inf, 20), (np.float32(1e-30), 4)]:
+        flat[rng.choice(flat.size, n, replace=False)] = value
+    depth[2] = np.nan  # a camera of nothing but invalid rays
+    lf = fw.LightField(_cams(5, 40, 7), np.zeros((5, 7, 40, 3), np.uint8), depth)
+    counts = wp.zeros(5, dtype=wp.int64, device=CPU)
+    runs = -(-40 // chunk)
+    wp.launch(key_kernels.count_invalid_rays, dim=5 * 7 * runs, inputs=[wp.array(flat, device=CPU), 40, chunk, 7],
+              outputs=[counts], device=CPU)
+    assert counts.numpy().tolist() == lf.invalid_counts()[0].tolist()
+    assert counts.numpy()[2] == 7 * 40
+
+
+def _cams(n, width, height):
+    return small_cameras(rows=1, cols=n, width=width, height=height)
+
+
+def test_staged_windows_are_the_source_frames_and_slots_are_reused(video):
+    source = fv.open_video(_frames_iter(video), num_frames=FRAMES)
+    with WindowStager(source, window=3, step=2, device=CPU, slots=2) as stager:
+        seen = []
+        for staged in stager:
+            want = _window(video, staged.frames)
+            lf = staged.lightfield
+            assert lf.first_frame == staged.frames.start and lf.num_frames == len(staged.frames)
+            assert np.array_equal(lf.color, want.color) and np.array_equal(lf.depth, want.depth)
+            assert np.array_equal(lf.labels, want.labels)
+            assert lf.invalid_counts().tolist() == want.invalid_counts().tolist()
+            assert np.shares_memory(staged.resident.depth[0].numpy(), lf.depth)  # CPU: the slot itself
+            seen.append((staged.frames, staged.slot, stager._slots[staged.slot].host_depth.ptr))
+            staged.release()
+    assert [s[0] for s in seen] == [range(0, 3), range(2, 5), range(4, 7)]
+    assert [s[1] for s in seen] == [0, 1, 0]
+    assert seen[0][2] == seen[2][2] != seen[1][2]  # the same memory, refilled
+    assert _no_read_ahead_threads()
+
+
+def test_a_window_held_is_never_refilled(video):
+    source = fv.open_video(video)
+    with WindowStager(source, window=2, device=CPU, slots=2) as stager:
+        it = iter(stager)
+        first = next(it)
+        copy = first.lightfield.color.copy(), first.lightfield.depth.copy()
+        second = next(it)
+        second.release()  # slot 1 free again: the producer refills it with frames 4-5, then must wait for slot 0
+        deadline = time.time() + 10
+        while stager._ready.qsize() < 1 and time.time() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        assert stager._ready.qsize() == 1  # frames 4-5 staged; frames 6.. wait for the held slot
+        assert np.array_equal(first.lightfield.color, copy[0]) and np.array_equal(first.lightfield.depth, copy[1])
+        with pytest.raises(RuntimeError, match="already released"):
+            second.release()
+        first.release()
+        rest = [w.frames for w in it if w.release() is None]
+    assert rest == [range(4, 6), range(5, 7)]
+
+
+@pytest.mark.parametrize("kind,window,step,read_ahead,slots", [
+    ("memory", 3, None, True, 2),
+    ("iterator", 3, 2, True, 2),
+    ("iterator", 2, None, False, 1),
+    ("memory", 4, 1, True, 3),
+])
+def test_stream_through_the_stager_is_the_unstreamed_pipeline(video, kind, window, step, read_ahead, slots):
+    source = fv.open_video(video) if kind == "memory" else fv.open_video(_frames_iter(video), num_frames=FRAMES)
+    results = list(fv.stream(source, window=window, step=step, device=CPU, keep_lightfield=True, keep_full=True,
+                             read_ahead=read_ahead, slots=slots))
+    assert [r.frames for r in results] == fv.window_ranges(FRAMES, window=window, step=step)
+    for r in results:
+        lf = _window(video, r.frames)
+        # kept light fields were copied out of the ring before their slot was refilled
+        assert np.array_equal(r.lightfield.color, lf.color) and np.array_equal(r.lightfield.depth, lf.depth)
+        field = fw.froxelize(lf, device=CPU)
+        classes = fw.classify(field, method="aware", assign=False)
+        temporal = fw.classify_temporal(field, classes)
+        reduced = fw.reduce_temporal(field, temporal, classes)
+        for name, array in field.arrays().items():
+            assert np.array_equal(array.numpy(), getattr(r.field, name).numpy()), name
+        assert r.field.invalid_rays.tolist() == field.invalid_rays.tolist()
+        for name, array in reduced.arrays().items():
+            assert np.array_equal(array.numpy(), getattr(r.reduced, name).numpy()), name
+        assert np.array_equal(temporal.classes.numpy(), r.temporal.classes.numpy())
+    assert _no_read_ahead_threads()
+
+
+def test_one_transform_workspace_serves_every_window(video):
+    source = fv.open_video(video)
+    with WindowStager(source, window=2, device=CPU) as stager:
+        scratch = set()
+        for staged in stager:
+            fw.froxelize(staged.resident, device=CPU)
+            (ws,) = staged.resident.workspaces.values()
+            scratch.add((id(ws), ws.ray_slot.ptr, ws.keys.ptr))
+            staged.release()
+    assert len(scratch) == 1
+
+
+def test_a_source_error_reaches_the_consumer_and_stops_the_producer(video):
+    source = fv.open_video(_frames_iter(video, fail_at=4), num_frames=FRAMES)
+    got = []
+    with pytest.raises(RuntimeError, match="camera driver lost frame 4"):
+        for r in fv.stream(source, window=2, device=CPU):
+            got.append(r.frames)
+    assert got == [range(0, 2), range(2, 4)]
+    assert _no_read_ahead_threads()
+
+
+def test_leaving_a_stream_early_stops_the_producer(video):
+    results = fv.stream(fv.open_video(video), window=2, device=CPU)
+    assert next(results).frames == range(0, 2)
+    results.close()
+    assert _no_read_ahead_threads()
+
+
+def test_a_window_of_another_layout_is_refused(video):
+    frames = list(_frames_iter(video))
+    frames[3] = frames[3].replace(color=frames[3].color.astype(np.float32) / 255)
+    with pytest.raises(ValueError, match=r"frames 3\.\.: colour dtype float32 / labels True differ from the first "
+                                         r"window's uint8"):
+        list(fv.stream(fv.open_video(iter(frames), num_frames=FRAMES), window=2, device=CPU))
