@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["BUGS", "DEPTH_BUGS", "DEPTH_TESTS", "TESTS", "main", "plant"]
+__all__ = ["BUGS", "DEPTH_BUGS", "DEPTH_TESTS", "TEMPORAL_BUGS", "TEMPORAL_TESTS", "TESTS", "main", "plant"]
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The render tests each planted bug runs against.
@@ -134,6 +134,44 @@ DEPTH_BUGS = [
 ]
 
 
+#: Bugs in the 5D path's per-point temporal analysis and its window-layer reduction (issue 25), run against the
+#: numpy oracles and the fig. 9 known answers.
+TEMPORAL_TESTS = ["tests/test_temporal_oracle.py"]
+TK, TR = "kernels/temporal.py", "kernels/temporal_reduce.py"
+TEMPORAL_BUGS = [
+    ("TC1", TK, 157, "for p in range(first, last):", "for p in range(first, last - 1):", "off-by-one slice grouping: each point's last time slice left out"),
+    ("TC2", TK, 89, "if p > 0 and", "if p > 1 and", "off-by-one point marks: the second sorted froxel always starts a new point"),
+    ("TC3", TK, 116, "wp.int32(sort_key & _T_MASK) % subdivisions", "wp.int32(sort_key & _T_MASK) / subdivisions", "trigger phase = frame instead of t mod subdivisions"),
+    ("TC4", TK, 162, "if m >= params.min_rays:", "if m > params.min_rays:", "wrong comparison: a slice of exactly min_rays rays unusable"),
+    ("TC5", TK, 170, "if seen > 0 and seen < params.frames:", "if seen > 1 and seen < params.frames:", "dropped case: a point seen in one frame only is no occupancy change"),
+    ("TC6", TK, 173, "centre = total / wp.float64(used_ph)", "centre = total / wp.float64(seen)", "wrong phase mean: slices of too few rays counted"),
+    ("TC7", TK, 182, "dof_sum += used_ph - 1", "dof_sum += used_ph", "degrees of freedom one too many per phase"),
+    ("TC8", TK, 205, "within / wp.float64(within_rays - used)", "within / wp.float64(within_rays)", "pooled within-slice variance divided by the rays, not their degrees of freedom"),
+    ("TC9", TK, 206, "allowance = inv_n / wp.float64(used) *", "allowance = inv_n *", "noise allowance: the sum of 1/n_t, not its mean"),
+    ("TC10", TK, 213, "wp.max(params.noise_var, s_w[c])", "wp.min(params.noise_var, s_w[c])", "the smaller of sensor noise and within-slice spread"),
+    ("TC11", TK, 193, "point_state[pt] = TOO_FEW_SLICES", "point_state[pt] = TOO_FEW_RAYS", "swapped state: too few slices reported as too few rays"),
+    ("TC12", TK, 237, "if cls == LAMBERTIAN or cls == OUTLIER:", "if cls == LAMBERTIAN:", "dropped case: outlier froxels undetermined instead of lambertian"),
+    ("TC13", TK, 240, "result = NON_LAMBERTIAN_STATIC + changing", "result = NON_LAMBERTIAN_CHANGING - changing", "swapped class values: non-lambertian static and changing"),
+    ("TC14", TK, 218, "wp.float32(wp.sqrt(worst))", "wp.float32(worst)", "RMS change reported as its square"),
+    ("TC15", TK, 161, "display, ray_outlier, True)", "display, ray_outlier, False)", "outlier rays in the slice means (first pass)"),
+    ("TC16", TK, 215, "flags = flags | COLOR_CHANGED", "flags = COLOR_CHANGED", "a colour change drops the occupancy reason"),
+    ("TR1", TR, 41, "for r in range(first, s):", "for r in range(first + 1, s):", "off-by-one first-of-phase: the point's second froxel of phase 0 also stored"),
+    ("TR2", TR, 69, "if point_state[p] == STATIC:", "if point_state[p] >= STATIC:", "wrong comparison: changing points merged too"),
+    ("TR3", TR, 74, "if reduced_counts[f] != 1 or full_counts[f] == 1:", "if reduced_counts[f] != 1:", "dropped case: one-ray froxels averaged into a mean ray"),
+    ("TR4", TR, 81, "rays += reduced_counts[point_froxels[s]]", "rays += full_counts[point_froxels[s]]", "wrong count: one frame's rays before reduction"),
+    ("TR5", TR, 171, "w = wp.float64(full_counts[f])", "w = wp.float64(1.0)", "wrong mean: merged statistics unweighted"),
+    ("TR6", TR, 177, "cams = wp.max(cams, src.camera_counts[f])", "cams = src.camera_counts[f]", "camera count of the last froxel, not the largest"),
+    ("TR7", TR, 179, "z_hi = wp.max(z_hi, src.depth_range[f][1])", "z_hi = wp.min(z_hi, src.depth_range[f][1])", "depth range: far end of the intersection, not the union"),
+    ("TR8", TR, 180, "if full_counts[f] > full_counts[best]:", "if full_counts[f] < full_counts[best]:", "class and label of the smallest froxel"),
+    ("TR9", TR, 184, "wp.int64(WINDOW_SLICE))", "wp.int64(WINDOW_SLICE - 1))", "off-by-one window slice"),
+    ("TR10", TR, 297, "inv_depth += w / wp.float64(ray_depth[q])", "inv_depth += wp.float64(1.0) / wp.float64(ray_depth[q])", "mean ray depth: unweighted inverse depths"),
+    ("TR11", TR, 299, "color[c] / total, round_to_int)", "color[c] / total, 0)", "mean ray colour truncated, not rounded (uint8)"),
+    ("TR12", TR, 176, "spread[c] = wp.max(spread[c], src.spread[f][c])", "spread[c] = wp.max(spread[c], src.spread[f0][c])", "spread of the first froxel only (typo f0)"),
+    ("TR13", TR, 196, "src.majority_label[best]", "src.majority_label[f0]", "label of the first froxel, not the largest"),
+    ("TR14", TR, 174, "centroid += w * wp.vec3d(src.centroid_ref[f])", "centroid += w * wp.vec3d(src.centroid_ref[f0])", "centroid of the first froxel (typo f0)"),
+]
+
+
 def run_tests(files: list[str]) -> dict:
     """pytest on ``files``: exit code, failed test ids, the summary line and wall seconds."""
     start = time.time()
@@ -169,10 +207,11 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"kernels/ or {R} has uncommitted changes: commit or stash them first (each bug is undone "
                          "with git checkout)")
     results = {}
-    for bug in BUGS + DEPTH_BUGS:
+    for bug in BUGS + DEPTH_BUGS + TEMPORAL_BUGS:
         if args.ids and bug[0] not in args.ids:
             continue
-        results[bug[0]] = r = plant(bug, DEPTH_TESTS if bug in DEPTH_BUGS else TESTS)
+        tests = DEPTH_TESTS if bug in DEPTH_BUGS else TEMPORAL_TESTS if bug in TEMPORAL_BUGS else TESTS
+        results[bug[0]] = r = plant(bug, tests)
         print(f"{bug[0]:4s} {file_line(bug)}: {bug[5]} -> {r['summary']}", flush=True)
         Path(args.out).write_text(json.dumps(results, indent=1))
     survived = [k for k, r in results.items() if not r["failed"]]
