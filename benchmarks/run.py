@@ -18,6 +18,8 @@ Suites (comma list; ``all`` = every one, ``frame`` = nerf,gsplat):
               scheduler overhead, store size, a 100,000-frame extrapolation (:mod:`benchmarks.distributed_bench`)
 ``video``     the windowed light-field video pipeline on the animated classroom: seconds per frame and stage,
               5D vs 4D rays, SSIM, peak memory against frame count (:mod:`benchmarks.video_bench`)
+``live``      the video pipeline as frames arrive: steady-state frames/s with the upload, staged (pinned ring,
+              copy stream) vs unstaged in one run, latency, device memory, a GPU profile (:mod:`benchmarks.live_bench`)
 ``seed``      the seed paper's design (numba typed-dict transform, nearest-froxel render) vs froxwarp on
               one CPU core, interleaved in one process: HCI-style 9×9 × 512² and the 4×4 classroom
               (:mod:`benchmarks.seed_comparison`; CPU only, needs numba: the ``bench`` extra)
@@ -45,7 +47,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "subframing", "gaussians", "distributed")
+SUITES = ("tradeoff", "scaling", "paper", "nerf", "gsplat", "seed", "video", "live", "subframing", "gaussians",
+          "distributed")
 ALIASES = {"all": SUITES, "frame": ("nerf", "gsplat")}
 
 #: Sizes of ``--quick`` runs (CPU smoke tests: seconds, not minutes).
@@ -57,6 +60,7 @@ QUICK = {
     "frame": {"size": "4x4x16x10"},
     "video": {"size": "2x2x48x30", "frames": 4, "window": 2, "views": "0,3", "memory_frames": "2",
               "memory_size": "2x2x32x20"},
+    "live": {"size": "2x2x48x30", "frames": 8, "window": 2, "distinct": 2, "warm": 1},
     "subframing": {"size": "4x4x48x30", "patterns": ("sync", "columns"), "samples": 2, "frames": 2},
     "gaussians": {"size": "2x2x48x30"},
     "distributed": {"size": "2x2x48x30", "frames": 8, "window": 2, "lengths": "2,4", "repeats": 2,
@@ -145,6 +149,13 @@ def main(argv: list[str] | None = None) -> int:
                     kw.setdefault("size", "4x4x1920x1200")
                     kw.setdefault("memory_size", "4x4x640x400")
                 video_bench.write(video_bench.run(dev_name, **kw), dev_name)
+            elif suite == "live":
+                from benchmarks import live_bench
+
+                kw = dict(QUICK["live"]) if args.quick else {}
+                kw.setdefault("size", "4x4x1920x1200" if device.is_cuda else "4x4x160x100")
+                kw.setdefault("frames", 64 if device.is_cuda else 16)
+                live_bench.write(live_bench.run(dev_name, **kw), dev_name)
             elif suite == "distributed":
                 from benchmarks import distributed_bench
 

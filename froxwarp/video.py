@@ -265,6 +265,7 @@ def stream(
     keep_lightfield: bool = False,
     depth: str = "given",
     depth_options=None,
+    staging: bool = True,
     read_ahead: bool = True,
     slots: int = 2,
 ) -> Iterator[WindowResult]:
@@ -288,11 +289,14 @@ def stream(
             range and, with ``reuse_previous``, the temporal prior). The report's ``depth`` says which, with the
             estimate's seconds, unreliable (NaN) share and warnings.
         depth_options: a :class:`froxwarp.DepthOptions` for ``depth="estimate"`` (default: the estimator's).
-        read_ahead, slots: with given depth, windows are staged ahead by a :class:`froxwarp.streaming.WindowStager`
-            — read in a thread (``read_ahead``) into a ring of ``slots`` pre-allocated windows (pinned host memory
-            on CUDA) and uploaded on a copy stream while the window before computes. The report's ``seconds``
+        staging, read_ahead, slots: with given depth and ``staging`` (the default), windows are staged ahead by
+            a :class:`froxwarp.streaming.WindowStager` — read in a thread (``read_ahead``) into a ring of
+            ``slots`` pre-allocated windows (pinned host memory on CUDA) and uploaded on a copy stream while the
+            window before computes. The report's ``seconds``
             then hold ``read``, ``stage``, ``upload`` and ``wait`` beside the stages, and ``latency``: the time
-            from the arrival of the window's last frame to its reduced field.
+            from the arrival of the window's last frame to its reduced field. ``staging=False`` reads each window
+            in the caller's thread and uploads it from pageable memory inside the transform (the path before
+            staging; kept for comparison and for hosts short of pinned memory).
     """
     if depth not in ("given", "estimate"):
         raise ValueError(f"depth = {depth!r}: expected 'given' or 'estimate'")
@@ -300,7 +304,7 @@ def stream(
     options = dict(grid=grid, classify_options={"method": "aware", **(classify_options or {})},
                    temporal_options=temporal_options or {}, mode=mode, keep_full=keep_full,
                    keep_lightfield=keep_lightfield)
-    if depth == "given":
+    if depth == "given" and staging:
         yield from _stream_staged(source, dev, window=window, step=step, frames=frames, read_ahead=read_ahead,
                                   slots=slots, options=options)
         return

@@ -167,3 +167,20 @@ def test_a_window_of_another_layout_is_refused(video):
     with pytest.raises(ValueError, match=r"frames 3\.\.: colour dtype float32 / labels True differ from the first "
                                          r"window's uint8"):
         list(fv.stream(fv.open_video(iter(frames), num_frames=FRAMES), window=2, device=CPU))
+
+
+def test_the_live_benchmark_reports_steady_state_apart_from_the_first_windows():
+    from benchmarks import live_bench
+
+    res = live_bench.run("cpu", size="2x2x48x30", frames=8, window=2, distinct=2, warm=1)
+    staged, unstaged = res["staged"], res["unstaged"]
+    assert len(staged["windows"]) == 4 and len(staged["first_windows"]) == 1 and staged["steady"]["windows"] == 3
+    assert staged["steady"]["frames"] == 6 and staged["steady"]["frames_per_second"] > 0
+    assert len(unstaged["windows"]) == 3 and unstaged["steady"]["windows"] == 2  # baseline: warm + 2 windows
+    assert set(staged["steady"]["seconds_per_frame"]) >= {"transform", "classify", "temporal", "reduce", "upload"}
+    assert "upload" not in unstaged["steady"]["seconds_per_frame"]
+    assert res["speedup_staged_vs_unstaged"] > 0 and "CPU" in res["upload_one_frame"]["note"]
+    # the same windows, the same reduced rays, on both paths
+    assert [w["rays_5d"] for w in staged["windows"][:3]] == [w["rays_5d"] for w in unstaged["windows"]]
+    md = live_bench.markdown(res, {"cpu": "test", "device": "cpu", "commit": "x", "warp": "y"})
+    assert "| staged (pinned ring, copy stream) |" in md and "First windows" in md
