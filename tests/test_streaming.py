@@ -15,6 +15,7 @@ from froxwarp.kernels import keys as key_kernels
 from froxwarp.scenes import render_classroom_video
 from froxwarp.streaming import WindowStager
 
+from devices import needs_cuda
 from handbuilt import small_cameras
 
 FRAMES = 7
@@ -184,3 +185,26 @@ def test_the_live_benchmark_reports_steady_state_apart_from_the_first_windows():
     assert [w["rays_5d"] for w in staged["windows"][:3]] == [w["rays_5d"] for w in unstaged["windows"]]
     md = live_bench.markdown(res, {"cpu": "test", "device": "cpu", "commit": "x", "warp": "y"})
     assert "| staged (pinned ring, copy stream) |" in md and "First windows" in md
+
+
+@needs_cuda
+@pytest.mark.parametrize("read_ahead,slots", [(True, 2), (True, 1), (False, 2), (True, 3)])
+def test_cuda_staged_stream_equals_the_unstaged_stream(read_ahead, slots):
+    """On CUDA the ring's events are what keeps a slot from being refilled while its transform reads it: the
+    staged stream (copy stream, pinned slots) must give the unstaged stream's fields bit for bit."""
+    lf = render_classroom_video(frames=10, frame_rate=6.0, rows=4, cols=4, width=320, height=200, progress=False,
+                                trigger_offsets="columns").lightfield
+    runs = {}
+    for staging in (False, True):
+        runs[staging] = [
+            (r.frames, {n: a.numpy() for n, a in r.reduced.arrays().items()}, r.field.invalid_rays, r.lightfield)
+            for r in fv.stream(fv.open_video(lf), window=3, step=2, device="cuda:0", staging=staging, keep_full=True,
+                               keep_lightfield=True, read_ahead=read_ahead, slots=slots)]
+    assert [r[0] for r in runs[True]] == [r[0] for r in runs[False]] == fv.window_ranges(10, window=3, step=2)
+    for (frames, got, invalid, kept), (_, want, want_invalid, _) in zip(runs[True], runs[False]):
+        assert invalid.tolist() == want_invalid.tolist()
+        for name in want:
+            assert np.array_equal(got[name], want[name]), (frames, name)
+        window = _window(lf, frames)
+        assert np.array_equal(kept.color, window.color) and np.array_equal(kept.depth, window.depth)
+    assert _no_read_ahead_threads()
