@@ -5,7 +5,26 @@ slanted-plane light field (exact depth, lambertian texture, background rows), or
 classroom``, the pyrender classroom. Times exclude the host→device upload (the light field is made
 resident first with :func:`froxwarp.transform.upload`); the upload is reported separately.
 
+Beside the transform (issue 25), each size reports:
+
+* the upload as its own rows (CUDA): ``fw.upload`` as it is (pageable host memory, allocates), a pageable
+  ``wp.copy`` into resident buffers, a pinned one (host arrays from ``wp.empty(..., device="cpu",
+  pinned=True)``), each in ms and GB/s, and the pinned upload of the next frame on a second stream while
+  the froxelize of this one runs (both together vs each alone); on the CPU these rows are "n/a (CPU:
+  zero-copy)";
+* classify (``paper`` and ``aware``) + reduce (``median-lambertian``), median ms;
+* the memory floor: the field's bytes at the device's copy bandwidth (a large ``wp.copy`` device→device
+  in the same run; numpy on the CPU), and, where torch is importable, a torch anchor: ``torch.unique`` +
+  ``scatter_add`` binning of the same rays by the field's froxel keys;
+* the issue-25 goals (one H100/H200) beside: froxelize and classify + reduce ≤ 2 ms at 4x4x1920x1200 and
+  ≤ 8 ms at 8x8x1920x1200.
+
+First use is reported apart from the steady state: the first transform (and classify + reduce) in a fresh
+process, with Warp's kernel cache cold (an empty ``WARP_CACHE_PATH``) and warm (the same folder again),
+at one size (``--first-use-size``, default the first); the per-size medians always follow a warm-up.
+
     python -m benchmarks.transform_bench --device cpu
+    python -m benchmarks.transform_bench --device cpu --sizes 4x4x160x100 --repeats 2    # quick check
     python -m benchmarks.transform_bench --device cuda --sizes 4x4x480x300,4x4x1920x1200,8x8x1920x1200
     python -m benchmarks.transform_bench --merge a/transform_cuda.json b/transform_cuda.json  # one size per call
 """
@@ -18,6 +37,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,6 +47,15 @@ DEFAULT_SIZES = {
     "cpu": "4x4x320x200,4x4x640x400,4x4x960x600,4x4x1920x1200,8x8x1920x1200",
     "cuda": "4x4x320x200,4x4x640x400,4x4x960x600,4x4x1920x1200,8x8x960x600,8x8x1920x1200",
 }
+
+
+#: Issue-25 goals on one H100/H200, ms: froxelize and classify (paper or aware) + reduce, per size.
+GOALS_MS = {"4x4x1920x1200": 2.0, "8x8x1920x1200": 8.0}
+#: The reduction mode of the classify + reduce rows (the scaling suite's; keeps every ray of a non-lambertian froxel).
+REDUCE_MODE = "median-lambertian"
+#: Bytes of the device→device copy that measures the copy bandwidth (CUDA; the CPU copies less, with numpy).
+COPY_BYTES = {"cuda": 1 << 30, "cpu": 1 << 27}
+CPU_UPLOAD = "n/a (CPU: zero-copy)"
 
 
 def _parse_size(text: str) -> tuple[int, int, int, int]:
@@ -70,6 +99,7 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     staged = fw.froxelize(resident, time_stages=True)
     staged.check_invariants()
     peak_rss = peak_rss_bytes()
+    peak_device = int(wp.get_mempool_used_mem_high(device)) if device.is_cuda else None  # before the extras below
     out = {
         "size": size, "rays": lf.num_rays, "input_bytes": lf.nbytes, "froxels": staged.num_froxels,
         "rays_per_froxel": staged.num_rays / staged.num_froxels, "field_bytes": staged.nbytes,
@@ -84,11 +114,33 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
         out["ablations_ms"] = ablations
         out["arrival_order"] = arrival
         out["library_pieces_ms"] = pieces
-        out["peak_device_bytes"] = int(wp.get_mempool_used_mem_high(device))
+        out["peak_device_bytes"] = peak_device
     else:
         out["peak_rss_bytes"] = int(peak_rss)
         out["rss_before_transform_bytes"] = int(rss_before)
+    # issue 25: classify + reduce, the memory floor, the torch anchor, the upload rows (after the peaks above);
+    # each guarded, so that a failure there leaves the transform's figures standing (the error is recorded)
+    out["classify_reduce_ms"] = _guarded(_classify_reduce, staged, repeats)
+    out["copy_bandwidth"] = _guarded(_copy_bandwidth, device)
+    gbps = out["copy_bandwidth"].get("GBps_read_write")
+    out["memory_floor_ms"] = ({"field": staged.nbytes / (gbps * 1e9) * 1e3,
+                               "field_and_input": (staged.nbytes + lf.nbytes) / (gbps * 1e9) * 1e3}
+                              if gbps else {"error": "no copy bandwidth"})
+    out["torch_anchor"] = _guarded(_torch_anchor, staged, resident, repeats)
+    out["upload"] = (_guarded(_upload_rows, lf, resident, staged, repeats) if device.is_cuda
+                     else {"skipped": CPU_UPLOAD, "bytes": int(lf.depth.nbytes + lf.color.nbytes)})
     return out
+
+
+def _guarded(fn, *args) -> dict:
+    """``fn(*args)``, or ``{"error": ...}`` (traceback on stderr) when it raises."""
+    try:
+        return fn(*args)
+    except Exception as exc:  # a benchmark extra must not take the transform's figures with it
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)
+        return {"error": f"{type(exc).__name__}: {exc}"[:300]}
 
 
 def _time_transforms(resident, repeats: int, **options) -> list[float]:
@@ -99,6 +151,338 @@ def _time_transforms(resident, repeats: int, **options) -> list[float]:
     from .harness import timed
 
     return timed(lambda: fw.froxelize(resident, **options), resident.device, repeats=repeats, warmup=1)[1]["times_s"]
+
+
+def _wall_runs(fn, device, runs: int) -> list[float]:
+    """Seconds of ``runs`` calls of ``fn`` after one untimed call, wall clock with the device synchronised at
+    both ends (what a caller waits for, host-blocking copies included)."""
+    import warp as wp
+
+    times = []
+    for i in range(runs + 1):
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        result = fn()
+        wp.synchronize_device(device)
+        if i:
+            times.append(time.perf_counter() - t0)
+        del result
+    return times
+
+
+def _upload_rows(lf, resident, field, repeats: int) -> dict:
+    """One frame host → device (CUDA), as its own rows: ``fw.upload`` as it is (pageable numpy memory, allocates
+    the device arrays), a pageable ``wp.copy`` into resident device arrays, a pinned one (host arrays from
+    ``wp.empty(..., device="cpu", pinned=True)``), and the pinned upload of the next frame on a second stream
+    overlapped with a froxelize of the resident frame on the device's stream (both together vs each alone).
+
+    Returns ms and GB/s per row; ``pinned_field_identical``: a froxelize of the pinned-uploaded arrays gives the
+    keys and counts of ``field`` (the upload is the same data)."""
+    import warp as wp
+
+    import froxwarp as fw
+    from froxwarp.transform import DeviceLightField, upload
+
+    device = resident.device
+    nbytes = int(lf.depth.nbytes + lf.color.nbytes)
+    runs = max(2, min(repeats, 5))
+
+    def gbps(seconds: float) -> float:
+        return nbytes / seconds / 1e9
+
+    def row(seconds: list[float]) -> dict:
+        med = statistics.median(seconds)
+        return {"ms": med * 1e3, "min_ms": min(seconds) * 1e3, "GBps": gbps(med), "runs": len(seconds)}
+
+    out = {"bytes": nbytes, "frames": lf.num_frames}
+    out["fw.upload (pageable, allocates)"] = row(_wall_runs(lambda: upload(lf, device), device, runs))
+    # what a streaming loop keeps: device arrays for this frame and the next, host sources pageable and pinned
+    arrays = list(resident.depth) + list(resident.color)
+    dest = [wp.empty(a.shape, dtype=a.dtype, device=device) for a in arrays]
+    nxt = [wp.empty(a.shape, dtype=a.dtype, device=device) for a in arrays]
+    host = [lf.depth[f].reshape(-1) for f in range(lf.num_frames)] + [lf.color[f].reshape(-1, 3)
+                                                                       for f in range(lf.num_frames)]
+    pageable = [wp.array(np.ascontiguousarray(h), dtype=a.dtype, device="cpu", copy=False)
+                for h, a in zip(host, arrays)]
+    t0 = time.perf_counter()
+    pinned = [wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True) for a in arrays]
+    out["pinned_alloc_ms"] = (time.perf_counter() - t0) * 1e3
+    t0 = time.perf_counter()
+    for p, h in zip(pinned, pageable):
+        p.numpy()[...] = h.numpy()
+    out["staging_into_pinned_ms"] = (time.perf_counter() - t0) * 1e3  # a camera SDK would write there directly
+
+    def copy_all(sources, targets, stream=None):
+        for src, dst in zip(sources, targets):
+            wp.copy(dst, src, stream=stream)
+
+    out["pageable wp.copy"] = row(_wall_runs(lambda: copy_all(pageable, dest), device, runs))
+    out["pinned wp.copy"] = row(_wall_runs(lambda: copy_all(pinned, dest), device, runs))
+    frames = lf.num_frames
+    copied = DeviceLightField(lightfield=lf, device=device, depth=tuple(dest[:frames]), color=tuple(dest[frames:]))
+    again = fw.froxelize(copied)
+    out["pinned_field_identical"] = bool(again.num_froxels == field.num_froxels
+                                         and np.array_equal(again.numpy("keys"), field.numpy("keys"))
+                                         and np.array_equal(again.numpy("counts"), field.numpy("counts")))
+    del again, copied
+
+    # the overlap: copy stream uploads the next frame while the device's stream froxelizes this one
+    copy_stream = wp.Stream(device)
+    main = wp.get_stream(device)
+
+    def events():
+        return wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
+
+    def pinned_alone() -> float:
+        start, end = events()
+        copy_stream.record_event(start)
+        copy_all(pinned, nxt, stream=copy_stream)
+        copy_stream.record_event(end)
+        return wp.get_event_elapsed_time(start, end) / 1e3
+
+    def froxelize_alone() -> float:
+        start, end = events()
+        main.record_event(start)
+        result = fw.froxelize(resident)
+        main.record_event(end)
+        seconds = wp.get_event_elapsed_time(start, end) / 1e3
+        del result
+        return seconds
+
+    def both() -> float:
+        start, end = events()
+        main.record_event(start)
+        copy_stream.wait_event(start)
+        copy_all(pinned, nxt, stream=copy_stream)  # pinned → async: returns at once
+        result = fw.froxelize(resident)
+        main.wait_stream(copy_stream)
+        main.record_event(end)
+        seconds = wp.get_event_elapsed_time(start, end) / 1e3
+        del result
+        return seconds
+
+    samples = {"pinned upload alone (copy stream)": [], "froxelize alone": [], "both, two streams": []}
+    for i in range(runs + 1):  # interleaved, the first round untimed
+        for name, fn in zip(samples, (pinned_alone, froxelize_alone, both)):
+            wp.synchronize_device(device)
+            seconds = fn()
+            if i:
+                samples[name].append(seconds)
+    wp.synchronize_device(device)
+    over = {name: statistics.median(v) * 1e3 for name, v in samples.items()}
+    alone_sum = over["pinned upload alone (copy stream)"] + over["froxelize alone"]
+    alone_max = max(over["pinned upload alone (copy stream)"], over["froxelize alone"])
+    over["sum alone"] = alone_sum
+    # 1 = the shorter one hidden completely (both take as long as the longer), 0 = no overlap (the sum)
+    shorter = alone_sum - alone_max
+    over["hidden_fraction"] = (alone_sum - over["both, two streams"]) / shorter if shorter > 0 else 0.0
+    out["overlap_ms"] = over
+    out["overlap_runs"] = runs
+    del pinned, pageable, dest, nxt
+    return out
+
+
+def _classify_reduce(field, repeats: int) -> dict:
+    """Median ms of ``fw.classify(field, method=m)`` + ``fw.reduce(field, REDUCE_MODE, classification=...)``
+    for the paper and aware rules, together and apart (one warm-up each; CUDA events on a GPU)."""
+    import froxwarp as fw
+
+    from .harness import timed
+
+    out = {"mode": REDUCE_MODE}
+    for method in ("paper", "aware"):
+        cls, t_cls = timed(lambda: fw.classify(field, method=method), field.device, repeats=repeats, warmup=1)
+        red, t_red = timed(lambda: fw.reduce(field, REDUCE_MODE, classification=cls), field.device, repeats=repeats,
+                           warmup=1)
+        _, t_both = timed(lambda: fw.reduce(field, REDUCE_MODE, classification=fw.classify(field, method=method)),
+                          field.device, repeats=repeats, warmup=1)
+        out[method] = {"classify_ms": t_cls["median_s"] * 1e3, "reduce_ms": t_red["median_s"] * 1e3,
+                       "classify_reduce_ms": t_both["median_s"] * 1e3, "classify_reduce_min_ms": t_both["min_s"] * 1e3,
+                       "kept_rays": red.num_rays}
+        del cls, red
+    return out
+
+
+def _copy_bandwidth(device, nbytes: int | None = None) -> dict:
+    """The device's copy bandwidth, read + write bytes per second: median of 5 ``wp.copy`` of ``nbytes``
+    device → device after a warm-up (CUDA events), or of numpy copies on the CPU (one core, as Warp's CPU
+    kernels)."""
+    import warp as wp
+
+    nbytes = nbytes or COPY_BYTES["cuda" if device.is_cuda else "cpu"]
+    if device.is_cuda:
+        from .harness import timed
+
+        while True:
+            try:
+                src = wp.zeros(nbytes // 4, dtype=wp.float32, device=device)
+                dst = wp.empty(nbytes // 4, dtype=wp.float32, device=device)
+                break
+            except RuntimeError:
+                if nbytes <= 1 << 26:
+                    raise
+                nbytes //= 4
+        _, t = timed(lambda: wp.copy(dst, src), device, repeats=5, warmup=1)
+        seconds, how = t["median_s"], "wp.copy device→device, CUDA events"
+        del src, dst
+    else:
+        src = np.ones(nbytes // 4, dtype=np.float32)
+        dst = np.empty_like(src)
+        times = []
+        for i in range(6):
+            t0 = time.perf_counter()
+            np.copyto(dst, src)
+            if i:
+                times.append(time.perf_counter() - t0)
+        seconds, how = statistics.median(times), "numpy copy (one core)"
+    return {"bytes": nbytes, "copy_ms": seconds * 1e3, "GBps_read_write": 2 * nbytes / seconds / 1e9, "how": how}
+
+
+def ray_keys(field, lightfield):
+    """Each ray's froxel key in capture order (camera, v, u) of one frame, as int64 (keys use 63 bits), −1 for
+    a ray the field does not hold (invalid depth): the input of the torch anchor, made on the field's device."""
+    import warp as wp
+
+    @wp.kernel
+    def scatter_keys(offsets: wp.array(dtype=wp.int32), keys: wp.array(dtype=wp.uint64),
+                     ray_camera: wp.array(dtype=wp.int32), ray_pixel: wp.array(dtype=wp.vec2i), width: int,
+                     height: int, out: wp.array(dtype=wp.int64)):
+        f = wp.tid()
+        key = wp.int64(keys[f])
+        for q in range(offsets[f], offsets[f + 1]):
+            p = ray_pixel[q]
+            out[(wp.int64(ray_camera[q]) * wp.int64(height) + wp.int64(p[1])) * wp.int64(width) + wp.int64(p[0])] = key
+
+    n = lightfield.num_cameras * lightfield.height * lightfield.width
+    out = wp.full(n, value=-1, dtype=wp.int64, device=field.device)
+    if field.num_froxels:
+        wp.launch(scatter_keys, dim=field.num_froxels,
+                  inputs=[field.offsets, field.keys, field.ray_camera, field.ray_pixel, lightfield.width,
+                          lightfield.height], outputs=[out], device=field.device)
+    wp.synchronize_device(field.device)
+    return out
+
+
+def _torch_anchor(field, resident, repeats: int) -> dict:
+    """torch ``unique`` + ``scatter_add`` binning of the field's rays by their froxel keys, the rays in capture
+    order (keys given: made from the field by a Warp kernel, not timed): the mean colour and ray count per
+    froxel. Median ms (CUDA events on torch's stream; wall time on the CPU). Skipped without torch."""
+    import importlib.util
+
+    if importlib.util.find_spec("torch") is None:
+        return {"skipped": "torch not importable"}
+    if resident.lightfield.num_frames != 1:
+        return {"skipped": "one frame only"}
+    import torch
+    import warp as wp
+
+    per_ray = ray_keys(field, resident.lightfield)
+    keys_all = wp.to_torch(per_ray)
+    valid = keys_all >= 0
+    keys = keys_all[valid].contiguous()
+    colors = wp.to_torch(resident.color[0]).reshape(-1, 3)[valid].float().contiguous()
+    tdev = keys.device
+
+    def binning():
+        uniq, inverse, counts = torch.unique(keys, sorted=True, return_inverse=True, return_counts=True)
+        sums = torch.zeros((uniq.shape[0], 3), dtype=torch.float32, device=tdev)
+        sums.scatter_add_(0, inverse.unsqueeze(1).expand(-1, 3), colors)
+        return uniq, counts, sums / counts.unsqueeze(1)
+
+    times = []
+    for i in range(repeats + 1):
+        if tdev.type == "cuda":
+            torch.cuda.synchronize(tdev)
+            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            start.record()
+            uniq, counts, _mean = binning()
+            end.record()
+            end.synchronize()
+            seconds = start.elapsed_time(end) / 1e3
+        else:
+            t0 = time.perf_counter()
+            uniq, counts, _mean = binning()
+            seconds = time.perf_counter() - t0
+        if i:
+            times.append(seconds)
+    matches = bool(uniq.shape[0] == field.num_froxels
+                   and np.array_equal(counts.cpu().numpy(), field.numpy("counts"))
+                   and np.array_equal(uniq.cpu().numpy().astype(np.uint64), field.numpy("keys")))
+    out = {"ms": statistics.median(times) * 1e3, "min_ms": min(times) * 1e3, "rays": int(keys.shape[0]),
+           "froxels": int(uniq.shape[0]), "matches_field": matches, "torch": torch.__version__}
+    del keys_all, valid, keys, colors, uniq, counts, _mean, per_ray
+    if tdev.type == "cuda":
+        torch.cuda.empty_cache()
+    return out
+
+
+def first_use(size: str, device_name: str, scene: str) -> dict:
+    """In this (fresh) process: seconds of the first froxelize and the first classify (paper, aware) + reduce,
+    each synchronised, and of the call after it (called in a subprocess by :func:`_first_use_runs`, with
+    ``WARP_CACHE_PATH`` naming an empty or a filled kernel cache)."""
+    t0 = time.perf_counter()
+    import warp as wp
+
+    wp.config.log_level = 30
+    import froxwarp as fw
+    from benchmarks.common import slanted_plane_lightfield
+    from froxwarp.transform import upload
+
+    wp.init()
+    device = wp.get_device(device_name)
+    import_init_s = time.perf_counter() - t0
+    rows, cols, w, h = _parse_size(size)
+    if scene == "classroom":
+        from froxwarp.scenes import render_classroom
+
+        lf = render_classroom(rows=rows, cols=cols, width=w, height=h).lightfield
+    else:
+        lf = slanted_plane_lightfield(rows, cols, w, h)
+    lf.invalid_counts()
+    resident = upload(lf, device)
+    wp.synchronize_device(device)
+    out = {"size": size, "cache": wp.config.kernel_cache_dir, "import_init_s": import_init_s}
+
+    def twice(name, fn):
+        for label in ("first", "second"):
+            wp.synchronize_device(device)
+            start = time.perf_counter()
+            result = fn()
+            wp.synchronize_device(device)
+            out[f"{name}_{label}_s"] = time.perf_counter() - start
+        return result
+
+    field = twice("froxelize", lambda: fw.froxelize(resident))
+    for method in ("paper", "aware"):
+        twice(f"classify_reduce_{method}",
+              lambda: fw.reduce(field, REDUCE_MODE, classification=fw.classify(field, method=method)))
+    return out
+
+
+def _first_use_runs(size: str, device: str, scene: str, which: str) -> list[dict]:
+    """:func:`first_use` in fresh processes: Warp's kernel cache cold (an empty folder) and then warm (the
+    same folder, filled by the cold run); ``which``: ``both``, ``warm`` (one run to fill the cache untimed
+    first) or ``none``."""
+    if which == "none":
+        return []
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="froxwarp_kernel_cache_") as cache:
+        import os
+
+        env = {**os.environ, "WARP_CACHE_PATH": cache}
+        for state in ("cold", "warm"):
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.transform_bench", "--first-use-one", size,
+                                   "--device", device, "--scene", scene], capture_output=True, text=True, env=env)
+            if proc.returncode != 0:
+                runs.append({"cache_state": state, "size": size,
+                             "error": proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "failed"})
+                print(f"first use ({state} cache) failed\n{proc.stderr[-2000:]}", file=sys.stderr)
+                break
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            row["cache_state"] = state
+            if state == "warm" or which == "both":
+                runs.append(row)
+    return runs
 
 
 def _ablations(resident, repeats: int) -> dict[str, float]:
@@ -241,15 +625,142 @@ def _fit_exponent(rows: list[dict]) -> float | None:
     return float(np.polyfit(np.log([r["rays"] for r in ok]), np.log([r["total_s_median"] for r in ok]), 1)[0])
 
 
-def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float | None) -> str:
-    """The result file's markdown: table per size, ``fit`` (:func:`_fit_exponent`), ablations, arrival
-    order, library pieces, profile."""
+def _goal(size: str, ms: float | None, device: str) -> str:
+    """The issue-25 goal cell of a size: ``≤ 2 ms: 3.1× over`` / ``≤ 2 ms: met`` on CUDA, the goal alone on
+    the CPU (it is a GPU goal), ``—`` for a size without one."""
+    goal = GOALS_MS.get(size)
+    if goal is None:
+        return "—"
+    if device == "cpu" or ms is None:
+        return f"≤ {goal:g} ms (GPU)"
+    return f"≤ {goal:g} ms: " + ("met" if ms <= goal else f"{ms / goal:.1f}× over")
+
+
+def _issue25_markdown(info: dict, rows: list[dict], first_use: list[dict]) -> list[str]:
+    """The issue-25 sections: froxelize against the goal, the memory floor and the torch anchor; classify +
+    reduce; the upload rows; first use apart from the steady state."""
+    device = info["device"]
+    ok = [r for r in rows if "error" not in r]
+    md: list[str] = []
+    floored = [r for r in ok if r.get("memory_floor_ms")]
+    measured = [r["copy_bandwidth"] for r in floored if "GBps_read_write" in r["copy_bandwidth"]]
+    if floored:
+        bw = measured[0] if measured else {"GBps_read_write": float("nan"), "how": "failed", "bytes": 0}
+        md += ["", "## Against the goals, the memory floor and the anchor", "",
+               f"Memory floor = the field's bytes (B/ray × rays) at the device's copy bandwidth, "
+               f"{bw['GBps_read_write']:.0f} GB/s read + write ({bw['how']}, {bw['bytes'] / 2**20:.0f} MiB, same run); "
+               "with the input's bytes read as well in brackets. Torch anchor: `torch.unique` + `scatter_add` "
+               "binning of the same rays by the field's froxel keys (keys given, rays in capture order; mean colour "
+               "and count per froxel), median of the same repeats. Goals (issue 25) are for one H100/H200.", "",
+               "| input | froxelize ms | goal | memory floor ms | × floor | torch anchor ms | × anchor |",
+               "|---|---|---|---|---|---|---|"]
+        for r in floored:
+            ms = r["total_s_median"] * 1e3
+            floor = r["memory_floor_ms"]
+            anchor = r.get("torch_anchor", {})
+            if "ms" in anchor:
+                a_cell = f"{anchor['ms']:.2f}" + ("" if anchor.get("matches_field") else " (froxels differ!)")
+                a_ratio = f"{ms / anchor['ms']:.2f}"
+            else:
+                a_cell, a_ratio = anchor.get("skipped") or f"failed: {anchor.get('error', '?')}", "—"
+            if "field" in floor:
+                f_cell, f_ratio = f"{floor['field']:.3f} ({floor['field_and_input']:.3f})", f"{ms / floor['field']:.1f}"
+            else:
+                f_cell, f_ratio = f"failed: {floor.get('error', '?')}", "—"
+            md.append(f"| {r['size']} | {ms:.2f} | {_goal(r['size'], ms, device)} | {f_cell} | {f_ratio} | {a_cell} "
+                      f"| {a_ratio} |")
+    classified = [r for r in ok if r.get("classify_reduce_ms")]
+    if classified:
+        mode = next((r["classify_reduce_ms"]["mode"] for r in classified if "mode" in r["classify_reduce_ms"]),
+                    REDUCE_MODE)
+        md += ["", f"## Classify + reduce (`fw.classify(field, method=...)` + `fw.reduce(field, \"{mode}\", "
+               "classification=...)`)", "",
+               "Median ms after a warm-up (each call's own read-backs included, as a caller waits for them).", "",
+               "| input | paper: classify + reduce ms | goal | classify | reduce | aware: classify + reduce ms | goal "
+               "| classify | reduce | kept rays (paper / aware) |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in classified:
+            c = r["classify_reduce_ms"]
+            if "error" in c:
+                md.append(f"| {r['size']} | failed: {c['error']} |")
+                continue
+            cells = []
+            for m in ("paper", "aware"):
+                cells += [f"{c[m]['classify_reduce_ms']:.2f}", _goal(r["size"], c[m]["classify_reduce_ms"], device),
+                          f"{c[m]['classify_ms']:.2f}", f"{c[m]['reduce_ms']:.2f}"]
+            md.append(f"| {r['size']} | " + " | ".join(cells)
+                      + f" | {c['paper']['kept_rays'] / r['rays']:.1%} / {c['aware']['kept_rays'] / r['rays']:.1%} |")
+    uploaded = [r for r in ok if r.get("upload")]
+    if uploaded:
+        md += ["", "## Upload, one frame host → device", "",
+               "`fw.upload` is what the library does today (numpy → `wp.array`, pageable, allocating); the "
+               "copies go into device arrays kept from frame to frame, from the numpy arrays (pageable) or from "
+               "host arrays of `wp.empty(..., device=\"cpu\", pinned=True)` (wall time, device synchronised "
+               "at both ends). Overlap: the pinned upload of the next frame on a second `wp.Stream` while the "
+               "device's stream froxelizes this one (CUDA events; hidden = share of the shorter one that "
+               "disappears, 1 = fully overlapped; same field = a froxelize of the pinned upload gives the same "
+               "keys and counts).", "",
+               "| input | MB | fw.upload ms | GB/s | pageable wp.copy ms | GB/s | pinned wp.copy ms | GB/s | "
+               "froxelize alone ms | pinned upload alone ms | both, two streams ms | hidden | same field |",
+               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in uploaded:
+            u = r["upload"]
+            mb = f"{u['bytes'] / 1e6:.0f}" if "bytes" in u else "—"
+            if "error" in u:
+                md.append(f"| {r['size']} | {mb} | failed: {u['error']} |")
+                continue
+            if "skipped" in u:
+                na = u["skipped"]  # the ms cells say why, the rest stay empty
+                cells = [na, "—", na, "—", na, "—", na, na, na, "—", "—"]
+                md.append(f"| {r['size']} | {mb} | " + " | ".join(cells) + " |")
+                continue
+            o = u["overlap_ms"]
+            md.append(
+                f"| {r['size']} | {mb} | "
+                + " | ".join(f"{u[k]['ms']:.2f} | {u[k]['GBps']:.1f}"
+                             for k in ("fw.upload (pageable, allocates)", "pageable wp.copy", "pinned wp.copy"))
+                + f" | {o['froxelize alone']:.2f} | {o['pinned upload alone (copy stream)']:.2f} | "
+                  f"{o['both, two streams']:.2f} | {o['hidden_fraction']:.2f} | "
+                  f"{'yes' if u['pinned_field_identical'] else 'NO'} |")
+        pinned = [r for r in uploaded if "pinned_alloc_ms" in r["upload"]]
+        if pinned:
+            md += ["", "Pinned buffers: " + "; ".join(
+                f"{r['size']} allocated in {r['upload']['pinned_alloc_ms']:.0f} ms, filled from numpy in "
+                f"{r['upload']['staging_into_pinned_ms']:.0f} ms" for r in pinned)
+                + " (once per buffer; a camera SDK would write into them directly)."]
+    if first_use:
+        steady = {r["size"]: r for r in ok}
+        md += ["", "## First use apart from the steady state", "",
+               "A fresh process per row (`--first-use-one`), Warp's kernel cache cold (an empty `WARP_CACHE_PATH`) "
+               "and then warm (the same folder); each call synchronised, wall time. The steady-state medians "
+               "of the tables above always follow a warm-up and never include compilation.", "",
+               "| size | kernel cache | import + init s | first froxelize s | second | first classify (paper) + "
+               "reduce s | second | first classify (aware) + reduce s | second | steady froxelize ms |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
+        for f in first_use:
+            if "error" in f:
+                md.append(f"| {f['size']} | {f['cache_state']} | failed: {f['error']} |")
+                continue
+            st = steady.get(f["size"])
+            md.append(f"| {f['size']} | {f['cache_state']} | {f['import_init_s']:.2f} | "
+                      + " | ".join(f"{f[f'{n}_first_s']:.3f} | {f[f'{n}_second_s']:.3f}"
+                                   for n in ("froxelize", "classify_reduce_paper", "classify_reduce_aware"))
+                      + (f" | {st['total_s_median'] * 1e3:.2f} |" if st else " | — |"))
+    return md
+
+
+def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float | None,
+              first_use: list[dict] | None = None) -> str:
+    """The result file's markdown: table per size, ``fit`` (:func:`_fit_exponent`), the issue-25 sections
+    (goals, floor, anchor, classify + reduce, upload, first use), ablations, arrival order, library pieces,
+    profile."""
     ok = [r for r in rows if "error" not in r]
     order = ["insert", "compact", "csr", "gather", "stats", "concat", "check"]
     stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"},
                          key=lambda k: order.index(k) if k in order else len(order))
     md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
-          f"Warp {info['warp']}, scene `{scene}`, median of {repeats} runs after a warm-up; input already "
+          f"Commit {info.get('commit') or 'unknown'}, Warp {info['warp']}, {info.get('cpu_count', '?')} CPU cores "
+          f"({info['cpu']}), scene `{scene}`, median of {repeats} runs after a warm-up; input already "
           "resident on the device (upload listed separately). Peak memory: "
           + ("device mempool high-water mark." if info["device"] != "cpu" else "process max RSS (includes the input)."), "",
           "| input | rays | froxels | rays/froxel | total ms | M rays/s | B/ray (field) | peak MiB | upload ms | "
@@ -268,6 +779,7 @@ def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float
     if fit is not None:
         md += ["", f"Cost vs rays: time ∝ rays^{fit:.3f} (least-squares fit in log-log over all sizes)."]
     md += ["", "Stage times come from a separate run that synchronises after each stage; totals do not."]
+    md += _issue25_markdown(info, rows, first_use or [])
     ablated = [r for r in ok if r.get("ablations_ms")]
     if ablated:
         names = list(ablated[0]["ablations_ms"])
@@ -317,11 +829,43 @@ def _merge(paths: list[str], name: str) -> int:
                              f"like {paths[0]}")
     rows = sorted((r for part in parts for r in part["results"]), key=lambda r: r.get("rays", 0))
     fit = _fit_exponent(rows)
+    first_use = [f for part in parts for f in part.get("first_use", [])]
     jp, mp = write_result(name, {"machine": first["machine"], "scene": first["scene"], "repeats": first["repeats"],
-                                 "exponent": fit, "results": rows, "merged_from": [part.get("date") for part in parts]},
-                          _markdown(first["machine"], first["scene"], first["repeats"], rows, fit))
+                                 "exponent": fit, "results": rows, "first_use": first_use,
+                                 "merged_from": [part.get("date") for part in parts]},
+                          _markdown(first["machine"], first["scene"], first["repeats"], rows, fit, first_use))
     print(f"wrote {jp} and {mp}")
     return 0
+
+
+def _print_issue25(row: dict, device: str) -> None:
+    """The issue-25 lines of one size on the console: floor, anchor, classify + reduce, upload, with the goals."""
+    ms = row["total_s_median"] * 1e3
+    bw, floor, anchor = row["copy_bandwidth"], row["memory_floor_ms"], row["torch_anchor"]
+    print(f"{'':>18}froxelize {ms:.2f} ms [{_goal(row['size'], ms, device)}]; memory floor "
+          + (f"{floor['field']:.3f} ms (field B at {bw['GBps_read_write']:.0f} GB/s copy, read+write)"
+             if "field" in floor else f"failed: {bw.get('error', floor.get('error'))}")
+          + "; torch anchor "
+          + (f"{anchor['ms']:.2f} ms ({anchor['froxels']} froxels, matches field: {anchor['matches_field']})"
+             if "ms" in anchor else anchor.get("skipped") or f"failed: {anchor.get('error')}"))
+    c = row["classify_reduce_ms"]
+    if "error" in c:
+        print(f"{'':>18}classify + reduce failed: {c['error']}")
+    else:
+        for m in ("paper", "aware"):
+            v = c[m]["classify_reduce_ms"]
+            print(f"{'':>18}classify ({m}) + reduce ({c['mode']}) {v:.2f} ms [{_goal(row['size'], v, device)}] "
+                  f"= classify {c[m]['classify_ms']:.2f} + reduce {c[m]['reduce_ms']:.2f}")
+    u = row["upload"]
+    if "skipped" in u or "error" in u:
+        print(f"{'':>18}upload rows: " + (u.get("skipped") or f"failed: {u['error']}"))
+        return
+    for k in ("fw.upload (pageable, allocates)", "pageable wp.copy", "pinned wp.copy"):
+        print(f"{'':>18}upload {u[k]['ms']:9.2f} ms {u[k]['GBps']:7.1f} GB/s  {k}")
+    o = u["overlap_ms"]
+    print(f"{'':>18}overlap: froxelize {o['froxelize alone']:.2f} ms + pinned upload "
+          f"{o['pinned upload alone (copy stream)']:.2f} ms alone, {o['both, two streams']:.2f} ms on two streams "
+          f"(hidden {o['hidden_fraction']:.2f}); pinned-upload field identical: {u['pinned_field_identical']}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -333,7 +877,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default=None, help="result file stem (default transform_<device>)")
     parser.add_argument("--merge", nargs="+", metavar="JSON", default=None,
                         help="combine result files of one machine (e.g. one size per GPU call) into --name")
+    parser.add_argument("--first-use", choices=("both", "warm", "none"), default="both",
+                        help="first transform in a fresh process with Warp's kernel cache cold and warm (both, the "
+                             "default), warm only, or none")
+    parser.add_argument("--first-use-size", default=None, help="size of the first-use runs (default: the first size)")
     parser.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--first-use-one", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.merge:
         return _merge(args.merge, args.name or "transform_cuda")
@@ -342,10 +891,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.one:
         print(json.dumps(run_one(args.one, device, repeats, args.scene)))
         return 0
+    if args.first_use_one:
+        print(json.dumps(first_use(args.first_use_one, device, args.scene)))
+        return 0
 
     from benchmarks.common import machine, write_result
 
     sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
+    began = time.perf_counter()
+    first = _first_use_runs(args.first_use_size or sizes[0], device, args.scene, args.first_use)
+    for f in first:
+        if "error" not in f:
+            print(f"{f['size']:>16} first use, {f['cache_state']} cache: import+init {f['import_init_s']:.2f} s, "
+                  f"froxelize {f['froxelize_first_s']:.3f} s then {f['froxelize_second_s']:.3f} s, classify+reduce "
+                  f"paper {f['classify_reduce_paper_first_s']:.3f} s then {f['classify_reduce_paper_second_s']:.3f} s, "
+                  f"aware {f['classify_reduce_aware_first_s']:.3f} s then {f['classify_reduce_aware_second_s']:.3f} s",
+                  flush=True)
+    if first:
+        print(f"{'':>18}({time.perf_counter() - began:.1f} s so far)", flush=True)
     rows = []
     for size in sizes:
         proc = subprocess.run(
@@ -371,11 +934,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'':>18}library  {ms:9.3f} ms  {name}")
         for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
             print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
+        _print_issue25(row, device)
+        print(f"{'':>18}({time.perf_counter() - began:.1f} s so far)", flush=True)
     info = machine(device)
     fit = _fit_exponent(rows)
     name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
     jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
-                                 "results": rows}, _markdown(info, args.scene, repeats, rows, fit))
+                                 "results": rows, "first_use": first},
+                          _markdown(info, args.scene, repeats, rows, fit, first))
     print(f"wrote {jp} and {mp}")
     return 0 if all("error" not in r for r in rows) else 1
 

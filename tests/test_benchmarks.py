@@ -177,8 +177,27 @@ def test_transform_bench_runs_and_merges_per_size_files(tmp_path, monkeypatch):
     from benchmarks import common, transform_bench
 
     monkeypatch.setattr(common, "RESULTS", tmp_path)
-    for size in ("2x2x40x24", "2x2x80x48"):
-        assert transform_bench.main(["--device", "cpu", "--sizes", size, "--repeats", "1", "--name", size]) == 0
+    for size, first_use in (("2x2x40x24", "both"), ("2x2x80x48", "none")):
+        assert transform_bench.main(["--device", "cpu", "--sizes", size, "--repeats", "1", "--name", size,
+                                     "--first-use", first_use]) == 0
+    # issue 25: first use apart (cold and warm kernel cache, fresh processes), classify + reduce, floor, upload
+    small = json.loads((tmp_path / "2x2x40x24.json").read_text())
+    cold, warm = small["first_use"]
+    assert (cold["cache_state"], warm["cache_state"]) == ("cold", "warm") and cold["cache"] == warm["cache"]
+    assert cold["froxelize_first_s"] > warm["froxelize_first_s"]  # the cold one compiles the transform's kernels
+    assert cold["froxelize_first_s"] > cold["froxelize_second_s"]
+    row = small["results"][0]
+    for method in ("paper", "aware"):
+        c = row["classify_reduce_ms"][method]
+        assert c["classify_reduce_ms"] > 0 and 0 < c["kept_rays"] <= row["rays"]
+    assert row["copy_bandwidth"]["GBps_read_write"] > 0
+    assert row["memory_floor_ms"]["field"] == pytest.approx(
+        row["field_bytes"] / row["copy_bandwidth"]["GBps_read_write"] / 1e6)
+    assert row["upload"]["skipped"] == transform_bench.CPU_UPLOAD
+    md = (tmp_path / "2x2x40x24.md").read_text()
+    assert "n/a (CPU: zero-copy)" in md and "## First use apart from the steady state" in md
+    assert "| 2x2x40x24 | cold |" in md and "## Classify + reduce" in md and small["machine"]["commit"] in md
+    assert json.loads((tmp_path / "2x2x80x48.json").read_text())["first_use"] == []
     assert transform_bench.main(["--merge", str(tmp_path / "2x2x80x48.json"), str(tmp_path / "2x2x40x24.json"),
                                  "--name", "merged"]) == 0
     merged = json.loads((tmp_path / "merged.json").read_text())
@@ -190,6 +209,82 @@ def test_transform_bench_runs_and_merges_per_size_files(tmp_path, monkeypatch):
     (tmp_path / "other.json").write_text(json.dumps(other))
     with pytest.raises(SystemExit, match="Some Other CPU"):
         transform_bench.main(["--merge", str(tmp_path / "merged.json"), str(tmp_path / "other.json")])
+
+
+def _cuda_row(size: str, froxelize_ms: float) -> dict:
+    """A transform_bench result row as a CUDA run writes it (made up), for the markdown of the CUDA-only rows."""
+    rays = 36_864_000
+    return {
+        "size": size, "rays": rays, "froxels": 2_680_983, "rays_per_froxel": 13.75, "field_bytes": 872_000_000,
+        "bytes_per_ray": 23.65, "upload_s": 0.23, "total_s_median": froxelize_ms / 1e3, "total_s_min": 0.0059,
+        "rays_per_s": rays / (froxelize_ms / 1e3), "stages_s": {"insert": 0.0017}, "peak_device_bytes": 2 << 30,
+        "classify_reduce_ms": {"mode": "median-lambertian",
+                               "paper": {"classify_ms": 5.0, "reduce_ms": 3.6, "classify_reduce_ms": 8.6,
+                                         "classify_reduce_min_ms": 8.5, "kept_rays": 5_000_000},
+                               "aware": {"classify_ms": 20.0, "reduce_ms": 4.0, "classify_reduce_ms": 1.5,
+                                         "classify_reduce_min_ms": 1.4, "kept_rays": 4_000_000}},
+        "copy_bandwidth": {"bytes": 1 << 30, "copy_ms": 0.73, "GBps_read_write": 2950.0, "how": "wp.copy"},
+        "memory_floor_ms": {"field": 872_000_000 / 2.95e12 * 1e3, "field_and_input": 1.13e9 / 2.95e12 * 1e3},
+        "torch_anchor": {"ms": 17.1, "min_ms": 17.0, "rays": rays, "froxels": 2_680_983, "matches_field": True},
+        "upload": {"bytes": 258_048_000, "frames": 1, "pinned_alloc_ms": 80.0, "staging_into_pinned_ms": 60.0,
+                   "fw.upload (pageable, allocates)": {"ms": 231.0, "GBps": 1.1},
+                   "pageable wp.copy": {"ms": 49.5, "GBps": 5.2}, "pinned wp.copy": {"ms": 5.64, "GBps": 45.8},
+                   "pinned_field_identical": True,
+                   "overlap_ms": {"pinned upload alone (copy stream)": 5.6, "froxelize alone": 6.1,
+                                  "both, two streams": 6.3, "sum alone": 11.7, "hidden_fraction": 0.96}},
+    }
+
+
+def test_transform_bench_cuda_rows_markdown(capsys):
+    """The CUDA-only rows (upload pageable / pinned / overlapped, goals met or not, torch anchor) render from a
+    CUDA result row, on the console too; a goal is shown as a GPU goal on the CPU."""
+    from benchmarks import transform_bench as tb
+
+    info = {"device": "cuda:0", "gpu": "NVIDIA H100 80GB HBM3", "cpu": "Xeon", "warp": "1.20.1", "commit": "abc1234",
+            "cpu_count": 16}
+    rows = [_cuda_row("4x4x1920x1200", 6.0)]
+    first = [{"size": "4x4x1920x1200", "cache_state": "cold", "import_init_s": 1.0, "froxelize_first_s": 9.0,
+              "froxelize_second_s": 0.006, "classify_reduce_paper_first_s": 4.0,
+              "classify_reduce_paper_second_s": 0.009, "classify_reduce_aware_first_s": 12.0,
+              "classify_reduce_aware_second_s": 0.03}]
+    md = tb._markdown(info, "slanted-plane", 10, rows, None, first)
+    assert "Commit abc1234" in md
+    assert "| 4x4x1920x1200 | 6.00 | ≤ 2 ms: 3.0× over | 0.296 (0.383) | 20.3 | 17.10 | 0.35 |" in md
+    assert "| 8.60 | ≤ 2 ms: 4.3× over | 5.00 | 3.60 | 1.50 | ≤ 2 ms: met |" in md
+    assert ("| 4x4x1920x1200 | 258 | 231.00 | 1.1 | 49.50 | 5.2 | 5.64 | 45.8 | 6.10 | 5.60 | 6.30 | 0.96 | yes |"
+            in md)
+    assert "| 4x4x1920x1200 | cold | 1.00 | 9.000 | 0.006 | 4.000 | 0.009 | 12.000 | 0.030 | 6.00 |" in md
+    tb._print_issue25(rows[0], "cuda:0")
+    out = capsys.readouterr().out
+    assert "pinned wp.copy" in out and "hidden 0.96" in out and "torch anchor 17.10 ms" in out
+    # an extra that failed on the device is a "failed" cell; the transform's own figures stay
+    broken = _cuda_row("8x8x1920x1200", 27.0)
+    broken["classify_reduce_ms"] = {"error": "RuntimeError: boom"}
+    broken["torch_anchor"] = {"error": "RuntimeError: no memory"}
+    broken["upload"] = {"error": "RuntimeError: no pinned memory"}
+    md = tb._markdown(info, "slanted-plane", 10, rows + [broken], None, first)
+    assert "| 8x8x1920x1200 | 27.00 | ≤ 8 ms: 3.4× over |" in md and "failed: RuntimeError: no memory" in md
+    assert "| 8x8x1920x1200 | failed: RuntimeError: boom |" in md and "failed: RuntimeError: no pinned memory" in md
+    tb._print_issue25(broken, "cuda:0")
+    assert "classify + reduce failed" in capsys.readouterr().out
+    assert tb._goal("8x8x1920x1200", 7.9, "cuda:0") == "≤ 8 ms: met"
+    assert tb._goal("8x8x1920x1200", 7.9, "cpu") == "≤ 8 ms (GPU)" and tb._goal("2x2x4x4", 1.0, "cuda:0") == "—"
+
+
+def test_transform_bench_ray_keys_bin_to_the_field():
+    """The torch anchor's input: each ray's froxel key in capture order (−1 where depth is invalid); binning it
+    gives the field's froxels and counts (numpy here, torch on the GPU)."""
+    from benchmarks.transform_bench import ray_keys
+
+    lf = slanted_plane_lightfield(2, 2, 40, 24)
+    lf.depth[0, 1, 3:5, 2:9] = np.nan
+    field = fw.froxelize(lf, device="cpu")
+    keys = ray_keys(field, lf).numpy()
+    valid = keys >= 0
+    assert valid.sum() == field.num_rays == lf.num_rays - 14 and not valid.reshape(4, 24, 40)[1, 3:5, 2:9].any()
+    unique, counts = np.unique(keys[valid], return_counts=True)
+    assert np.array_equal(unique.astype(np.uint64), field.numpy("keys"))
+    assert np.array_equal(counts, field.numpy("counts"))
 
 
 def test_video_suite_quick(tmp_path):
