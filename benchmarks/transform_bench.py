@@ -636,7 +636,7 @@ def _goal(size: str, ms: float | None, device: str) -> str:
     return f"≤ {goal:g} ms: " + ("met" if ms <= goal else f"{ms / goal:.1f}× over")
 
 
-def _issue25_markdown(info: dict, rows: list[dict], first_use: list[dict]) -> list[str]:
+def _issue25_markdown(info: dict, rows: list[dict], first_runs: list[dict]) -> list[str]:
     """The issue-25 sections: froxelize against the goal, the memory floor and the torch anchor; classify +
     reduce; the upload rows; first use apart from the steady state."""
     device = info["device"]
@@ -728,7 +728,7 @@ def _issue25_markdown(info: dict, rows: list[dict], first_use: list[dict]) -> li
                 f"{r['size']} allocated in {r['upload']['pinned_alloc_ms']:.0f} ms, filled from numpy in "
                 f"{r['upload']['staging_into_pinned_ms']:.0f} ms" for r in pinned)
                 + " (once per buffer; a camera SDK would write into them directly)."]
-    if first_use:
+    if first_runs:
         steady = {r["size"]: r for r in ok}
         md += ["", "## First use apart from the steady state", "",
                "A fresh process per row (`--first-use-one`), Warp's kernel cache cold (an empty `WARP_CACHE_PATH`) "
@@ -737,7 +737,7 @@ def _issue25_markdown(info: dict, rows: list[dict], first_use: list[dict]) -> li
                "| size | kernel cache | import + init s | first froxelize s | second | first classify (paper) + "
                "reduce s | second | first classify (aware) + reduce s | second | steady froxelize ms |",
                "|---|---|---|---|---|---|---|---|---|---|"]
-        for f in first_use:
+        for f in first_runs:
             if "error" in f:
                 md.append(f"| {f['size']} | {f['cache_state']} | failed: {f['error']} |")
                 continue
@@ -750,7 +750,7 @@ def _issue25_markdown(info: dict, rows: list[dict], first_use: list[dict]) -> li
 
 
 def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float | None,
-              first_use: list[dict] | None = None) -> str:
+              first_runs: list[dict] | None = None) -> str:
     """The result file's markdown: table per size, ``fit`` (:func:`_fit_exponent`), the issue-25 sections
     (goals, floor, anchor, classify + reduce, upload, first use), ablations, arrival order, library pieces,
     profile."""
@@ -779,7 +779,7 @@ def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float
     if fit is not None:
         md += ["", f"Cost vs rays: time ∝ rays^{fit:.3f} (least-squares fit in log-log over all sizes)."]
     md += ["", "Stage times come from a separate run that synchronises after each stage; totals do not."]
-    md += _issue25_markdown(info, rows, first_use or [])
+    md += _issue25_markdown(info, rows, first_runs or [])
     ablated = [r for r in ok if r.get("ablations_ms")]
     if ablated:
         names = list(ablated[0]["ablations_ms"])
@@ -829,11 +829,11 @@ def _merge(paths: list[str], name: str) -> int:
                              f"like {paths[0]}")
     rows = sorted((r for part in parts for r in part["results"]), key=lambda r: r.get("rays", 0))
     fit = _fit_exponent(rows)
-    first_use = [f for part in parts for f in part.get("first_use", [])]
+    first_runs = [f for part in parts for f in part.get("first_use", [])]
     jp, mp = write_result(name, {"machine": first["machine"], "scene": first["scene"], "repeats": first["repeats"],
-                                 "exponent": fit, "results": rows, "first_use": first_use,
+                                 "exponent": fit, "results": rows, "first_use": first_runs,
                                  "merged_from": [part.get("date") for part in parts]},
-                          _markdown(first["machine"], first["scene"], first["repeats"], rows, fit, first_use))
+                          _markdown(first["machine"], first["scene"], first["repeats"], rows, fit, first_runs))
     print(f"wrote {jp} and {mp}")
     return 0
 
@@ -899,51 +899,68 @@ def main(argv: list[str] | None = None) -> int:
 
     sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
     began = time.perf_counter()
-    first = _first_use_runs(args.first_use_size or sizes[0], device, args.scene, args.first_use)
-    for f in first:
-        if "error" not in f:
-            print(f"{f['size']:>16} first use, {f['cache_state']} cache: import+init {f['import_init_s']:.2f} s, "
-                  f"froxelize {f['froxelize_first_s']:.3f} s then {f['froxelize_second_s']:.3f} s, classify+reduce "
-                  f"paper {f['classify_reduce_paper_first_s']:.3f} s then {f['classify_reduce_paper_second_s']:.3f} s, "
-                  f"aware {f['classify_reduce_aware_first_s']:.3f} s then {f['classify_reduce_aware_second_s']:.3f} s",
-                  flush=True)
-    if first:
-        print(f"{'':>18}({time.perf_counter() - began:.1f} s so far)", flush=True)
-    rows = []
+    info = machine(device)
+    name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
+    command = "python -m benchmarks.transform_bench " + " ".join(sys.argv[1:] if argv is None else argv)
+    rows: list[dict] = []
+    first_runs: list[dict] = []
+
+    def save(pending: list[str]) -> tuple[Path, Path]:
+        """The result files as they stand (written after every step, so a run stopped by a time limit keeps
+        the sizes it measured; ``pending`` names what it had not reached)."""
+        fit = _fit_exponent(rows)
+        md = _markdown(info, args.scene, repeats, rows, fit, first_runs) + f"\n\nCommand: `{command}`."
+        if pending:
+            md += "\n\nIncomplete run: not measured yet: " + ", ".join(pending) + "."
+        return write_result(name, {"machine": info, "command": command, "scene": args.scene, "repeats": repeats,
+                                   "exponent": fit, "results": rows, "first_use": first_runs, "pending": pending}, md)
+
+    first_size = args.first_use_size or sizes[0]
+    todo = sizes + ([f"first use at {first_size}"] if args.first_use != "none" else [])
     for size in sizes:
         proc = subprocess.run(
             [sys.executable, "-m", "benchmarks.transform_bench", "--one", size, "--device", device,
              "--repeats", str(repeats), "--scene", args.scene],
             capture_output=True, text=True,
         )
+        todo.remove(size)
         if proc.returncode != 0:
             print(f"{size}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
             rows.append({"size": size, "error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "failed"})
+            save(todo)
             continue
         row = json.loads(proc.stdout.strip().splitlines()[-1])
         rows.append(row)
+        save(todo)
         print(f"{size:>16} {row['rays']/1e6:8.2f} M rays  {row['total_s_median']*1e3:10.2f} ms  "
               f"{row['rays_per_s']/1e6:8.2f} M rays/s  {row['bytes_per_ray']:.1f} B/ray", flush=True)
         for activity, (count, ms) in row.get("activities_ms", {}).items():
             print(f"{'':>18}{ms:9.3f} ms  {count:4d}x  {activity}")
-        for name, ms in row.get("ablations_ms", {}).items():
-            print(f"{'':>18}ablation {ms:9.3f} ms  {name}")
-        for name, x in row.get("arrival_order", {}).items():
-            print(f"{'':>18}arrival  {x:9.4f}     {name}")
-        for name, ms in row.get("library_pieces_ms", {}).items():
-            print(f"{'':>18}library  {ms:9.3f} ms  {name}")
-        for name, calls, own, cum in row.get("host_profile_ms", [])[:8]:
-            print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name[-90:]}")
+        for name_, ms in row.get("ablations_ms", {}).items():
+            print(f"{'':>18}ablation {ms:9.3f} ms  {name_}")
+        for name_, x in row.get("arrival_order", {}).items():
+            print(f"{'':>18}arrival  {x:9.4f}     {name_}")
+        for name_, ms in row.get("library_pieces_ms", {}).items():
+            print(f"{'':>18}library  {ms:9.3f} ms  {name_}")
+        for name_, calls, own, cum in row.get("host_profile_ms", [])[:8]:
+            print(f"{'':>18}host {own:8.3f} ms own {cum:8.3f} ms cum {calls:5.1f}x  {name_[-90:]}")
         _print_issue25(row, device)
         print(f"{'':>18}({time.perf_counter() - began:.1f} s so far)", flush=True)
-    info = machine(device)
-    fit = _fit_exponent(rows)
-    name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
-    jp, mp = write_result(name, {"machine": info, "scene": args.scene, "repeats": repeats, "exponent": fit,
-                                 "results": rows, "first_use": first},
-                          _markdown(info, args.scene, repeats, rows, fit, first))
+    # first use last: it does not depend on the order (its own kernel cache), and a time limit that stops it
+    # leaves every size's steady-state figures written
+    first_runs.extend(_first_use_runs(first_size, device, args.scene, args.first_use))
+    for f in first_runs:
+        if "error" not in f:
+            print(f"{f['size']:>16} first use, {f['cache_state']} cache: import+init {f['import_init_s']:.2f} s, "
+                  f"froxelize {f['froxelize_first_s']:.3f} s then {f['froxelize_second_s']:.3f} s, classify+reduce "
+                  f"paper {f['classify_reduce_paper_first_s']:.3f} s then {f['classify_reduce_paper_second_s']:.3f} s, "
+                  f"aware {f['classify_reduce_aware_first_s']:.3f} s then {f['classify_reduce_aware_second_s']:.3f} s",
+                  flush=True)
+    if first_runs:
+        print(f"{'':>18}({time.perf_counter() - began:.1f} s in all)", flush=True)
+    jp, mp = save([])
     print(f"wrote {jp} and {mp}")
-    return 0 if all("error" not in r for r in rows) else 1
+    return 0 if all("error" not in r for r in rows + first_runs) else 1
 
 
 if __name__ == "__main__":

@@ -197,7 +197,8 @@ def test_transform_bench_runs_and_merges_per_size_files(tmp_path, monkeypatch):
     md = (tmp_path / "2x2x40x24.md").read_text()
     assert "n/a (CPU: zero-copy)" in md and "## First use apart from the steady state" in md
     assert "| 2x2x40x24 | cold |" in md and "## Classify + reduce" in md and small["machine"]["commit"] in md
-    assert json.loads((tmp_path / "2x2x80x48.json").read_text())["first_use"] == []
+    assert "Command: `python -m benchmarks.transform_bench --device cpu --sizes 2x2x40x24" in md
+    assert json.loads((tmp_path / "2x2x80x48.json").read_text())["first_use"] == [] and small["pending"] == []
     assert transform_bench.main(["--merge", str(tmp_path / "2x2x80x48.json"), str(tmp_path / "2x2x40x24.json"),
                                  "--name", "merged"]) == 0
     merged = json.loads((tmp_path / "merged.json").read_text())
