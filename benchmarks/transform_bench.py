@@ -132,6 +132,16 @@ def run_one(size: str, device_name: str, repeats: int, scene: str) -> dict:
     return out
 
 
+def _load_average() -> float | None:
+    """The machine's 1-minute load average (other processes competing for the cores), or None."""
+    import os
+
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (OSError, AttributeError):
+        return None
+
+
 def _guarded(fn, *args) -> dict:
     """``fn(*args)``, or ``{"error": ...}`` (traceback on stderr) when it raises."""
     try:
@@ -711,7 +721,7 @@ def _issue25_markdown(info: dict, rows: list[dict], first_runs: list[dict]) -> l
                 continue
             if "skipped" in u:
                 na = u["skipped"]  # the ms cells say why, the rest stay empty
-                cells = [na, "—", na, "—", na, "—", na, na, na, "—", "—"]
+                cells = [na, "—", na, "—", na, "—", "—", na, na, "—", "—"]
                 md.append(f"| {r['size']} | {mb} | " + " | ".join(cells) + " |")
                 continue
             o = u["overlap_ms"]
@@ -758,9 +768,11 @@ def _markdown(info: dict, scene: str, repeats: int, rows: list[dict], fit: float
     order = ["insert", "compact", "csr", "gather", "stats", "concat", "check"]
     stage_names = sorted({k for r in ok for k in r["stages_s"]} - {"upload"},
                          key=lambda k: order.index(k) if k in order else len(order))
+    load = info.get("load_average_1min_at_start")
     md = [f"# Froxel transform benchmark ({info.get('gpu') or info['cpu']}, {info['device']})", "",
           f"Commit {info.get('commit') or 'unknown'}, Warp {info['warp']}, {info.get('cpu_count', '?')} CPU cores "
-          f"({info['cpu']}), scene `{scene}`, median of {repeats} runs after a warm-up; input already "
+          f"({info['cpu']}" + (f", load average {load:.2f} at the start" if load is not None else "")
+          + f"), scene `{scene}`, median of {repeats} runs after a warm-up; input already "
           "resident on the device (upload listed separately). Peak memory: "
           + ("device mempool high-water mark." if info["device"] != "cpu" else "process max RSS (includes the input)."), "",
           "| input | rays | froxels | rays/froxel | total ms | M rays/s | B/ray (field) | peak MiB | upload ms | "
@@ -900,6 +912,7 @@ def main(argv: list[str] | None = None) -> int:
     sizes = (args.sizes or DEFAULT_SIZES["cuda" if device != "cpu" else "cpu"]).split(",")
     began = time.perf_counter()
     info = machine(device)
+    info["load_average_1min_at_start"] = _load_average()
     name = args.name or f"transform_{'cuda' if device != 'cpu' else 'cpu'}"
     command = "python -m benchmarks.transform_bench " + " ".join(sys.argv[1:] if argv is None else argv)
     rows: list[dict] = []
