@@ -236,14 +236,24 @@ def _upload_rows(lf, resident, field, repeats: int) -> dict:
                                          and np.array_equal(again.numpy("counts"), field.numpy("counts")))
     del again, copied
 
-    # the overlap: copy stream uploads the next frame while the device's stream froxelizes this one
-    copy_stream = wp.Stream(device)
+    # the overlap: a copy stream uploads the next frame while the device's stream froxelizes this one. Warp's
+    # wp.Stream is blocking: it synchronises with the legacy default stream, on which every array.numpy()
+    # read-back runs (froxelize reads back once per frame), so that read-back waits for the whole upload; a
+    # non-blocking stream (CU_STREAM_NON_BLOCKING, froxwarp.streaming's) does not. Both are measured.
+    streams = {"wp.Stream": wp.Stream(device)}
+    try:
+        from froxwarp.streaming import _nonblocking_stream
+
+        streams["non-blocking"] = _nonblocking_stream(device)
+    except Exception as exc:  # noqa: BLE001 - the row is left out, saying why
+        out["non_blocking_stream_error"] = f"{type(exc).__name__}: {exc}"[:200]
     main = wp.get_stream(device)
 
     def events():
         return wp.Event(device, enable_timing=True), wp.Event(device, enable_timing=True)
 
     def pinned_alone() -> float:
+        copy_stream = streams["wp.Stream"]
         start, end = events()
         copy_stream.record_event(start)
         copy_all(pinned, nxt, stream=copy_stream)
@@ -259,7 +269,7 @@ def _upload_rows(lf, resident, field, repeats: int) -> dict:
         del result
         return seconds
 
-    def both() -> float:
+    def both(copy_stream) -> float:
         start, end = events()
         main.record_event(start)
         copy_stream.wait_event(start)
@@ -271,21 +281,22 @@ def _upload_rows(lf, resident, field, repeats: int) -> dict:
         del result
         return seconds
 
-    samples = {"pinned upload alone (copy stream)": [], "froxelize alone": [], "both, two streams": []}
+    timers = {"pinned upload alone": pinned_alone, "froxelize alone": froxelize_alone}
+    timers.update({f"both, {kind}": (lambda st=st: both(st)) for kind, st in streams.items()})
+    samples: dict[str, list[float]] = {name: [] for name in timers}
     for i in range(runs + 1):  # interleaved, the first round untimed
-        for name, fn in zip(samples, (pinned_alone, froxelize_alone, both)):
+        for name, fn in timers.items():
             wp.synchronize_device(device)
             seconds = fn()
             if i:
                 samples[name].append(seconds)
     wp.synchronize_device(device)
-    over = {name: statistics.median(v) * 1e3 for name, v in samples.items()}
-    alone_sum = over["pinned upload alone (copy stream)"] + over["froxelize alone"]
-    alone_max = max(over["pinned upload alone (copy stream)"], over["froxelize alone"])
-    over["sum alone"] = alone_sum
-    # 1 = the shorter one hidden completely (both take as long as the longer), 0 = no overlap (the sum)
-    shorter = alone_sum - alone_max
-    over["hidden_fraction"] = (alone_sum - over["both, two streams"]) / shorter if shorter > 0 else 0.0
+    over: dict = {name: statistics.median(v) * 1e3 for name, v in samples.items()}
+    alone = (over["pinned upload alone"], over["froxelize alone"])
+    over["sum alone"] = sum(alone)
+    # hidden: 1 = the shorter one hidden completely (both take as long as the longer), 0 = none (the sum)
+    over["hidden"] = {kind: (sum(alone) - over[f"both, {kind}"]) / min(alone) if min(alone) > 0 else 0.0
+                      for kind in streams}
     out["overlap_ms"] = over
     out["overlap_runs"] = runs
     del pinned, pageable, dest, nxt
@@ -706,13 +717,16 @@ def _issue25_markdown(info: dict, rows: list[dict], first_runs: list[dict]) -> l
                "`fw.upload` is what the library does today (numpy → `wp.array`, pageable, allocating); the "
                "copies go into device arrays kept from frame to frame, from the numpy arrays (pageable) or from "
                "host arrays of `wp.empty(..., device=\"cpu\", pinned=True)` (wall time, device synchronised "
-               "at both ends). Overlap: the pinned upload of the next frame on a second `wp.Stream` while the "
+               "at both ends). Overlap: the pinned upload of the next frame on a second stream while the "
                "device's stream froxelizes this one (CUDA events; hidden = share of the shorter one that "
-               "disappears, 1 = fully overlapped; same field = a froxelize of the pinned upload gives the same "
-               "keys and counts).", "",
+               "disappears, 1 = fully overlapped), on a `wp.Stream` (blocking: it waits for the legacy default "
+               "stream, which every `array.numpy()` read-back uses, and that read-back for it) and on a "
+               "non-blocking stream (`CU_STREAM_NON_BLOCKING`). Same field = a froxelize of the pinned upload gives "
+               "the same keys and counts.", "",
                "| input | MB | fw.upload ms | GB/s | pageable wp.copy ms | GB/s | pinned wp.copy ms | GB/s | "
-               "froxelize alone ms | pinned upload alone ms | both, two streams ms | hidden | same field |",
-               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+               "froxelize alone ms | pinned upload alone ms | both, wp.Stream ms | hidden | both, non-blocking "
+               "stream ms | hidden | same field |",
+               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in uploaded:
             u = r["upload"]
             mb = f"{u['bytes'] / 1e6:.0f}" if "bytes" in u else "—"
@@ -721,17 +735,22 @@ def _issue25_markdown(info: dict, rows: list[dict], first_runs: list[dict]) -> l
                 continue
             if "skipped" in u:
                 na = u["skipped"]  # the ms cells say why, the rest stay empty
-                cells = [na, "—", na, "—", na, "—", "—", na, na, "—", "—"]
+                cells = [na, "—", na, "—", na, "—", "—", na, na, "—", na, "—", "—"]
                 md.append(f"| {r['size']} | {mb} | " + " | ".join(cells) + " |")
                 continue
             o = u["overlap_ms"]
+            both = []
+            for kind in ("wp.Stream", "non-blocking"):
+                if f"both, {kind}" in o:
+                    both += [f"{o[f'both, {kind}']:.2f}", f"{o['hidden'][kind]:.2f}"]
+                else:
+                    both += ["—", "—"]
             md.append(
                 f"| {r['size']} | {mb} | "
                 + " | ".join(f"{u[k]['ms']:.2f} | {u[k]['GBps']:.1f}"
                              for k in ("fw.upload (pageable, allocates)", "pageable wp.copy", "pinned wp.copy"))
-                + f" | {o['froxelize alone']:.2f} | {o['pinned upload alone (copy stream)']:.2f} | "
-                  f"{o['both, two streams']:.2f} | {o['hidden_fraction']:.2f} | "
-                  f"{'yes' if u['pinned_field_identical'] else 'NO'} |")
+                + f" | {o['froxelize alone']:.2f} | {o['pinned upload alone']:.2f} | " + " | ".join(both)
+                + f" | {'yes' if u['pinned_field_identical'] else 'NO'} |")
         pinned = [r for r in uploaded if "pinned_alloc_ms" in r["upload"]]
         if pinned:
             md += ["", "Pinned buffers: " + "; ".join(
@@ -875,9 +894,10 @@ def _print_issue25(row: dict, device: str) -> None:
     for k in ("fw.upload (pageable, allocates)", "pageable wp.copy", "pinned wp.copy"):
         print(f"{'':>18}upload {u[k]['ms']:9.2f} ms {u[k]['GBps']:7.1f} GB/s  {k}")
     o = u["overlap_ms"]
-    print(f"{'':>18}overlap: froxelize {o['froxelize alone']:.2f} ms + pinned upload "
-          f"{o['pinned upload alone (copy stream)']:.2f} ms alone, {o['both, two streams']:.2f} ms on two streams "
-          f"(hidden {o['hidden_fraction']:.2f}); pinned-upload field identical: {u['pinned_field_identical']}")
+    print(f"{'':>18}overlap: froxelize {o['froxelize alone']:.2f} ms + pinned upload {o['pinned upload alone']:.2f} ms "
+          "alone; both: " + ", ".join(f"{o[f'both, {kind}']:.2f} ms on a {kind} copy stream (hidden {h:.2f})"
+                                      for kind, h in o["hidden"].items())
+          + f"; pinned-upload field identical: {u['pinned_field_identical']}")
 
 
 def main(argv: list[str] | None = None) -> int:

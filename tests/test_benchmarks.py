@@ -231,8 +231,9 @@ def _cuda_row(size: str, froxelize_ms: float) -> dict:
                    "fw.upload (pageable, allocates)": {"ms": 231.0, "GBps": 1.1},
                    "pageable wp.copy": {"ms": 49.5, "GBps": 5.2}, "pinned wp.copy": {"ms": 5.64, "GBps": 45.8},
                    "pinned_field_identical": True,
-                   "overlap_ms": {"pinned upload alone (copy stream)": 5.6, "froxelize alone": 6.1,
-                                  "both, two streams": 6.3, "sum alone": 11.7, "hidden_fraction": 0.96}},
+                   "overlap_ms": {"pinned upload alone": 5.6, "froxelize alone": 6.1, "both, wp.Stream": 9.0,
+                                  "both, non-blocking": 6.3, "sum alone": 11.7,
+                                  "hidden": {"wp.Stream": 0.48, "non-blocking": 0.96}}},
     }
 
 
@@ -252,12 +253,13 @@ def test_transform_bench_cuda_rows_markdown(capsys):
     assert "Commit abc1234" in md
     assert "| 4x4x1920x1200 | 6.00 | ≤ 2 ms: 3.0× over | 0.296 (0.383) | 20.3 | 17.10 | 0.35 |" in md
     assert "| 8.60 | ≤ 2 ms: 4.3× over | 5.00 | 3.60 | 1.50 | ≤ 2 ms: met |" in md
-    assert ("| 4x4x1920x1200 | 258 | 231.00 | 1.1 | 49.50 | 5.2 | 5.64 | 45.8 | 6.10 | 5.60 | 6.30 | 0.96 | yes |"
-            in md)
+    assert ("| 4x4x1920x1200 | 258 | 231.00 | 1.1 | 49.50 | 5.2 | 5.64 | 45.8 | 6.10 | 5.60 | 9.00 | 0.48 | 6.30 "
+            "| 0.96 | yes |" in md)
     assert "| 4x4x1920x1200 | cold | 1.00 | 9.000 | 0.006 | 4.000 | 0.009 | 12.000 | 0.030 | 6.00 |" in md
     tb._print_issue25(rows[0], "cuda:0")
     out = capsys.readouterr().out
-    assert "pinned wp.copy" in out and "hidden 0.96" in out and "torch anchor 17.10 ms" in out
+    assert "pinned wp.copy" in out and "torch anchor 17.10 ms" in out
+    assert "6.30 ms on a non-blocking copy stream (hidden 0.96)" in out and "a wp.Stream copy stream (hidden 0.48)" in out
     # an extra that failed on the device is a "failed" cell; the transform's own figures stay
     broken = _cuda_row("8x8x1920x1200", 27.0)
     broken["classify_reduce_ms"] = {"error": "RuntimeError: boom"}
