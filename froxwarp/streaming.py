@@ -48,7 +48,7 @@ class _Slot:
     """One window's worth of staging memory: host (pinned on CUDA) and device twins, flat per ray."""
 
     index: int
-    host_color: wp.array  # (F · N · H · W, 3) source dtype
+    host_color: wp.array  # (F · N · H · W · 3,) source dtype (flat: wp.copy counts scalars of a 2-D array)
     host_depth: wp.array  # (F · N · H · W,) float32 metres
     device_color: wp.array  # the same on the device (the host arrays themselves on the CPU)
     device_depth: wp.array
@@ -198,7 +198,7 @@ class WindowStager:
         dtype = warp_color_dtype(color_dtype)
         dev = self.device
         pinned = dev.is_cuda
-        host_color = wp.empty((rays, 3), dtype=dtype, device="cpu", pinned=pinned)
+        host_color = wp.empty(rays * 3, dtype=dtype, device="cpu", pinned=pinned)
         host_depth = wp.empty(rays, dtype=wp.float32, device="cpu", pinned=pinned)
         host_invalid = wp.zeros(self.window * len(cams), dtype=wp.int64, device="cpu", pinned=pinned)
         if dev.is_cuda:
@@ -217,7 +217,7 @@ class WindowStager:
         cams = self.cameras
         f_total = len(rng)
         rays = f_total * len(cams) * cams.height * cams.width
-        color = slot.host_color.numpy()[:rays].reshape(f_total, len(cams), cams.height, cams.width, 3)
+        color = slot.host_color.numpy()[:rays * 3].reshape(f_total, len(cams), cams.height, cams.width, 3)
         depth = slot.host_depth.numpy()[:rays].reshape(f_total, len(cams), cams.height, cams.width)
         jobs = []
         at = 0
@@ -247,7 +247,7 @@ class WindowStager:
         if stream is not None:
             stream.wait_event(slot.consumed)  # the slot's last window has been read by its transform
             stream.record_event(slot.upload_begin)
-            wp.copy(slot.device_color, slot.host_color, count=rays, stream=stream)
+            wp.copy(slot.device_color, slot.host_color, count=rays * 3, stream=stream)
             wp.copy(slot.device_depth, slot.host_depth, count=rays, stream=stream)
         wp.launch(_zero_int64, dim=slot.invalid.shape[0], inputs=[slot.invalid], device=dev, stream=stream)
         chunk = _COUNT_CHUNK_CUDA if dev.is_cuda else cams.width
@@ -296,7 +296,8 @@ class WindowStager:
         staged.resident = DeviceLightField(
             lightfield=lf, device=dev,
             depth=tuple(slot.device_depth[f * per_frame:(f + 1) * per_frame] for f in frames),
-            color=tuple(slot.device_color[f * per_frame:(f + 1) * per_frame] for f in frames),
+            color=tuple(slot.device_color[3 * f * per_frame:3 * (f + 1) * per_frame].reshape((per_frame, 3))
+                        for f in frames),
             workspaces=self._workspaces)
         return staged
 
