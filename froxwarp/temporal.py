@@ -32,6 +32,7 @@ from ._launch import display_of, warp_struct
 from .aware import check_full_field, normal_quantile
 from .classification import Classification
 from .field import FroxelField
+from .kernels import tally as _tally_k
 from .kernels import temporal as _k
 
 __all__ = ["COLOR_CHANGED", "OCCUPANCY_CHANGED", "TEMPORAL_CLASS_NAMES", "TemporalClass", "TemporalClassification",
@@ -248,10 +249,17 @@ def _group_points(keys: wp.array, froxel_point: wp.array) -> tuple[wp.array, wp.
 
 
 def _histogram(values: wp.array, size: int) -> list[int]:
-    out = wp.zeros(size, dtype=wp.int64, device=values.device)
-    if values.shape[0]:
-        wp.launch(_k.histogram, dim=values.shape[0], inputs=[values], outputs=[out], device=values.device)
-    return [int(v) for v in out.numpy()]
+    """Counts of the values 0 … size − 1 (all values must lie there), reduced on the device."""
+    out = wp.zeros(_k.HISTOGRAM_BINS, dtype=wp.int64, device=values.device)
+    n = int(values.shape[0])
+    if n:
+        # a grid stride of threads on CUDA; one sequential pass on the CPU (a stride there reads a new cache line per value)
+        threads = min(n, _tally_k.THREADS) if values.device.is_cuda else 1
+        wp.launch(_k.histogram, dim=threads, inputs=[values, threads], outputs=[out], device=values.device)
+    counts = [int(v) for v in out.numpy()]
+    if sum(counts[:size]) != n:
+        raise AssertionError(f"histogram: {n} values, {sum(counts[:size])} counted in bins 0..{size - 1}")
+    return counts[:size]
 
 
 def _undetermined_warnings(point_counts: dict[str, int], num_points: int, time_slices: int, subdivisions: int,

@@ -241,7 +241,21 @@ def froxel_classes(
     out[f] = result
 
 
+#: Bins of :func:`histogram` (class and state values are below it).
+HISTOGRAM_BINS = 8
+_bins_vec = wp.types.vector(length=HISTOGRAM_BINS, dtype=wp.int64)
+
+
 @wp.kernel
-def histogram(values: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int64)):
-    """out[v] += 1 for every value (integer atomics: exact and order-free)."""
-    wp.atomic_add(out, values[wp.tid()], wp.int64(1))
+def histogram(values: wp.array(dtype=wp.int32), threads: wp.int32, out: wp.array(dtype=wp.int64)):
+    """``out[v] +=`` the count of each value v < :data:`HISTOGRAM_BINS` among ``values[t], values[t + threads],
+    …`` (launch ``threads`` threads): local counts, one integer atomic per bin and thread — exact and
+    order-free. (One atomic per value into a handful of bins serialised on CUDA: 8.6 ms a 4×4 × 1920×1200
+    frame on an H200, ``benchmarks/results/live_cuda.md``.)"""
+    t = wp.tid()
+    acc = _bins_vec()
+    for i in range(t, values.shape[0], threads):
+        acc[values[i]] += wp.int64(1)
+    for k in range(HISTOGRAM_BINS):
+        if acc[k] != wp.int64(0):
+            wp.atomic_add(out, k, acc[k])
