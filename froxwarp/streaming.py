@@ -40,7 +40,7 @@ from .transform import DeviceLightField
 
 __all__ = ["StagedWindow", "WindowStager"]
 
-_COUNT_CHUNK_CUDA = 32  # pixels per thread of the invalid-ray count on CUDA: one 128-byte line of depth
+_COUNT_CHUNK_CUDA = 4  # pixels per thread of the invalid-ray count on CUDA: a warp reads 512 contiguous bytes a step
 
 
 @dataclasses.dataclass(eq=False)

@@ -201,7 +201,7 @@ def count_invalid_rays(depth: wp.array(dtype=wp.float32), width: wp.int32, chunk
                        counts: wp.array(dtype=wp.int64)):
     """``counts[c] +=`` the invalid rays (:func:`valid_depth`) of camera c in one frame's depth (camera-major
     (N · H · W,)); ``counts`` zeroed by the caller. Thread = a run of ``chunk`` pixels of one image row
-    (``N · H · ceil(W / chunk)`` threads: one 128-byte line each on CUDA, whole rows on the CPU); one atomic per
+    (``N · H · ceil(W / chunk)`` threads: a few pixels each on CUDA, whole rows on the CPU); one atomic per
     run that holds an invalid ray."""
     tid = wp.tid()
     runs = (width + chunk - 1) / chunk

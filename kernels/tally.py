@@ -25,7 +25,23 @@ ABOVE_STD = 16  # ... of those with sigma > std_threshold (compared in float64)
 THREADS = 16384
 TALLY_SIZE = 17
 
-tally_vec = wp.types.vector(length=TALLY_SIZE, dtype=wp.int64)
+_singles_vec = wp.types.vector(length=5, dtype=wp.int64)  # TESTED … ABOVE_STD
+
+
+@wp.func
+def _by_class(c: wp.int32, value: wp.int64, acc: wp.vec4l) -> wp.vec4l:
+    """``acc`` with ``value`` added to entry ``c`` (0 … 3), branch by branch: a runtime index into a
+    thread-local vector puts the whole vector in local memory on CUDA (slow read-modify-writes)."""
+    out = acc
+    if c == 0:
+        out = wp.vec4l(acc[0] + value, acc[1], acc[2], acc[3])
+    elif c == 1:
+        out = wp.vec4l(acc[0], acc[1] + value, acc[2], acc[3])
+    elif c == 2:
+        out = wp.vec4l(acc[0], acc[1], acc[2] + value, acc[3])
+    else:
+        out = wp.vec4l(acc[0], acc[1], acc[2], acc[3] + value)
+    return out
 
 
 @wp.kernel
@@ -46,32 +62,47 @@ def class_tally(
     ``counts_after`` / ``sigma`` may be shorter than ``num_froxels`` (empty): their counters stay 0.
     """
     t = wp.tid()
-    acc = tally_vec()
+    froxels = wp.vec4l()
+    rays = wp.vec4l()
+    rays_after = wp.vec4l()
+    tested = wp.int64(0)
+    unreachable = wp.int64(0)
+    small_n = wp.int64(0)
+    well = wp.int64(0)
+    above = wp.int64(0)
     one = wp.int64(1)
     with_after = counts_after.shape[0] >= num_froxels
     with_sigma = sigma.shape[0] >= num_froxels
     for f in range(t, num_froxels, threads):
         c = classes[f]
         n = counts[f]
-        acc[FROXELS + c] += one
-        acc[RAYS + c] += wp.int64(n)
+        froxels = _by_class(c, one, froxels)
+        rays = _by_class(c, wp.int64(n), rays)
         if with_after:
-            acc[RAYS_AFTER + c] += wp.int64(counts_after[f])
+            rays_after = _by_class(c, wp.int64(counts_after[f]), rays_after)
         small = n >= 2 and n <= z_max_rays
         if small:
-            acc[SMALL] += one
+            small_n += one
         if c >= OUTLIER:
-            acc[TESTED] += one
+            tested += one
             if small:
-                acc[UNREACHABLE] += one
+                unreachable += one
         if n >= min_rays:
-            acc[WELL_OBSERVED] += one
+            well += one
             if with_sigma:
                 if wp.float64(sigma[f]) > std_threshold:
-                    acc[ABOVE_STD] += one
-    for k in range(TALLY_SIZE):
-        if acc[k] != wp.int64(0):
-            wp.atomic_add(out, k, acc[k])
+                    above += one
+    for k in range(NUM_CLASSES):
+        if froxels[k] != wp.int64(0):
+            wp.atomic_add(out, FROXELS + k, froxels[k])
+        if rays[k] != wp.int64(0):
+            wp.atomic_add(out, RAYS + k, rays[k])
+        if rays_after[k] != wp.int64(0):
+            wp.atomic_add(out, RAYS_AFTER + k, rays_after[k])
+    singles = _singles_vec(tested, unreachable, small_n, well, above)
+    for k in range(5):
+        if singles[k] != wp.int64(0):
+            wp.atomic_add(out, TESTED + k, singles[k])
 
 
 @wp.kernel
