@@ -93,7 +93,8 @@ def reduce_temporal(
         wp.launch(_k.fill_kept_froxels, dim=nf, inputs=[kept, kept_index, src, int(labels)], outputs=[dst], device=dev)
         wp.launch(_k.fill_window_froxels, dim=np_,
                   inputs=[merged, merged_index, num_kept, temporal.point_begin, temporal.point_froxels, field.counts,
-                          window_rays, src, int(labels)], outputs=[dst], device=dev)
+                          field.offsets, field.ray_camera, subdivisions, window_rays, src, int(labels)],
+                  outputs=[dst], device=dev)
     offsets = wp.zeros(total + 1, dtype=wp.int32, device=dev)
     if total:
         wp.utils.array_scan(out["counts"][:total], offsets[1:], inclusive=True)

@@ -11,10 +11,14 @@ depth: an inverse-depth mean, so ``inf`` stays exact); any other merged point ke
 one frame: per trigger phase, those of its first froxel of that phase (a static point shows every frame the
 same).
 
-A merged froxel's statistics combine its point's froxels with the same weights: ``mean_color`` and
-``centroid_ref`` are weighted means, ``spread`` and ``camera_counts`` the largest, ``depth_range`` the
-union; its class and label are those of the froxel with the most rays (lambertian when every froxel is). One thread per
-point or froxel, sums in float64: identical run to run and on every device.
+A merged froxel's statistics describe all its point's rays before reduction, as :mod:`froxwarp.field`
+defines them for any froxel: ``mean_color`` and ``centroid_ref`` are the froxels' means weighted by their ray
+counts, ``spread`` the population std of all the rays (pooled: Σ n_f (σ_f² + (μ_f − μ)²) / Σ n_f, so a point
+whose trigger phases see it in different colours keeps that spread), ``camera_counts`` the distinct cameras of
+all the rays (each froxel's rays are sorted by camera; with sub-framed capture a point's phases hold
+different cameras), ``depth_range`` the union; its class and label are those of the froxel with the most rays
+(lambertian when every froxel is). One thread per point or froxel, sums in float64: identical run to run and on
+every device.
 """
 
 from typing import Any
@@ -136,6 +140,64 @@ def fill_kept_froxels(
         copy_froxel(src, f, dst, kept_index[f], labels)
 
 
+@wp.func
+def holds_camera(ray_camera: wp.array(dtype=wp.int32), begin: wp.int32, end: wp.int32, c: wp.int32) -> wp.bool:
+    """Whether the rays ``[begin, end)`` (sorted by camera) hold camera ``c``."""
+    for q in range(begin, end):
+        k = ray_camera[q]
+        if k >= c:
+            return k == c
+    return False
+
+
+@wp.func
+def same_cameras(ray_camera: wp.array(dtype=wp.int32), a: wp.int32, a_end: wp.int32, b: wp.int32,
+                 b_end: wp.int32) -> wp.bool:
+    """Whether rays ``[a, a_end)`` and ``[b, b_end)`` come from the same cameras, one for one."""
+    if a_end - a != b_end - b:
+        return False
+    for i in range(a_end - a):
+        if ray_camera[a + i] != ray_camera[b + i]:
+            return False
+    return True
+
+
+@wp.func
+def point_cameras(point_froxels: wp.array(dtype=wp.int32), first: wp.int32, last: wp.int32,
+                  keys: wp.array(dtype=wp.uint64), subdivisions: wp.int32, offsets: wp.array(dtype=wp.int32),
+                  ray_camera: wp.array(dtype=wp.int32)) -> wp.int32:
+    """Distinct cameras of the rays of a point's froxels (each froxel's rays sorted by camera): a camera counts
+    at its first run in the first froxel that holds it. A froxel whose cameras are those of its phase's
+    previous froxel (a static point, frame after frame) adds none and is skipped after one comparison."""
+    n = wp.int32(0)
+    for s in range(first, last):
+        f = point_froxels[s]
+        begin = offsets[f]
+        end = offsets[f + 1]
+        phase = wp.int32(key_time_slice(keys[f])) % subdivisions
+        prev = wp.int32(-1)
+        r = s - 1
+        while r >= first and prev < 0:
+            g = point_froxels[r]
+            if wp.int32(key_time_slice(keys[g])) % subdivisions == phase:
+                prev = g
+            r -= 1
+        if prev >= 0 and same_cameras(ray_camera, offsets[prev], offsets[prev + 1], begin, end):
+            continue
+        for q in range(begin, end):
+            c = ray_camera[q]
+            if q == begin or ray_camera[q - 1] != c:
+                new = wp.bool(True)
+                for r2 in range(first, s):
+                    g2 = point_froxels[r2]
+                    if holds_camera(ray_camera, offsets[g2], offsets[g2 + 1], c):
+                        new = False
+                        break
+                if new:
+                    n += 1
+    return n
+
+
 @wp.kernel
 def fill_window_froxels(
     merged: wp.array(dtype=wp.int32),
@@ -144,6 +206,9 @@ def fill_window_froxels(
     point_begin: wp.array(dtype=wp.int32),
     point_froxels: wp.array(dtype=wp.int32),
     full_counts: wp.array(dtype=wp.int32),  # rays per froxel before reduction (the weights)
+    full_offsets: wp.array(dtype=wp.int32),  # the full field's
+    full_ray_camera: wp.array(dtype=wp.int32),
+    subdivisions: wp.int32,
     window_rays: wp.array(dtype=wp.int32),
     src: FroxelArrays,
     labels: wp.int32,
@@ -160,8 +225,6 @@ def fill_window_froxels(
     total = wp.float64(0.0)
     mean = wp.vec3d()
     centroid = wp.vec3d()
-    spread = wp.vec3f()
-    cams = int(0)
     z_lo = src.depth_range[f0][0]
     z_hi = src.depth_range[f0][1]
     best = f0
@@ -172,20 +235,26 @@ def fill_window_froxels(
         total += w
         mean += w * wp.vec3d(src.mean_color[f])
         centroid += w * wp.vec3d(src.centroid_ref[f])
-        for c in range(3):
-            spread[c] = wp.max(spread[c], src.spread[f][c])
-        cams = wp.max(cams, src.camera_counts[f])
         z_lo = wp.min(z_lo, src.depth_range[f][0])
         z_hi = wp.max(z_hi, src.depth_range[f][1])
         if full_counts[f] > full_counts[best]:
             best = f
         if src.classes[f] != LAMBERTIAN:
             all_lambertian = int(0)
+    mean = mean / total
+    var = wp.vec3d()
+    for s in range(first, last):
+        f = point_froxels[s]
+        d = wp.vec3d(src.mean_color[f]) - mean
+        sf = wp.vec3d(src.spread[f])
+        var += wp.float64(full_counts[f]) * (wp.cw_mul(sf, sf) + wp.cw_mul(d, d))
+    var = var / total
     dst.keys[g] = with_time_slice(src.keys[f0], wp.int64(WINDOW_SLICE))
     dst.counts[g] = window_rays[p]
-    dst.camera_counts[g] = cams
-    dst.mean_color[g] = wp.vec3f(mean / total)
-    dst.spread[g] = spread
+    dst.camera_counts[g] = point_cameras(point_froxels, first, last, src.keys, subdivisions, full_offsets,
+                                          full_ray_camera)
+    dst.mean_color[g] = wp.vec3f(mean)
+    dst.spread[g] = wp.vec3f(wp.float32(wp.sqrt(var[0])), wp.float32(wp.sqrt(var[1])), wp.float32(wp.sqrt(var[2])))
     dst.centroid_ref[g] = wp.vec3f(centroid / total)
     dst.depth_range[g] = wp.vec2f(z_lo, z_hi)
     cls = src.classes[best]

@@ -82,7 +82,7 @@ BUGS = [
     ("S29", S, 289, "if q >= ray_begin and q < ray_end:", "if q >= ray_begin:", "own rays of other time windows drawn"),
     ("S31", S, 166, "if point[2] > view.raster.max_inv_depth:", "if point[2] < view.raster.max_inv_depth:", "flipped near-plane comparison of the affine path"),
     ("S30", S, 563, "slot = f - froxel_begin", "slot = f", "one-ray froxels: render slot ignores the range start"),
-    ("T1", T, 110, "== wp.uint64(0):", "!= wp.uint64(0):", "own-ray coverage counts the splats instead"),
+    ("T1", T, 141, "== wp.uint64(0):", "!= wp.uint64(0):", "own-ray coverage counts the splats instead"),
     ("R1", R, 304, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
     ("R2", R, 480, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
     ("R3", R, 488, "_reference_counts(entry[1]) == entry[3]:", "_reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),

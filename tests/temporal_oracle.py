@@ -86,7 +86,8 @@ def _srgb_decode(v):
 def time_field(points, *, cameras=None, frames=None, device="cpu"):
     """A field whose point p holds in time slice t the rays ``points[p][t]`` ((n, 3) uint8; None or missing:
     absent). With sub-framed ``cameras`` (``trigger_subdivisions`` = n) slice t is frame t // n, phase t % n.
-    Froxels are in key order (time slice first, then the cell); the rays' cameras and pixels are arbitrary."""
+    Froxels are in key order (time slice first, then the cell); ray r of a froxel of n rays is from camera
+    r mod N (sorted, as a field's rays are), its pixel arbitrary."""
     from handbuilt import field_from_rays, small_cameras
 
     cameras = cameras or small_cameras()
@@ -100,6 +101,9 @@ def time_field(points, *, cameras=None, frames=None, device="cpu"):
                 cells.append(p)
                 slices.append(t)
     field = field_from_rays(froxels, cameras=cameras, device=device)
+    off, cam = field.numpy("offsets"), field.numpy("ray_camera")
+    cam = np.concatenate([np.sort(cam[a:b]) for a, b in zip(off[:-1], off[1:])] or [cam])
+    field.ray_camera = wp.array(cam.astype(np.int32), dtype=wp.int32, device=device)  # canonical: by camera
     keys = field.grid.pack(np.asarray(cells), np.zeros(len(cells)), np.ones(len(cells)), np.asarray(slices))
     field.keys = wp.array(keys, dtype=wp.uint64, device=device)
     field.num_frames = frames if frames is not None else -(-num_slices // sub)
@@ -256,7 +260,8 @@ def reduce_temporal_oracle(field, classification, temporal: dict, flat) -> dict:
 
     Kept froxels (points not static): key order, the full field's statistics, their 4D-reduced rays. Then one
     froxel per static point in spatial key order: key in the window slice; weights = the froxels' ray counts
-    before reduction; mean colour and centroid weighted means, spread and camera count the largest, depth
+    before reduction; mean colour and centroid weighted means, spread (population std) and distinct cameras those
+    of all the point's rays (the merged froxel before reduction, as :mod:`froxwarp.field` defines them), depth
     range the union; class and labels of the froxel with the most rays (the earliest of equals); rays: one
     synthetic ray (weighted mean colour, weighted harmonic-mean depth) when every froxel was summarised by one
     synthetic ray, else the 4D-reduced rays of each trigger phase's first froxel, in time order."""
@@ -264,6 +269,8 @@ def reduce_temporal_oracle(field, classification, temporal: dict, flat) -> dict:
     full = {name: field.numpy(name) for name in ("counts", "camera_counts", "mean_color", "spread", "centroid_ref",
                                                  "depth_range")}
     keys = field.numpy("keys")
+    full_off, full_camera = field.numpy("offsets"), field.numpy("ray_camera")
+    full_color = field.numpy("ray_color").astype(np.float64)
     labels = field.majority_label is not None
     if labels:
         full["majority_label"], full["label_purity"] = field.numpy("majority_label"), field.numpy("label_purity")
@@ -278,6 +285,7 @@ def reduce_temporal_oracle(field, classification, temporal: dict, flat) -> dict:
     froxels = {name: [] for name in ("keys", "counts", "camera_counts", "mean_color", "spread", "centroid_ref",
                                      "depth_range", "classes", "majority_label", "label_purity")}
     out_rays = {name: [] for name in rays}
+    spread_tolerance = []
 
     def add_rays(f):
         for name in rays:
@@ -303,8 +311,14 @@ def reduce_temporal_oracle(field, classification, temporal: dict, flat) -> dict:
         weighted = lambda a: np.float32((w[:, None] * a[members].astype(np.float64)).sum(axis=0) / w.sum())
         froxels["mean_color"].append(weighted(full["mean_color"]))
         froxels["centroid_ref"].append(weighted(full["centroid_ref"]))
-        froxels["spread"].append(full["spread"][members].max(axis=0))
-        froxels["camera_counts"].append(full["camera_counts"][members].max())
+        union = np.concatenate([np.arange(full_off[f], full_off[f + 1]) for f in members])
+        froxels["spread"].append(np.float32((full_color[union] / field.color_scale).std(axis=0)))
+        # the kernel pools the froxels' float32 means and spreads: |Δσ| ≤ max |Δσ_f| + 2 max |Δμ_f| (the union's
+        # σ is the RMS of the vector (σ_f, μ_f − μ) over its rays), plus its own rounding to float32
+        spread_tolerance.append(np.spacing(full["spread"][members]).max(axis=0)
+                                + 2 * np.spacing(full["mean_color"][members]).max(axis=0)
+                                + np.spacing(froxels["spread"][-1]))
+        froxels["camera_counts"].append(np.unique(full_camera[union]).size)
         dr = full["depth_range"][members]
         froxels["depth_range"].append(np.array([dr[:, 0].min(), dr[:, 1].max()], np.float32))
         best = members[int(np.argmax(full["counts"][members]))]  # argmax: the first of equals
@@ -340,6 +354,7 @@ def reduce_temporal_oracle(field, classification, temporal: dict, flat) -> dict:
     if not labels:
         del out["majority_label"], out["label_purity"]
     out["offsets"] = np.concatenate([[0], np.cumsum(out["counts"])]).astype(np.int32)
+    out["spread_tolerance"] = np.array(spread_tolerance, np.float64).reshape(-1, 3)
     out["window_froxels"] = int(static.sum())
     out["merged_froxels"] = int(static[point].sum())
     return out
@@ -351,8 +366,9 @@ ROUNDED = ("mean_color", "centroid_ref")
 
 def assert_reduced_equal(result, expected: dict, field) -> None:
     """Every array of the 5D-reduced field against :func:`reduce_temporal_oracle`: exact, except the weighted
-    means (one ulp of their float type: the kernel sums in float64 in the same order) and the synthetic rays'
-    float colours and depths (one ulp of the stored dtype)."""
+    means (one ulp of their float type: the kernel sums in float64 in the same order), the merged spreads (the
+    oracle's ``spread_tolerance``) and the synthetic rays' float colours and depths (one ulp of the stored
+    dtype)."""
     arrays = result.arrays()
     assert set(arrays) == {n for n in expected if n in fw.field.FIELD_SCHEMA}, sorted(arrays)
     synthetic = expected["ray_camera"] == -1
@@ -360,7 +376,11 @@ def assert_reduced_equal(result, expected: dict, field) -> None:
     for name, got in arrays.items():
         got, want = got.numpy(), expected[name]
         assert got.dtype == want.dtype and got.shape == want.shape, (name, got.dtype, got.shape, want.shape)
-        if name in ROUNDED or (name in ("ray_color", "ray_depth") and want.dtype != np.uint8):
+        if name == "spread":
+            assert np.array_equal(got[~window], want[~window]), name
+            excess = np.abs(got[window].astype(np.float64) - want[window]) - expected["spread_tolerance"]
+            assert np.all(excess <= 0), (name, np.flatnonzero((excess > 0).any(axis=1))[:10])
+        elif name in ROUNDED or (name in ("ray_color", "ray_depth") and want.dtype != np.uint8):
             inexact = window if name in ROUNDED else synthetic
             exact = ~inexact
             assert np.array_equal(got[exact], want[exact], equal_nan=True), name

@@ -6,6 +6,7 @@ construction and asserted exactly."""
 
 import numpy as np
 import pytest
+import warp as wp
 from devices import each_device
 from handbuilt import small_cameras
 from temporal_oracle import (
@@ -274,6 +275,9 @@ def test_a_merged_mean_ray_is_the_count_weighted_mean_and_harmonic_depth():
     np.testing.assert_allclose(reduced.numpy("mean_color")[0], 101.8 / 255.0, rtol=1e-6)
     assert reduced.numpy("depth_range").tolist() == [[1.0, np.inf]]
     assert reduced.numpy("counts").tolist() == [1] and reduced.numpy("classes").tolist() == [K.LAMBERTIAN]
+    # all 20 rays: (4 · 1.8² + 6 · 0.8² + 10 · 1.2²) / 20 = 1.56; cameras 0 … 9 (ray r of a froxel: camera r)
+    np.testing.assert_allclose(reduced.numpy("spread")[0], np.sqrt(1.56) / 255.0, rtol=1e-6)
+    assert reduced.numpy("camera_counts").tolist() == [10]
 
 
 def test_a_merged_mean_ray_rounds_half_up():
@@ -313,4 +317,25 @@ def test_a_merged_froxel_takes_the_class_of_its_largest_froxel():
     assert reduced.numpy("classes").tolist() == [K.NON_LAMBERTIAN]
     assert reduced.numpy("counts").tolist() == [1] and reduced.numpy("ray_camera").tolist() == [-1]
     assert reduced.numpy("ray_color").tolist() == [[100, 100, 100]]
-    np.testing.assert_allclose(reduced.numpy("spread")[0], 3.0 / 255.0, rtol=1e-6)
+    # the spread of all 28 rays (each slice's mean 100): (8 · 1² + 12 · 3² + 8 · 1²) / 28
+    np.testing.assert_allclose(reduced.numpy("spread")[0], np.sqrt(124.0 / 28.0) / 255.0, rtol=1e-6)
+
+
+def test_a_merged_sub_framed_point_has_the_cameras_and_spread_of_every_phase():
+    """Two trigger phases (cameras 0, 2 and 1, 3 of a 2 × 2 array in columns) see a point in colours 100 and 160,
+    each the same in all 3 frames: static, merged, and its window froxel holds 4 cameras (each froxel 2) and the
+    spread of all its rays, 30 levels (each froxel 0). Before issue 25 it took the largest of its froxels'."""
+    cameras = small_cameras(rows=2, cols=2).with_trigger_pattern("columns")
+    field = time_field([[flat(100, 4, 0), flat(160, 4, 0)] * 3], cameras=cameras)
+    phase = field.ijkt()[3] % 2
+    field.ray_camera = wp.array(np.repeat(np.where(phase == 0, 0, 1), 4) + np.tile([0, 0, 2, 2], 6),
+                                         dtype=wp.int32, device="cpu")
+    field.camera_counts = wp.array(np.full(6, 2), dtype=wp.int32, device="cpu")
+    classification = fw.classify(field, method="paper")
+    temporal = fw.classify_temporal(field, classification)
+    assert temporal.point_state.numpy().tolist() == [S.STATIC]
+    reduced = fw.reduce_temporal(field, temporal, classification)
+    assert reduced.num_froxels == 1 and reduced.numpy("camera_counts").tolist() == [4]
+    np.testing.assert_allclose(reduced.numpy("spread")[0], 30.0 / 255.0, rtol=1e-6)
+    np.testing.assert_allclose(reduced.numpy("mean_color")[0], 130.0 / 255.0, rtol=1e-6)
+    assert reduced.numpy("ray_color").tolist() == [[130, 130, 130]]  # one mean ray
