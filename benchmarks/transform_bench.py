@@ -673,7 +673,8 @@ def _issue25_markdown(info: dict, rows: list[dict], first_runs: list[dict]) -> l
                "with the input's bytes read as well in brackets. Torch anchor: `torch.unique` + `scatter_add` "
                "binning of the same rays by the field's froxel keys (keys given, rays in capture order; mean colour "
                "and count per froxel), median of the same repeats. Goals (issue 25) are for one H100/H200.", "",
-               "| input | froxelize ms | goal | memory floor ms | × floor | torch anchor ms | × anchor |",
+               "| input | froxelize ms | goal | memory floor ms | froxelize ÷ floor | torch anchor ms | "
+               "froxelize ÷ anchor |",
                "|---|---|---|---|---|---|---|"]
         for r in floored:
             ms = r["total_s_median"] * 1e3
