@@ -339,3 +339,15 @@ def test_a_merged_sub_framed_point_has_the_cameras_and_spread_of_every_phase():
     np.testing.assert_allclose(reduced.numpy("spread")[0], 30.0 / 255.0, rtol=1e-6)
     np.testing.assert_allclose(reduced.numpy("mean_color")[0], 130.0 / 255.0, rtol=1e-6)
     assert reduced.numpy("ray_color").tolist() == [[130, 130, 130]]  # one mean ray
+
+
+def test_a_merged_point_whose_cameras_change_between_frames_counts_each_camera_once():
+    """Synchronous capture, a static point seen by cameras 0 0 1 1, then 1 1 2 2, then 2 2 3 3 (two rays a camera,
+    as on a coarser raster): 4 distinct cameras; each froxel 2."""
+    field = time_field([[flat(100, 4)] * 3])
+    field.ray_camera = wp.array(np.array([0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3], np.int32), dtype=wp.int32, device="cpu")
+    field.camera_counts = wp.array(np.full(3, 2, np.int32), dtype=wp.int32, device="cpu")
+    classification = fw.classify(field, method="paper")
+    temporal = fw.classify_temporal(field, classification)
+    reduced = fw.reduce_temporal(field, temporal, classification)
+    assert reduced.num_froxels == 1 and reduced.numpy("camera_counts").tolist() == [4]
