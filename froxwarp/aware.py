@@ -20,7 +20,8 @@ from .field import FroxelField
 from .kernels import classify as _k
 from .kernels import tally as _tally_k
 
-__all__ = ["AwareOptions", "QUADRATIC_MIN_RAYS", "estimate_noise_sigma", "fit_residuals", "normal_quantile"]
+__all__ = ["AwareOptions", "FitResiduals", "QUADRATIC_MIN_RAYS", "estimate_noise", "estimate_noise_sigma", "fit_residuals",
+           "normal_quantile"]
 
 #: Froxels with at least this many rays also fit the quadratic position terms (6 parameters).
 QUADRATIC_MIN_RAYS = 12
@@ -83,9 +84,24 @@ def check_full_field(field: FroxelField) -> None:
         )
 
 
+@dataclasses.dataclass(frozen=True)
+class FitResiduals:
+    """Per froxel, from the ``aware`` position fit (on the field's device): the channel-mean unbiased residual
+    variance (8-bit levels², float32) and its degrees of freedom (the noise estimator's input), and the
+    largest channel's variance and the dof in float64 (what the lambertian test reads: a classification of the
+    same field given them does not fit again)."""
+
+    resid_var: wp.array
+    resid_dof: wp.array
+    s2_max: wp.array
+    dof: wp.array
+
+
 def run_aware(field: FroxelField, options: AwareOptions, *, tau_sigma: float = 0.0, tau_z: float = 0.0,
-              fraction: float = 0.0, noise_var: float = 0.0, estimate_only: bool = False):
-    """Launch the ``aware`` kernel: (outputs, residual variance, residual dof), per froxel on the device."""
+              fraction: float = 0.0, noise_var: float = 0.0, estimate_only: bool = False,
+              fit: FitResiduals | None = None):
+    """Launch the ``aware`` kernel: (outputs, FitResiduals), per froxel on the device. ``estimate_only``: fit
+    only; ``fit``: the FitResiduals of an earlier ``estimate_only`` run on this field (skips the first fit)."""
     dev = field.device
     cu, cv = field.grid.camera_coefficients(field.cameras)
     cams = field.cameras
@@ -100,24 +116,35 @@ def run_aware(field: FroxelField, options: AwareOptions, *, tau_sigma: float = 0
                          quadratic_min_rays=int(min(options.quadratic_min_rays, 2**31 - 1)),
                          ridge=float(options.ridge), min_r2=float(options.camera_r2))
     out = new_outputs(field)
-    resid_var = field.per_froxel(wp.float32)
-    resid_dof = field.per_froxel(wp.float32)
+    if fit is None:
+        none64 = wp.empty(0, dtype=wp.float64, device=dev)
+        fit = FitResiduals(field.per_froxel(wp.float32), field.per_froxel(wp.float32),
+                           field.per_froxel(wp.float64) if estimate_only else none64,
+                           field.per_froxel(wp.float64) if estimate_only else none64)
+        mode = _k.AWARE_ESTIMATE if estimate_only else _k.AWARE_FULL
+    elif estimate_only:
+        raise ValueError("run_aware: estimate_only with fit= would fit again what fit already holds")
+    else:
+        if fit.s2_max.shape[0] != field.num_froxels:
+            raise ValueError(f"run_aware: fit residuals of {fit.s2_max.shape[0]} froxels for a field of "
+                             f"{field.num_froxels}")
+        mode = _k.AWARE_FROM_FIT
     if field.num_froxels:
         wp.launch(
             _k.classify_aware, dim=field.num_froxels,
             inputs=[field.offsets, field.ray_color, display_of(field), geom, thresholds_of(tau_sigma, tau_z, fraction),
-                    params, int(estimate_only), field.per_ray(wp.float32)],
-            outputs=[out, resid_var, resid_dof], device=dev,
+                    params, int(mode), field.per_ray(wp.float32)],
+            outputs=[out, fit.resid_var, fit.resid_dof, fit.s2_max, fit.dof], device=dev,
         )
-    return out, resid_var, resid_dof
+    return out, fit
 
 
 def fit_residuals(field: FroxelField, options: AwareOptions = AwareOptions()) -> tuple[wp.array, wp.array]:
     """Per froxel: the channel-mean unbiased residual variance of the aware position fit (8-bit levels²) and
     its effective degrees of freedom (rays − fitted parameters), on the field's device."""
     check_full_field(field)
-    _, resid_var, resid_dof = run_aware(field, options, estimate_only=True)
-    return resid_var, resid_dof
+    _, fit = run_aware(field, options, estimate_only=True)
+    return fit.resid_var, fit.resid_dof
 
 
 def estimate_noise_sigma(
@@ -128,6 +155,18 @@ def estimate_noise_sigma(
     min_dof: int = 3,
     return_info: bool = False,
 ):
+    """σ_n of :func:`estimate_noise` (and its info dict with ``return_info``)."""
+    sigma, info, _ = estimate_noise(field, options=options, quantile=quantile, min_dof=min_dof)
+    return (sigma, info) if return_info else sigma
+
+
+def estimate_noise(
+    field: FroxelField,
+    *,
+    options: AwareOptions = AwareOptions(),
+    quantile: float = 0.2,
+    min_dof: int = 3,
+) -> tuple[float, dict[str, Any], FitResiduals]:
     """Estimate the per-ray colour noise σ_n (8-bit scale) of a field from its froxels.
 
     The aware position fit's residual variance s² (:func:`fit_residuals`) is, for a lambertian froxel
@@ -139,11 +178,14 @@ def estimate_noise_sigma(
     only, linear ones are not clipped at white) are left out. The result includes 8-bit quantisation
     (1/12 level²) and any shading the fit does not model.
 
-    Returns σ_n, or (σ_n, info dict) with ``return_info``.
+    Returns (σ_n, info dict, the fit's :class:`FitResiduals` — a classification of the field passes them to
+    :func:`run_aware` instead of fitting again).
     """
     if not 0.0 < quantile < 1.0:
         raise ValueError(f"quantile must be in (0, 1), got {quantile}")
-    resid_var, resid_dof = fit_residuals(field, options)
+    check_full_field(field)
+    _, fit = run_aware(field, options, estimate_only=True)
+    resid_var, resid_dof = fit.resid_var, fit.resid_dof
     nf = field.num_froxels
     dev = field.device
     samples = wp.empty(2 * max(1, nf), dtype=wp.float64, device=dev)  # the sort's scratch: twice the room
@@ -166,7 +208,7 @@ def estimate_noise_sigma(
         pair = samples[below : min(below + 2, n_used)].numpy()
         sigma = float(np.sqrt(_lerp(pair[0], pair[-1], position - below)))
     info = {"froxels_used": n_used, "froxels": nf, "min_dof": min_dof, "quantile": quantile}
-    return (sigma, info) if return_info else sigma
+    return sigma, info, fit
 
 
 def _lerp(a: float, b: float, t: float) -> float:

@@ -75,7 +75,7 @@ import numpy as np
 import warp as wp
 
 from ._launch import display_of, new_outputs, thresholds_of
-from .aware import AwareOptions, check_full_field, estimate_noise_sigma, normal_quantile, run_aware
+from .aware import AwareOptions, check_full_field, estimate_noise, normal_quantile, run_aware
 from .field import FroxelField
 from .kernels import classify as _k
 from .kernels import tally as _tally_k
@@ -300,8 +300,9 @@ def classify(
                       device=dev)
     else:
         options = aware or AwareOptions()
+        fit = None
         if options.noise_sigma == "auto":
-            used_noise, info = estimate_noise_sigma(field, options=options, return_info=True)
+            used_noise, info, fit = estimate_noise(field, options=options)
             params["noise_source"] = "estimated"
             params["noise_estimate"] = info
             if info["froxels_used"] < 100:
@@ -312,8 +313,8 @@ def classify(
             used_noise = 0.0 if options.noise_sigma is None else float(options.noise_sigma)
             params["noise_source"] = "given"
         params.update(options.to_dict(), z_alpha=normal_quantile(1.0 - options.alpha / 3.0))
-        out, _, _ = run_aware(field, options, tau_sigma=std_threshold, tau_z=z_threshold,
-                              fraction=max_outlier_fraction, noise_var=used_noise**2)
+        out, _ = run_aware(field, options, tau_sigma=std_threshold, tau_z=z_threshold,
+                           fraction=max_outlier_fraction, noise_var=used_noise**2, fit=fit)
     wp.synchronize_device(dev)
     seconds = time.perf_counter() - start
 

@@ -323,9 +323,15 @@ def chi2_ratio(dof: wp.float64, z: wp.float64) -> wp.float64:
 
 
 @wp.func
-def within_noise(s2: wp.vec3d, dof: wp.float64, tau_sigma: wp.float64, params: AwareParams) -> wp.bool:
-    """``aware`` lambertian test: every channel's s² ≤ τσ² + σ_n² · χ²_dof(1 − α/3) / dof."""
-    return vmax(s2) <= tau_sigma * tau_sigma + params.noise_var * chi2_ratio(dof, params.z_alpha)
+def within_noise(s2_max: wp.float64, dof: wp.float64, tau_sigma: wp.float64, params: AwareParams) -> wp.bool:
+    """``aware`` lambertian test: every channel's s² (their largest, ``s2_max``) ≤ τσ² + σ_n² · χ²_dof(1 − α/3) / dof."""
+    return s2_max <= tau_sigma * tau_sigma + params.noise_var * chi2_ratio(dof, params.z_alpha)
+
+
+#: ``mode`` of :func:`classify_aware`.
+AWARE_FULL = wp.constant(0)  # fit, test, classify
+AWARE_ESTIMATE = wp.constant(1)  # fit only: residual variances for the noise estimator, and the fit's s²_max, dof
+AWARE_FROM_FIT = wp.constant(2)  # classify with the s²_max, dof of an earlier AWARE_ESTIMATE launch on this field
 
 
 @wp.kernel
@@ -336,39 +342,56 @@ def classify_aware(
     geom: RayGeometry,
     th: Thresholds,
     params: AwareParams,
-    estimate_only: wp.int32,
+    mode: wp.int32,
     scratch: wp.array(dtype=wp.float32),
     out: Outputs,
     resid_var: wp.array(dtype=wp.float32),
     resid_dof: wp.array(dtype=wp.float32),
+    fit_s2_max: wp.array(dtype=wp.float64),
+    fit_dof: wp.array(dtype=wp.float64),
 ):
     """Residual spread after the sub-froxel position fit, tested per channel against
     τσ² + σ_n² · χ²_dof(1 − α/3) / dof (z_alpha = Φ⁻¹(1 − α/3)).
 
     ``resid_var`` = channel-mean unbiased residual variance and ``resid_dof`` its (effective) degrees of
-    freedom, for the noise estimator; with ``estimate_only`` the kernel stops there.
+    freedom, for the noise estimator. ``mode`` :data:`AWARE_ESTIMATE` stops there and also keeps the fit's
+    largest channel s² and dof in ``fit_s2_max`` / ``fit_dof``; :data:`AWARE_FROM_FIT` reads them back
+    instead of fitting again (the fit does not depend on σ_n, so the result is the same bit for bit) and
+    refits only froxels that fail the test. ``fit_*`` may be empty in :data:`AWARE_FULL` mode.
     """
     f = wp.tid()
     begin, end = segment(offsets, f)
     n = end - begin
     if undetermined(f, n, out):
-        resid_var[f] = wp.float32(0.0)
-        resid_dof[f] = wp.float32(0.0)
+        if mode != AWARE_FROM_FIT:
+            resid_var[f] = wp.float32(0.0)
+            resid_dof[f] = wp.float32(0.0)
         return
-    model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, True)
-    s2, dof = residual_spread(ray_color, begin, end, model, out.ray_outlier, False)
-    resid_var[f] = wp.float32((s2[0] + s2[1] + s2[2]) / wp.float64(3.0))
-    resid_dof[f] = wp.float32(dof)
-    out.sigma[f] = wp.float32(wp.sqrt(vmax(s2)))
-    if estimate_only != 0:
+    s2_max = wp.float64(0.0)
+    dof = wp.float64(0.0)
+    if mode == AWARE_FROM_FIT:
+        s2_max = fit_s2_max[f]
+        dof = fit_dof[f]
+    else:
+        fitted = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, True)
+        s2, dof_fit = residual_spread(ray_color, begin, end, fitted, out.ray_outlier, False)
+        s2_max = vmax(s2)
+        dof = dof_fit
+        resid_var[f] = wp.float32((s2[0] + s2[1] + s2[2]) / wp.float64(3.0))
+        resid_dof[f] = wp.float32(dof)
+        if mode == AWARE_ESTIMATE:
+            fit_s2_max[f] = s2_max
+            fit_dof[f] = dof
+    out.sigma[f] = wp.float32(wp.sqrt(s2_max))
+    if mode == AWARE_ESTIMATE:
         return
-    if within_noise(s2, dof, th.tau_sigma, params):
+    if within_noise(s2_max, dof, th.tau_sigma, params):
         out.classes[f] = LAMBERTIAN
         return
     # outliers are flagged on the residuals of the linear fit: curvature terms could bend towards a lone
     # bright ray where the rays' positions take few distinct values; the refit without them may curve again
-    if n >= params.quadratic_min_rays:
-        model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, False)
+    # (below quadratic_min_rays rays the first fit was linear already: this is the same fit)
+    model = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, False, params, False)
     med, mad = median_mad(ray_color, begin, end, model, scratch)
     scale = wp.max(MAD_TO_SIGMA * mad, wp.sqrt(params.noise_var))
     k = flag_outliers(ray_color, begin, end, model, med, wp.max(th.tau_z * scale, th.tau_sigma), out.ray_outlier)
@@ -376,7 +399,7 @@ def classify_aware(
     if few_outliers(k, n, th.max_outlier_fraction):
         model_in = position_fit(ray_color, begin, end, display, geom, out.ray_outlier, True, params, True)
         s2_in, dof_in = residual_spread(ray_color, begin, end, model_in, out.ray_outlier, True)
-        accepted = dof_in > wp.float64(0.5) and within_noise(s2_in, dof_in, th.tau_sigma, params)
+        accepted = dof_in > wp.float64(0.5) and within_noise(vmax(s2_in), dof_in, th.tau_sigma, params)
     settle_outliers(f, begin, end, k, accepted, out)
 
 

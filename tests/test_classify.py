@@ -566,3 +566,22 @@ def test_aware_absorbs_texture_curvature():
         AwareOptions(quadratic_min_rays=7)
     with pytest.raises(ValueError, match="aware options are for method='aware'"):
         classify(field, method="paper", aware=AwareOptions())
+
+
+@each_device
+def test_aware_reuses_the_noise_fit_without_changing_a_bit(device):
+    """With σ_n "auto" the classification reads the noise estimator's fit (s²_max, dof) instead of fitting
+    again; given the same σ_n it fits from scratch. Both must give the same classes, σ, outlier rays."""
+    rng = np.random.default_rng(5)
+    lf, _ = plane_lightfield(width=48, height=24, noise=2.5, seed=3)
+    color = lf.color.copy()
+    color[0, 5, 4:20, 10:30] = np.clip(color[0, 5, 4:20, 10:30].astype(int) + 60, 0, 255)  # one camera's highlight
+    color[0, 9, :, ::7] = rng.integers(0, 255, color[0, 9, :, ::7].shape)  # view-dependent streaks
+    field = fw.froxelize(lf.replace(color=color), device=device)
+    auto = fw.classify(field, method="aware")
+    given = fw.classify(field, method="aware", aware=AwareOptions(noise_sigma=auto.noise_sigma))
+    assert auto.params["noise_source"] == "estimated" and given.params["noise_source"] == "given"
+    for name in ("classes", "sigma", "ray_outlier", "outlier_counts"):
+        assert np.array_equal(getattr(auto, name).numpy(), getattr(given, name).numpy()), name
+    counts = np.bincount(auto.classes.numpy(), minlength=4)
+    assert counts[1] > 0 and counts[2] > 0 and counts[3] > 0  # every branch of the kernel ran
