@@ -89,6 +89,14 @@ def available_memory(device: wp.context.Device | None = None) -> int | None:
     return None
 
 
+def synchronize_stream(device: wp.context.Device) -> None:
+    """Wait for the work on ``device``'s current stream (a no-op on the CPU). Unlike
+    ``wp.synchronize_device`` it does not wait for other streams — e.g. the copy stream uploading the next
+    window of a video (:mod:`froxwarp.streaming`) while this one computes."""
+    if device.is_cuda:
+        wp.synchronize_stream(wp.get_stream(device))
+
+
 def to_device(array: np.ndarray, dtype, device: wp.context.Device) -> wp.array:
     """A Warp view of ``array`` (zero-copy on the CPU device, one upload on CUDA)."""
     array = np.ascontiguousarray(array)

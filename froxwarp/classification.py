@@ -74,6 +74,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from ._device import synchronize_stream
 from ._launch import display_of, new_outputs, thresholds_of
 from .aware import AwareOptions, check_full_field, estimate_noise, normal_quantile, run_aware
 from .field import FroxelField
@@ -287,7 +288,7 @@ def classify(
                                   " (linear colour sRGB-encoded first)" if field.color_encoding == "linear" else "")}
     warnings: list[str] = []
     used_noise = 0.0
-    wp.synchronize_device(dev)
+    synchronize_stream(dev)
     start = time.perf_counter()
     if method in ("paper", "robust"):
         out = new_outputs(field)
@@ -315,7 +316,7 @@ def classify(
         params.update(options.to_dict(), z_alpha=normal_quantile(1.0 - options.alpha / 3.0))
         out, _ = run_aware(field, options, tau_sigma=std_threshold, tau_z=z_threshold,
                            fraction=max_outlier_fraction, noise_var=used_noise**2, fit=fit)
-    wp.synchronize_device(dev)
+    synchronize_stream(dev)
     seconds = time.perf_counter() - start
 
     z_max_rays = unreachable_z_max_rays(z_threshold) if method == "paper" else 0

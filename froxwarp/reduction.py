@@ -30,6 +30,7 @@ from typing import Any
 
 import warp as wp
 
+from ._device import synchronize_stream
 from .classification import Classification, class_tally, classify, tally_by_class
 from .field import FroxelField
 from .kernels import reduce as _k
@@ -79,7 +80,7 @@ def reduce(
 
     dev = field.device
     nf = field.num_froxels
-    wp.synchronize_device(dev)
+    synchronize_stream(dev)
     start = time.perf_counter()
     if classification is not None:
         classes = classification.classes
@@ -105,7 +106,7 @@ def reduce(
                   inputs=[field.offsets, new_offsets, classes, ray_outlier, mode_id, round_to_int, field.ray_color,
                           field.ray_depth, field.ray_camera, field.ray_pixel, field.per_ray(wp.float32)],
                   outputs=[out_color, out_depth, out_camera, out_pixel], device=dev)
-    wp.synchronize_device(dev)
+    synchronize_stream(dev)
     seconds = time.perf_counter() - start
     reduced = dataclasses.replace(
         field,

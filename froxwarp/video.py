@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._device import resolve_device
+from ._device import resolve_device, synchronize_stream
 from .cameras import Camera, CameraArray
 from .classification import Classification, classify
 from .field import FroxelField
@@ -383,16 +383,13 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
         seconds["depth"] = float(estimate.info.get("wall_seconds", estimate.info.get("seconds", 0.0)))
     else:
         lf.require_depth(f"window of frames {lf.first_frame}..{lf.first_frame + lf.num_frames - 1}")
-    compute = wp.get_stream(dev) if dev.is_cuda else None
 
     def timed(name, fn, *args, **kwargs):
         # the compute stream only: a device-wide synchronisation would wait for the next window's upload
-        if compute is not None:
-            wp.synchronize_stream(compute)
+        synchronize_stream(dev)
         t0 = _time.perf_counter()
         out = fn(*args, **kwargs)
-        if compute is not None:
-            wp.synchronize_stream(compute)
+        synchronize_stream(dev)
         seconds[name] = _time.perf_counter() - t0
         return out
 
