@@ -41,6 +41,7 @@ OPTIONS = {
     "one-ray-slices": dict(min_rays=1),
     "three-slices-tight": dict(min_slices=3, tau_change=0.5, alpha=0.05),
     "noisy": dict(noise_sigma=6.0, min_rays=3),
+    "occupancy-off": dict(occupancy=False),  # the moving square's cells seen in one frame: too few slices
 }
 
 
@@ -66,12 +67,14 @@ def test_classify_temporal_matches_the_numpy_oracle(video, options, device):
         assert expected["margin"] > 1e-6, (name, method, expected["margin"])
         assert_temporal_equal(result, expected, field)
         if options == "default":
-            # The videos exercise every state but too-few-slices (the hand-built cases below) and every reason.
+            # The videos exercise every state (too-few-slices without the occupancy rule) and every reason.
             count = expected["point_counts"]
             assert count["static"] > 100 and count["changing"] > 30 and count["too-few-rays"] > 0, count
             flags = expected["point_flags"]
             assert {0, COLOR_CHANGED, OCCUPANCY_CHANGED, COLOR_CHANGED | OCCUPANCY_CHANGED} <= set(flags.tolist())
             assert all(v > 0 for k, v in expected["counts"].items() if k != "non-lambertian-changing")
+        if options == "occupancy-off":
+            assert expected["point_counts"]["too-few-slices"] > 0 and not np.any(expected["point_flags"] & 2)
 
 
 @each_device
