@@ -7,7 +7,7 @@ construction and asserted exactly."""
 import numpy as np
 import pytest
 import warp as wp
-from devices import each_device
+from devices import DEVICES, each_device
 from handbuilt import small_cameras
 from temporal_oracle import (
     COLOR_CHANGED,
@@ -26,6 +26,8 @@ from froxwarp.kernels.keys import WINDOW_SLICE
 from froxwarp.temporal import TemporalClass, TemporalState
 
 MODES = fw.reduction.MODES
+#: Where the fixtures and known answers run (the CPU where this Warp build compiles CPU kernels).
+BASE = DEVICES[0]
 
 # -- the numpy oracles on light-field videos -----------------------------------------------------------------
 
@@ -48,7 +50,7 @@ OPTIONS = {
 @pytest.fixture(scope="module", params=list(VIDEOS))
 def video(request):
     pattern, dtype, frames, seed = VIDEOS[request.param]
-    field = fw.froxelize(video_lightfield(pattern, dtype=dtype, frames=frames, seed=seed), device="cpu")
+    field = fw.froxelize(video_lightfield(pattern, dtype=dtype, frames=frames, seed=seed), device=BASE)
     return request.param, field, {m: fw.classify(field, method=m) for m in ("paper", "aware")}
 
 
@@ -59,7 +61,7 @@ def test_classify_temporal_matches_the_numpy_oracle(video, options, device):
     field = field.to(device)
     for method, classification in classes.items():
         kw = OPTIONS[options]
-        classification = fw.classify(field, method=method) if device != "cpu" else classification
+        classification = fw.classify(field, method=method) if device != BASE else classification
         result = fw.classify_temporal(field, classification, **kw)
         expected = temporal_oracle(field, classification, **kw)
         # Well posed: no decided point lies within float64 rounding of its threshold (measured: ≥ 0.0034 apart;
@@ -83,7 +85,7 @@ def test_reduce_temporal_matches_the_numpy_oracle(video, mode, device):
     name, field, classes = video
     field = field.to(device)
     for method, classification in classes.items():
-        classification = fw.classify(field, method=method) if device != "cpu" else classification
+        classification = fw.classify(field, method=method) if device != BASE else classification
         temporal = fw.classify_temporal(field, classification)
         expected_temporal = temporal_oracle(field, classification)
         flat = fw.reduce(field, mode, classification=classification)
@@ -104,7 +106,7 @@ def test_reduce_temporal_matches_the_numpy_oracle(video, mode, device):
 def test_the_videos_merge_points_of_several_trigger_phases():
     """Sub-framed capture: a merged point's one frame holds the rays of each phase's first froxel (checked
     above against the oracle); here that such points exist, so the check is not vacuous."""
-    field = fw.froxelize(video_lightfield("columns", seed=1), device="cpu")
+    field = fw.froxelize(video_lightfield("columns", seed=1), device=BASE)
     classification = fw.classify(field, method="paper")
     temporal = temporal_oracle(field, classification)
     t = field.ijkt()[3] % field.grid.time_subdivisions
@@ -221,7 +223,7 @@ def _case_field(slices, options):
     cams = options.pop("cameras", None)
     cameras = (small_cameras(rows=cams["rows"], cols=cams["cols"]).with_trigger_pattern("columns") if cams
                else small_cameras())
-    return time_field([slices], cameras=cameras), options
+    return time_field([slices], cameras=cameras, device=BASE), options
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -263,9 +265,9 @@ def test_a_merged_mean_ray_is_the_count_weighted_mean_and_harmonic_depth():
     of colour (400 + 606 + 1030) / 20 = 101.8 → 102 and depth 20 / (4/1 + 6/2 + 10/inf) = 20/7."""
     from handbuilt import field_from_rays
 
-    field = time_field([[flat(100, 4, 0), flat(101, 6, 0), flat(103, 10, 0)]])
+    field = time_field([[flat(100, 4, 0), flat(101, 6, 0), flat(103, 10, 0)]], device=BASE)
     rebuilt = field_from_rays([flat(100, 4, 0), flat(101, 6, 0), flat(103, 10, 0)],
-                              depth=[1.0, 2.0, np.inf])
+                              depth=[1.0, 2.0, np.inf], device=BASE)
     rebuilt.keys, rebuilt.num_frames = field.keys, field.num_frames
     classification = fw.classify(rebuilt, method="paper")
     temporal = fw.classify_temporal(rebuilt, classification)
@@ -285,7 +287,7 @@ def test_a_merged_mean_ray_is_the_count_weighted_mean_and_harmonic_depth():
 
 def test_a_merged_mean_ray_rounds_half_up():
     """Two slices of 4 rays, medians 100 and 101: the mean 100.5 is stored as 101 (uint8, to nearest, half up)."""
-    field = time_field([[flat(100, 4, 0), flat(101, 4, 0)]])
+    field = time_field([[flat(100, 4, 0), flat(101, 4, 0)]], device=BASE)
     classification = fw.classify(field, method="paper")
     reduced = fw.reduce_temporal(field, fw.classify_temporal(field, classification), classification)
     assert reduced.numpy("ray_color").tolist() == [[101, 101, 101]]
@@ -296,7 +298,7 @@ def test_a_merged_point_of_non_lambertian_slices_keeps_one_frame_per_phase():
     of phase 0, then of phase 1 (8 + 6 rays), its class that of the froxel with the most rays."""
     phase0, phase1 = alternating(50, 200, 8), alternating(60, 210, 6)
     cameras = small_cameras(rows=2, cols=2).with_trigger_pattern("columns")
-    field = time_field([[phase0, phase1] * 3], cameras=cameras)
+    field = time_field([[phase0, phase1] * 3], cameras=cameras, device=BASE)
     classification = fw.classify(field, method="paper")
     temporal = fw.classify_temporal(field, classification)
     assert temporal.point_state.numpy().tolist() == [S.STATIC]
@@ -311,7 +313,7 @@ def test_a_merged_point_of_non_lambertian_slices_keeps_one_frame_per_phase():
 def test_a_merged_froxel_takes_the_class_of_its_largest_froxel():
     """Lambertian slices of 8 rays around one of 12 non-lambertian rays (spread 3 > τσ), all of mean 100: static;
     the window froxel is non-lambertian (12 rays), and stores frame 0's rays: its one synthetic ray."""
-    field = time_field([[flat(100, 8), alternating(97, 103, 12), flat(100, 8)]])
+    field = time_field([[flat(100, 8), alternating(97, 103, 12), flat(100, 8)]], device=BASE)
     classification = fw.classify(field, method="paper")
     assert classification.classes.numpy().tolist() == [K.LAMBERTIAN, K.NON_LAMBERTIAN, K.LAMBERTIAN]
     temporal = fw.classify_temporal(field, classification)
@@ -329,11 +331,11 @@ def test_a_merged_sub_framed_point_has_the_cameras_and_spread_of_every_phase():
     each the same in all 3 frames: static, merged, and its window froxel holds 4 cameras (each froxel 2) and the
     spread of all its rays, 30 levels (each froxel 0). Before issue 25 it took the largest of its froxels'."""
     cameras = small_cameras(rows=2, cols=2).with_trigger_pattern("columns")
-    field = time_field([[flat(100, 4, 0), flat(160, 4, 0)] * 3], cameras=cameras)
+    field = time_field([[flat(100, 4, 0), flat(160, 4, 0)] * 3], cameras=cameras, device=BASE)
     phase = field.ijkt()[3] % 2
     field.ray_camera = wp.array(np.repeat(np.where(phase == 0, 0, 1), 4) + np.tile([0, 0, 2, 2], 6),
-                                         dtype=wp.int32, device="cpu")
-    field.camera_counts = wp.array(np.full(6, 2), dtype=wp.int32, device="cpu")
+                                         dtype=wp.int32, device=BASE)
+    field.camera_counts = wp.array(np.full(6, 2), dtype=wp.int32, device=BASE)
     classification = fw.classify(field, method="paper")
     temporal = fw.classify_temporal(field, classification)
     assert temporal.point_state.numpy().tolist() == [S.STATIC]
@@ -347,9 +349,9 @@ def test_a_merged_sub_framed_point_has_the_cameras_and_spread_of_every_phase():
 def test_a_merged_point_whose_cameras_change_between_frames_counts_each_camera_once():
     """Synchronous capture, a static point seen by cameras 0 0 1 1, then 1 1 2 2, then 2 2 3 3 (two rays a camera,
     as on a coarser raster): 4 distinct cameras; each froxel 2."""
-    field = time_field([[flat(100, 4)] * 3])
-    field.ray_camera = wp.array(np.array([0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3], np.int32), dtype=wp.int32, device="cpu")
-    field.camera_counts = wp.array(np.full(3, 2, np.int32), dtype=wp.int32, device="cpu")
+    field = time_field([[flat(100, 4)] * 3], device=BASE)
+    field.ray_camera = wp.array(np.array([0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3], np.int32), dtype=wp.int32, device=BASE)
+    field.camera_counts = wp.array(np.full(3, 2, np.int32), dtype=wp.int32, device=BASE)
     classification = fw.classify(field, method="paper")
     temporal = fw.classify_temporal(field, classification)
     reduced = fw.reduce_temporal(field, temporal, classification)
