@@ -121,10 +121,12 @@ class WindowStager:
         read_ahead: read and stage in a producer thread (False: in the caller's thread, when it asks for the
             next window; the upload still runs on the copy stream).
         copy_threads: host threads that copy frames into the slots (default: up to 8, the CPUs there are).
+        graphs: on CUDA, replay the transform's fixed launch sequences (per slot and frame) as CUDA graphs.
     """
 
     def __init__(self, source, *, window: int, step: int | None = None, frames: range | None = None,
-                 device: wp.context.Device, slots: int = 2, read_ahead: bool = True, copy_threads: int | None = None):
+                 device: wp.context.Device, slots: int = 2, read_ahead: bool = True, copy_threads: int | None = None,
+                 graphs: bool = True):
         from .video import window_parts
 
         if slots < 1:
@@ -133,6 +135,7 @@ class WindowStager:
         self.cameras = source.cameras
         self.window = int(window)
         self.num_slots = int(slots)
+        self.graphs = bool(graphs)
         self._parts = window_parts(source, window=window, step=step, frames=frames)
         self._slots: list[_Slot] = []
         self._layout: tuple | None = None  # (colour dtype, labels?) of the first window; later ones must match
@@ -298,7 +301,7 @@ class WindowStager:
             depth=tuple(slot.device_depth[f * per_frame:(f + 1) * per_frame] for f in frames),
             color=tuple(slot.device_color[3 * f * per_frame:3 * (f + 1) * per_frame].reshape((per_frame, 3))
                         for f in frames),
-            workspaces=self._workspaces)
+            workspaces=self._workspaces, graphs=self.graphs)
         return staged
 
     # -- lifetime -----------------------------------------------------------------------------------

@@ -194,6 +194,37 @@ class _Workspace:
         self.default_capacity = 0  # largest table the default-capacity transforms needed so far
         self.layout = (grid, lightfield.width, lightfield.height, lightfield.num_cameras, str(device))
         self.froxel_room = 0
+        #: CUDA graphs of fixed launch sequences by what they were captured over (None: launch directly);
+        #: switched on for the windows of a stream (their device arrays are the same slots window after window)
+        self.graphs: dict | None = None
+        self.graph_error: str | None = None  # why graphs were switched off, if a capture failed
+        self.graph_replays = 0
+        self._seen: set = set()
+
+    def run_graphed(self, key: tuple, launches: Callable[[], None]) -> None:
+        """Run ``launches`` (a fixed sequence of launches over arrays that stay allocated while ``key`` — the
+        inputs' pointers and the sizes — holds): on CUDA with graphs on, the second time a key comes it is
+        captured as a CUDA graph (the first run loaded the modules) and replayed from then on."""
+        if self.graphs is None or not self.device.is_cuda:
+            launches()
+            return
+        graph = self.graphs.get(key)
+        if graph is None and key in self._seen:
+            try:
+                with wp.ScopedCapture(self.device, force_module_load=False) as capture:
+                    launches()
+                graph = self.graphs[key] = capture.graph
+            except Exception as exc:  # e.g. a driver without capture of some call: launch directly from now on
+                self.graphs = None
+                self.graph_error = f"{type(exc).__name__}: {exc}"
+                launches()
+                return
+        if graph is None:
+            self._seen.add(key)
+            launches()
+        else:
+            wp.capture_launch(graph)
+            self.graph_replays += 1
 
     def cover_frames(self, num_frames: int) -> None:
         """Make the per-frame camera time slices reach ``num_frames`` frames (a shared workspace may meet a
@@ -214,6 +245,8 @@ class _Workspace:
         recorded only once every array exists, so a failed allocation leaves no inconsistent state)."""
         if capacity != self.capacity:
             self.capacity = 0
+            if self.graphs:
+                self.graphs.clear()  # they were captured over the arrays freed here
             self.keys = self.slot_counts = self.tally = self.slot_base = None
             self.keys = empty(capacity, wp.uint64, self.device)
             self.slot_counts = empty(capacity, wp.int32, self.device)
@@ -264,6 +297,9 @@ class DeviceLightField:
     #: transform workspaces by (grid, tuning); light fields of one layout may share one dict (the windows of a
     #: video: :mod:`froxwarp.streaming`), as their transforms run in stream order
     workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    #: replay fixed launch sequences of the transform as CUDA graphs (:meth:`_Workspace.run_graphed`); for light
+    #: fields whose device arrays are refilled and transformed again (a stream's slots)
+    graphs: bool = False
 
     @functools.cached_property
     def native_grid(self) -> FroxelGrid:
@@ -279,6 +315,8 @@ class DeviceLightField:
             ws = self.workspaces[key] = _Workspace(self.lightfield, grid, self.device, thread_order=key[1],
                                                    segment_sort=key[2])
         ws.cover_frames(self.lightfield.num_frames)
+        if self.graphs and ws.graphs is None and ws.graph_error is None:
+            ws.graphs = {}
         return ws
 
     @property
@@ -444,6 +482,7 @@ def _transform(
     ray_color = None  # the field's ray arrays (colour, depth, camera, pixel), made during the first insert
     rays_per_frame = ws.ray_slot.shape[0]
     capacity = _next_pow2(hash_capacity) if hash_capacity else None
+    replays_before = ws.graph_replays
     frame_parts: list[dict[str, wp.array]] = []
     growths = 0
     stashed = 0
@@ -467,18 +506,8 @@ def _transform(
                 stash = _stash_slots(capacity)
                 slots = capacity + stash
                 ws.table(slots)
-                wp.launch(hash_kernels.clear_table, dim=slots, inputs=[ws.keys, ws.slot_counts, ws.diagnostics],
-                          device=device)
-                wp.launch(hash_kernels.insert_rays, dim=ws.run_threads,
-                          inputs=[depth, ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
-                                  wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
-                                  wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
-                          outputs=[ws.slot_counts, ws.ray_slot, ws.diagnostics], device=device)
-                wp.launch(hash_kernels.tally_slots, dim=slots, inputs=[ws.keys, ws.slot_counts],
-                          outputs=[ws.tally], device=device)
-                wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
-                wp.launch(hash_kernels.collect_totals, dim=1, inputs=[ws.tally], outputs=[ws.diagnostics],
-                          device=device)
+                ws.run_graphed((depth.ptr, frame, capacity, max_probes),
+                               functools.partial(_insert_stage, ws, depth, frame, capacity, stash, max_probes))
                 if ray_color is None:  # allocated here so that the host work overlaps the first insert
                     ray_color, ray_depth, ray_camera, ray_pixel = _new_ray_arrays(valid_total, color_dtype, device)
                 n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted, n_stashed = (
@@ -580,7 +609,9 @@ def _transform(
         ray_camera=ray_camera,
         ray_pixel=ray_pixel,
         # growths during this call; rays that found their froxel in the stash (kernels/hashtable.py)
-        info={"hash_capacity": capacity, "hash_growths": growths, "hash_stash_rays": stashed},
+        info={"hash_capacity": capacity, "hash_growths": growths, "hash_stash_rays": stashed,
+              "graph_replays": ws.graph_replays - replays_before,
+              **({"graph_error": ws.graph_error} if ws.graph_error else {})},
         **froxel_arrays,
     )
     with timer.stage("check"):
@@ -588,6 +619,22 @@ def _transform(
     if timer.enabled:
         field.info["timings"] = dict(timer.seconds)
     return field
+
+
+def _insert_stage(ws: _Workspace, depth: wp.array, frame: int, capacity: int, stash: int, max_probes: int) -> None:
+    """Stage 1's launches (module docstring) for one frame: a fixed sequence over fixed arrays (a CUDA graph
+    of :meth:`_Workspace.run_graphed`)."""
+    device = ws.device
+    slots = capacity + stash
+    wp.launch(hash_kernels.clear_table, dim=slots, inputs=[ws.keys, ws.slot_counts, ws.diagnostics], device=device)
+    wp.launch(hash_kernels.insert_rays, dim=ws.run_threads,
+              inputs=[depth, ws.params, ws.chunk, ws.coef_u, ws.coef_v, ws.camera_time[frame], ws.keys,
+                      wp.uint64(ws.i0), wp.uint64(ws.j0), wp.uint64(ws.pitch), wp.uint64(ws.line_mul(capacity)),
+                      wp.uint64(capacity - 1), wp.uint64(stash - 1), int(min(max_probes, slots))],
+              outputs=[ws.slot_counts, ws.ray_slot, ws.diagnostics], device=device)
+    wp.launch(hash_kernels.tally_slots, dim=slots, inputs=[ws.keys, ws.slot_counts], outputs=[ws.tally], device=device)
+    wp.utils.array_scan(ws.tally, ws.tally, inclusive=True)
+    wp.launch(hash_kernels.collect_totals, dim=1, inputs=[ws.tally], outputs=[ws.diagnostics], device=device)
 
 
 def _new_ray_arrays(rays: int, color_dtype, device) -> tuple[wp.array, wp.array, wp.array, wp.array]:

@@ -268,6 +268,7 @@ def stream(
     staging: bool = True,
     read_ahead: bool = True,
     slots: int = 2,
+    graphs: bool = True,
 ) -> Iterator[WindowResult]:
     """The video pipeline per window: [estimate depth →] froxelize → classify → classify_temporal →
     reduce_temporal.
@@ -296,7 +297,8 @@ def stream(
             then hold ``read``, ``stage``, ``upload`` and ``wait`` beside the stages, and ``latency``: the time
             from the arrival of the window's last frame to its reduced field. ``staging=False`` reads each window
             in the caller's thread and uploads it from pageable memory inside the transform (the path before
-            staging; kept for comparison and for hosts short of pinned memory).
+            staging; kept for comparison and for hosts short of pinned memory). ``graphs``: on CUDA the staged
+            transform replays its fixed launch sequences as CUDA graphs.
     """
     if depth not in ("given", "estimate"):
         raise ValueError(f"depth = {depth!r}: expected 'given' or 'estimate'")
@@ -306,7 +308,7 @@ def stream(
                    keep_lightfield=keep_lightfield)
     if depth == "given" and staging:
         yield from _stream_staged(source, dev, window=window, step=step, frames=frames, read_ahead=read_ahead,
-                                  slots=slots, options=options)
+                                  slots=slots, graphs=graphs, options=options)
         return
     it = windows(source, window=window, step=step, frames=frames)
     previous = None  # the last frame of the window before's depth estimate
@@ -328,13 +330,13 @@ def stream(
             _return_freed_memory()
 
 
-def _stream_staged(source: VideoSource, dev, *, window, step, frames, read_ahead, slots, options
+def _stream_staged(source: VideoSource, dev, *, window, step, frames, read_ahead, slots, graphs, options
                    ) -> Iterator[WindowResult]:
     """:func:`stream` with given depth: windows staged ahead (:class:`~froxwarp.streaming.WindowStager`)."""
     from .streaming import WindowStager
 
     with WindowStager(source, window=window, step=step, frames=frames, device=dev, slots=slots,
-                      read_ahead=read_ahead) as stager:
+                      read_ahead=read_ahead, graphs=graphs) as stager:
         for staged in stager:
             result = _run_window(staged.lightfield, dev, staged=staged, **options)
             staged = None

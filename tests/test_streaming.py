@@ -194,12 +194,19 @@ def test_cuda_staged_stream_equals_the_unstaged_stream(read_ahead, slots):
     staged stream (copy stream, pinned slots) must give the unstaged stream's fields bit for bit."""
     lf = render_classroom_video(frames=10, frame_rate=6.0, rows=4, cols=4, width=320, height=200, progress=False,
                                 trigger_offsets="columns").lightfield
-    runs = {}
+    runs, infos = {}, []
     for staging in (False, True):
-        runs[staging] = [
-            (r.frames, {n: a.numpy() for n, a in r.reduced.arrays().items()}, r.field.invalid_rays, r.lightfield)
-            for r in fv.stream(fv.open_video(lf), window=3, step=2, device="cuda:0", staging=staging, keep_full=True,
-                               keep_lightfield=True, read_ahead=read_ahead, slots=slots)]
+        runs[staging] = []
+        for r in fv.stream(fv.open_video(lf), window=3, step=2, device="cuda:0", staging=staging, keep_full=True,
+                           keep_lightfield=True, read_ahead=read_ahead, slots=slots):
+            runs[staging].append((r.frames, {n: a.numpy() for n, a in r.reduced.arrays().items()}, r.field.invalid_rays,
+                                  r.lightfield))
+            if staging:
+                infos.append(r.field.info)
+    # the third use of a slot replays the insert stage's CUDA graphs (the first loads, the second captures):
+    # 5 windows use a slot 3 times with one or two slots
+    assert not any("graph_error" in i for i in infos), infos
+    assert sum(i["graph_replays"] for i in infos) > 0 or slots > 2
     assert [r[0] for r in runs[True]] == [r[0] for r in runs[False]] == fv.window_ranges(10, window=3, step=2)
     for (frames, got, invalid, kept), (_, want, want_invalid, _) in zip(runs[True], runs[False]):
         assert invalid.tolist() == want_invalid.tolist()
