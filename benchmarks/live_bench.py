@@ -44,7 +44,7 @@ def _replay(video, frames: int, pace: float | None):
         yield video.restaged(video.color[src:src + 1], video.depth[src:src + 1], labels=None, first_frame=f)
 
 
-def _windows(video, dev, *, frames, window, pace, staging, profile_window=None) -> dict[str, Any]:
+def _windows(video, dev, *, frames, window, pace, staging, graphs=True, profile_window=None) -> dict[str, Any]:
     """Stream the replayed video; per window: wall time since the previous window (or the start), the
     report's seconds, rays and the device memory in use."""
     import warp as wp
@@ -54,7 +54,7 @@ def _windows(video, dev, *, frames, window, pace, staging, profile_window=None) 
     source = fv.open_video(_replay(video, frames, pace), num_frames=frames)
     rows, profile = [], None
     t_prev = time.perf_counter()
-    it = fv.stream(source, window=window, device=dev, staging=staging)
+    it = fv.stream(source, window=window, device=dev, staging=staging, graphs=graphs)
     index = 0
     while True:
         profiling = profile_window is not None and index == profile_window and dev.is_cuda
@@ -72,6 +72,8 @@ def _windows(video, dev, *, frames, window, pace, staging, profile_window=None) 
         row = {"frames": [result.frames.start, result.frames.stop - 1], "wall": now - t_prev,
                "seconds": dict(result.report["seconds"]), "rays": result.report["rays"],
                "rays_5d": result.report["rays_5d"]}
+        if "graph_replays" in result.report:
+            row["graph_replays"] = result.report["graph_replays"]
         if dev.is_cuda:
             row["device_mib"] = wp.get_mempool_used_mem_current(dev) / 2**20
             row["device_peak_mib"] = wp.get_mempool_used_mem_high(dev) / 2**20
@@ -165,6 +167,8 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 64, win
                       profile_window=min(warm, max(0, frames // window - 1)))
     baseline_frames = baseline_frames or min(frames, (warm + 2) * window)
     unstaged = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=False)
+    no_graphs = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=True, graphs=False) \
+        if dev.is_cuda else None
     res = {
         "size": size, "frames": frames, "window": window, "distinct_frames": distinct, "warm_windows": warm,
         "pace_fps": pace, "pattern": pattern, "rays_per_frame": rows * cols * width * height,
@@ -173,6 +177,9 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 64, win
                    "windows": staged["windows"], "profile": staged["profile"]},
         "unstaged": {"first_windows": unstaged["windows"][:warm], "steady": _steady(unstaged, warm, window),
                      "windows": unstaged["windows"]},
+        "staged_without_graphs": None if no_graphs is None else {
+            "first_windows": no_graphs["windows"][:warm], "steady": _steady(no_graphs, warm, window),
+            "windows": no_graphs["windows"]},
         "upload_one_frame": _upload_rows(video, dev, repeats),
         "goal_fps": GOAL_FPS.get(size),
     }
@@ -196,7 +203,9 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
              f"--frames {res['frames']}`.", ""]
     goal = res.get("goal_fps")
     lines += ["| path | steady frames/s | goal | windows | latency median / max (s) |", "|---|---:|---:|---:|---:|"]
-    for name, st in (("staged (pinned ring, copy stream)", s), ("unstaged (pageable, in the transform)", u)):
+    g = (res.get("staged_without_graphs") or {}).get("steady")
+    for name, st in (("staged (pinned ring, copy stream)", s), ("staged, no CUDA graphs", g),
+                     ("unstaged (pageable, in the transform)", u)):
         if st:
             lat = st.get("latency_seconds")
             lat_s = f"{lat['median']:.3f} / {lat['max']:.3f}" if lat else "—"

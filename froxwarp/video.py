@@ -415,6 +415,7 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
         "kept_5d_vs_4d": reduced.num_rays / max(1, red["rays_4d"]),
         "points": temporal.point_counts, "classes": temporal.counts, "changed_by": temporal.changed_by(),
         "seconds": seconds,
+        "graph_replays": int(field.info.get("graph_replays", 0)),
         "bytes": {"lightfield": lf.nbytes, "field": field.nbytes, "reduced": reduced.nbytes},
         "depth": {"source": "given"} if estimate is None else {
             "source": "estimate", "seconds": seconds["depth"], "warnings": list(estimate.warnings),
