@@ -47,7 +47,12 @@ def slanted_plane_lightfield(rows: int, cols: int, width: int, height: int, *, s
 
 
 def git_commit() -> str | None:
-    """The checkout's commit (short hash, ``+dirty`` with uncommitted changes to tracked files), or None."""
+    """The checkout's commit (short hash, ``+dirty`` with uncommitted changes to tracked files), or None.
+    ``FROXWARP_COMMIT`` overrides it: the GPU machine gets a copy of the working tree without its history."""
+    import os
+
+    if os.environ.get("FROXWARP_COMMIT"):
+        return os.environ["FROXWARP_COMMIT"]
     root = Path(__file__).resolve().parent.parent
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True)
