@@ -52,9 +52,12 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, win
     source = fv.open_video(_frames(size, frames, pattern, frame_rate, scene_seconds), num_frames=frames)
     view_ids = [int(v) for v in views.split(",")] if views != "all" else list(range(len(source.cameras)))
     windows, stage, renders, ssim = [], {}, [], []
+    steady_frames = 0
     for result in fv.stream(source, window=window, device=device, keep_lightfield=True):
-        for name, sec in result.report["seconds"].items():
-            stage[name] = stage.get(name, 0.0) + sec
+        if windows:  # the first window compiles kernels: reported apart, not a sample
+            steady_frames += len(result.frames)
+            for name, sec in result.report["seconds"].items():
+                stage[name] = stage.get(name, 0.0) + sec
         renderer = fw.Renderer(result.reduced)
         renderer.render(result.reduced.cameras[view_ids[0]], time=result.frames.start)  # warm (compiles once)
         for frame in result.frames:
@@ -75,7 +78,9 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 16, win
     return {
         "inputs": {"size": size, "frames": frames, "window": window, "pattern": pattern, "frame_rate": frame_rate,
                    "views": view_ids, "classify": "aware", "mode": "median-lambertian"},
-        "seconds_per_frame": {name: sec / frames for name, sec in stage.items()},
+        "seconds_per_frame": {name: sec / max(1, steady_frames) for name, sec in stage.items()},
+        "steady_frames": steady_frames,
+        "first_window_seconds": windows[0]["seconds"],
         "render_seconds_median": float(np.median(renders)), "renders": len(renders),
         "scene_seconds_per_frame": scene_seconds.get("scene", 0.0) / frames,
         "rays": sum(w["rays"] for w in windows), "rays_4d": rays_4d, "rays_5d": rays_5d,
@@ -171,9 +176,16 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
              f"{i['window']} frames (abutting), classify `aware`, 5D reduction over `{i['mode']}`. "
              "Command: `python -m benchmarks.run --device " + ("cuda" if "cuda" in info["device"] else "cpu")
              + " --suite video`.", "",
+             f"Seconds per frame over the {res.get('steady_frames', '?')} frames after the first window (which "
+             "compiles kernels; its seconds are listed below the table). `read` is the source's iterator, i.e. "
+             "pyrender rendering the frames; read, stage (the copy into the stream's slots) and upload run beside "
+             "the stages of the window before; latency is from a window's last frame to its reduced field.", "",
              "| stage | seconds per frame |", "|---|---:|"]
     for name, sec in res["seconds_per_frame"].items():
         lines.append(f"| {name} | {sec:.4f} |")
+    if "first_window_seconds" in res:
+        first = ", ".join(f"{k} {v:.3f}" for k, v in res["first_window_seconds"].items())
+        lines += ["", f"First window (not in the table), seconds: {first}.", ""]
     lines.append(f"| render (one original view, median of {res['renders']}) | {res['render_seconds_median']:.4f} |")
     lines += ["", f"pyrender (scene, not froxwarp): {res['scene_seconds_per_frame']:.2f} s per frame.", "",
               f"Rays: {res['rays']:,} captured → {res['rays_4d']:,} after the 4D reduction frame by frame → "

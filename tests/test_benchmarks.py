@@ -295,7 +295,9 @@ def test_video_suite_quick(tmp_path):
 
     assert run.main(["--device", "cpu", "--suite", "video", "--quick", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "video_cpu.json").read_text())
-    assert set(data["seconds_per_frame"]) == {"transform", "classify", "temporal", "reduce"}
+    stages = {"read", "stage", "upload", "wait", "transform", "classify", "temporal", "reduce", "latency"}
+    assert set(data["seconds_per_frame"]) == set(data["first_window_seconds"]) == stages
+    assert data["steady_frames"] == 2  # 4 frames in windows of 2: the first window is not a sample
     assert data["rays_5d"] < data["rays_4d"] < data["rays"] and 0.5 < data["ssim"]["min"] <= 1
     assert [m["frames"] for m in data["memory"]] == [2] and data["memory"][0]["pipeline_rss_mib"] >= 0
     assert data["machine"]["commit"] and (tmp_path / "video_cpu.md").read_text().startswith("# Light-field video")
