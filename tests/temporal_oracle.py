@@ -38,7 +38,7 @@ def video_lightfield(pattern: str = "sync", *, frames: int = 3, dtype=np.uint8, 
     Regions of the back plane (by the world point): 0 a checker texture (lambertian), 1 its colour ramps with
     the camera's x (view-dependent), 2 camera 4 sees it 90 levels brighter (one outlier camera), 3 its colour
     rises 25 levels a frame (changing), 4 sky (depth inf, constant colour); 5 the moving square. Sparse ±1
-    noise (seeded) varies the spreads. ``dtype`` uint8 (sRGB) or float (linear, 0–1).
+    colour noise and ±0.5 % depth noise (seeded, within a depth slice) vary the spreads and depth ranges. ``dtype`` uint8 (sRGB) or float (linear, 0–1).
     """
     cams = fw.CameraArray(rows, cols, spacing=0.1, width=width, height=height, fx=24.0).with_trigger_pattern(pattern)
     rng = np.random.default_rng(seed)
@@ -70,6 +70,7 @@ def video_lightfield(pattern: str = "sync", *, frames: int = 3, dtype=np.uint8, 
             z[square] = 1.1
             region = np.where(square, 5, region)
             col = col + (rng.random(col.shape) < 0.15) * rng.choice([-1.0, 1.0], col.shape)
+            z = z * (1.0 + 0.005 * rng.uniform(-1.0, 1.0, z.shape))  # depth noise within the depth slice
             color[t, c], depth[t, c], label[t, c] = col, z, region
     color = np.clip(color, 0, 255)
     if np.dtype(dtype) == np.uint8:

@@ -64,8 +64,9 @@ def test_classify_temporal_matches_the_numpy_oracle(video, options, device):
         classification = fw.classify(field, method=method) if device != BASE else classification
         result = fw.classify_temporal(field, classification, **kw)
         expected = temporal_oracle(field, classification, **kw)
-        # Well posed: no decided point lies within float64 rounding of its threshold (measured: ≥ 0.0034 apart;
-        # one exact tie, between = τ² = 0.25, in checkerboard-uint8 three-slices-tight with the paper rule).
+        # Well posed: no decided point lies within float64 rounding of its threshold (measured: ≥ 0.010 apart;
+        # exact ties, between = τ² = 0.25 in the 3 channels of one point, in checkerboard-uint8
+        # three-slices-tight with the paper rule: the kernels compute them exactly too, static).
         assert expected["margin"] > 1e-6, (name, method, expected["margin"])
         assert_temporal_equal(result, expected, field)
         if options == "default":
@@ -76,7 +77,7 @@ def test_classify_temporal_matches_the_numpy_oracle(video, options, device):
             assert {0, COLOR_CHANGED, OCCUPANCY_CHANGED, COLOR_CHANGED | OCCUPANCY_CHANGED} <= set(flags.tolist())
             assert all(v > 0 for k, v in expected["counts"].items() if k != "non-lambertian-changing")
         if options == "occupancy-off":
-            assert expected["point_counts"]["too-few-slices"] > 0 and not np.any(expected["point_flags"] & 2)
+            assert expected["point_counts"]["too-few-slices"] > 0 and not np.any(expected["point_flags"] & OCCUPANCY_CHANGED)
 
 
 @each_device
@@ -312,14 +313,18 @@ def test_a_merged_point_of_non_lambertian_slices_keeps_one_frame_per_phase():
 
 def test_a_merged_froxel_takes_the_class_of_its_largest_froxel():
     """Lambertian slices of 8 rays around one of 12 non-lambertian rays (spread 3 > τσ), all of mean 100: static;
-    the window froxel is non-lambertian (12 rays), and stores frame 0's rays: its one synthetic ray."""
+    the window froxel is non-lambertian with that froxel's label (12 rays), and stores frame 0's rays: its one
+    synthetic ray."""
     field = time_field([[flat(100, 8), alternating(97, 103, 12), flat(100, 8)]], device=BASE)
+    field.majority_label = wp.array(np.array([5, 9, 5], np.int32), dtype=wp.int32, device=BASE)
+    field.label_purity = wp.array(np.array([1.0, 0.75, 1.0], np.float32), dtype=wp.float32, device=BASE)
     classification = fw.classify(field, method="paper")
     assert classification.classes.numpy().tolist() == [K.LAMBERTIAN, K.NON_LAMBERTIAN, K.LAMBERTIAN]
     temporal = fw.classify_temporal(field, classification)
     assert temporal.point_state.numpy().tolist() == [S.STATIC]
     reduced = fw.reduce_temporal(field, temporal, classification)
     assert reduced.numpy("classes").tolist() == [K.NON_LAMBERTIAN]
+    assert reduced.numpy("majority_label").tolist() == [9] and reduced.numpy("label_purity").tolist() == [0.75]
     assert reduced.numpy("counts").tolist() == [1] and reduced.numpy("ray_camera").tolist() == [-1]
     assert reduced.numpy("ray_color").tolist() == [[100, 100, 100]]
     # the spread of all 28 rays (each slice's mean 100): (8 · 1² + 12 · 3² + 8 · 1²) / 28
