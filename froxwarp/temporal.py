@@ -200,10 +200,15 @@ def classify_temporal(
                               z_alpha=params["z_alpha"], min_rays=int(min_rays), min_slices=int(min_slices),
                               subdivisions=int(field.grid.time_subdivisions), frames=int(field.num_frames),
                               occupancy=int(bool(occupancy)))
+        means, variances = field.per_froxel(wp.vec3d), field.per_froxel(wp.vec3d)
+        used_rays = field.per_froxel(wp.int32)
+        wp.launch(_k.froxel_moments, dim=nf,
+                  inputs=[field.offsets, field.ray_color, display_of(field), classification.ray_outlier],
+                  outputs=[means, variances, used_rays], device=dev)
         wp.launch(_k.classify_points, dim=num_points,
-                  inputs=[point_begin, order, sort_keys, field.offsets, field.ray_color, display_of(field),
-                          classification.ray_outlier, kparams],
+                  inputs=[point_begin, order, sort_keys, means, variances, used_rays, kparams],
                   outputs=[point_state, point_slices, point_change, point_flags], device=dev)
+        means = variances = used_rays = None
         wp.launch(_k.froxel_classes, dim=nf, inputs=[froxel_point, point_state, classification.classes],
                   outputs=[classes], device=dev)
     counts = dict(zip(TEMPORAL_CLASS_NAMES, _histogram(classes, _k.NUM_CLASSES)))

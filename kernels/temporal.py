@@ -117,14 +117,33 @@ def slice_phase(sort_key: wp.int64, subdivisions: wp.int32) -> wp.int32:
 
 
 @wp.kernel
-def classify_points(
-    point_begin: wp.array(dtype=wp.int32),
-    order: wp.array(dtype=wp.int32),
-    sort_keys: wp.array(dtype=wp.int64),
+def froxel_moments(
     offsets: wp.array(dtype=wp.int32),
     ray_color: wp.array2d(dtype=Any),
     display: Display,
     ray_outlier: wp.array(dtype=wp.uint8),
+    means: wp.array(dtype=wp.vec3d),
+    variances: wp.array(dtype=wp.vec3d),
+    used_rays: wp.array(dtype=wp.int32),
+):
+    """Per froxel: mean and population variance per channel (display scale) of its non-outlier rays, and how
+    many: what :func:`classify_points` compares, computed once per froxel (a point's thread would read each
+    of its froxels' rays in both passes over its trigger phases, from far-apart CSR segments)."""
+    f = wp.tid()
+    mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+    means[f] = mean
+    variances[f] = var
+    used_rays[f] = m
+
+
+@wp.kernel
+def classify_points(
+    point_begin: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    sort_keys: wp.array(dtype=wp.int64),
+    means: wp.array(dtype=wp.vec3d),
+    variances: wp.array(dtype=wp.vec3d),
+    used_rays: wp.array(dtype=wp.int32),
     params: TemporalParams,
     point_state: wp.array(dtype=wp.int32),
     point_slices: wp.array(dtype=wp.int32),
@@ -158,7 +177,9 @@ def classify_points(
             if slice_phase(sort_keys[p], params.subdivisions) == phase:
                 seen += 1
                 f = order[p]
-                mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+                mean = means[f]
+                var = variances[f]
+                m = used_rays[f]
                 if m >= params.min_rays:
                     used_ph += 1
                     total += mean
@@ -174,7 +195,8 @@ def classify_points(
             for p in range(first, last):
                 if slice_phase(sort_keys[p], params.subdivisions) == phase:
                     f = order[p]
-                    mean, var, m = moments(ray_color, offsets[f], offsets[f + 1], display, ray_outlier, True)
+                    mean = means[f]
+                    m = used_rays[f]
                     if m >= params.min_rays:
                         d = mean - centre
                         between += wp.cw_mul(d, d)
