@@ -65,45 +65,6 @@ def count_kept(
         kept[f] = 1
 
 
-#: Up to this many summarised rays a median is found by counting ranks (O(n²) reads of the froxel's own,
-#: contiguous rays, nothing written); longer segments copy into the scratch array and quickselect there.
-RANK_MEDIAN_MAX = wp.constant(32)
-
-
-@wp.func
-def summary_input(ray_color: wp.array2d(dtype=Any), ray_depth: wp.array(dtype=wp.float32), q: wp.int32,
-                  ch: wp.int32) -> wp.float32:
-    """Ray ``q``'s channel ``ch`` (0–2) or its depth (ch = 3), as the summary reads it."""
-    if ch < 3:
-        return wp.float32(ray_color[q, ch])
-    return ray_depth[q]
-
-
-@wp.func
-def kth_by_rank(ray_color: wp.array2d(dtype=Any), ray_depth: wp.array(dtype=wp.float32),
-                ray_outlier: wp.array(dtype=wp.uint8), begin: wp.int32, end: wp.int32, ch: wp.int32,
-                skip_outliers: wp.bool, k: wp.int32) -> wp.float32:
-    """The ``k``-th smallest (0-based) summarised value: the one with fewer than k + 1 values below it and
-    at least k + 1 at or below it (the same value :func:`~froxwarp.kernels.select.select_kth` finds)."""
-    found = wp.float32(0.0)
-    for q in range(begin, end):
-        if included(ray_outlier, q, skip_outliers):
-            v = summary_input(ray_color, ray_depth, q, ch)
-            below = wp.int32(0)
-            at = wp.int32(0)
-            for r in range(begin, end):
-                if included(ray_outlier, r, skip_outliers):
-                    w = summary_input(ray_color, ray_depth, r, ch)
-                    if w < v:
-                        below += 1
-                    elif w == v:
-                        at += 1
-            if below <= k and k < below + at:
-                found = v
-                break
-    return found
-
-
 @wp.func
 def summary_value(
     ray_color: wp.array2d(dtype=Any),
@@ -121,22 +82,17 @@ def summary_value(
     total = wp.float64(0.0)
     for q in range(begin, end):
         if included(ray_outlier, q, skip_outliers):
-            total += wp.float64(summary_input(ray_color, ray_depth, q, ch))
+            v = wp.float32(0.0)
+            if ch < 3:
+                v = wp.float32(ray_color[q, ch])
+            else:
+                v = ray_depth[q]
+            scratch[begin + m] = v
+            total += wp.float64(v)
             m += 1
-    if not (median or ch == 3):
-        return total / wp.float64(m)
-    if m <= RANK_MEDIAN_MAX:
-        x = kth_by_rank(ray_color, ray_depth, ray_outlier, begin, end, ch, skip_outliers, (m - 1) / 2)
-        if m % 2 == 1:
-            return wp.float64(x)
-        y = kth_by_rank(ray_color, ray_depth, ray_outlier, begin, end, ch, skip_outliers, m / 2)
-        return (wp.float64(x) + wp.float64(y)) * wp.float64(0.5)
-    n = wp.int32(0)
-    for q in range(begin, end):
-        if included(ray_outlier, q, skip_outliers):
-            scratch[begin + n] = summary_input(ray_color, ray_depth, q, ch)
-            n += 1
-    return segment_median(scratch, begin, m)
+    if median or ch == 3:
+        return segment_median(scratch, begin, m)
+    return total / wp.float64(m)
 
 
 @wp.func
