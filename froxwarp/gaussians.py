@@ -96,7 +96,7 @@ def froxels_to_gaussians(
             ``classify(field)`` (the paper's rule) for a full field.
         max_degree: highest SH degree (0–3).
         degree: fit every froxel at this degree (capped by its distinct cameras) instead of by class — for
-            measuring fit error against degree (:func:`sh_degree_report`).
+            measuring fit error against degree (:func:`sh_degree_report`); no classification is needed then.
         ridge: Tikhonov weight on the view-dependent coefficients (relative to the ray count); 0 = plain
             least squares.
         opacity: every Gaussian's opacity, in (0, 1).
@@ -113,7 +113,7 @@ def froxels_to_gaussians(
         raise ValueError(f"ridge must be a finite number >= 0, got {ridge}")
     if not sigma_scale > 0:
         raise ValueError(f"sigma_scale must be > 0, got {sigma_scale}")
-    classes = _classes(field, classification)
+    classes = _classes(field, classification) if degree is None else None  # a fixed degree needs no classes
     cams = field.numpy("camera_counts")
     feasible = np.floor(np.sqrt(np.maximum(cams, 1))).astype(np.int32) - 1  # (d + 1)² ≤ distinct cameras
     if degree is None:

@@ -12,7 +12,7 @@
     froxwarp eval       round-trip SSIM/PSNR per reduction mode; leave-one-out novel view vs DIBR
     froxwarp bench      quick timing of transform, classification, reduction and rendering
     froxwarp demo       all of the above on the classroom → a folder with index.html, PNGs, report.json
-    froxwarp ply        export froxels as a PLY point cloud
+    froxwarp ply        export froxels as a PLY point cloud, or as a 3D Gaussian splatting scene (--format 3dgs)
     froxwarp info       describe a .froxel / .lightfield file or a light-field folder
     froxwarp view       an interactive viewer in the browser (viser): cameras, froxels, live renders, classes, time
 

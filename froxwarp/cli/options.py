@@ -35,6 +35,7 @@ examples:
   froxwarp render classroom.adaptive.froxel --view all -o renders/
   froxwarp render classroom.froxel --position 0,0,0.5 --look-at 0,0,4 -o novel.png
   froxwarp eval classroom.lightfield --json
+  froxwarp ply classroom.froxel -o scene.ply --format 3dgs   # a 3D Gaussian splatting scene (SH by class)
 """
 
 
