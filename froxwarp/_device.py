@@ -185,7 +185,7 @@ class StageTimer:
 
     def _sync(self) -> None:
         if self.device is not None:
-            wp.synchronize_device(self.device)
+            synchronize_stream(self.device)
 
 
 def _is_terminal(stream) -> bool:

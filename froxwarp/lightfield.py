@@ -317,8 +317,9 @@ class LightField:
             raise ValueError(f"restaged arrays {color.shape} {color.dtype} / {depth.shape} do not fit the light "
                              f"field's {self.color.shape[1:]} {self.color.dtype}")
         lf = object.__new__(LightField)
-        lf.__dict__.update(self.__dict__)
-        lf.color, lf.depth, lf.labels, lf.first_frame = color, depth, labels, int(first_frame)
+        lf.cameras, lf.color, lf.depth, lf.labels = self.cameras, color, depth, labels
+        lf.color_encoding, lf.frame_rate, lf.name = self.color_encoding, self.frame_rate, self.name
+        lf.first_frame = int(first_frame)
         lf._invalid_counts = None
         return lf
 

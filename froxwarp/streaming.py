@@ -37,6 +37,7 @@ from ._device import warp_color_dtype
 from .kernels import keys as key_kernels
 from .lightfield import LightField
 from .transform import DeviceLightField
+from .video import window_parts, window_ranges
 
 __all__ = ["StagedWindow", "WindowStager"]
 
@@ -65,7 +66,8 @@ class StagedWindow:
 
     Attributes:
         frames: the recording frames of the window.
-        lightfield: the window as a :class:`LightField` over the slot's host memory (valid until :meth:`release`).
+        lightfield: the window as a :class:`LightField` over the slot's host memory (its arrays are valid until
+            :meth:`release`, its metadata after it).
         resident: the window on the device (:class:`~froxwarp.transform.DeviceLightField` over the slot's device
             arrays; its transforms share one workspace cache across windows).
         arrived: ``time.perf_counter()`` when the window's last frame had been read from the source.
@@ -76,7 +78,7 @@ class StagedWindow:
 
     frames: range
     lightfield: LightField
-    resident: DeviceLightField
+    resident: DeviceLightField | None  # None before the upload is waited for and after release
     arrived: float
     seconds: dict[str, float]
     slot: int
@@ -91,9 +93,12 @@ class StagedWindow:
         kept = None
         if keep_lightfield:
             lf = self.lightfield
-            kept = lf.replace(color=lf.color.copy(), depth=lf.depth.copy())
+            kept = lf.restaged(lf.color.copy(), lf.depth.copy(), labels=lf.labels, first_frame=lf.first_frame)
+            kept.set_invalid_counts(lf.invalid_counts())
         self._released = True
-        self._stager._give_back(self._stager._slots[self.slot])
+        self.resident = None  # its arrays are the slot's, refilled from now on
+        if not self._stager._closed:
+            self._stager._give_back(self._stager._slots[self.slot])
         return kept
 
 
@@ -109,9 +114,10 @@ _STOP = object()
 class WindowStager:
     """Reads a video's windows ahead into a ring of pre-allocated slots and uploads them on a copy stream.
 
-    Iterate it for :class:`StagedWindow` objects, in window order; release each (:meth:`StagedWindow.release`)
-    once its transform is enqueued, or the producer stops when the ring is full. :meth:`close` (or the
-    ``with`` block's end) stops the producer thread.
+    Iterate it once for :class:`StagedWindow` objects, in window order; release each
+    (:meth:`StagedWindow.release`) once its transform is enqueued, or the producer stops when the ring is full.
+    The iteration's end — its last window, an error, or the iterator closed or dropped — closes the stager, as
+    do :meth:`close` and the end of a ``with`` block: the producer thread stops and the slots are freed.
 
     Args:
         source: a :class:`~froxwarp.video.VideoSource`.
@@ -127,15 +133,16 @@ class WindowStager:
     def __init__(self, source, *, window: int, step: int | None = None, frames: range | None = None,
                  device: wp.context.Device, slots: int = 2, read_ahead: bool = True, copy_threads: int | None = None,
                  graphs: bool = True):
-        from .video import window_parts
-
         if slots < 1:
             raise ValueError(f"slots = {slots}: a stager needs at least one slot")
         self.device = device
         self.cameras = source.cameras
-        self.window = int(window)
+        if source.num_frames is not None:  # no more slots than windows (a one-window stream stages one)
+            slots = min(slots, len(window_ranges(source.num_frames, window=window, step=step, frames=frames)))
         self.num_slots = int(slots)
         self.graphs = bool(graphs)
+        self.compute_stream = wp.get_stream(device) if device.is_cuda else None  # the caller's, where transforms run
+        self._window_frames = 0  # frames a slot holds: the first window's (no later window is longer)
         self._parts = window_parts(source, window=window, step=step, frames=frames)
         self._slots: list[_Slot] = []
         self._layout: tuple | None = None  # (colour dtype, labels?) of the first window; later ones must match
@@ -163,16 +170,27 @@ class WindowStager:
             self._ready.put(_Failure(exc))
 
     def _stage_next(self):
-        """Read, stage and upload the next window (or _END)."""
+        """Read, stage and upload the next window (or _END). After the first window a free slot is taken
+        before the read, so at most ``slots`` windows are held and a closed stager stops reading."""
+        slot = None
+        if self._slots:
+            if self._thread is None and self._free.empty():
+                raise RuntimeError(f"all {self.num_slots} slot(s) are held: release a window before asking for the "
+                                   "next (read_ahead=False reads in the caller's thread)")
+            slot = self._free.get()
+            if slot is _STOP or self._closed:
+                return _END
         t0 = time.perf_counter()
         nxt = next(self._parts, None)
         if nxt is None:
+            if slot is not None:
+                self._free.put(slot)
             return _END
         rng, parts = nxt
         arrived = time.perf_counter()
-        slot = self._take_slot(parts)
-        if slot is _STOP:
-            return _END
+        self._check_layout(parts, rng)
+        if slot is None:
+            slot = self._free.get()
         t1 = time.perf_counter()
         lightfield = self._stage_host(slot, rng, parts)
         t2 = time.perf_counter()
@@ -180,37 +198,39 @@ class WindowStager:
         return StagedWindow(rng, lightfield, None, arrived, {"read": arrived - t0, "stage": t2 - t1}, slot.index,
                             self)
 
-    def _take_slot(self, parts: list[LightField]):
+    def _check_layout(self, parts: list[LightField], rng: range) -> None:
+        """The first window fixes the layout and makes the slots; later windows must keep it."""
         if self._layout is None:
             self._layout = (np.dtype(parts[0].color.dtype), parts[0].labels is not None)
+            self._window_frames = len(rng)
             for index in range(self.num_slots):
                 self._slots.append(self._new_slot(index, parts[0].color.dtype))
                 self._free.put(self._slots[-1])
+        if len(rng) > self._window_frames:
+            raise AssertionError(f"window {rng} is longer than the first ({self._window_frames} frames)")
         for part in parts:
             layout = (np.dtype(part.color.dtype), part.labels is not None)
             if layout != self._layout:
                 raise ValueError(f"frames {part.first_frame}..: colour dtype {layout[0]} / labels {layout[1]} differ "
                                  f"from the first window's {self._layout[0]} / {self._layout[1]}; a video keeps one "
                                  "layout")
-        slot = self._free.get()
-        return _STOP if self._closed else slot
 
     def _new_slot(self, index: int, color_dtype) -> _Slot:
         cams = self.cameras
-        rays = self.window * len(cams) * cams.height * cams.width
+        rays = self._window_frames * len(cams) * cams.height * cams.width
         dtype = warp_color_dtype(color_dtype)
         dev = self.device
         pinned = dev.is_cuda
         host_color = wp.empty(rays * 3, dtype=dtype, device="cpu", pinned=pinned)
         host_depth = wp.empty(rays, dtype=wp.float32, device="cpu", pinned=pinned)
-        host_invalid = wp.zeros(self.window * len(cams), dtype=wp.int64, device="cpu", pinned=pinned)
+        host_invalid = wp.zeros(self._window_frames * len(cams), dtype=wp.int64, device="cpu", pinned=pinned)
         if dev.is_cuda:
             slot = _Slot(index, host_color, host_depth, wp.empty_like(host_color, device=dev),
                          wp.empty_like(host_depth, device=dev), wp.zeros_like(host_invalid, device=dev), host_invalid)
             slot.uploaded = wp.Event(dev, enable_timing=True)
             slot.upload_begin = wp.Event(dev, enable_timing=True)
             slot.consumed = wp.Event(dev)
-            wp.get_stream(dev).record_event(slot.consumed)  # nothing to wait for yet
+            self.compute_stream.record_event(slot.consumed)  # nothing to wait for yet
             return slot
         return _Slot(index, host_color, host_depth, host_color, host_depth, host_invalid, host_invalid)
 
@@ -265,19 +285,22 @@ class WindowStager:
 
     def _give_back(self, slot: _Slot) -> None:
         if slot.consumed is not None:
-            wp.get_stream(self.device).record_event(slot.consumed)
+            self.compute_stream.record_event(slot.consumed)
         self._free.put(slot)
 
     # -- consumer -----------------------------------------------------------------------------------
     def __iter__(self) -> Iterator[StagedWindow]:
-        while True:
-            t0 = time.perf_counter()
-            item = self._ready.get() if self._thread is not None else self._stage_next()
-            if item is _END:
-                return
-            if isinstance(item, _Failure):
-                raise item.exc
-            yield self._resident(item, time.perf_counter() - t0)
+        try:
+            while True:
+                t0 = time.perf_counter()
+                item = self._ready.get() if self._thread is not None else self._stage_next()
+                if item is _END:
+                    return
+                if isinstance(item, _Failure):
+                    raise item.exc
+                yield self._resident(item, time.perf_counter() - t0)
+        finally:
+            self.close()
 
     def _resident(self, staged: StagedWindow, waited: float) -> StagedWindow:
         """Wait for the window's upload on the host (its invalid counts are needed to size the transform) and
@@ -287,7 +310,7 @@ class WindowStager:
         lf = staged.lightfield
         if slot.uploaded is not None:
             wp.synchronize_event(slot.uploaded)
-            wp.get_stream(dev).wait_event(slot.uploaded)
+            self.compute_stream.wait_event(slot.uploaded)
             staged.seconds["upload"] = wp.get_event_elapsed_time(slot.upload_begin, slot.uploaded) / 1000.0
         else:
             staged.seconds["upload"] = 0.0
@@ -306,17 +329,26 @@ class WindowStager:
 
     # -- lifetime -----------------------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the producer (after the read it is in) and free the pool threads."""
+        """Stop the producer (after the read it is in, if any), and free the threads, the slots (pinned and
+        device memory), the shared transform workspaces and their CUDA graphs, and the source's reader."""
         if self._closed:
             return
         self._closed = True
         for _ in range(self.num_slots + 1):
             self._free.put(_STOP)
-        if self._thread is not None:
+        if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join()
         self._copy_pool.shutdown(wait=True)
         if self.copy_stream is not None:
             wp.synchronize_stream(self.copy_stream)
+        if self.compute_stream is not None:
+            wp.synchronize_stream(self.compute_stream)  # nothing in flight reads the slots any more
+        self._slots.clear()
+        self._workspaces.clear()
+        for q in (self._free, self._ready):
+            while not q.empty():
+                q.get_nowait()
+        self._parts.close()
 
     def __enter__(self) -> WindowStager:
         return self

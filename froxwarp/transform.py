@@ -200,11 +200,13 @@ class _Workspace:
         self.graph_error: str | None = None  # why graphs were switched off, if a capture failed
         self.graph_replays = 0
         self._seen: set = set()
+        self._graph_inputs: dict = {}
 
-    def run_graphed(self, key: tuple, launches: Callable[[], None]) -> None:
+    def run_graphed(self, key: tuple, launches: Callable[[], None], *, keep_alive: tuple = ()) -> None:
         """Run ``launches`` (a fixed sequence of launches over arrays that stay allocated while ``key`` — the
         inputs' pointers and the sizes — holds): on CUDA with graphs on, the second time a key comes it is
-        captured as a CUDA graph (the first run loaded the modules) and replayed from then on."""
+        captured as a CUDA graph (the first run loaded the modules) and replayed from then on. ``keep_alive``:
+        the inputs the key names by pointer, held while their graph exists."""
         if self.graphs is None or not self.device.is_cuda:
             launches()
             return
@@ -214,6 +216,7 @@ class _Workspace:
                 with wp.ScopedCapture(self.device, force_module_load=False) as capture:
                     launches()
                 graph = self.graphs[key] = capture.graph
+                self._graph_inputs[key] = keep_alive  # the graph reads them by address
             except Exception as exc:  # e.g. a driver without capture of some call: launch directly from now on
                 self.graphs = None
                 self.graph_error = f"{type(exc).__name__}: {exc}"
@@ -247,6 +250,7 @@ class _Workspace:
             self.capacity = 0
             if self.graphs:
                 self.graphs.clear()  # they were captured over the arrays freed here
+                self._graph_inputs.clear()
             self.keys = self.slot_counts = self.tally = self.slot_base = None
             self.keys = empty(capacity, wp.uint64, self.device)
             self.slot_counts = empty(capacity, wp.int32, self.device)
@@ -296,10 +300,10 @@ class DeviceLightField:
     color: tuple[wp.array, ...]  # per frame, (N·H·W, 3) source dtype
     #: transform workspaces by (grid, tuning); light fields of one layout may share one dict (the windows of a
     #: video: :mod:`froxwarp.streaming`), as their transforms run in stream order
-    workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    workspaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False, kw_only=True)
     #: replay fixed launch sequences of the transform as CUDA graphs (:meth:`_Workspace.run_graphed`); for light
     #: fields whose device arrays are refilled and transformed again (a stream's slots)
-    graphs: bool = False
+    graphs: bool = dataclasses.field(default=False, kw_only=True)
 
     @functools.cached_property
     def native_grid(self) -> FroxelGrid:
@@ -506,8 +510,9 @@ def _transform(
                 stash = _stash_slots(capacity)
                 slots = capacity + stash
                 ws.table(slots)
-                ws.run_graphed((depth.ptr, frame, capacity, max_probes),
-                               functools.partial(_insert_stage, ws, depth, frame, capacity, stash, max_probes))
+                ws.run_graphed((depth.ptr, depth.shape, frame, capacity, max_probes),
+                               functools.partial(_insert_stage, ws, depth, frame, capacity, stash, max_probes),
+                               keep_alive=(depth,))
                 if ray_color is None:  # allocated here so that the host work overlaps the first insert
                     ray_color, ray_depth, ray_camera, ray_pixel = _new_ray_arrays(valid_total, color_dtype, device)
                 n_invalid, n_range, first_bad, n_failed, num_froxels, n_inserted, n_stashed = (

@@ -51,7 +51,8 @@ from .temporal import TemporalClassification, classify_temporal
 from .temporal_reduction import reduce_temporal
 from .transform import froxelize
 
-__all__ = ["VideoSource", "WindowResult", "WindowedVideo", "open_video", "stream", "window_ranges", "windows"]
+__all__ = ["VideoSource", "WindowResult", "WindowedVideo", "open_video", "stream", "window_parts", "window_ranges",
+           "windows"]
 
 
 class VideoSource:
@@ -220,18 +221,37 @@ def window_parts(source: VideoSource, *, window: int, step: int | None = None,
     (:meth:`VideoSource.read_parts`)."""
     if source.num_frames is not None:
         for rng in window_ranges(source.num_frames, window=window, step=step, frames=frames):
-            yield rng, source.read_parts(rng)
+            parts = source.read_parts(rng)
+            got = sum(p.num_frames for p in parts)
+            if got != len(rng):
+                raise EOFError(f"{source.name or 'video'}: frames {rng.start}..{rng.stop - 1} asked for, the source "
+                               f"gave {got} (it was said to hold {source.num_frames} frames)")
+            yield rng, parts
         return
-    step = int(window) if step is None else int(step)
+    # an iterator of unknown length: windows as window_ranges cuts them, until the frames end
+    window = int(window)
+    step = window if step is None else int(step)
+    if window < 1 or step < 1:
+        raise ValueError(f"window and step must be >= 1 frames, got window={window}, step={step}")
+    if step > window:
+        raise ValueError(f"step {step} > window {window} would skip frames")
+    if frames is not None and (frames.step != 1 or frames.start < 0 or len(frames) == 0):
+        raise ValueError(f"frames {frames} must be a non-empty step-1 range of frames >= 0")
     start = 0 if frames is None else frames.start
-    while True:
+    stop = None if frames is None else frames.stop
+    covered = start  # frames before this one are in a window already
+    while stop is None or start < stop:
+        end = start + window if stop is None else min(start + window, stop)
         try:
-            parts = source.read_parts(range(start, start + int(window)))
+            parts = source.read_parts(range(start, end))
         except EOFError:
             return
         got = sum(p.num_frames for p in parts)
+        if start + got <= covered:  # a short tail inside the window before: nothing new
+            return
         yield range(start, start + got), parts
-        if got < window:
+        covered = start + got
+        if start + got < end or (stop is not None and start + got >= stop):
             return
         start += step
 

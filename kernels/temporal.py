@@ -272,8 +272,7 @@ _bins_vec = wp.types.vector(length=HISTOGRAM_BINS, dtype=wp.int64)
 def histogram(values: wp.array(dtype=wp.int32), threads: wp.int32, out: wp.array(dtype=wp.int64)):
     """``out[v] +=`` the count of each value v < :data:`HISTOGRAM_BINS` among ``values[t], values[t + threads],
     …`` (launch ``threads`` threads): local counts, one integer atomic per bin and thread — exact and
-    order-free. (One atomic per value into a handful of bins serialised on CUDA: 8.6 ms a 4×4 × 1920×1200
-    frame on an H200, ``benchmarks/results/live_cuda.md``.)"""
+    order-free (one atomic per value into a handful of bins serialises on CUDA: docs/DEVELOPING.md)."""
     t = wp.tid()
     acc = _bins_vec()
     for i in range(t, values.shape[0], threads):

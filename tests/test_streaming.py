@@ -133,6 +133,58 @@ def test_stream_through_the_stager_is_the_unstreamed_pipeline(video, kind, windo
     assert _no_read_ahead_threads()
 
 
+def test_an_iterator_of_unknown_length_is_windowed_like_a_known_one(video):
+    """Through the stager: the windows of window_ranges (no trailing window inside the one before), a frame
+    range that starts late and stops early, and refused steps."""
+    def run(**kw):
+        return [r.frames for r in fv.stream(fv.open_video(_frames_iter(video)), device=CPU, **kw)]
+
+    assert run(window=3, step=2) == [range(0, 3), range(2, 5), range(4, 7)]
+    assert run(window=3, frames=range(2, 6)) == [range(2, 5), range(5, 6)]
+    assert run(window=4, step=3) == [range(0, 4), range(3, 7)]
+    with pytest.raises(ValueError, match="step 4 > window 3 would skip frames"):
+        run(window=3, step=4)
+    with pytest.raises(ValueError, match="window and step must be >= 1"):
+        run(window=2, step=0)
+    assert _no_read_ahead_threads()
+
+
+def test_a_source_shorter_than_it_said_is_an_error_on_both_paths(video):
+    for staging in (True, False):
+        source = fv.open_video(_frames_iter(video.frames(slice(0, 5))), num_frames=FRAMES)
+        with pytest.raises(EOFError, match=r"frames 3\.\.5 asked for, the source gave 2 \(it was said to hold 7"):
+            list(fv.stream(source, window=3, device=CPU, staging=staging))
+    assert _no_read_ahead_threads()
+
+
+def test_without_read_ahead_a_held_window_must_be_released_first(video):
+    with WindowStager(fv.open_video(video), window=2, device=CPU, slots=1, read_ahead=False) as stager:
+        it = iter(stager)
+        first = next(it)
+        with pytest.raises(RuntimeError, match="all 1 slot\\(s\\) are held: release a window"):
+            next(it)
+        first.release()  # the stream ended with the error; releasing is still fine
+        assert not stager._slots
+
+
+def test_closing_frees_the_slots_and_workspaces(video):
+    stager = WindowStager(fv.open_video(video), window=2, device=CPU)
+    it = iter(stager)  # (an iterator dropped, e.g. next(iter(stager)), closes the stager at once)
+    staged = next(it)
+    fw.froxelize(staged.resident, device=CPU)
+    kept = staged.release(keep_lightfield=True)
+    assert staged.resident is None and stager._slots and stager._workspaces
+    stager.close()
+    assert not stager._slots and not stager._workspaces and _no_read_ahead_threads()
+    want = video.frames(slice(0, 2))
+    assert np.array_equal(kept.color, want.color) and kept.invalid_counts().tolist() == want.invalid_counts().tolist()
+
+
+def test_one_slot_per_window_at_most(video):
+    with WindowStager(fv.open_video(video), window=FRAMES, device=CPU, slots=2) as stager:
+        assert stager.num_slots == 1
+
+
 def test_one_transform_workspace_serves_every_window(video):
     source = fv.open_video(video)
     with WindowStager(source, window=2, device=CPU) as stager:
@@ -215,3 +267,22 @@ def test_cuda_staged_stream_equals_the_unstaged_stream(read_ahead, slots):
         window = _window(lf, frames)
         assert np.array_equal(kept.color, window.color) and np.array_equal(kept.depth, window.depth)
     assert _no_read_ahead_threads()
+
+
+@needs_cuda
+def test_cuda_a_slot_is_refilled_only_after_its_transform_read_it():
+    """Drive the stager directly, one slot, release right after enqueuing each transform (no synchronisation):
+    only the slot's ``consumed`` event keeps the next upload from overwriting what the transform still reads."""
+    dev = wp.get_device("cuda:0")
+    lf = render_classroom_video(frames=8, frame_rate=6.0, rows=4, cols=4, width=320, height=200, progress=False,
+                                trigger_offsets="columns").lightfield
+    fields = []
+    with WindowStager(fv.open_video(lf), window=2, device=dev, slots=1) as stager:
+        for staged in stager:
+            fields.append((staged.frames, fw.froxelize(staged.resident, device=dev)))
+            staged.release()
+    assert [f for f, _ in fields] == fv.window_ranges(8, window=2)
+    for frames, field in fields:
+        want = fw.froxelize(lf.frames(slice(frames.start, frames.stop)), device=dev)
+        for name, array in want.arrays().items():
+            assert np.array_equal(array.numpy(), getattr(field, name).numpy()), (frames, name)
