@@ -252,6 +252,8 @@ def write(res: dict[str, Any], device: str) -> None:
     tag = "cuda" if "cuda" in device else "cpu"
     suffix = "" if res["size"] in ("4x4x1920x1200", "4x4x160x100") else "_" + res["size"].split("x", 2)[0] + "x" + \
         res["size"].split("x")[1]
+    if res["pace_fps"]:
+        suffix += f"_paced{res['pace_fps']:g}"
     write_result(f"live_{tag}{suffix}", {"machine": info, **res}, markdown(res, info))
 
 
