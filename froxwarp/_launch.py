@@ -10,8 +10,9 @@ import warp as wp
 
 from .field import FroxelField
 from .kernels import classify as _k
+from .kernels import tally as _tally_k
 
-__all__ = ["display_of", "new_outputs", "thresholds_of", "warp_struct"]
+__all__ = ["display_of", "new_outputs", "tally_threads", "thresholds_of", "warp_struct"]
 
 
 def warp_struct(cls, **fields):
@@ -39,3 +40,10 @@ def thresholds_of(tau_sigma: float, tau_z: float, fraction: float) -> _k.Thresho
     """The paper's thresholds (8-bit scale) and "a few" outliers as the kernels' struct."""
     return warp_struct(_k.Thresholds, tau_sigma=float(tau_sigma), tau_z=float(tau_z),
                        max_outlier_fraction=float(fraction))
+
+
+def tally_threads(n: int, device: wp.context.Device) -> int:
+    """Threads of a grid-stride tally over ``n`` values (:mod:`froxwarp.kernels.tally`): enough to fill a GPU
+    (``THREADS``, at most ``n``) on CUDA, one on the CPU, where Warp runs the threads one after another and a
+    stride reads a new cache line per value (measured: ``class_tally`` over 5.4 M froxels 68 → 31 ms, one core)."""
+    return min(n, _tally_k.THREADS) if device.is_cuda else min(n, 1)

@@ -15,10 +15,9 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._launch import display_of, new_outputs, thresholds_of, warp_struct
+from ._launch import display_of, new_outputs, tally_threads, thresholds_of, warp_struct
 from .field import FroxelField
 from .kernels import classify as _k
-from .kernels import tally as _tally_k
 
 __all__ = ["AwareOptions", "FitResiduals", "QUADRATIC_MIN_RAYS", "estimate_noise", "estimate_noise_sigma", "fit_residuals",
            "normal_quantile"]
@@ -192,7 +191,7 @@ def estimate_noise(
     used = wp.zeros(1, dtype=wp.int64, device=dev)
     n_used = 0
     if nf:
-        threads = min(nf, _tally_k.THREADS)
+        threads = tally_threads(nf, dev)
         for relaxed in (False, True):  # no froxel qualifies: fall back to every froxel with a fit
             wp.launch(_k.noise_samples, dim=threads,
                       inputs=[resid_var, resid_dof, field.mean_color, display_of(field), float(min_dof),

@@ -75,7 +75,7 @@ import numpy as np
 import warp as wp
 
 from ._device import synchronize_stream
-from ._launch import display_of, new_outputs, thresholds_of
+from ._launch import display_of, new_outputs, tally_threads, thresholds_of
 from .aware import AwareOptions, check_full_field, estimate_noise, normal_quantile, run_aware
 from .field import FroxelField
 from .kernels import classify as _k
@@ -227,7 +227,7 @@ def class_tally(
     out = wp.zeros(_tally_k.TALLY_SIZE, dtype=wp.int64, device=dev)
     empty_i = wp.empty(0, dtype=wp.int32, device=dev)
     if nf:
-        threads = min(nf, _tally_k.THREADS)
+        threads = tally_threads(nf, dev)
         no_sigma = wp.empty(0, dtype=wp.float32, device=dev)
         wp.launch(_tally_k.class_tally, dim=threads,
                   inputs=[classes, counts, counts_after if counts_after is not None else empty_i,
@@ -360,7 +360,7 @@ def _hdr_warnings(field: FroxelField) -> list[str]:
     if field.color_encoding != "linear" or not field.num_froxels:
         return []
     out = wp.zeros(1, dtype=wp.int64, device=field.device)
-    threads = min(field.num_froxels, _tally_k.THREADS)
+    threads = tally_threads(field.num_froxels, field.device)
     wp.launch(_tally_k.count_brighter, dim=threads, inputs=[field.mean_color, 1.0, threads], outputs=[out],
               device=field.device)
     bright = int(out.numpy()[0])  # counted on the device: one number read back

@@ -31,6 +31,7 @@ from typing import Any
 import warp as wp
 
 from ._device import synchronize_stream
+from ._launch import tally_threads
 from .classification import Classification, class_tally, classify, tally_by_class
 from .field import FroxelField
 from .kernels import reduce as _k
@@ -128,7 +129,7 @@ def reduce(
 def _count_negative(values: wp.array) -> int:
     out = wp.zeros(1, dtype=wp.int64, device=values.device)
     if values.shape[0]:
-        threads = min(values.shape[0], _tally_k.THREADS)
+        threads = tally_threads(values.shape[0], values.device)
         wp.launch(_tally_k.count_negative, dim=threads, inputs=[values, threads], outputs=[out], device=values.device)
     return int(out.numpy()[0])
 

@@ -28,11 +28,10 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._launch import display_of, warp_struct
+from ._launch import display_of, tally_threads, warp_struct
 from .aware import check_full_field, normal_quantile
 from .classification import Classification
 from .field import FroxelField
-from .kernels import tally as _tally_k
 from .kernels import temporal as _k
 
 __all__ = ["COLOR_CHANGED", "OCCUPANCY_CHANGED", "TEMPORAL_CLASS_NAMES", "TemporalClass", "TemporalClassification",
@@ -259,7 +258,7 @@ def _histogram(values: wp.array, size: int) -> list[int]:
     n = int(values.shape[0])
     if n:
         # a grid stride of threads on CUDA; one sequential pass on the CPU (a stride there reads a new cache line per value)
-        threads = min(n, _tally_k.THREADS) if values.device.is_cuda else 1
+        threads = tally_threads(n, values.device)
         wp.launch(_k.histogram, dim=threads, inputs=[values, threads], outputs=[out], device=values.device)
     counts = [int(v) for v in out.numpy()]
     if sum(counts[:size]) != n:
