@@ -20,7 +20,8 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 * :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
   :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
   reduction, figures; :mod:`froxwarp.temporal` — static / changing scene points of a light-field video,
-  :mod:`froxwarp.temporal_reduction` — its 5D reduction, :mod:`froxwarp.video` — videos streamed in windows.
+  :mod:`froxwarp.temporal_reduction` — its 5D reduction, :mod:`froxwarp.video` — videos streamed in windows,
+  :mod:`froxwarp.playback` — their reduced windows played back at any (pose, time).
 * :mod:`froxwarp.rendering`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
   the DIBR baseline, PSNR/SSIM, evaluation protocols.
 * :mod:`froxwarp.io` (EXR incl. Blender multi-part, capture folders with a ``cameras.json`` sidecar, HCI, PFM,
@@ -58,7 +59,7 @@ from .transform import DeviceLightField, froxelize, upload
 #: Submodules loaded on first access (``froxwarp.io`` etc.), and functions re-exported from them.
 _LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "depth_estimation",
                  "depth_metrics", "dibr",
-                 "distributed", "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "plots",
+                 "distributed", "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "playback", "plots",
                  "reduction", "rendering", "scenes", "temporal", "temporal_reduction", "transform", "video", "viewer")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth": "depth_estimation",
                "DepthOptions": "depth_estimation", "DepthEstimate": "depth_estimation", "estimate_depth_noise": "depth_consistency",

@@ -25,7 +25,8 @@ working set is released before the next window is read, so memory is bounded by 
 Measured peak memory against video length (flat in the window, not the frame count):
 ``benchmarks/results/video_cpu.md`` (``python -m benchmarks.run --suite video``).
 
-:class:`WindowedVideo` keeps the reduced windows (what a player needs) and renders any (pose, time).
+:class:`WindowedVideo` keeps the reduced windows (what a player needs) and renders any (pose, time); it lives in
+:mod:`froxwarp.playback` (below this module and the stores) and is re-exported here.
 """
 
 from __future__ import annotations
@@ -42,11 +43,11 @@ import numpy as np
 import warp as wp
 
 from ._device import resolve_device, synchronize_stream
-from .cameras import Camera, CameraArray
+from .cameras import CameraArray
 from .classification import Classification, classify
 from .field import FroxelField
 from .lightfield import LightField
-from .rendering import Renderer, RenderResult
+from .playback import WindowedVideo
 from .temporal import TemporalClassification, classify_temporal
 from .temporal_reduction import reduce_temporal
 from .transform import froxelize
@@ -447,37 +448,3 @@ def _run_window(lf: LightField, dev, *, grid, classify_options, temporal_options
     if keep_full:
         return WindowResult(rng, field, classes, temporal, reduced, report, kept)
     return WindowResult(rng, None, None, None, reduced, report, kept)
-
-
-class WindowedVideo:
-    """Reduced windows of a video (e.g. from :func:`stream`), rendered at any (pose, time).
-
-    ``render(camera, time=t)`` uses the window whose frames hold ``t`` and whose centre is nearest to it
-    (with overlapping windows: the one that sees most of ``t``'s neighbourhood).
-    """
-
-    def __init__(self, fields: Iterable[FroxelField]):
-        self.fields = sorted(fields, key=lambda f: f.first_frame)
-        if not self.fields:
-            raise ValueError("WindowedVideo needs at least one field")
-        self._renderers: dict[int, Renderer] = {}
-
-    @property
-    def frames(self) -> range:
-        return range(self.fields[0].first_frame, max(f.first_frame + f.num_frames for f in self.fields))
-
-    def field_at(self, time: float) -> FroxelField:
-        """The window used for ``time`` (recording frames)."""
-        holding = [f for f in self.fields if f.first_frame <= time < f.first_frame + f.num_frames]
-        if not holding:
-            raise ValueError(f"time {time} is outside the video's frames {self.frames.start}..{self.frames.stop}")
-        return min(holding, key=lambda f: (abs(f.first_frame + f.num_frames / 2 - time), f.first_frame))
-
-    def render(self, camera: Camera, *, time: float, **options: Any) -> RenderResult:
-        field = self.field_at(time)
-        renderer = self._renderers.setdefault(id(field), Renderer(field))
-        return renderer.render(camera, time=time, **options)
-
-    @property
-    def nbytes(self) -> int:
-        return sum(f.nbytes for f in self.fields)

@@ -46,7 +46,7 @@ from ..cameras import Camera, CameraArray
 from ..field import FIELD_ARRAYS, FIELD_SCHEMA, FroxelField, InvariantError
 from ..grid import FroxelGrid
 from ..summary import jsonable
-from ..video import WindowedVideo
+from ..playback import WindowedVideo
 from . import FormatError
 
 __all__ = ["STORE_FORMAT", "STORE_VERSION", "StoreVideo", "VideoStore", "create_store", "open_store",
@@ -384,7 +384,7 @@ class _StoredWindow:
 
 
 class StoreVideo(WindowedVideo):
-    """A :class:`~froxwarp.video.WindowedVideo` over a store's done windows, loaded when a time needs them.
+    """A :class:`~froxwarp.playback.WindowedVideo` over a store's done windows, loaded when a time needs them.
 
     ``render(camera, time=t)`` picks the window as :class:`WindowedVideo` does and keeps the ``cache`` most
     recently used windows (fields and renderers) on ``device``.

@@ -2,7 +2,7 @@
 
 :func:`open_source` turns anything :func:`froxwarp.view` accepts into a :class:`ViewerContent`: a
 :class:`~froxwarp.FroxelField`, a :class:`~froxwarp.LightField` (froxelized on the device), a
-:class:`~froxwarp.video.WindowedVideo` or a list of window fields, or a path — a ``.froxel`` file, any light
+:class:`~froxwarp.playback.WindowedVideo` or a list of window fields, or a path — a ``.froxel`` file, any light
 field :func:`froxwarp.io.load_lightfield_any` reads, the output folder of ``froxwarp video`` (``video.json`` and
 one ``.froxel`` per window, loaded one window at a time) or the output folder of ``froxwarp demo`` (its
 ``data/`` files when saved with ``--save-data``, else the classroom re-rendered from ``report.json``'s
@@ -220,7 +220,7 @@ def open_source(source, *, device=None, initial: PipelineSettings | None = None)
     """A :class:`ViewerContent` for ``source`` (see the module doc for what it may be); fields are read onto (or
     froxelized on) ``device`` (default: CUDA when present)."""
     from .._device import resolve_device
-    from ..video import WindowedVideo
+    from ..playback import WindowedVideo
 
     dev = resolve_device(device)
     if isinstance(source, FroxelField):
