@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU-machine session of froxwarp's CUDA checks and benchmarks, in priority order, each step
-# time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite,video,live,subframing). Results come back as
+# time-boxed (STEPS picks a subset: agree,test,transform,render,frame,suite,video,live,subframing,gstrain). Results come back as
 # $OUT/cuda_dump.npz (device agreement), $OUT/results_cuda.tgz (benchmarks/results/*cuda*) and logs.
 # Needs Warp staged in /tmp/site (docs/DEVELOPING.md: .device/a, then .device/b + install-warp.sh);
 # the NeRF/gsplat step also needs .whl/gsplat-*.whl carried. SUITES picks the suites of the `suite` step;
@@ -32,5 +32,8 @@ has video && step "${VIDEO_LIMIT:-400}" python -m benchmarks.run --device cuda -
 has live && step "${LIVE_LIMIT:-300}" python -m benchmarks.live_bench --device cuda --size "${LIVE_SIZE:-4x4x1920x1200}" \
   --frames "${LIVE_FRAMES:-64}"
 has subframing && step "${SUBFRAMING_LIMIT:-200}" python -m benchmarks.run --device cuda --suite subframing
+# 3DGS training against froxwarp (issue 26): one scene and start a call (gsplat's JIT build ~100 s on a fresh machine)
+has gstrain && MAX_JOBS=16 step "${GSTRAIN_LIMIT:-540}" python -m benchmarks.gs_train --device cuda \
+  --scene "${GS_SCENE:-classroom-960x600}" --start "${GS_START:-random}" --seconds "${GS_SECONDS:-300}"
 (cd benchmarks/results && tar czf "$OUT/results_cuda.tgz" *cuda* 2>/dev/null)
 ls -la "$OUT"

@@ -63,6 +63,11 @@ training, evaluation, the froxwarp reference and, on the first call of a machine
     (the same four with --scene classroom-1920x1200, --scene hci-9x9 and, carrying .lab-cache with
      XDG_CACHE_HOME=$PWD/.lab-cache, --scene cycles-lab)
 
+On the lent machines one call per command: ``STEPS=gstrain GS_SCENE=classroom-960x600 GS_START=random
+bash benchmarks/gpu_session.sh`` (after the Warp staging of docs/DEVELOPING.md, carrying ``.whl``); each call's
+``results_cuda.tgz`` holds its ``gs_train_cuda.json``: merge them here with
+``python -m benchmarks.gs_train --device cuda --merge A/gs_train_cuda.json B/gs_train_cuda.json ...``.
+
 CPU (the figures in ``gs_train_cpu``), e.g.::
 
     python -m benchmarks.gs_train --device cpu --scene classroom-4x4x64x40 --seconds 60 --start froxels-class \\
@@ -562,6 +567,24 @@ def markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
+def merge(paths: list[str], device: str = "cuda") -> tuple[Path, Path]:
+    """Merge the runs of result files fetched from GPU calls (each call starts from this checkout's copy, so
+    its file holds this checkout's runs plus its own) into ``results/gs_train_<device>.json``; a later file's
+    (scene, start) entry replaces an earlier one's."""
+    from benchmarks.common import RESULTS, write_result
+
+    name = f"gs_train_{device}"
+    path = RESULTS / f"{name}.json"
+    base = json.loads(path.read_text()) if path.exists() else {"runs": {}, "froxwarp": {}}
+    for p in paths:
+        other = json.loads(Path(p).read_text())
+        base["runs"].update(other.get("runs", {}))
+        base["froxwarp"].update(other.get("froxwarp", {}))
+        base["machine"] = other.get("machine", base.get("machine"))
+    base.pop("date", None)
+    return write_result(name, base, markdown(base))
+
+
 def record(run: dict, ref: dict, device: str, *, name: str | None = None) -> tuple[Path, Path]:
     """Merge ``run`` into ``results/gs_train_<cpu|cuda>.json`` (its (scene, start) entry replaced) and rewrite
     the markdown."""
@@ -594,7 +617,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lab-variant", default="noisy256", help="cycles-lab: the benchmarks/blender_lab variant")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-write", action="store_true", help="print the JSON instead of writing results/")
+    p.add_argument("--merge", nargs="+", metavar="JSON", help="merge fetched gs_train_<device>.json files into "
+                   "results/ (with --device) and exit")
     args = p.parse_args(argv)
+    if args.merge:
+        for path in merge(args.merge, args.device):
+            print(path)
+        return 0
     if args.device == "cuda":
         import torch
 

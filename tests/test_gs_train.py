@@ -94,3 +94,26 @@ def test_ssim_is_one_for_equal_images_and_the_table_names_the_times(scene):
     assert gs_train.at_time(curve, 1) == 20.0 and gs_train.at_time(curve, 60) is None
     assert gs_train.at_time(curve, 60, finished=True) == 30.0  # max_steps done before 60 s
     assert gs_train.time_to_reach(curve, 25.0) == 12.0 and gs_train.time_to_reach(curve, 31.0) is None
+
+
+def test_results_of_gpu_calls_merge(scene, tmp_path, monkeypatch):
+    """Each GPU call starts from this checkout's results file: --merge unites the runs of the fetched files."""
+    import json
+
+    from benchmarks import common
+
+    monkeypatch.setattr(common, "RESULTS", tmp_path)
+    ref = gs_train.froxwarp_reference(scene, "cpu", render_repeats=1)
+    files = []
+    for start in ("sfm", "froxels-class"):
+        run = gs_train.train(scene, start, device="cpu", seconds=60, max_steps=3, sfm_points=100, render_repeats=1)
+        for p in gs_train.record(run, ref, "cpu"):
+            if p.suffix == ".json":
+                files.append(tmp_path / f"{start}.json")
+                files[-1].write_text(p.read_text())
+                p.unlink()
+    gs_train.merge([str(f) for f in files], "cpu")
+    merged = json.loads((tmp_path / "gs_train_cpu.json").read_text())
+    assert sorted(merged["runs"]) == [f"{SCENE}/froxels-class", f"{SCENE}/sfm"]
+    text = (tmp_path / "gs_train_cpu.md").read_text()
+    assert "| sfm |" in text and "| froxels-class |" in text and "froxwarp leave-one-out" in text
