@@ -242,9 +242,9 @@ def _upload_rows(lf, resident, field, repeats: int) -> dict:
     # non-blocking stream (CU_STREAM_NON_BLOCKING, froxwarp.streaming's) does not. Both are measured.
     streams = {"wp.Stream": wp.Stream(device)}
     try:
-        from froxwarp.streaming import _nonblocking_stream
+        from froxwarp.streaming import nonblocking_stream
 
-        streams["non-blocking"] = _nonblocking_stream(device)
+        streams["non-blocking"] = nonblocking_stream(device)
     except Exception as exc:  # noqa: BLE001 - the row is left out, saying why
         out["non_blocking_stream_error"] = f"{type(exc).__name__}: {exc}"[:200]
     main = wp.get_stream(device)

@@ -73,12 +73,12 @@ def run_one(lf, device: str, field_mode: str, canvas: tuple[int, int], rate: flo
 
 def encode_costs(lf, device: str, canvas: tuple[int, int]) -> dict[str, float]:
     """Seconds viser spends encoding a view of ``canvas`` size: the colour JPEG (quality 90), the depth PNG at
-    full size and at the viewer's coarse size (``froxwarp.viewer.server._DEPTH_PIXELS``)."""
+    full size and at the viewer's coarse size (``froxwarp.viewer.server.DEPTH_PIXELS``)."""
     import viser
     from viser._image_encoding import cv2_imencode_with_fallback
 
     import froxwarp as fw
-    from froxwarp.viewer.server import _DEPTH_PIXELS
+    from froxwarp.viewer.server import DEPTH_PIXELS
 
     field = fw.froxelize(lf, device=device)
     ref = lf.cameras.reference
@@ -90,7 +90,7 @@ def encode_costs(lf, device: str, canvas: tuple[int, int]) -> dict[str, float]:
         packed = np.clip(d * 100_000, 0, 2**24 - 1).astype(np.uint32).reshape(*d.shape, 1).view(np.uint8)
         return cv2_imencode_with_fallback("png", packed, jpeg_quality=None, channel_ordering="bgr")
 
-    step = max(1, int(np.ceil(np.sqrt(depth.size / _DEPTH_PIXELS))))
+    step = max(1, int(np.ceil(np.sqrt(depth.size / DEPTH_PIXELS))))
     coarse = np.ascontiguousarray(depth[step // 2::step, step // 2::step])
     image = res.color_uint8()
     jobs = {"jpeg_color": lambda: viser._scene_api._encode_image_binary(image, "jpeg", jpeg_quality=90),

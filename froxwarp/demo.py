@@ -23,7 +23,7 @@ from .io.images import save_png
 from .raster import RasterOptions
 from .summary import dump_json, field_summary, lightfield_summary
 
-__all__ = ["DEMO_SIZE", "MIN_SIDE", "check_demo_options", "run_demo"]
+__all__ = ["DEMO_SIZE", "MIN_SIDE", "check_demo_options", "render_and_diff", "run_demo"]
 
 #: Default size of the demo light field: 4×4 cameras at 320×200 px (16:10 like the paper's 1920×1200).
 DEMO_SIZE = {"rows": 4, "cols": 4, "width": 320, "height": 200}
@@ -134,15 +134,15 @@ def run_demo(
     with stages.stage("images"):
         images["renders_input"] = rep.relpath(save_png(out / "renders" / "input.png", truth), out)
         for name, f in fields.items():
-            images["renders"][name] = _render_and_diff(out, "renders", rep.slug(name),
-                                                       Renderer(f).render(cams[view]), truth, gain)
+            images["renders"][name] = render_and_diff(out, "renders", rep.slug(name),
+                                                      Renderer(f).render(cams[view]), truth, gain)
         images["colorbar"] = rep.relpath(rep.save_colorbar(out / "renders" / "colorbar.png", gain=gain), out)
 
     loo_images: dict[str, Any] = {}
     truth_h = lf.color[0, holdout]
 
     def keep_loo(name, res):
-        loo_images[name] = _render_and_diff(out, "novel", "loo_" + rep.slug(name), res, truth_h, gain)
+        loo_images[name] = render_and_diff(out, "novel", "loo_" + rep.slug(name), res, truth_h, gain)
 
     loo = leave_one_out_table(lf, [holdout], modes=("adaptive",), classify_options=options, device=dev,
                               keep=keep_loo, stages=stages)
@@ -260,7 +260,7 @@ def _analyse(field, cls, sr, options: dict[str, Any], stages: StageTimer) -> dic
     return out
 
 
-def _render_and_diff(out: Path, sub: str, slug: str, res, truth: np.ndarray, gain: float) -> dict[str, str]:
+def render_and_diff(out: Path, sub: str, slug: str, res, truth: np.ndarray, gain: float) -> dict[str, str]:
     """Save a render and its difference image against ``truth``; returns their paths relative to ``out``."""
     return {
         "render": rep.relpath(save_png(out / sub / f"{slug}.png", res.color), out),
@@ -329,7 +329,7 @@ def _novel_views(fields: dict[str, Any], lf, sr, out: Path, *, gain: float, devi
                     score = score_view(res, gt[0], gt[1], seconds=sec)
                     entry["methods"][name] = {"ssim": score.ssim, "psnr": score.psnr, "coverage": score.coverage,
                                               "holes": score.holes, "render_seconds": sec}
-                    imgs["methods"][name] = _render_and_diff(out, "novel", slug, res, gt[0], gain)
+                    imgs["methods"][name] = render_and_diff(out, "novel", slug, res, gt[0], gain)
                 else:
                     entry["methods"][name] = {"coverage": res.coverage, "render_seconds": sec}
                     imgs["methods"][name] = {"render": rep.relpath(save_png(out / "novel" / f"{slug}.png",

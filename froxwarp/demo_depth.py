@@ -127,7 +127,7 @@ def run_depth_demo(out: Path, *, lf, sr, field, classification, round_trip: dict
     """
     from .accuracy import material_confusion
     from .classification import classify
-    from .demo import _render_and_diff
+    from .demo import render_and_diff
     from .evaluate import leave_one_out_table, reduce_modes, round_trip_table
     from .reduction import MODES
     from .transform import froxelize
@@ -152,7 +152,7 @@ def run_depth_demo(out: Path, *, lf, sr, field, classification, round_trip: dict
     truth_h = lf.color[0, holdout]
 
     def keep_loo(name, res):
-        loo_images[name] = _render_and_diff(out, "depth", "loo_" + rep.slug(name), res, truth_h, diff_gain)
+        loo_images[name] = render_and_diff(out, "depth", "loo_" + rep.slug(name), res, truth_h, diff_gain)
 
     with stages.stage("depth_holdout", f"leave-one-out with estimated depth: camera {holdout} (depth of the others "
                                        "estimated without it)"):

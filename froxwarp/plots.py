@@ -9,7 +9,9 @@
 * :func:`plot_rate_distortion` — SSIM over rays kept, one curve per mode (a threshold sweep).
 
 Every function returns a :class:`matplotlib.figure.Figure` made without pyplot: nothing is shown on
-screen, the user's matplotlib backend is left as it is, and a figure is freed when no longer referenced.
+screen, the user's matplotlib backend is left as it is, and a figure is freed when no longer referenced. The
+video figures (:mod:`froxwarp.video_plots`) are drawn with the same :func:`paper_style`, :func:`subplots` and
+palettes (:data:`CLASS_COLORS`, :data:`SERIES_COLORS`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from .field import FroxelField
 
 __all__ = [
     "CLASS_COLORS",
+    "SERIES_COLORS",
     "paper_style",
     "plot_accuracy",
     "plot_class_distribution",
@@ -42,13 +45,15 @@ __all__ = [
     "plot_reduction",
     "save_figure",
     "save_plot",
+    "subplots",
     "write_stats_figures",
 ]
 
 #: One colour per class, in class order (colour-blind-safe palette).
 CLASS_COLORS = ("#9e9e9e", "#4c72b0", "#dd8452", "#c44e52")
 _CHANNEL_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
-_SERIES = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
+#: One colour per data series (methods, scenes), cycled in order.
+SERIES_COLORS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
 
 _STYLE = {
     "font.family": "DejaVu Sans",
@@ -77,7 +82,7 @@ def paper_style():
         yield
 
 
-def _subplots(*args, figsize: tuple[float, float], **kwargs):
+def subplots(*args, figsize: tuple[float, float], **kwargs):
     """(figure, axes) like ``pyplot.subplots``, without pyplot's global state."""
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(*args, **kwargs)
@@ -135,7 +140,7 @@ def plot_fristogram(
         raise ValueError("no fristogram to plot")
     quantity = items[0].quantity
     with paper_style():
-        fig, ax = _subplots(figsize=(width, width * 0.68))
+        fig, ax = subplots(figsize=(width, width * 0.68))
         ax2 = ax.twinx()
         ax2.spines["right"].set_visible(True)
         if max_value is None:
@@ -150,7 +155,7 @@ def plot_fristogram(
             frac = f.fraction[f.values <= max_value].copy()
             if frac.size and f.values.size > vals.size:
                 frac[-1] += f.fraction[f.values > max_value].sum()
-            color = _SERIES[s % len(_SERIES)]
+            color = SERIES_COLORS[s % len(SERIES_COLORS)]
             label = f.label or None
             ax.bar(vals + (s - (n - 1) / 2) * bar_w, 100 * frac, width=bar_w, color=color, alpha=0.85,
                    label=label, linewidth=0)
@@ -212,7 +217,7 @@ def plot_class_distribution(
     table = d.froxels[keep].astype(np.float64)
     share = 100.0 * table / np.maximum(table.sum(axis=1, keepdims=True), 1.0)
     with paper_style():
-        fig, (ax, ax2) = _subplots(2, 1, figsize=(width, width * 1.05), sharex=True,
+        fig, (ax, ax2) = subplots(2, 1, figsize=(width, width * 1.05), sharex=True,
                                       gridspec_kw={"height_ratios": [1.3, 1.0], "hspace": 0.12})
         bottom = np.zeros(x.size)
         bottom2 = np.zeros(x.size)
@@ -354,7 +359,7 @@ def plot_accuracy(
     and ``key``.
     """
     with paper_style():
-        fig, ax = _subplots(figsize=(width, width * 0.72))
+        fig, ax = subplots(figsize=(width, width * 0.72))
         series: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for r in rows:
             series.setdefault((r["method"], r.get("truth", "")), []).append((float(r["noise_sigma"]), float(r[key])))
@@ -364,7 +369,8 @@ def plot_accuracy(
             pts.sort()
             xs, ys = zip(*pts)
             ls = ("-", "--", ":")[truths.index(truth) % 3]
-            ax.plot(xs, ys, ls, marker="o", ms=3.5, lw=1.3, color=_SERIES[methods.index(method) % len(_SERIES)],
+            ax.plot(xs, ys, ls, marker="o", ms=3.5, lw=1.3,
+                    color=SERIES_COLORS[methods.index(method) % len(SERIES_COLORS)],
                     label=f"{method}{' / ' + truth if truth and len(truths) > 1 else ''}")
         if target is not None:
             ax.axhline(target, color="#888888", lw=0.7, ls=(0, (2, 2)))
@@ -391,7 +397,7 @@ def plot_material_classes(
     classification."""
     n = len(confusions)
     with paper_style():
-        fig, axes = _subplots(1, n, figsize=(width, 0.45 + 0.32 * len(kinds)), sharey=True, squeeze=False)
+        fig, axes = subplots(1, n, figsize=(width, 0.45 + 0.32 * len(kinds)), sharey=True, squeeze=False)
         for i, (ax, conf) in enumerate(zip(axes[0], confusions)):
             present = [k for k in kinds if k in conf.kinds]
             for y, kind in enumerate(present):
@@ -420,10 +426,11 @@ def plot_reduction(rows: Sequence[Mapping[str, Any]], *, title: str | None = Non
     ``rows``: dicts with ``mode``, ``kept_percent`` and optionally ``ssim``.
     """
     with paper_style():
-        fig, ax = _subplots(figsize=(width, width * 0.7))
+        fig, ax = subplots(figsize=(width, width * 0.7))
         names = [r["mode"] + (f"\nSSIM {r['ssim']:.3f}" if r.get("ssim") is not None else "") for r in rows]
         vals = [float(r["kept_percent"]) for r in rows]
-        bars = ax.bar(range(len(rows)), vals, color=[_SERIES[i % len(_SERIES)] for i in range(len(rows))], lw=0)
+        bars = ax.bar(range(len(rows)), vals, color=[SERIES_COLORS[i % len(SERIES_COLORS)] for i in range(len(rows))],
+                      lw=0)
         for b in bars:
             ax.text(b.get_x() + b.get_width() / 2, b.get_height(), f"{b.get_height():.1f} %", ha="center",
                     va="bottom", fontsize=6.5)
@@ -447,13 +454,13 @@ def plot_rate_distortion(
     """SSIM over rays kept (% of the capture): one curve per ``series`` (points labelled with their
     ``std_threshold``), plus ``reference`` points (percent, SSIM, label), e.g. the paper's."""
     with paper_style():
-        fig, ax = _subplots(figsize=(width, width * 0.75))
+        fig, ax = subplots(figsize=(width, width * 0.75))
         names = list(dict.fromkeys(r["series"] for r in rows))
         for i, name in enumerate(names):
             pts = sorted((float(r["kept_percent"]), float(r["ssim"]), r.get("std_threshold")) for r in rows
                          if r["series"] == name)
             xs, ys, taus = zip(*pts)
-            color = _SERIES[i % len(_SERIES)]
+            color = SERIES_COLORS[i % len(SERIES_COLORS)]
             ax.plot(xs, ys, "-o" if len(pts) > 1 else "s", color=color, ms=3.5, lw=1.2, label=name)
             if len(pts) > 1 and i == 0:
                 for x, y, t in pts:

@@ -39,7 +39,7 @@ from .lightfield import LightField
 from .transform import DeviceLightField
 from .video import window_parts, window_ranges
 
-__all__ = ["StagedWindow", "WindowStager"]
+__all__ = ["StagedWindow", "WindowStager", "nonblocking_stream"]
 
 _COUNT_CHUNK_CUDA = 4  # pixels per thread of the invalid-ray count on CUDA: a warp reads 512 contiguous bytes a step
 
@@ -152,7 +152,7 @@ class WindowStager:
         self._closed = False
         self._copy_pool = concurrent.futures.ThreadPoolExecutor(
             max_workers=copy_threads or max(1, min(8, os.cpu_count() or 1)), thread_name_prefix="froxwarp-stage")
-        self.copy_stream = _nonblocking_stream(device) if device.is_cuda else None
+        self.copy_stream = nonblocking_stream(device) if device.is_cuda else None
         self._thread = None
         if read_ahead:
             self._thread = threading.Thread(target=self._produce, name="froxwarp-read-ahead", daemon=True)
@@ -362,7 +362,7 @@ def _zero_int64(a: wp.array(dtype=wp.int64)):
     a[wp.tid()] = wp.int64(0)
 
 
-def _nonblocking_stream(device: wp.context.Device) -> wp.Stream:
+def nonblocking_stream(device: wp.context.Device) -> wp.Stream:
     """A CUDA stream that does not synchronise with the legacy default stream (``CU_STREAM_NON_BLOCKING``),
     made through the driver API and wrapped for Warp; Warp's own ``wp.Stream`` is blocking (see the module
     docstring). Falls back to a Warp stream where the driver library cannot be loaded."""

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .field import FroxelField
-from .plots import _SERIES, _subplots, paper_style
+from .plots import SERIES_COLORS, paper_style, subplots
 from .temporal import TEMPORAL_CLASS_NAMES, TemporalClassification
 
 __all__ = ["example_points", "plot_capture_comparison", "plot_point_timelines", "plot_subframing_trade"]
@@ -65,7 +65,7 @@ def plot_point_timelines(field: FroxelField, temporal: TemporalClassification, p
     camera = field.numpy("ray_camera")
     n_cams = field.cameras.num_cameras
     with paper_style():
-        fig, axes = _subplots(1, len(points), figsize=(width, 2.3), squeeze=False)
+        fig, axes = subplots(1, len(points), figsize=(width, 2.3), squeeze=False)
         for ax, (label, p) in zip(axes[0], points.items()):
             if not 0 <= p < temporal.num_points:
                 raise IndexError(f"point {p} ({label!r}) outside the {temporal.num_points} scene points")
@@ -91,7 +91,7 @@ def plot_capture_comparison(images: Mapping[str, np.ndarray], *, crop: tuple[sli
     if not images:
         raise ValueError("images is empty")
     with paper_style():
-        fig, axes = _subplots(1, len(images), figsize=(width, width / len(images) * 0.8), squeeze=False)
+        fig, axes = subplots(1, len(images), figsize=(width, width / len(images) * 0.8), squeeze=False)
         for ax, (title, image) in zip(axes[0], images.items()):
             shown = np.clip(np.asarray(image, np.float32), 0, 1)
             ax.imshow(shown if crop is None else shown[crop], interpolation="nearest")
@@ -107,9 +107,9 @@ def plot_subframing_trade(rows: Sequence[Mapping[str, Any]], *, width: float = 3
     (``pattern``, ``rays_per_froxel``, ``centroid_px`` and optionally ``centroid_px_hold``: the same with
     ``hold=True``), labelled with the pattern and its time slices per frame."""
     with paper_style():
-        fig, ax = _subplots(figsize=(width, 2.6))
+        fig, ax = subplots(figsize=(width, 2.6))
         for i, row in enumerate(rows):
-            colour = _SERIES[i % len(_SERIES)]
+            colour = SERIES_COLORS[i % len(SERIES_COLORS)]
             ax.scatter(row["rays_per_froxel"], row["centroid_px"], color=colour, s=28, zorder=3)
             ax.annotate(f"{row['pattern']} ({row['slices_per_frame']}/frame)", (row["rays_per_froxel"], row["centroid_px"]),
                         textcoords="offset points", xytext=(4, 4), fontsize=7)

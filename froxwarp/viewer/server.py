@@ -42,7 +42,7 @@ __all__ = ["Frame", "Viewer", "ViewerOptions"]
 
 #: Most pixels of the depth image sent with a view: viser encodes it as a PNG, which is slow at full size without
 #: OpenCV (measured in ``benchmarks/results/viewer_cpu.md``); compositing needs no fine depth.
-_DEPTH_PIXELS = 320 * 200
+DEPTH_PIXELS = 320 * 200
 
 #: Most points the budget slider offers (15 bytes each on the wire).
 _MAX_POINTS = 2_000_000
@@ -416,7 +416,7 @@ class Viewer:
         image = display_uint8(color, self.content.color_encoding)
         depth = None
         if wanted["show_points"] or wanted["show_cameras"]:  # depth-composite them with the render
-            step = max(1, math.ceil(math.sqrt(w * h / _DEPTH_PIXELS)))  # a coarse depth encodes ~10x faster
+            step = max(1, math.ceil(math.sqrt(w * h / DEPTH_PIXELS)))  # a coarse depth encodes ~10x faster
             d = result.depth[step // 2::step, step // 2::step]
             depth = np.ascontiguousarray(np.where(np.isfinite(d), d, 1000.0), dtype=np.float32)
         client.handle.scene.set_background_image(image, format="jpeg", jpeg_quality=opts.jpeg_quality, depth=depth)
