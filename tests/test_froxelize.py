@@ -372,13 +372,14 @@ def test_thread_order_does_not_change_the_field(rows, cols):
     """Per-ray kernels walk rays row-interleaved across cameras by default (kernels.keys.row_of_thread,
     bottom-up where a point's row falls with the camera index at the typical depth); camera-major order and
     the other row direction must give identical arrays (5D, invalid rays, uneven sizes)."""
-    from froxwarp import transform
+    from froxwarp import transform, transform_workspace
     lf = random_lightfield(12, rows=rows, cols=cols, width=37, height=23, frames=2)
     resident = transform.upload(lf, "cpu")
     grid = resident.native_grid
     params = resident.workspace(grid).params
     coef_v = grid.camera_coefficients(lf.cameras)[1]
-    assert params.rows_interleaved and params.rows_descending == transform._rows_descending(coef_v, lf.depth[0])
+    assert params.rows_interleaved
+    assert params.rows_descending == transform_workspace._rows_descending(coef_v, lf.depth[0])
     assert not resident.workspace(grid, thread_order="camera").params.rows_interleaved
     interleaved = froxelize(resident)
     camera_major = froxelize(resident, thread_order="camera")

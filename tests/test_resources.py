@@ -21,7 +21,7 @@ from test_froxelize import FLOAT_ARRAYS, INT_ARRAYS, random_lightfield
 
 import froxwarp as fw
 import froxwarp.io as fio
-from froxwarp import transform
+from froxwarp import transform, transform_workspace
 from froxwarp.transform import HashTableError, forget_learned_capacities
 
 ROOT = Path(fw.__file__).resolve().parents[1]  # the checkout whose froxwarp this process imported
@@ -244,7 +244,8 @@ def test_froxelize_refuses_at_once_when_even_the_floor_does_not_fit(monkeypatch)
     floor = transform.memory_floor(lf, valid, fw._device.resolve_device("cpu"), uploaded=False)
     monkeypatch.setattr(fw._device, "available_memory", lambda device=None: floor - 1)
     allocations = []
-    monkeypatch.setattr(transform, "empty", lambda *a, **k: allocations.append(a) or pytest.fail("allocated"))
+    for module in (transform, transform_workspace):
+        monkeypatch.setattr(module, "empty", lambda *a, **k: allocations.append(a) or pytest.fail("allocated"))
     with pytest.raises(MemoryError, match=r"^froxelize: 1 frame\(s\) of 6 views of 32x24 px \(\d+ valid rays\) need "
                                           r"at least 0\.00 GiB on cpu, which has 0\.00 GiB available; froxelize "
                                           r"fewer frames") as info:

@@ -12,7 +12,7 @@ from oracle import reference_field
 from test_froxelize import FLOAT_ARRAYS, INT_ARRAYS, assert_field_equals_oracle, random_lightfield
 
 import froxwarp as fw
-from froxwarp import transform
+from froxwarp import transform, transform_workspace
 from froxwarp._device import HUGE_PAGE_MIN_BYTES, empty
 from froxwarp.grid import FroxelGrid, KeyRangeError
 
@@ -120,11 +120,11 @@ def test_rows_walk_direction_follows_the_typical_depth():
 
     hci = hci_like_lightfield(3, 3, 32)
     coef_u, coef_v = FroxelGrid.from_cameras(hci.cameras).camera_coefficients(hci.cameras)
-    assert not transform._rows_descending(coef_v, hci.depth[0])
-    assert transform._rows_descending(coef_v, np.full_like(hci.depth[0], 0.5))  # everything near: bottom-up
+    assert not transform_workspace._rows_descending(coef_v, hci.depth[0])
+    assert transform_workspace._rows_descending(coef_v, np.full_like(hci.depth[0], 0.5))  # everything near: bottom-up
     lf = random_lightfield(4, rows=3, cols=2)
     coef_v = FroxelGrid.from_cameras(lf.cameras).camera_coefficients(lf.cameras)[1]
-    assert transform._rows_descending(coef_v, lf.depth[0])
+    assert transform_workspace._rows_descending(coef_v, lf.depth[0])
     resident = transform.upload(hci, "cpu")
     down = fw.froxelize(resident)
     resident.workspace(resident.native_grid).params.rows_descending = True
