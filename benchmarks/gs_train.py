@@ -29,7 +29,8 @@ simple_trainer's initial scales (RMS distance to the 3 nearest neighbours), opac
 froxel starts keep the export's means, scales, rotations, opacity (0.99) and SH. The start's build time
 (froxelize + classify + SH fit, or the point sampling) is reported apart from the training time.
 
-**Scores** on the held-out views (``--holdout``, default the camera nearest the array centre and its mirror),
+**Scores** on the held-out views (``--holdout``, default the camera nearest the array centre and its mirror
+through the centre — cameras 5 and 10 of a 4×4 array, camera 40 alone of a 9×9),
 over the pixels with valid true depth as ``froxwarp eval`` scores: PSNR / SSIM (``froxwarp.metrics``, equal to
 scikit-image's, data range 1) on display-encoded images — sRGB, clipped to [0, 1]; 3DGS trains on those — and,
 for a linear (HDR) capture, also on linear values (the renders decoded from sRGB; the truth unclipped, so a
@@ -61,8 +62,9 @@ Warp's kernel loads — make that first call a short one, e.g. ``--seconds 10``,
     python -m benchmarks.gs_train --device cuda --scene classroom-960x600 --seconds 300 --start sfm
     python -m benchmarks.gs_train --device cuda --scene classroom-960x600 --seconds 300 --start froxels-class
     python -m benchmarks.gs_train --device cuda --scene classroom-960x600 --seconds 300 --start froxels-deg1
-    (the same four with --scene classroom-1920x1200, --scene hci-9x9 and, carrying .lab-cache with
-     XDG_CACHE_HOME=$PWD/.lab-cache, --scene cycles-lab)
+    (the same four with --scene classroom-1920x1200, --scene hci-9x9 and --scene cycles-lab; the lab's
+     4×4 × 200×125 renders come from this machine's cache: carry .lab-cache/froxwarp/blender/lab_4x4_200x125_*
+     and run with XDG_CACHE_HOME=$PWD/.lab-cache; --lab-variant noisy256 is the variant cached here)
 
 On the lent machines one call per command: ``STEPS=gstrain GS_SCENE=classroom-960x600 GS_START=random
 bash benchmarks/gpu_session.sh`` (after the Warp staging of docs/DEVELOPING.md, carrying ``.whl``); each call's
