@@ -636,9 +636,11 @@ def main(argv: list[str] | None = None) -> int:
         if not torch.cuda.is_available():
             print("gs_train: --device cuda: torch sees no CUDA device", file=sys.stderr)
             return 3
-        from benchmarks.gsplat_timing import _prepare_build_env
+        import os
 
-        _prepare_build_env()
+        # gsplat's JIT build: cached in the checkout's build/ (kept between calls on a warm machine)
+        os.environ.setdefault("TORCH_EXTENSIONS_DIR", str(Path(__file__).resolve().parents[1] / "build" / "torch_extensions"))
+        os.environ.setdefault("MAX_JOBS", str(max(1, min(16, os.cpu_count() or 1))))
     holdout = None if args.holdout is None else [int(x) for x in args.holdout.split(",")]
     scene = load_scene(args.scene, holdout=holdout, lab_variant=args.lab_variant)
     ref = froxwarp_reference(scene, args.device)
