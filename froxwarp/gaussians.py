@@ -11,7 +11,9 @@ Geometry, in froxwarp's world frame (metres; x right, y down, z forward, the arr
 * mean: the froxel centroid (mean scene point of its rays);
 * scales (standard deviations): ``sigma_scale`` × the froxel's lateral size ``s_lat · z / f`` in x and y, and ×
   its depth extent in z (capped at ``10 ×`` the lateral size where the extent grows without bound);
-* rotation: identity (froxels are aligned with the array's axes); opacity ``opacity`` (default 0.99).
+* rotation: the Gaussian's z axis (its depth extent) along the reference camera's ray through the mean — a
+  froxel is a frustum cell, deep along that ray — and its x, y axes turned with it (:func:`ray_quaternions`);
+  opacity ``opacity`` (default 0.99).
 
 :func:`write_3dgs_ply` / :func:`read_3dgs_ply` speak the original 3DGS PLY layout that gsplat's tools and the
 common splat viewers read: ``x y z nx ny nz f_dc_0..2 f_rest_0..(3·(K−1)−1) opacity scale_0..2 rot_0..3``
@@ -35,8 +37,8 @@ from .classification import Classification, FroxelClass, classify
 from .field import FroxelField
 from .kernels import sh as _k
 
-__all__ = ["GaussianScene", "froxels_to_gaussians", "ply_size", "read_3dgs_ply", "sh_degree_report", "split_by_degree",
-           "write_3dgs_ply"]
+__all__ = ["GaussianScene", "froxels_to_gaussians", "ply_size", "ray_quaternions", "read_3dgs_ply", "sh_degree_report",
+           "split_by_degree", "write_3dgs_ply"]
 
 #: The SH constant of degree 0 (``colour = SH_C0 · f_dc + 0.5``).
 SH_C0 = 0.28209479177387814
@@ -144,7 +146,7 @@ def froxels_to_gaussians(
     g = int(keep.sum())
     return GaussianScene(
         means=means[keep].astype(np.float32), scales=scales[keep].astype(np.float32),
-        quats=np.tile(np.array([1.0, 0.0, 0.0, 0.0], np.float32), (g, 1)),
+        quats=ray_quaternions(means[keep], (grid.x_ref, grid.y_ref, 0.0)).astype(np.float32),
         opacities=np.full(g, opacity, np.float32), sh=coeffs[keep, :k].astype(np.float32), degree=top,
         froxel=np.flatnonzero(keep).astype(np.int32), froxel_degree=per_froxel[keep], fit_rms=rms[keep],
     )
@@ -230,6 +232,15 @@ def _header(count: int, degree: int) -> bytes:
 def ply_size(count: int, degree: int) -> int:
     """Bytes of the 3DGS PLY of ``count`` Gaussians of SH degree ``degree``."""
     return len(_header(count, degree)) + 4 * count * len(_properties(degree))
+
+
+def ray_quaternions(points: np.ndarray, origin: Sequence[float]) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) of the shortest rotation taking +z onto the direction from ``origin`` to
+    each point (metres; points in front, z > origin's z): q = normalise(1 + d_z, −d_y, d_x, 0). (G, 4) float64."""
+    d = np.asarray(points, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    q = np.stack([1.0 + d[:, 2], -d[:, 1], d[:, 0], np.zeros(len(d))], axis=1)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def write_3dgs_ply(path: str | os.PathLike, scene: GaussianScene) -> int:

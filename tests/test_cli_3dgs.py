@@ -85,7 +85,7 @@ def test_3dgs_export_reads_back_with_plyfile(inputs, choice):
     np.testing.assert_allclose(mine.scales, ref.scales, rtol=1e-6)
     rot = np.stack([vertex[f"rot_{i}"] for i in range(4)], axis=1)
     np.testing.assert_array_equal(rot, mine.quats)
-    np.testing.assert_array_equal(rot, ref.quats)  # (w, x, y, z), identity
+    np.testing.assert_array_equal(rot, ref.quats)  # (w, x, y, z): z along the reference ray
 
 
 def test_3dgs_from_a_light_field_and_json_summary(inputs):

@@ -104,3 +104,24 @@ def test_errors_name_the_problem(tmp_path):
     (tmp_path / "t.ply").write_bytes((tmp_path / "t.ply").read_bytes()[:-4])
     with pytest.raises(ValueError, match="data bytes"):
         read_3dgs_ply(tmp_path / "t.ply")
+
+
+def test_each_gaussian_is_deep_along_the_reference_ray():
+    """A froxel is a frustum cell: the Gaussian's z axis (its depth extent) must point along the reference
+    camera's ray through its mean, not along the world z axis (off-axis froxels smear otherwise)."""
+    from froxwarp.gaussians import ray_quaternions
+
+    from handbuilt import plane_lightfield
+
+    field = fw.froxelize(plane_lightfield(width=48, height=24)[0], device="cpu")
+    scene = fw.gaussians.froxels_to_gaussians(field, degree=0)
+    origin = np.array([field.grid.x_ref, field.grid.y_ref, 0.0])
+    ray = scene.means.astype(np.float64) - origin
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    w, x, y, z = scene.quats.astype(np.float64).T
+    # the third column of the quaternion's rotation matrix: where +z goes
+    axis = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    np.testing.assert_allclose(axis, ray, atol=1e-6)
+    assert np.abs(ray[:, 0]).max() > 0.2  # off-axis froxels are there: the identity would fail
+    np.testing.assert_allclose(np.linalg.norm(scene.quats, axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(ray_quaternions(np.array([[0.0, 0.0, 2.0]]), (0, 0, 0)), [[1, 0, 0, 0]])
