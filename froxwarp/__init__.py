@@ -20,8 +20,10 @@ The pipeline verbs are functions of the package; each lives in a module named fo
 * :mod:`froxwarp.analysis`, :mod:`froxwarp.classification`, :mod:`froxwarp.accuracy`, :mod:`froxwarp.reduction`,
   :mod:`froxwarp.plots` — fristograms, surface classes and their measured accuracy, surface-aware ray
   reduction, figures; :mod:`froxwarp.temporal` — static / changing scene points of a light-field video,
-  :mod:`froxwarp.temporal_reduction` — its 5D reduction, :mod:`froxwarp.video` — videos streamed in windows,
-  :mod:`froxwarp.playback` — their reduced windows played back at any (pose, time).
+  :mod:`froxwarp.temporal_reduction` — its 5D reduction, :mod:`froxwarp.video_source` — a video's frames and
+  windows, :mod:`froxwarp.streaming` — windows staged onto the device ahead of their compute,
+  :mod:`froxwarp.video` — videos streamed in windows, :mod:`froxwarp.playback` — their reduced windows played
+  back at any (pose, time).
 * :mod:`froxwarp.rendering`, :mod:`froxwarp.dibr`, :mod:`froxwarp.metrics`, :mod:`froxwarp.evaluate` — splatting,
   the DIBR baseline, PSNR/SSIM, evaluation protocols.
 * :mod:`froxwarp.io` (EXR incl. Blender multi-part, capture folders with a ``cameras.json`` sidecar, HCI, PFM,
@@ -60,7 +62,8 @@ from .transform import DeviceLightField, froxelize, upload
 _LAZY_MODULES = ("accuracy", "analysis", "aware", "cameras", "classification", "color", "depth_consistency", "depth_estimation",
                  "depth_metrics", "dibr",
                  "distributed", "evaluate", "field", "gaussians", "grid", "io", "lightfield", "metrics", "playback", "plots",
-                 "reduction", "rendering", "scenes", "temporal", "temporal_reduction", "transform", "video", "viewer")
+                 "reduction", "rendering", "scenes", "streaming", "temporal", "temporal_reduction", "transform", "video",
+                 "video_source", "viewer")
 _LAZY_NAMES = {"check_depth": "depth_consistency", "estimate_depth": "depth_estimation",
                "DepthOptions": "depth_estimation", "DepthEstimate": "depth_estimation", "estimate_depth_noise": "depth_consistency",
                "psnr": "metrics", "ssim": "metrics", "classify_temporal": "temporal",

@@ -37,7 +37,7 @@ from ._device import warp_color_dtype
 from .kernels import keys as key_kernels
 from .lightfield import LightField
 from .transform import DeviceLightField
-from .video import window_parts, window_ranges
+from .video_source import window_parts, window_ranges
 
 __all__ = ["StagedWindow", "WindowStager", "nonblocking_stream"]
 
