@@ -77,6 +77,7 @@ import numpy as np
 import warp as wp
 
 from ._device import StageTimer, resolve_device
+from ._launch import tally_threads
 from .cameras import Camera
 from .color import to_uint8
 from .field import FroxelField
@@ -474,7 +475,7 @@ class Renderer:
                           outputs=[self._zbuffer], device=dev)
         self._count.zero_()
         n = height * width
-        threads = min(n, tally_kernels.THREADS) if dev.is_cuda else 1
+        threads = tally_threads(n, dev)
         wp.launch(tally_kernels.count_priority_keys, dim=threads, inputs=[self._zbuffer_flat, threads],
                   outputs=[self._count], device=dev)
         return int(self._count.numpy()[0]) == n

@@ -3,9 +3,8 @@ animated classroom, a numpy oracle, determinism."""
 
 import numpy as np
 import pytest
-import warp as wp
 from devices import each_device
-from handbuilt import field_from_rays
+from temporal_oracle import time_field
 
 import froxwarp as fw
 from froxwarp.scenes import render_classroom, render_classroom_video
@@ -15,24 +14,6 @@ from froxwarp.temporal import (
     TemporalState,
     classify_temporal,
 )
-
-
-def _time_field(points, device="cpu"):
-    """A field whose point p holds, in time slice t, the rays ``points[p][t]`` ((n, 3) uint8; None: absent).
-    Froxels are ordered as froxelize orders them: time slice first, then the cell."""
-    froxels, cells, slices = [], [], []
-    num_slices = max(len(p) for p in points)
-    for t in range(num_slices):
-        for p, per_slice in enumerate(points):
-            if t < len(per_slice) and per_slice[t] is not None:
-                froxels.append(np.asarray(per_slice[t]))
-                cells.append(p)
-                slices.append(t)
-    field = field_from_rays(froxels, device=device)
-    keys = field.grid.pack(np.asarray(cells), np.zeros(len(cells)), np.ones(len(cells)), np.asarray(slices))
-    field.keys = wp.array(keys, dtype=wp.uint64, device=device)
-    field.num_frames = num_slices
-    return field
 
 
 def _rays(colour, n, jitter=1):
@@ -53,7 +34,7 @@ def test_handbuilt_points_have_known_answers(device):
         [dim, dim + 180, dim],  # 5: changing, non-lambertian (a change far beyond its spread of 25)
         [None, _rays(90, 8), None],  # 6: seen in one of three slices
     ]
-    field = _time_field(points, device=device)
+    field = time_field(points, device=device)
     classes = fw.classify(field, method="paper")
     result = classify_temporal(field, classes, noise_sigma=1.0, occupancy=False)
     assert result.num_points == 7
@@ -93,7 +74,7 @@ def test_handbuilt_points_have_known_answers(device):
 
 def test_noise_and_tolerance_decide_a_small_change():
     """A change of 4 levels in means of 8 rays: changing without noise, static when σ_n = 20 explains it."""
-    field = _time_field([[_rays(100, 8, 0), _rays(104, 8, 0), _rays(100, 8, 0)]])
+    field = time_field([[_rays(100, 8, 0), _rays(104, 8, 0), _rays(100, 8, 0)]])
     classes = fw.classify(field, method="paper")
     assert classify_temporal(field, classes, noise_sigma=0.0).point_counts["changing"] == 1
     assert classify_temporal(field, classes, noise_sigma=20.0).point_counts["static"] == 1
@@ -112,23 +93,23 @@ def test_noise_and_tolerance_decide_a_small_change():
     ],
 )
 def test_option_errors(kwargs, message):
-    field = _time_field([[_rays(100, 4), _rays(100, 4)]])
+    field = time_field([[_rays(100, 4), _rays(100, 4)]])
     with pytest.raises(ValueError, match=message):
         classify_temporal(field, fw.classify(field), **kwargs)
 
 
 def test_needs_a_full_field_and_its_own_classification():
-    field = _time_field([[_rays(100, 4), _rays(100, 4)]])
+    field = time_field([[_rays(100, 4), _rays(100, 4)]])
     classes = fw.classify(field)
     with pytest.raises(ValueError, match="classify needs a full field"):
         classify_temporal(fw.reduce(field, "median-lambertian", classification=classes), classes)
-    other = _time_field([[_rays(100, 4), _rays(100, 4)], [_rays(50, 4)]])
+    other = time_field([[_rays(100, 4), _rays(100, 4)], [_rays(50, 4)]])
     with pytest.raises(ValueError, match="classification has 2 froxels, the field 3"):
         classify_temporal(other, classes)
 
 
 def test_a_4d_field_is_undetermined_with_a_warning():
-    field = _time_field([[_rays(100, 4)], [_rays(50, 4)]])
+    field = time_field([[_rays(100, 4)], [_rays(50, 4)]])
     result = classify_temporal(field, fw.classify(field))
     assert result.point_counts["too-few-slices"] == 2 and result.counts["undetermined"] == 2
     assert len(result.warnings) == 1
