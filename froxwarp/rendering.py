@@ -332,10 +332,7 @@ class Renderer:
         colors = {"ray_color": wp.array(dtype=self._ray_rgb.dtype)}
         self._splat_multi = wp.overload(splat_kernels.splat_froxels, colors)
         self._splat_single = wp.overload(splat_kernels.splat_single_ray_froxels, colors)
-        self._zbuffer_single = wp.overload(fast_kernels.zbuffer_one_ray_froxels, colors)
-        self._blend_single = wp.overload(fast_kernels.blend_one_ray_froxels, colors)
-        self._zbuffer_synthetic = wp.overload(fast_kernels.zbuffer_synthetic_froxels_affine, colors)
-        self._blend_synthetic = wp.overload(fast_kernels.blend_synthetic_froxels_affine, colors)
+        self._one_ray = {key: wp.overload(k, colors) for key, k in fast_kernels.ONE_RAY_KERNELS.items()}
         self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
         self._splat_rays_grouped = wp.overload(group_kernels.splat_rays_grouped, colors)
         self._weighted: wp.array | None = None  # the cameras of non-zero ULR weight for the target (ray mode, grouped)
@@ -714,16 +711,12 @@ class Renderer:
                               outputs=[buffers], device=dev)
                 if lean is not None and spans[lean][1] > spans[lean][0]:
                     # ray mode's list (2) holds only synthetic rays: for an affine view, kernels without the rest
-                    special = lean == 2 and view.affine == 1
-                    if pass_index == 0:
-                        kernel = self._zbuffer_synthetic if special else self._zbuffer_single
-                        extra = [begin, int(ray_ids)]
-                    else:
-                        kernel, extra = (self._blend_synthetic if special else self._blend_single), []
+                    special = int(lean == 2 and view.affine == 1)
+                    kernel = self._one_ray[(pass_index, special, special)]
                     for first, threads, size in self._chunks(*spans[lean]):
                         wp.launch(kernel, dim=threads,
-                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], first, size, *extra],
-                                  outputs=[buffers], device=dev)
+                                  inputs=[view, self._arrays, self._ray_rgb, lists[lean], first, size, begin,
+                                          int(ray_ids)], outputs=[buffers], device=dev)
                 if general is not None and spans[general][1] > spans[general][0]:
                     lo, hi = spans[general]
                     wp.launch(self._splat_single, dim=hi - lo,

@@ -176,6 +176,53 @@ def in_span(p: wp.float32, lo: wp.float32, hi: wp.float32) -> wp.bool:
 
 
 @wp.func
+def quad_core(x0: wp.float32, y0: wp.float32, sp: vec5):
+    """Footprint piece: which pixels of the 2 × 2 block with top-left pixel ``(x0, y0)`` lie in the splat's footprint
+    proper (the rest of the block is its margin ring): columns ``x0``, ``x0 + 1``, rows ``y0``, ``y0 + 1``."""
+    u_lo = sp[0] - sp[2]
+    u_hi = sp[0] + sp[2]
+    v_lo = sp[1] - sp[3]
+    v_hi = sp[1] + sp[3]
+    return (in_span(x0, u_lo, u_hi), in_span(x0 + wp.float32(1.0), u_lo, u_hi), in_span(y0, v_lo, v_hi),
+            in_span(y0 + wp.float32(1.0), v_lo, v_hi))
+
+
+@wp.func
+def quad_tent(x0: wp.float32, y0: wp.float32, sp: vec5, big_u: wp.float32, big_v: wp.float32):
+    """Weight piece: the tent factors of the 2 × 2 block with top-left pixel ``(x0, y0)`` (columns, then rows)."""
+    return (tent_weight(x0, sp[0], big_u), tent_weight(x0 + wp.float32(1.0), sp[0], big_u), tent_weight(y0, sp[1], big_v),
+            tent_weight(y0 + wp.float32(1.0), sp[1], big_v))
+
+
+@wp.func
+def ceil_box(u: wp.float32, v: wp.float32, r_u: wp.float32, r_v: wp.float32):
+    """Footprint piece of the 2 × 2-first paths: ``ceil`` of the box ``[u ± r_u) × [v ± r_v)``'s bounds in floats
+    (= span_first / span_last + 1 where they are not clamped; nothing out of range becomes an integer)."""
+    return wp.ceil(u - r_u), wp.ceil(u + r_u), wp.ceil(v - r_v), wp.ceil(v + r_v)
+
+
+@wp.func
+def box_is_quad(fx0: wp.float32, fx1: wp.float32, fy0: wp.float32, fy1: wp.float32, w: wp.float32, h: wp.float32
+                ) -> wp.bool:
+    """The :func:`ceil_box` bounds span exactly 2 × 2 pixels inside a ``w`` × ``h`` image (the common case)."""
+    return fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0)
+
+
+@wp.func
+def box_is_off(fx0: wp.float32, fx1: wp.float32, fy0: wp.float32, fy1: wp.float32, w: wp.float32, h: wp.float32
+               ) -> wp.bool:
+    """The :func:`ceil_box` bounds cover no pixel of a ``w`` × ``h`` image (every span would be empty)."""
+    return fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h
+
+
+@wp.func
+def quad_base(fx0: wp.float32, fy0: wp.float32, width: wp.int32) -> wp.int32:
+    """Flat index of the 2 × 2 block's top-left pixel (``width`` ≥ 0 and the index ≥ 0 as every index after it: no
+    negative-index wrap compiled)."""
+    return wp.max(wp.int32(fy0) * width + wp.int32(fx0), 0)
+
+
+@wp.func
 def min_key(zbuffer: wp.array2d(dtype=wp.uint64), y: wp.int32, x: wp.int32, core: wp.bool, key: wp.uint64,
             ring: wp.uint64):
     """``atomic_min`` of ``key`` (footprint proper, ``core``) or ``ring`` (margin) into pixel (x, y)."""
@@ -192,6 +239,37 @@ def min_key_flat(flat: wp.array(dtype=wp.uint64), i: wp.int32, core: wp.bool, ke
     if core:
         k = key
     wp.atomic_min(flat, i, k)
+
+
+@wp.func
+def soft_z_test(raster: Raster, front: wp.uint64, need: wp.uint64, inv_depth: wp.float32) -> wp.bool:
+    """Z-test piece of the soft pass: a splat at ``inv_depth`` blends into a pixel whose front key ``front`` has every
+    bit of ``need`` (never an uncovered pixel) when it lies within the raster's band of that front surface."""
+    if (front & need) == need and front != EMPTY:
+        return inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta
+    return False
+
+
+@wp.func
+def blend_weight(raster: Raster, weight: wp.float32, wy: wp.float32, wx: wp.float32) -> wp.float32:
+    """Weight piece of the soft pass: a splat's ``weight`` times its tent factors, in fixed-point steps."""
+    return weight * wy * wx * raster.fixed_scale
+
+
+@wp.func
+def accumulate(accum: wp.array3d(dtype=wp.int64), y: wp.int32, x: wp.int32, color: wp.vec3, wgt: wp.float32):
+    """Accumulate piece: ``wgt`` × colour and ``wgt`` into pixel (x, y)'s int64 sums (deterministic in any order)."""
+    wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
+    wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
+    wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
+    wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+
+
+@wp.func
+def accumulate_row(rows: wp.array(dtype=vec4l), i: wp.int32, color: wp.vec3, wgt: wp.float32):
+    """:func:`accumulate` into the flat sums (one 4-vector per pixel ``i = y · W + x``): the same numbers."""
+    wp.atomic_add(rows, i, vec4l(wp.int64(color[0] * wgt), wp.int64(color[1] * wgt), wp.int64(color[2] * wgt),
+                                 wp.int64(wgt)))
 
 
 @wp.func
@@ -215,27 +293,23 @@ def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.flo
     if x0 > x1 or y0 > y1:
         return 0
     ring = key | RING_FLAG
-    u_lo = u - ru
-    u_hi = u + ru
-    v_lo = v - rv
-    v_hi = v + rv
     if x1 - x0 == 1 and y1 - y0 == 1:
         # 2 × 2 pixels (a one-pixel splat and its ring, the common case): unrolled, no loops, no branches
-        cx0 = in_span(wp.float32(x0), u_lo, u_hi)
-        cx1 = in_span(wp.float32(x1), u_lo, u_hi)
-        cy0 = in_span(wp.float32(y0), v_lo, v_hi)
-        cy1 = in_span(wp.float32(y1), v_lo, v_hi)
+        cx0, cx1, cy0, cy1 = quad_core(wp.float32(x0), wp.float32(y0), sp)
         min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
         min_key(zbuffer, y0, x1, cx1 and cy0, key, ring)
         min_key(zbuffer, y1, x0, cx0 and cy1, key, ring)
         min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)
         return 1
+    u_lo = u - ru
+    u_hi = u + ru
+    v_lo = v - rv
+    v_hi = v + rv
     for y in range(y0, y1 + 1):
         core_row = in_span(wp.float32(y), v_lo, v_hi)
         for x in range(x0, x1 + 1):
             min_key(zbuffer, y, x, core_row and in_span(wp.float32(x), u_lo, u_hi), key, ring)
     return 1
-
 
 
 @wp.func(inline=False)
@@ -249,34 +323,23 @@ def zbuffer_splat_call(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: w
 def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), flat: wp.array(dtype=wp.uint64), sp: vec5, margin: wp.float32,
                        key: wp.uint64) -> wp.int32:
     """:func:`zbuffer_splat`, bit for bit, with its common case first: a footprint of 2 × 2 pixels inside the image
-    (a one-pixel splat and its ring; the box's bounds in floats, so nothing out of range becomes an integer), then
-    its early out (a splat off the image); anything else calls :func:`zbuffer_splat`. On the CPU every test counts:
-    tests/test_render_fast_paths.py compares the images with the general path's. ``flat``: the same z-buffer,
-    pixel y · W + x (one index per pixel)."""
-    u = sp[0]
-    v = sp[1]
-    r_u = sp[2] + margin
-    r_v = sp[3] + margin
-    fx0 = wp.ceil(u - r_u)  # = span_first / span_last (+ 1) where they are not clamped
-    fx1 = wp.ceil(u + r_u)
-    fy0 = wp.ceil(v - r_v)
-    fy1 = wp.ceil(v + r_v)
+    (a one-pixel splat and its ring; :func:`ceil_box`), then its early out (a splat off the image); anything else
+    calls :func:`zbuffer_splat`. On the CPU every test counts: tests/test_render_fast_paths.py compares the images
+    with the general path's. ``flat``: the same z-buffer, pixel y · W + x (one index per pixel)."""
+    fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], sp[2] + margin, sp[3] + margin)
     w = wp.float32(zbuffer.shape[1])
     h = wp.float32(zbuffer.shape[0])
-    if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
-        width = wp.max(zbuffer.shape[1], 0)  # (≥ 0 as every index below: no negative-index wrap compiled)
-        i = wp.max(wp.int32(fy0) * width + wp.int32(fx0), 0)
+    if box_is_quad(fx0, fx1, fy0, fy1, w, h):
+        width = wp.max(zbuffer.shape[1], 0)
+        i = quad_base(fx0, fy0, width)
         ring = key | RING_FLAG
-        cx0 = in_span(fx0, u - sp[2], u + sp[2])
-        cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])
-        cy0 = in_span(fy0, v - sp[3], v + sp[3])
-        cy1 = in_span(fy0 + wp.float32(1.0), v - sp[3], v + sp[3])
+        cx0, cx1, cy0, cy1 = quad_core(fx0, fy0, sp)
         min_key_flat(flat, i, cx0 and cy0, key, ring)
         min_key_flat(flat, i + 1, cx1 and cy0, key, ring)
         min_key_flat(flat, i + width, cx0 and cy1, key, ring)
         min_key_flat(flat, i + width + 1, cx1 and cy1, key, ring)
         return 1
-    if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
+    if box_is_off(fx0, fx1, fy0, fy1, w, h):
         return 0  # zbuffer_splat's early out: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
     return zbuffer_splat_call(zbuffer, sp, margin, key)
 
@@ -295,16 +358,10 @@ def blend_pixel(
     weight: wp.float32,
     accum: wp.array3d(dtype=wp.int64),
 ):
-    """One pixel of :func:`blend_splat` with tent factors ``wy``, ``wx``."""
+    """One pixel of :func:`blend_splat` with tent factors ``wy``, ``wx``: the z-test, weight and accumulate pieces."""
     if wy > wp.float32(0.0) and wx > wp.float32(0.0):
-        front = zbuffer[y, x]
-        if (front & need) == need and front != EMPTY:
-            if inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
-                wgt = weight * wy * wx * raster.fixed_scale
-                wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
-                wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
-                wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
-                wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+        if soft_z_test(raster, zbuffer[y, x], need, inv_depth):
+            accumulate(accum, y, x, color, blend_weight(raster, weight, wy, wx))
 
 
 @wp.func
@@ -319,8 +376,9 @@ def blend_splat(
 ):
     """Soft depth test: add ``weight`` × tent × colour (int64 fixed point; channel 3: the weight) wherever the
     splat ``sp`` lies within the raster's band of the front surface and the front key has every bit of
-    ``need`` (never an uncovered pixel: the resolve reads, and clears, only covered pixels' sums). The tent's support is ``filter_scale`` footprints (2: neighbouring samples one footprint apart
-    interpolate linearly, and a sample on a pixel centre owns it)."""
+    ``need`` (never an uncovered pixel: the resolve reads, and clears, only covered pixels' sums). The tent's support
+    is ``filter_scale`` footprints (2: neighbouring samples one footprint apart interpolate linearly, and a sample on
+    a pixel centre owns it)."""
     big_u = raster.filter_scale * sp[2]
     big_v = raster.filter_scale * sp[3]
     x0 = span_first(sp[0], big_u, raster.width)
@@ -329,10 +387,7 @@ def blend_splat(
     y1 = span_last(sp[1], big_v, raster.height)
     if x1 - x0 == 1 and y1 - y0 == 1:
         # 2 × 2 pixels (a one-pixel splat's tent, the common case): each tent factor computed once, no loops
-        wx0 = tent_weight(wp.float32(x0), sp[0], big_u)
-        wx1 = tent_weight(wp.float32(x1), sp[0], big_u)
-        wy0 = tent_weight(wp.float32(y0), sp[1], big_v)
-        wy1 = tent_weight(wp.float32(y1), sp[1], big_v)
+        wx0, wx1, wy0, wy1 = quad_tent(wp.float32(x0), wp.float32(y0), sp, big_u, big_v)
         blend_pixel(raster, zbuffer, y0, x0, wy0, wx0, sp[4], need, color, weight, accum)
         blend_pixel(raster, zbuffer, y0, x1, wy0, wx1, sp[4], need, color, weight, accum)
         blend_pixel(raster, zbuffer, y1, x0, wy1, wx0, sp[4], need, color, weight, accum)
@@ -342,16 +397,8 @@ def blend_splat(
         wy = tent_weight(wp.float32(y), sp[1], big_v)
         if wy > wp.float32(0.0):
             for x in range(x0, x1 + 1):
-                wx = tent_weight(wp.float32(x), sp[0], big_u)
-                if wx > wp.float32(0.0):
-                    front = zbuffer[y, x]
-                    if (front & need) == need and front != EMPTY:
-                        if sp[4] >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
-                            wgt = weight * wy * wx * raster.fixed_scale
-                            wp.atomic_add(accum, y, x, 0, wp.int64(color[0] * wgt))
-                            wp.atomic_add(accum, y, x, 1, wp.int64(color[1] * wgt))
-                            wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))
-                            wp.atomic_add(accum, y, x, 3, wp.int64(wgt))
+                blend_pixel(raster, zbuffer, y, x, wy, tent_weight(wp.float32(x), sp[0], big_u), sp[4], need, color,
+                            weight, accum)
 
 
 @wp.func
@@ -367,14 +414,10 @@ def blend_pixel_flat(
     weight: wp.float32,
     rows: wp.array(dtype=vec4l),
 ):
-    """:func:`blend_pixel` on the flat z-buffer and sums (pixel ``i = y · W + x``): the same numbers."""
+    """:func:`blend_pixel` on the flat z-buffer and sums (pixel ``i = y · W + x``): the same pieces and numbers."""
     if wy > wp.float32(0.0) and wx > wp.float32(0.0):
-        front = flat[i]
-        if (front & need) == need and front != EMPTY:
-            if inv_depth >= raster.inv_factor * key_inverse_depth(front) - raster.inv_delta:
-                wgt = weight * wy * wx * raster.fixed_scale
-                wp.atomic_add(rows, i, vec4l(wp.int64(color[0] * wgt), wp.int64(color[1] * wgt),
-                                             wp.int64(color[2] * wgt), wp.int64(wgt)))
+        if soft_z_test(raster, flat[i], need, inv_depth):
+            accumulate_row(rows, i, color, blend_weight(raster, weight, wy, wx))
 
 
 @wp.func(inline=False)
@@ -396,30 +439,24 @@ def blend_splat_fast(
     flat: wp.array(dtype=wp.uint64),
     rows: wp.array(dtype=vec4l),
 ):
-    """:func:`blend_splat`, bit for bit, with its common case first: a tent of 2 × 2 pixels inside the image (bounds
-    in floats), then a splat off the image (nothing to add); anything else calls :func:`blend_splat`. ``flat``, ``rows``: the
-    same z-buffer and sums, one index per pixel (y · W + x)."""
+    """:func:`blend_splat`, bit for bit, with its common case first: a tent of 2 × 2 pixels inside the image
+    (:func:`ceil_box`), then a splat off the image (nothing to add); anything else calls :func:`blend_splat`.
+    ``flat``, ``rows``: the same z-buffer and sums, one index per pixel (y · W + x)."""
     big_u = raster.filter_scale * sp[2]
     big_v = raster.filter_scale * sp[3]
-    fx0 = wp.ceil(sp[0] - big_u)  # = span_first / span_last (+ 1) where they are not clamped
-    fx1 = wp.ceil(sp[0] + big_u)
-    fy0 = wp.ceil(sp[1] - big_v)
-    fy1 = wp.ceil(sp[1] + big_v)
+    fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], big_u, big_v)
     w = wp.float32(raster.width)
     h = wp.float32(raster.height)
-    if fx0 >= wp.float32(0.0) and fx1 <= w and fy0 >= wp.float32(0.0) and fy1 <= h and fx1 - fx0 == wp.float32(2.0) and fy1 - fy0 == wp.float32(2.0):
-        width = wp.max(raster.width, 0)  # (≥ 0 as every index below: the compiler drops Warp's negative-index wrap)
-        i = wp.max(wp.int32(fy0) * width + wp.int32(fx0), 0)
-        wx0 = tent_weight(fx0, sp[0], big_u)
-        wx1 = tent_weight(fx0 + wp.float32(1.0), sp[0], big_u)
-        wy0 = tent_weight(fy0, sp[1], big_v)
-        wy1 = tent_weight(fy0 + wp.float32(1.0), sp[1], big_v)
+    if box_is_quad(fx0, fx1, fy0, fy1, w, h):
+        width = wp.max(raster.width, 0)
+        i = quad_base(fx0, fy0, width)
+        wx0, wx1, wy0, wy1 = quad_tent(fx0, fy0, sp, big_u, big_v)
         blend_pixel_flat(raster, flat, i, wy0, wx0, sp[4], need, color, weight, rows)
         blend_pixel_flat(raster, flat, i + 1, wy0, wx1, sp[4], need, color, weight, rows)
         blend_pixel_flat(raster, flat, i + width, wy1, wx0, sp[4], need, color, weight, rows)
         blend_pixel_flat(raster, flat, i + width + 1, wy1, wx1, sp[4], need, color, weight, rows)
         return
-    if fx1 <= wp.float32(0.0) or fx0 >= w or fy1 <= wp.float32(0.0) or fy0 >= h:
+    if box_is_off(fx0, fx1, fy0, fy1, w, h):
         return  # every span of blend_splat would be empty
     blend_splat_call(raster, zbuffer, sp, need, color, weight, accum)
 

@@ -60,28 +60,6 @@ def zbuffer_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dty
         buffers.froxel_color[slot] = ray_rgb(ray_color, q, view.color_scale_inv)
 
 
-@wp.kernel
-def zbuffer_one_ray_froxels(
-    view: SplatView,
-    field: FieldArrays,
-    ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of one ray, ascending
-    first: wp.int32,  # froxel_ids[first + tid · chunk + j], j < chunk, are this thread's froxels
-    chunk: wp.int32,  # froxels per thread (CPU: a loop of fixed trip count in memory order; CUDA: 1)
-    froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
-    ray_ids: wp.int32,  # 1: key ids are ray indices and no froxel colour is stored (no multi-ray froxel drawn)
-    buffers: SplatBuffers,
-):
-    """Froxel mode's z-buffer pass (pass 0) over one-ray froxels: :func:`~froxwarp.kernels.splat.splat_single_ray_froxels`
-    with ``mode = 0``, ``pass_index = 0``. With ``ray_ids`` the key's id is the froxel's ray (its index grows with
-    the render slot: the same ties) and the resolve reads the ray's colour (mode 1) instead of a stored one."""
-    i = first + wp.tid() * chunk
-    stop = i + chunk
-    while i < stop:
-        zbuffer_one_ray(view, field, ray_color, froxel_ids[i], froxel_begin, ray_ids, buffers, 0, 0)
-        i += 1
-
-
 @wp.func
 def blend_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), f: wp.int32,
                   buffers: SplatBuffers, synthetic: wp.int32, affine: wp.int32):
@@ -94,61 +72,42 @@ def blend_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype
                      wp.float32(1.0), buffers.accum, buffers.zbuffer_flat, buffers.accum_rows)
 
 
-@wp.kernel
-def blend_one_ray_froxels(
-    view: SplatView,
-    field: FieldArrays,
-    ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),  # one-ray froxels drawn as cell splats of weight 1 (see the host)
-    first: wp.int32,  # froxel_ids[first + tid · chunk + j], j < chunk, are this thread's froxels
-    chunk: wp.int32,  # froxels per thread (as zbuffer_one_ray_froxels)
-    buffers: SplatBuffers,
-):
-    """The soft pass (pass 1) of the splats :func:`zbuffer_one_ray_froxels` drew: each adds its ray's colour with
-    weight 1 on splat keys (:func:`~froxwarp.kernels.splat.splat_single_ray_froxels` with ``pass_index = 1`` for
-    froxel mode, and for ray mode's synthetic one-ray froxels)."""
-    i = first + wp.tid() * chunk
-    stop = i + chunk
-    while i < stop:
-        blend_one_ray(view, field, ray_color, froxel_ids[i], buffers, 0, 0)
-        i += 1
+def one_ray_kernel(pass_index: int, synthetic: int, affine: int):
+    """The lean kernel of one-ray froxels drawn as cell splats of weight 1, specialised at compile time: ``pass_index``
+    0 (the z-buffer, :func:`zbuffer_one_ray`) or 1 (the soft sums, :func:`blend_one_ray`); ``synthetic`` 1 where
+    every froxel drawn holds a synthetic ray and ``affine`` 1 where the view is affine (ray mode's synthetic one-ray
+    froxels for targets in the array plane: compiled without the ray's camera, own rays and the projective path).
+    One key per variant (``ONE_RAY_KERNELS`` holds the variants the renderer launches)."""
+
+    @wp.kernel(name=f"one_ray_froxels_p{pass_index}_s{synthetic}_a{affine}")
+    def kernel(
+        view: SplatView,
+        field: FieldArrays,
+        ray_color: wp.array(dtype=Any),
+        froxel_ids: wp.array(dtype=wp.int32),  # the field's one-ray froxels drawn (ascending)
+        first: wp.int32,  # froxel_ids[first + tid · chunk + j], j < chunk, are this thread's froxels
+        chunk: wp.int32,  # froxels per thread (CPU: a loop of fixed trip count in memory order; CUDA: 1)
+        froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin; pass 0)
+        ray_ids: wp.int32,  # pass 0: 1 where key ids are ray indices and no froxel colour is stored
+        buffers: SplatBuffers,
+    ):
+        """Froxel mode's passes over one-ray froxels (:func:`~froxwarp.kernels.splat.splat_single_ray_froxels` with
+        ``mode = 0``), and ray mode's over its synthetic ones. With ``ray_ids`` the key's id is the froxel's ray (its
+        index grows with the render slot: the same ties) and the resolve reads the ray's colour instead of a stored
+        one."""
+        i = first + wp.tid() * chunk
+        stop = i + chunk
+        while i < stop:
+            if wp.static(pass_index == 0):
+                zbuffer_one_ray(view, field, ray_color, froxel_ids[i], froxel_begin, ray_ids, buffers,
+                                wp.static(synthetic), wp.static(affine))
+            else:
+                blend_one_ray(view, field, ray_color, froxel_ids[i], buffers, wp.static(synthetic), wp.static(affine))
+            i += 1
+
+    return kernel
 
 
-@wp.kernel
-def zbuffer_synthetic_froxels_affine(
-    view: SplatView,
-    field: FieldArrays,
-    ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),  # one-ray froxels of a synthetic ray (ray mode's list), ascending
-    first: wp.int32,
-    chunk: wp.int32,
-    froxel_begin: wp.int32,
-    ray_ids: wp.int32,
-    buffers: SplatBuffers,
-):
-    """:func:`zbuffer_one_ray_froxels` of froxels of a synthetic ray for an affine view (``view.affine``): the same
-    splats, compiled without the ray's camera, own rays and the projective path."""
-    i = first + wp.tid() * chunk
-    stop = i + chunk
-    while i < stop:
-        zbuffer_one_ray(view, field, ray_color, froxel_ids[i], froxel_begin, ray_ids, buffers, 1, 1)
-        i += 1
-
-
-@wp.kernel
-def blend_synthetic_froxels_affine(
-    view: SplatView,
-    field: FieldArrays,
-    ray_color: wp.array(dtype=Any),
-    froxel_ids: wp.array(dtype=wp.int32),
-    first: wp.int32,
-    chunk: wp.int32,
-    buffers: SplatBuffers,
-):
-    """:func:`blend_one_ray_froxels` of froxels of a synthetic ray for an affine view (as
-    :func:`zbuffer_synthetic_froxels_affine`)."""
-    i = first + wp.tid() * chunk
-    stop = i + chunk
-    while i < stop:
-        blend_one_ray(view, field, ray_color, froxel_ids[i], buffers, 1, 1)
-        i += 1
+#: (pass, synthetic, affine) → kernel: every one-ray froxel in froxel mode (any view), ray mode's synthetic ones
+#: (an affine view: the synthetic-affine variants; otherwise the general one-ray variants).
+ONE_RAY_KERNELS = {(p, syn, aff): one_ray_kernel(p, syn, aff) for p in (0, 1) for syn, aff in ((0, 0), (1, 1))}
