@@ -80,6 +80,41 @@ def _busy_cores(seconds: float = 1.0) -> float | None:
     return (1.0 - (idle1 - idle0) / max(1, total1 - total0)) * (os.cpu_count() or 1)
 
 
+def _worker_peak_device_mib() -> float | None:
+    """On a worker: the high-water mark of Warp's memory pool on the worker's CUDA device (MiB), None on the CPU."""
+    import warp as wp
+
+    dev = wp.get_device()
+    return wp.get_mempool_used_mem_high(dev) / 2**20 if dev.is_cuda and wp.is_mempool_enabled(dev) else None
+
+
+def _digests(windows) -> dict[str, dict[str, str]]:
+    """SHA-256 of every array (and the invalid-ray counts) of each reduced window, by window name."""
+    import hashlib
+
+    from froxwarp.io.zarr_store import window_name
+
+    out = {}
+    for frames, field in windows:
+        arrays = {name: field.numpy(name) for name in field.arrays()}
+        arrays["invalid_rays"] = field.invalid_rays
+        out[window_name(frames)] = {name: hashlib.sha256(a.dtype.str.encode() + str(a.shape).encode() + a.tobytes()).hexdigest()
+                                    for name, a in arrays.items()}
+    return out
+
+
+def _store_matches(store_path: Path, reference: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """Whether the store's windows equal the single-process stream's bit for bit (every array, same names)."""
+    from froxwarp.io.zarr_store import open_store
+
+    store = open_store(store_path)
+    got = _digests((frames, store.load(frames, device="cpu")) for frames in store.done())
+    differing = sorted(f"{w}/{name}" for w in reference for name in reference[w]
+                       if got.get(w, {}).get(name) != reference[w][name])
+    return {"bit_identical": not differing and sorted(got) == sorted(reference), "windows": len(got),
+            "arrays": sum(len(v) for v in got.values()), "differing": differing[:20]}
+
+
 def _worker_peak_rss_mib() -> float:
     import resource
 
@@ -150,11 +185,18 @@ def run(device: str = "cpu", *, size: str = "4x4x160x100", frames: int = 32, win
                 fd.run_video(source, folder / f"length{length}.zarr", window=window, frames=range(0, length),
                              scheduler=big.scheduler.address, device=dev)
             peaks = {n: sorted(c["client"].run(_worker_peak_rss_mib).values()) for n, c in clusters.items()}
+            device_peaks = {n: sorted(v for v in c["client"].run(_worker_peak_device_mib).values() if v is not None)
+                            for n, c in clusters.items()}
+        # bit-equality of each store with the single-process stream (untimed: a pass of its own, hashed on the host)
+        reference = _digests((w.frames, w.reduced) for w in fv.stream(fv.open_video(source), window=window,
+                                                                        device=device))
+        matches = {n: _store_matches(folder / f"video{n}.zarr", reference) for n in counts}
         summary = []
         for n in counts:
             best = max(runs[n], key=lambda r: r["frames_per_second"])
             summary.append({**best, "cluster": clusters[n]["kind"], "cluster_start_seconds": clusters[n]["start_seconds"],
                             "warm_up_seconds": clusters[n]["warm_up_seconds"], "worker_peak_rss_mib": peaks[n],
+                            "worker_peak_device_mib": device_peaks[n], "store_equals_stream": matches[n],
                             "frames_per_second_median": statistics.median(r["frames_per_second"] for r in runs[n]),
                             "cpu_seconds_per_window_median": statistics.median(r["cpu_seconds_mean"] for r in runs[n]),
                             "repeats": runs[n], "store": _store_size(folder / f"video{n}.zarr")})
@@ -250,6 +292,14 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
         lines += ["", f"Speed-up {runs[0]['workers']} → {runs[-1]['workers']} workers: "
                   f"{runs[-1]['frames_per_second'] / runs[0]['frames_per_second']:.2f}× (best runs), "
                   f"{runs[-1]['frames_per_second_median'] / runs[0]['frames_per_second_median']:.2f}× (medians)."]
+    lines += ["", "Stores against the single-process stream (every array of every window, SHA-256): " + "; ".join(
+        f"{r['workers']} worker(s): " + ("bit-identical" if r["store_equals_stream"]["bit_identical"] else
+                                        "DIFFERENT (" + ", ".join(r["store_equals_stream"]["differing"]) + ")")
+        + f", {r['store_equals_stream']['arrays']} arrays of {r['store_equals_stream']['windows']} windows"
+        for r in runs if "store_equals_stream" in r) + "."]
+    if any(r.get("worker_peak_device_mib") for r in runs):
+        lines += ["", "Peak device memory per worker (Warp mempool high-water mark, MiB): " + "; ".join(
+            f"{r['workers']} worker(s): {', '.join(f'{m:.0f}' for m in r['worker_peak_device_mib'])}" for r in runs) + "."]
     own = [i["window"] / r["cpu_seconds_per_window_median"] for r in runs]
     lines += ["", "Derived from the worker CPU seconds (median over the runs), not timed: a worker with a core of its "
               "own would run " + ", ".join(f"{f:.2f}" for f in own) + f" frames/s ({', '.join(str(r['workers']) for r in runs)}"

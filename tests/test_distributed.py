@@ -270,3 +270,23 @@ def test_the_benchmark_extrapolates_linearly_in_windows():
     assert x["worker_hours"] == pytest.approx(25_000 / 3600) and x["cpu_hours"] == pytest.approx(0.9 * 25_000 / 3600)
     assert x["wall_hours"] == {"1": pytest.approx(25_000 / 3600), "2": pytest.approx(100_000 / 7 / 3600)}
     assert x["scheduler_seconds"] == pytest.approx(50.0) and x["worker_peak_rss_mib"] == 400.0
+
+
+def test_the_benchmark_finds_a_store_that_differs_from_the_stream(video, cluster, tmp_path):
+    """The GPU run's bit-equality check (benchmarks.distributed_bench): equal stores pass, one changed array or a
+    missing window fails, named."""
+    from benchmarks import distributed_bench as bench
+
+    _, path = video
+    fd.run_video(path, tmp_path / "a.zarr", window=3, scheduler=cluster[0].scheduler_address, device="cpu")
+    reference = bench._digests((w.frames, w.reduced) for w in _reference(path, window=3))
+    ok = bench._store_matches(tmp_path / "a.zarr", reference)
+    assert ok["bit_identical"] and ok["windows"] == 2 and ok["arrays"] == sum(len(v) for v in reference.values())
+    window = sorted(reference)[-1]
+    name = sorted(reference[window])[0]
+    changed = {w: dict(v) for w, v in reference.items()}
+    changed[window][name] = "0" * 64
+    bad = bench._store_matches(tmp_path / "a.zarr", changed)
+    assert not bad["bit_identical"] and bad["differing"] == [f"{window}/{name}"]
+    extra = {**reference, "frames-999": reference[window]}
+    assert not bench._store_matches(tmp_path / "a.zarr", extra)["bit_identical"]
