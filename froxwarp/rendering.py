@@ -287,10 +287,8 @@ class Renderer:
         self._accum: wp.array | None = None
         self._froxel_color: wp.array | None = None
         self._no_accum = wp.empty((1, 1, 4), dtype=wp.int64, device=self.device)
-        self._no_accum_flat = self._no_accum.reshape((1, 4))
         self._no_accum_rows = wp.empty(1, dtype=project_kernels.vec4l, device=self.device)
         self._accum_rows: wp.array | None = None
-        self._accum_flat: wp.array | None = None
         self._zbuffer_flat: wp.array | None = None
         self._accum_dirty = False  # the soft pass ran but its resolve (which clears the sums it reads) did not
         self._global_ulr = wp.empty(1, dtype=wp.vec3, device=self.device)  # per render: the target's ULR threshold
@@ -340,9 +338,7 @@ class Renderer:
         self._rank_key: tuple | None = None
         self._camera_rank = wp.empty(len(cams), dtype=wp.int32, device=self.device)
         self._camera_rank_order = wp.empty(len(cams), dtype=wp.int32, device=self.device)
-        self._resolve = wp.overload(resolve_kernels.resolve_froxels, colors)
-        self._resolve_hard = wp.overload(resolve_kernels.resolve_hard, colors)
-        self._resolve_soft = wp.overload(resolve_kernels.resolve_soft, colors)
+        self._resolve = {soft: wp.overload(k, colors) for soft, k in resolve_kernels.RESOLVE_KERNELS.items()}
         self._point_colors_kernel = wp.overload(point_kernels.point_colors, colors)
         # mode "points": (resolve, fill) of the froxels' mean colours [0] or, in a field of one-ray froxels, of the
         # ray colours [1]
@@ -410,11 +406,10 @@ class Renderer:
         if self._zbuffer is None or self._zbuffer.shape != (height, width):
             self._zbuffer = wp.empty((height, width), dtype=wp.uint64, device=dev)
             self._zbuffer_flat = self._zbuffer.flatten()
-            self._accum = self._accum_flat = self._accum_rows = None
+            self._accum = self._accum_rows = None
         if soft and self._accum is None:
             # zeroed once: every render's resolve clears the sums it reads (kernels.project.resolve_front)
             self._accum = wp.zeros((height, width, 4), dtype=wp.int64, device=dev)
-            self._accum_flat = self._accum.reshape((height * width, 4))
             self._accum_rows = wp.array(ptr=self._accum.ptr, dtype=project_kernels.vec4l, shape=(height * width,),
                                         device=dev, copy=False)  # a view: _accum owns the memory
             self._accum_dirty = False
@@ -726,23 +721,10 @@ class Renderer:
 
         images, flat = self._images(height, width)
         resolve_mode = 1 if ray_ids else 0
-        if soft and self.fast_paths:
-            wp.launch(self._resolve_soft, dim=height * width,
-                      inputs=[self._zbuffer_flat, self._accum_rows, self._froxel_color, self._ray_rgb, field.ray_depth,
-                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
-                      device=dev)
-        elif not self.fast_paths:
-            wp.launch(
-                self._resolve, dim=height * width,
-                inputs=[self._zbuffer_flat, self._accum_flat if soft else self._no_accum_flat, self._froxel_color,
-                        self._ray_rgb, field.ray_depth, 1.0 / field.color_scale, resolve_mode, 1 if soft else 0],
-                outputs=[flat], device=dev,
-            )
-        else:
-            wp.launch(self._resolve_hard, dim=height * width,
-                      inputs=[self._zbuffer_flat, self._froxel_color, self._ray_rgb, field.ray_depth,
-                              1.0 / field.color_scale, resolve_mode], outputs=[flat.color, flat.depth, flat.mask],
-                      device=dev)
+        wp.launch(self._resolve[int(soft)], dim=height * width,
+                  inputs=[self._zbuffer_flat, self._accum_rows if soft else self._no_accum_rows, self._froxel_color,
+                          self._ray_rgb, field.ray_depth, 1.0 / field.color_scale, resolve_mode],
+                  outputs=[flat.color, flat.depth, flat.mask], device=dev)
         if soft:
             self._accum_dirty = False
         stages.mark("resolve")
@@ -787,11 +769,8 @@ class Renderer:
         stages.mark("clear")
         m0, m1, m2 = (wp.vec4(*row) for row in self._projection(camera))
         chunk = 1 if dev.is_cuda else _POINT_CHUNK
-        if self.fast_paths and tuple(m2) == (0.0, 0.0, 1.0, 0.0):
-            kernel, inputs = point_kernels.zbuffer_points_affine, [m0, m1]
-        else:
-            kernel, inputs = point_kernels.zbuffer_points, [m0, m1, m2]
-        inputs = [self.field.centroid_ref, *inputs, width, height, 1.0 / raster.near]
+        kernel = point_kernels.ZBUFFER_POINTS[int(self.fast_paths and tuple(m2) == (0.0, 0.0, 1.0, 0.0))]
+        inputs = [self.field.centroid_ref, m0, m1, m2, width, height, 1.0 / raster.near]
         for begin, end in ranges:  # whole chunks, then the rest in one thread
             full = (end - begin) // chunk
             for first, threads, size in ((begin, full, chunk), (begin + full * chunk, 1, end - begin - full * chunk)):

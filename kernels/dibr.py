@@ -97,7 +97,7 @@ def resolve_views(
     out: FlatImage,
 ):
     """Blend: accumulated colour / weight; nearest (no blend): the front source pixel's colour (flat pixels, as
-    :func:`froxwarp.kernels.splat_resolve.resolve_froxels`)."""
+    :func:`froxwarp.kernels.splat_resolve.resolve_kernel`)."""
     i = wp.tid()
     key = zbuffer[i]
     if project.resolve_coverage(key, i, out) == 0:

@@ -462,16 +462,23 @@ def blend_splat_fast(
 
 
 @wp.func
-def resolve_coverage(key: wp.uint64, i: wp.int32, out: FlatImage) -> wp.int32:
-    """Pixel ``i`` (flat index) with front key ``key``: EMPTY is a hole (colour 0, depth inf, mask 0; returns 0),
-    anything else is covered (mask 1; returns 1, colour and depth are the caller's)."""
+def mark_coverage(key: wp.uint64, i: wp.int32, color: wp.array(dtype=wp.vec3), depth: wp.array(dtype=wp.float32),
+                  mask: wp.array(dtype=wp.uint8)) -> wp.int32:
+    """Resolve piece: pixel ``i`` (flat index) with front key ``key``: EMPTY is a hole (colour 0, depth inf, mask 0;
+    returns 0), anything else is covered (mask 1; returns 1, colour and depth are the caller's)."""
     if key == EMPTY:
-        out.color[i] = wp.vec3(0.0, 0.0, 0.0)
-        out.depth[i] = wp.float32(wp.inf)
-        out.mask[i] = wp.uint8(0)
+        color[i] = wp.vec3(0.0, 0.0, 0.0)
+        depth[i] = wp.float32(wp.inf)
+        mask[i] = wp.uint8(0)
         return 0
-    out.mask[i] = wp.uint8(1)
+    mask[i] = wp.uint8(1)
     return 1
+
+
+@wp.func
+def resolve_coverage(key: wp.uint64, i: wp.int32, out: FlatImage) -> wp.int32:
+    """:func:`mark_coverage` into a :class:`~froxwarp.kernels.image.FlatImage` (DIBR's resolve)."""
+    return mark_coverage(key, i, out.color, out.depth, out.mask)
 
 
 @wp.func

@@ -46,7 +46,7 @@ def cell_splat_of(view: SplatView, field: FieldArrays, f: wp.int32, q: wp.int32,
 def zbuffer_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), f: wp.int32,
                     froxel_begin: wp.int32, ray_ids: wp.int32, buffers: SplatBuffers, synthetic: wp.int32,
                     affine: wp.int32):
-    """Froxel f's cell splat into the z-buffer (:func:`zbuffer_one_ray_froxels`)."""
+    """Froxel f's cell splat into the z-buffer (the pass-0 kernels of :func:`one_ray_kernel`)."""
     q = field.offsets[f]
     sp = cell_splat_of(view, field, f, q, 1, buffers.zbuffer, synthetic, affine)
     if sp[2] < wp.float32(0.0):
@@ -63,7 +63,7 @@ def zbuffer_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dty
 @wp.func
 def blend_one_ray(view: SplatView, field: FieldArrays, ray_color: wp.array(dtype=Any), f: wp.int32,
                   buffers: SplatBuffers, synthetic: wp.int32, affine: wp.int32):
-    """Froxel f's cell splat into the soft sums (:func:`blend_one_ray_froxels`)."""
+    """Froxel f's cell splat into the soft sums (the pass-1 kernels of :func:`one_ray_kernel`)."""
     q = field.offsets[f]
     sp = cell_splat_of(view, field, f, q, 0, buffers.zbuffer, synthetic, affine)
     if sp[2] < wp.float32(0.0):

@@ -3,8 +3,8 @@ drawn to ONE target pixel, the nearest one, under a hard z-buffer; the resolve f
 
 Host side: :meth:`froxwarp.rendering.Renderer.render` with ``mode="points"``.
 
-* :func:`zbuffer_points`: one thread per ``chunk`` froxels in memory order (a whole run of them on the CPU, one on
-  CUDA), a ``while`` loop and one branch per froxel (:func:`zbuffer_points_affine` for targets in the array plane): project the centroid ``(u_ref, v_ref, 1, w)`` with the
+* :func:`zbuffer_points_kernel`: one thread per ``chunk`` froxels in memory order (a whole run of them on the CPU, one
+  on CUDA), a ``while`` loop and one branch per froxel (the ``affine`` variant for targets in the array plane): project the centroid ``(u_ref, v_ref, 1, w)`` with the
   render's 3×4 matrix, take the pixel ``(floor(u + ½), floor(v + ½))`` and ``atomic_min`` the packed key
   ``SPLAT_FLAG | depth bits of 1/z_target | froxel id`` (:mod:`froxwarp.kernels.project`: nearer wins, ties to the
   lower froxel) into the flat z-buffer. Points behind the target or nearer than its near plane are not drawn.
@@ -44,68 +44,64 @@ def point_colors(
     out[f] = s * (scale_inv / wp.float32(end - offsets[f]))
 
 
-@wp.kernel
-def zbuffer_points(
-    centroid: wp.array(dtype=wp.vec3),  # per froxel: (u_ref, v_ref, w = 1/z) in the reference camera
-    m0: wp.vec4,  # reference homogeneous (u_ref, v_ref, 1, w) → target homogeneous pixel, rows 0..2
-    m1: wp.vec4,
-    m2: wp.vec4,
-    width: wp.int32,  # target pixels
-    height: wp.int32,
-    max_inv_depth: wp.float32,  # 1 / near plane (1/m)
-    first: wp.int32,  # thread t draws the froxels [first + t · chunk, first + (t + 1) · chunk)
-    chunk: wp.int32,
-    zbuffer: wp.array(dtype=wp.uint64),  # flat: pixel y · width + x
-):
-    """Each froxel of the thread's chunk to its nearest target pixel, nearest froxel first (module docstring; a
-    loop bound of ``min(…, end)`` measured slower than this fixed trip count, one froxel per thread 1.4× slower)."""
-    flag = SPLAT_FLAG
-    w_max = wp.float32(width)
-    h_max = wp.float32(height)
-    f = first + wp.tid() * chunk
-    stop = f + chunk
-    while f < stop:
-        p = centroid[f]
-        h = wp.vec4(p[0], p[1], 1.0, p[2])
-        p2 = wp.dot(m2, h)
-        inv_p2 = wp.float32(1.0) / p2
-        inv = p[2] * inv_p2
-        x = wp.floor(wp.dot(m0, h) * inv_p2 + wp.float32(0.5))
-        y = wp.floor(wp.dot(m1, h) * inv_p2 + wp.float32(0.5))
-        # (comparisons: false for a NaN of a point on the target's plane)
-        if p2 > wp.float32(0.0) and inv <= max_inv_depth and x >= wp.float32(0.0) and x < w_max and y >= wp.float32(0.0) and y < h_max:
-            wp.atomic_min(zbuffer, wp.int32(y) * width + wp.int32(x), flag | depth_bits(inv) | wp.uint64(f))
-        f += 1
+def zbuffer_points_kernel(affine: int):
+    """The points z-buffer kernel, specialised at compile time: ``affine`` 0 for any target, 1 for a target whose third
+    row is ``(0, 0, 1, 0)`` (in the array plane, facing +z; every capture camera): ``p2 = 1``, so no division, and the
+    pixel test as one ``min`` (the values are finite there), bit for bit the general kernel's pixels."""
+
+    @wp.kernel(name=f"zbuffer_points_affine{affine}")
+    def kernel(
+        centroid: wp.array(dtype=wp.vec3),  # per froxel: (u_ref, v_ref, w = 1/z) in the reference camera
+        m0: wp.vec4,  # reference homogeneous (u_ref, v_ref, 1, w) → target homogeneous pixel, rows 0..2
+        m1: wp.vec4,
+        m2: wp.vec4,  # (not read by the affine kernel)
+        width: wp.int32,  # target pixels
+        height: wp.int32,
+        max_inv_depth: wp.float32,  # 1 / near plane (1/m)
+        first: wp.int32,  # thread t draws the froxels [first + t · chunk, first + (t + 1) · chunk)
+        chunk: wp.int32,
+        zbuffer: wp.array(dtype=wp.uint64),  # flat: pixel y · width + x
+    ):
+        """Each froxel of the thread's chunk to its nearest target pixel, nearest froxel first (module docstring; a
+        loop bound of ``min(…, end)`` measured slower than this fixed trip count, one froxel per thread 1.4× slower)."""
+        flag = SPLAT_FLAG
+        w_max = wp.float32(width)
+        h_max = wp.float32(height)
+        x_max = wp.float32(width - 1)
+        y_max = wp.float32(height - 1)
+        f = first + wp.tid() * chunk
+        stop = f + chunk
+        while f < stop:
+            p = centroid[f]
+            h = wp.vec4(p[0], p[1], 1.0, p[2])
+            if wp.static(affine != 0):
+                x = wp.floor(wp.dot(m0, h) + wp.float32(0.5))
+                y = wp.floor(wp.dot(m1, h) + wp.float32(0.5))
+                if wp.min(wp.min(x, x_max - x), wp.min(y, y_max - y)) >= wp.float32(0.0) and p[2] <= max_inv_depth:
+                    wp.atomic_min(zbuffer, wp.int32(y) * width + wp.int32(x), flag | depth_bits(p[2]) | wp.uint64(f))
+            else:
+                p2 = wp.dot(m2, h)
+                inv_p2 = wp.float32(1.0) / p2
+                inv = p[2] * inv_p2
+                x = wp.floor(wp.dot(m0, h) * inv_p2 + wp.float32(0.5))
+                y = wp.floor(wp.dot(m1, h) * inv_p2 + wp.float32(0.5))
+                # (comparisons: false for a NaN of a point on the target's plane)
+                if p2 > wp.float32(0.0) and inv <= max_inv_depth and x >= wp.float32(0.0) and x < w_max and y >= wp.float32(0.0) and y < h_max:
+                    wp.atomic_min(zbuffer, wp.int32(y) * width + wp.int32(x), flag | depth_bits(inv) | wp.uint64(f))
+            f += 1
+
+    return kernel
 
 
-@wp.kernel
-def zbuffer_points_affine(
-    centroid: wp.array(dtype=wp.vec3),
-    m0: wp.vec4,
-    m1: wp.vec4,
-    width: wp.int32,
-    height: wp.int32,
-    max_inv_depth: wp.float32,
-    first: wp.int32,
-    chunk: wp.int32,
-    zbuffer: wp.array(dtype=wp.uint64),
-):
-    """:func:`zbuffer_points` of a target whose third row is ``(0, 0, 1, 0)`` (in the array plane, facing +z; every
-    capture camera), bit for bit: ``p2 = 1``, so no division, and the pixel test as one ``min`` (the values are
-    finite here)."""
-    flag = SPLAT_FLAG
-    x_max = wp.float32(width - 1)
-    y_max = wp.float32(height - 1)
-    f = first + wp.tid() * chunk
-    stop = f + chunk
-    while f < stop:
-        p = centroid[f]
-        h = wp.vec4(p[0], p[1], 1.0, p[2])
-        x = wp.floor(wp.dot(m0, h) + wp.float32(0.5))
-        y = wp.floor(wp.dot(m1, h) + wp.float32(0.5))
-        if wp.min(wp.min(x, x_max - x), wp.min(y, y_max - y)) >= wp.float32(0.0) and p[2] <= max_inv_depth:
-            wp.atomic_min(zbuffer, wp.int32(y) * width + wp.int32(x), flag | depth_bits(p[2]) | wp.uint64(f))
-        f += 1
+#: affine (0, 1) → the points z-buffer kernel.
+ZBUFFER_POINTS = {affine: zbuffer_points_kernel(affine) for affine in (0, 1)}
+
+
+@wp.func
+def point_rgb(point_color: wp.array(dtype=Any), key: wp.uint64, scale_inv: wp.float32) -> wp.vec3:
+    """The colour on 0–1 of the froxel a key names (``point_color``: one 3-vector per froxel, times ``scale_inv``)."""
+    c = point_color[key_id(key)]
+    return wp.vec3(wp.float32(c[0]) * scale_inv, wp.float32(c[1]) * scale_inv, wp.float32(c[2]) * scale_inv)
 
 
 @wp.func
@@ -143,8 +139,7 @@ def resolve_points(
     stop = i + chunk
     while i < stop:
         key = zbuffer[i]
-        c = point_color[key_id(key)]  # EMPTY's id is −1: the last froxel's colour (an index wraps)
-        color[i] = wp.vec3(wp.float32(c[0]) * scale_inv, wp.float32(c[1]) * scale_inv, wp.float32(c[2]) * scale_inv)
+        color[i] = point_rgb(point_color, key, scale_inv)  # EMPTY's id is −1: the last froxel's colour (an index wraps)
         depth[i] = wp.float32(1.0) / key_inverse_depth(key)  # 1/0 = inf: EMPTY and the background
         mask[i] = wp.uint8(1)
         i += 1
@@ -178,9 +173,7 @@ def fill_points(
                 color[i] = wp.vec3(0.0, 0.0, 0.0)
                 mask[i] = wp.uint8(0)
             else:
-                c = point_color[key_id(key)]
-                color[i] = wp.vec3(wp.float32(c[0]) * scale_inv, wp.float32(c[1]) * scale_inv,
-                                   wp.float32(c[2]) * scale_inv)
+                color[i] = point_rgb(point_color, key, scale_inv)
                 depth[i] = wp.float32(1.0) / key_inverse_depth(key)
                 mask[i] = wp.uint8(2)
         i += 1
