@@ -254,6 +254,28 @@ def draw_synthetic_rays(
 
 
 @wp.func
+def draw_ray_run(
+    view: SplatView,
+    pass_index: wp.int32,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    cam: wp.int32,
+    begin: wp.int32,
+    end: wp.int32,
+    key_flags: wp.uint64,
+    weight: wp.float32,
+    buffers: SplatBuffers,
+):
+    """Ray mode: the rays ``[begin, end)`` of capture camera ``cam`` (one group of a froxel), each its own splat at its
+    scene point with its capture pixel's footprint, its colour and ``weight``."""
+    q = begin
+    while q < end:  # a while loop: Warp's range() costs several cycles per step on the CPU
+        draw_splat(view, pass_index, pixel_splat(view, field, cam, ray_ref_point(field, q)), wp.uint64(q), key_flags,
+                   ray_rgb(ray_color, q, view.color_scale_inv), weight, buffers)
+        q += 1
+
+
+@wp.func
 def draw_own_ray(view: SplatView, field: FieldArrays, q: wp.int32, zbuffer: wp.array2d(dtype=wp.uint64)):
     """The target is ray q's capture camera: its recorded pixel with the priority key (no splat flag)."""
     px = field.ray_pixel[q]
@@ -386,6 +408,45 @@ def blend_candidates(
     return color, point
 
 
+@wp.func
+def draw_fallback_layer(
+    view: SplatView,
+    pass_index: wp.int32,
+    field: FieldArrays,
+    ray_color: wp.array(dtype=Any),
+    weights: wp.vec4,
+    total: wp.float32,
+    k: wp.int32,
+    gb: wp.vec4i,
+    ge: wp.vec4i,
+    s: wp.vec2,
+    g: wp.vec3,
+    begin: wp.int32,
+    end: wp.int32,
+    anchor: wp.vec3,
+    num_synth: wp.int32,
+    real_weight: wp.float32,
+    synthetic: wp.int32,
+    buffers: SplatBuffers,
+):
+    """Ray mode's fallback layer: the froxel's own ``k`` best candidates that carry no weight for this target, flagged
+    so that they only show where the weighted cameras leave a hole (disocclusions), with a small weight. ``synthetic``
+    (a literal of the caller, folded by the compiler): 0 where no candidate is the synthetic one (``gb[i] ≥ 0``)."""
+    fallback_flag = FALLBACK_FLAG  # bound before the branches (see splat_froxels)
+    for i in range(k):
+        wi = view.fallback_weight * weights[i] / total
+        if wi > wp.float32(0.0):
+            b = gb[i]
+            if synthetic != 0 and b < 0:
+                if sw_total(num_synth, real_weight) <= wp.float32(0.0):
+                    draw_synthetic_rays(view, pass_index, field, ray_color, begin, end, cell_splat(view, anchor),
+                                        fallback_flag, wi, buffers)
+            else:
+                cam = field.ray_camera[b]
+                if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):
+                    draw_ray_run(view, pass_index, field, ray_color, cam, b, ge[i], fallback_flag, wi, buffers)
+
+
 @wp.kernel
 def splat_froxels(
     view: SplatView,
@@ -405,7 +466,6 @@ def splat_froxels(
     # Warp 1.19 codegen: a wp.constant referenced in both arms of an if/else becomes a branch-merged value
     # that is undefined after an enclosing early return; bind the flags to locals before any branch.
     no_flags = _NO_FLAGS
-    fallback_flag = FALLBACK_FLAG
     no_score = wp.float32(_NO_SCORE)
     begin = field.offsets[f]
     end = field.offsets[f + 1]
@@ -502,23 +562,8 @@ def splat_froxels(
             if sw > wp.float32(0.0):
                 draw_synthetic_rays(view, pass_index, field, ray_color, begin, end, cell_splat(view, anchor), no_flags,
                                     sw, buffers)
-        # fallback layer: the froxel's own nearest cameras that carry no weight for this target, flagged so
-        # that they only show where the weighted cameras leave a hole (disocclusions), with a small weight
-        for i in range(k):
-            wi = view.fallback_weight * weights[i] / total
-            if wi > wp.float32(0.0):
-                b = gb[i]
-                if b < 0:
-                    if sw_total(num_synth, real_weight) <= wp.float32(0.0):
-                        draw_synthetic_rays(view, pass_index, field, ray_color, begin, end, cell_splat(view, anchor),
-                                            fallback_flag, wi, buffers)
-                else:
-                    cam = field.ray_camera[b]
-                    if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):
-                        for q in range(b, ge[i]):
-                            sp = pixel_splat(view, field, cam, ray_ref_point(field, q))
-                            draw_splat(view, pass_index, sp, wp.uint64(q), fallback_flag,
-                                       ray_rgb(ray_color, q, view.color_scale_inv), wi, buffers)
+        draw_fallback_layer(view, pass_index, field, ray_color, weights, total, k, gb, ge, s, g, begin, end, anchor,
+                            num_synth, real_weight, 1, buffers)
         return
 
     # 3b. one splat per froxel: blended colour and position. A froxel of synthetic and real rays (adaptive
