@@ -334,7 +334,7 @@ class Renderer:
         self._splat_grouped = wp.overload(group_kernels.splat_froxels_grouped, colors)
         self._splat_rays_grouped = wp.overload(group_kernels.splat_rays_grouped, colors)
         self._weighted: wp.array | None = None  # the cameras of non-zero ULR weight for the target (ray mode, grouped)
-        self._groups = None  # the field's camera groups (lazy; False: none)
+        self._groups: tuple[wp.array, ...] | None | bool = None  # the field's camera groups (lazy)
         self._rank_key: tuple | None = None
         self._camera_rank = wp.empty(len(cams), dtype=wp.int32, device=self.device)
         self._camera_rank_order = wp.empty(len(cams), dtype=wp.int32, device=self.device)
@@ -488,7 +488,7 @@ class Renderer:
         self._pool.append(entry)
         return entry[1], entry[2]
 
-    def _camera_groups(self):
+    def _camera_groups(self) -> tuple[wp.array, ...] | None:
         """The field's camera groups (:mod:`froxwarp.kernels.splat_groups`: per froxel, its groups' first rays and
         cameras, each froxel's camera mask), built once; None when a froxel holds a synthetic ray (the grouped kernel
         ranks real groups only) or the field has more than 128 cameras."""
@@ -510,10 +510,7 @@ class Renderer:
                 masks = wp.empty(nf, dtype=group_kernels.vec2u64, device=dev)
                 wp.launch(group_kernels.fill_groups, dim=nf, inputs=[field.offsets, field.ray_camera, group_offsets],
                           outputs=[first, camera, masks], device=dev)
-                groups = group_kernels.CameraGroups()
-                groups.group_offsets, groups.group_first, groups.group_camera, groups.masks = (group_offsets, first,
-                                                                                               camera, masks)
-                self._groups = groups
+                self._groups = (group_offsets, first, camera, masks)
         return self._groups or None
 
     def _rank_cameras(self, target_xy: tuple[float, float]) -> tuple[wp.array, wp.array]:
@@ -681,11 +678,11 @@ class Renderer:
                 and (mode == "rays" or view.exact_camera < 0)):
             grouped = self._camera_groups()
         if grouped is not None:
-            grouped.camera_rank, grouped.camera_order = self._rank_cameras(target_xy)
             if mode == "rays" and self._weighted is None:
                 weighted = np.flatnonzero(self._camera_weights.numpy() > 0.0).astype(np.int32)
                 self._weighted = wp.array(weighted, dtype=wp.int32, device=dev)
-            grouped.weighted = self._weighted if mode == "rays" else self._order_dummy  # (froxel mode: not read)
+            grouped = (*grouped, *self._rank_cameras(target_xy),
+                       self._weighted if mode == "rays" else self._order_dummy)  # (froxel mode: not read)
         for pass_index in (0, 1) if soft else (0,):
             slot_base = 0
             for begin, end in () if covered else ranges:
@@ -697,7 +694,7 @@ class Renderer:
                 (m_lo, m_hi) = spans[0]
                 if m_hi > m_lo and grouped is not None:
                     wp.launch(self._splat_rays_grouped if mode == "rays" else self._splat_grouped, dim=m_hi - m_lo,
-                              inputs=[view, self._arrays, self._ray_rgb, grouped, lists[0], m_lo, begin, pass_index],
+                              inputs=[view, self._arrays, self._ray_rgb, *grouped, lists[0], m_lo, begin, pass_index],
                               outputs=[buffers], device=dev)
                 elif m_hi > m_lo:
                     wp.launch(self._splat_multi, dim=m_hi - m_lo,

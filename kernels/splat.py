@@ -253,7 +253,7 @@ def draw_synthetic_rays(
                        weight, buffers)
 
 
-@wp.func
+@wp.func(inline=True)
 def draw_ray_run(
     view: SplatView,
     pass_index: wp.int32,
@@ -408,7 +408,7 @@ def blend_candidates(
     return color, point
 
 
-@wp.func
+@wp.func(inline=True)
 def draw_fallback_layer(
     view: SplatView,
     pass_index: wp.int32,

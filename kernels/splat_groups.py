@@ -45,20 +45,6 @@ vec2u64 = wp.types.vector(length=2, dtype=wp.uint64)
 MAX_CAMERAS = 128
 
 
-@wp.struct
-class CameraGroups:
-    """A field's camera groups (:func:`fill_groups`) and the ranking of the capture cameras for one target in the
-    array plane (:meth:`froxwarp.rendering.Renderer` fills it per render)."""
-
-    group_offsets: wp.array(dtype=wp.int32)  # froxel f's groups are [group_offsets[f], group_offsets[f + 1])
-    group_first: wp.array(dtype=wp.int32)  # per group: its first ray (one entry more: the ray count)
-    group_camera: wp.array(dtype=wp.int32)  # per group: its capture camera
-    masks: wp.array(dtype=vec2u64)  # per froxel: its cameras
-    camera_rank: wp.array(dtype=wp.int32)  # per camera: its place in the order by (distance to the target, id)
-    camera_order: wp.array(dtype=wp.int32)  # the cameras in that order
-    weighted: wp.array(dtype=wp.int32)  # ray mode: the cameras of non-zero weight for the target, ascending
-
-
 @wp.kernel
 def count_groups(offsets: wp.array(dtype=wp.int32), ray_camera: wp.array(dtype=wp.int32),
                  counts: wp.array(dtype=wp.int32), synthetic: wp.array(dtype=wp.int32)):
@@ -139,19 +125,29 @@ def camera_distances(camera_xy: wp.array(dtype=wp.vec2), s: wp.vec2, out: wp.arr
 
 
 @wp.func
-def ranked_groups(f: wp.int32, s: wp.vec2, field: FieldArrays, groups: CameraGroups, mask: vec2u64):
+def ranked_groups(
+    f: wp.int32,
+    s: wp.vec2,
+    field: FieldArrays,
+    group_offsets: wp.array(dtype=wp.int32),
+    group_first: wp.array(dtype=wp.int32),
+    group_camera: wp.array(dtype=wp.int32),
+    mask: vec2u64,
+    camera_rank: wp.array(dtype=wp.int32),
+    camera_order: wp.array(dtype=wp.int32),
+):
     """Froxel f's five best candidates as :func:`~froxwarp.kernels.splat.splat_froxels` ranks them: their squared
-    scores (ascending, ``_NO_SCORE`` where none), the first four's rays ``[gb, ge)`` and the number of groups."""
-    g0 = groups.group_offsets[f]
-    g1 = groups.group_offsets[f + 1]
+    scores (ascending, ``_NO_SCORE`` where none), the first four's rays ``[gb, ge)`` and the number of """
+    g0 = group_offsets[f]
+    g1 = group_offsets[f + 1]
     no_rank = int(_NO_RANK)
     rank = vec5i(no_rank, no_rank, no_rank, no_rank, no_rank)  # the five lowest ranks, ascending, and their groups
     chosen = vec5i(0, 0, 0, 0, 0)
     n = g1 - g0
-    if n * n <= 5 * groups.camera_order.shape[0]:  # few groups: rank each (n steps)
+    if n * n <= 5 * camera_order.shape[0]:  # few groups: rank each (n steps)
         g = g0
         while g < g1:  # a while loop: Warp's range() costs several cycles per step on the CPU
-            r = groups.camera_rank[groups.group_camera[g]]
+            r = camera_rank[group_camera[g]]
             if r < rank[4]:
                 j = int(4)
                 while j > 0:
@@ -168,7 +164,7 @@ def ranked_groups(f: wp.int32, s: wp.vec2, field: FieldArrays, groups: CameraGro
         found = int(0)
         idx = int(0)
         while found < 5:
-            c = groups.camera_order[idx]
+            c = camera_order[idx]
             if holds(mask, c):
                 chosen[found] = g0 + bits_below(mask, c)
                 found += 1
@@ -180,10 +176,10 @@ def ranked_groups(f: wp.int32, s: wp.vec2, field: FieldArrays, groups: CameraGro
     for i in range(5):
         if i < n:
             gi = chosen[i]
-            score[i] = distance_squared(field.camera_xy[groups.group_camera[gi]], s)
+            score[i] = distance_squared(field.camera_xy[group_camera[gi]], s)
             if i < 4:
-                gb[i] = groups.group_first[gi]
-                ge[i] = groups.group_first[gi + 1]
+                gb[i] = group_first[gi]
+                ge[i] = group_first[gi + 1]
     return score, gb, ge, n
 
 
@@ -192,7 +188,15 @@ def splat_froxels_grouped(
     view: SplatView,
     field: FieldArrays,
     ray_color: wp.array(dtype=Any),
-    groups: CameraGroups,
+    # the field's camera groups (arrays passed one by one: a kernel's own array arguments compile with their
+    # contiguous strides, arrays in a struct do not — measured slower on the CPU)
+    group_offsets: wp.array(dtype=wp.int32),  # froxel f's groups are [group_offsets[f], group_offsets[f + 1])
+    group_first: wp.array(dtype=wp.int32),  # per group: its first ray (one entry more: the ray count)
+    group_camera: wp.array(dtype=wp.int32),  # per group: its capture camera
+    masks: wp.array(dtype=vec2u64),  # per froxel: its cameras
+    camera_rank: wp.array(dtype=wp.int32),  # per camera: its place in the order by (distance to the target, id)
+    camera_order: wp.array(dtype=wp.int32),  # the cameras in that order
+    weighted: wp.array(dtype=wp.int32),  # ray mode: the cameras of non-zero weight for the target, ascending
     froxel_ids: wp.array(dtype=wp.int32),  # the field's froxels of more than one ray, ascending
     first: wp.int32,  # froxel_ids[first + tid] is this thread's froxel
     froxel_begin: wp.int32,  # the first froxel of the drawn range (render slot = froxel − froxel_begin)
@@ -204,7 +208,8 @@ def splat_froxels_grouped(
     f = froxel_ids[first + wp.tid()]
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)  # the target's centre (in the array plane)
-    score, gb, ge, n = ranked_groups(f, s, field, groups, groups.masks[f])
+    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, masks[f],
+                                     camera_rank, camera_order)
     k = wp.min(view.blend, n)
     weights, total = candidate_weights(view, score, k)
     color, point = blend_candidates(view, field, ray_color, weights, total, k, gb, ge, wp.vec3(0.0, 0.0, 0.0), 0,
@@ -217,7 +222,13 @@ def splat_rays_grouped(
     view: SplatView,
     field: FieldArrays,
     ray_color: wp.array(dtype=Any),
-    groups: CameraGroups,
+    group_offsets: wp.array(dtype=wp.int32),
+    group_first: wp.array(dtype=wp.int32),
+    group_camera: wp.array(dtype=wp.int32),
+    masks: wp.array(dtype=vec2u64),
+    camera_rank: wp.array(dtype=wp.int32),
+    camera_order: wp.array(dtype=wp.int32),
+    weighted: wp.array(dtype=wp.int32),
     froxel_ids: wp.array(dtype=wp.int32),
     first: wp.int32,
     froxel_begin: wp.int32,  # (unused: ray mode's splat ids are rays)
@@ -231,34 +242,35 @@ def splat_rays_grouped(
     anchor = froxel_anchor(view, field, f)
     s = array_plane_crossing(view, anchor)
     g = view.global_ulr[0]
-    mask = groups.masks[f]
-    g0 = groups.group_offsets[f]
+    mask = masks[f]
+    g0 = group_offsets[f]
     no_flags = _NO_FLAGS
     own = view.exact_camera
     if own >= 0 and pass_index == 0:
         if holds(mask, own):
             gi = g0 + bits_below(mask, own)
-            q = groups.group_first[gi]
-            while q < groups.group_first[gi + 1]:
+            q = group_first[gi]
+            while q < group_first[gi + 1]:
                 draw_own_ray(view, field, q, buffers.zbuffer)
                 q += 1
     i = int(0)
-    while i < groups.weighted.shape[0]:
-        cam = groups.weighted[i]
+    while i < weighted.shape[0]:
+        cam = weighted[i]
         if holds(mask, cam):
             gi = g0 + bits_below(mask, cam)
             gw = camera_weight(view, field, cam, s, g)  # > 0: the list holds the cameras of non-zero weight at s
-            draw_ray_run(view, pass_index, field, ray_color, cam, groups.group_first[gi], groups.group_first[gi + 1],
+            draw_ray_run(view, pass_index, field, ray_color, cam, group_first[gi], group_first[gi + 1],
                          no_flags, gw, buffers)
         i += 1
     # the fallback layer draws nothing where the froxel's best candidate (the held camera of lowest rank) lies on the
     # target ray and has a weight: it takes that candidate alone (a target that is a capture camera: original views)
-    c0 = groups.camera_order[0]
+    c0 = camera_order[0]
     if holds(mask, c0):
         if wp.sqrt(distance_squared(field.camera_xy[c0], s)) <= view.exact_eps:
             if camera_weight(view, field, c0, s, g) > wp.float32(0.0):
                 return
-    score, gb, ge, n = ranked_groups(f, s, field, groups, mask)
+    score, gb, ge, n = ranked_groups(f, s, field, group_offsets, group_first, group_camera, mask, camera_rank,
+                                     camera_order)
     k = wp.min(view.blend, n)
     weights, total = candidate_weights(view, score, k)
     draw_fallback_layer(view, pass_index, field, ray_color, weights, total, k, gb, ge, s, g, 0, 0, anchor, 0,

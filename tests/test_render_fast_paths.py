@@ -11,7 +11,6 @@ from test_render import novel_targets, planes_field, planes_scene, rotation, sub
 import froxwarp as fw
 from froxwarp.raster import RasterOptions
 from froxwarp.reduction import reduce
-from froxwarp.kernels.splat_groups import CameraGroups
 from froxwarp.rendering import Renderer
 
 OPTIONS = [{}, {"mode": "froxels"}, {"mode": "froxels", "soft_depth": None}, {"soft_depth": None, "own_rays": False},
@@ -152,8 +151,8 @@ def test_grouped_kernels_with_more_than_64_cameras():
     for options in (*OPTIONS, {"mode": "froxels", "blend": 1}, {"mode": "froxels", "soft_depth": None, "blend": 3}):
         for camera in targets:
             assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
-    assert isinstance(fast._groups, CameraGroups)  # the grouped kernels drew these views
-    counts = np.diff(fast._groups.group_offsets.numpy())
+    assert isinstance(fast._groups, tuple)  # the grouped kernels drew these views
+    counts = np.diff(fast._groups[0].numpy())
     assert counts.max() > 64 and counts.min() < 9  # masks' upper half; both ranking branches (n² ≤ 5 · 81 or not)
     adaptive = reduce(full, "adaptive", classification=fw.classify(full))
     r = Renderer(adaptive)
