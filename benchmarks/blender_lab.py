@@ -18,6 +18,10 @@ variant         scene                        samples  denoise           folder (
 * ``noisy256``, ``denoised64`` and ``clean`` separate path-tracing noise from texture: the same textured
   scene with less noise (4× the samples), with the noise denoised away, and (nearly) noise-free.
 
+``--scene room`` / ``--scene texture`` render the same variants of :mod:`froxwarp.capture.cycles_scenes`' scenes
+(a textured diffuse room with glossy, metal and glass objects; fine texture, every material diffuse) into
+folders named ``room_...`` / ``texture_...``.
+
 A folder is named by the scene (``noisy``/``textured`` = textured without/with denoising, ``reference`` =
 flat), its samples and ``_denoised``, so changing a variant's samples (``--noisy256-samples 512``) gives
 another folder. Needs the PyPI ``bpy`` module (``pip install bpy``, not a froxwarp dependency), in this
@@ -47,7 +51,7 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
-__all__ = ["DEFAULTS", "VARIANTS", "LabFolders", "render_variant", "variant_folder", "lab_folder",
+__all__ = ["DEFAULTS", "SCENE_NAMES", "VARIANTS", "LabFolders", "render_variant", "variant_folder", "lab_folder",
            "lab_variant_folders", "lab_folders", "compare_geometry", "main"]
 
 
@@ -68,11 +72,14 @@ VARIANTS: dict[str, _Variant] = {
 }
 
 DEFAULTS = {
+    "scene": "lab",
     "rows": 4, "cols": 4, "baseline": 0.05, "hfov_deg": 50.0, "width": 200, "height": 125,
     "noisy_samples": 64, "reference_samples": 1024,
     "noisy256_samples": 256, "denoised64_samples": 64, "clean_samples": 1024,
 }
 _GEOMETRY = ("rows", "cols", "baseline", "hfov_deg", "width", "height")
+#: scene names: ``lab`` (froxwarp.capture.lab_scene), ``room`` and ``texture`` (froxwarp.capture.cycles_scenes).
+SCENE_NAMES = ("lab", "room", "texture")
 
 
 class LabFolders(NamedTuple):
@@ -101,18 +108,23 @@ def _settings(settings: dict) -> dict:
 
 
 def render_variant(variant: str, out: str | os.PathLike, *, rows: int, cols: int, baseline: float,
-                   hfov_deg: float, width: int, height: int, samples: int) -> str:
-    """Build the lab scene for ``variant`` (a key of :data:`VARIANTS`) in this process and capture it.
+                   hfov_deg: float, width: int, height: int, samples: int, scene: str = "lab") -> str:
+    """Build ``scene`` (of :data:`SCENE_NAMES`) for ``variant`` (a key of :data:`VARIANTS`) in this process and
+    capture it.
 
     Returns the sidecar path. Replaces whatever Blender file this process has loaded. Seeds are the
     capture's default (Cycles seed = view number), the same for every variant.
     """
     from froxwarp.capture.blender import capture
+    from froxwarp.capture.cycles_scenes import SCENES
     from froxwarp.capture.lab_scene import build_lab_scene
 
     spec = _spec(variant)
-    scene = build_lab_scene(flat=spec.flat)
-    return capture(scene, rows=rows, cols=cols, baseline=baseline, hfov_deg=hfov_deg, width=width,
+    builders = dict(SCENES, lab=build_lab_scene)
+    if scene not in builders:
+        raise ValueError(f"unknown scene {scene!r}; use one of {', '.join(SCENE_NAMES)}")
+    built = builders[scene](flat=spec.flat)
+    return capture(built, rows=rows, cols=cols, baseline=baseline, hfov_deg=hfov_deg, width=width,
                    height=height, samples=samples, object_index=True, denoise=spec.denoise, out=out,
                    overwrite=True)
 
@@ -121,7 +133,9 @@ def variant_folder(variant: str, out: str | os.PathLike | None = None, **setting
     """The capture folder of ``variant`` (without rendering anything)."""
     spec, cfg = _spec(variant), _settings(settings)
     root = Path(out) if out is not None else _cache_root()
-    tag = f"lab_{cfg['rows']}x{cfg['cols']}_{cfg['width']}x{cfg['height']}"
+    if cfg["scene"] not in SCENE_NAMES:
+        raise ValueError(f"unknown scene {cfg['scene']!r}; use one of {', '.join(SCENE_NAMES)}")
+    tag = f"{cfg['scene']}_{cfg['rows']}x{cfg['cols']}_{cfg['width']}x{cfg['height']}"
     scene = "reference" if spec.flat else ("textured" if spec.denoise else "noisy")
     return root / f"{tag}_{scene}_{cfg[spec.samples_key]}spp{'_denoised' if spec.denoise else ''}"
 
@@ -135,7 +149,7 @@ def lab_folder(variant: str, out: str | os.PathLike | None = None, *, force: boo
         print(f"[blender_lab] {variant}: cached in {folder}", file=sys.stderr, flush=True)
         return folder
     samples = cfg[spec.samples_key]
-    args = {k: cfg[k] for k in _GEOMETRY}
+    args = {k: cfg[k] for k in (*_GEOMETRY, "scene")}
     code = (
         "import json, sys; from benchmarks.blender_lab import render_variant; "
         f"render_variant({variant!r}, {str(folder)!r}, samples={samples}, **json.loads(sys.argv[1]))"

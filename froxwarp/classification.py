@@ -57,6 +57,16 @@ Methods:
     σ_n = 0 and no slope the test is the paper's with ddof 1. Outliers are found on the fit residuals
     with median / MAD as in ``robust`` (scale at least σ_n), and the outlier test refits without them.
 
+``"model"`` (per-froxel model choice under measured noise; :mod:`froxwarp.model_select`)
+    Nested weighted least squares per froxel — constant, + hit position inside the froxel (texture, linear then
+    quadratic), + ray direction (linear, then quadratic) — with a per-ray noise variance measured from the
+    capture per colour channel and intensity (Poisson-Gaussian noise grows with the signal) and per camera.
+    A direction term the hit positions explain is dropped (texture first; its rank is reported). LAMBERTIAN
+    when the position model fits within ``tolerance`` plus the noise, or within τσ with no significant
+    direction term (χ² test); else OUTLIER when a few rays' standardized residuals exceed τz times their
+    robust scale and the rest fit, else NON_LAMBERTIAN. ``Classification.degree`` is the model chosen (the
+    SH degree :mod:`froxwarp.gaussians` exports).
+
 How accurate each method is, on rasterised scenes with sensor noise and on path-traced renders, is
 measured by ``benchmarks/reduction_table.py`` and ``benchmarks/cycles_classification.py`` (results in
 ``benchmarks/results/``); :class:`froxwarp.accuracy.MaterialConfusion` defines the score.
@@ -79,6 +89,8 @@ from ._launch import display_of, new_outputs, tally_threads, thresholds_of
 from .aware import AwareOptions, check_full_field, estimate_noise, normal_quantile, run_aware
 from .field import FroxelField
 from .kernels import classify as _k
+from .kernels import model_select as _km
+from .model_select import ModelOptions, estimate_noise_profile, run_model
 from .kernels import tally as _tally_k
 
 __all__ = [
@@ -87,6 +99,7 @@ __all__ = [
     "AwareOptions",
     "Classification",
     "FroxelClass",
+    "ModelOptions",
     "class_tally",
     "classify",
     "max_z_score",
@@ -108,7 +121,7 @@ class FroxelClass(enum.IntEnum):
 #: Class names in class-value order (``CLASS_NAMES[FroxelClass.OUTLIER] == "outlier"``).
 CLASS_NAMES = tuple(c.name.lower().replace("_", "-") for c in FroxelClass)
 #: Classification methods.
-METHODS = ("paper", "robust", "aware")
+METHODS = ("paper", "robust", "aware", "model")
 
 
 def max_z_score(n: int | np.ndarray) -> np.ndarray | float:
@@ -150,6 +163,9 @@ class Classification:
         counts: froxels per class name; ray_counts: rays held by the froxels of each class.
         warnings: thresholds that cannot fire and similar, as sentences.
         seconds: wall time of the kernels (synchronised).
+        degree: ``model`` only: int32 per froxel, the colour model chosen (0 constant, 1 / 2 linear /
+            quadratic in the ray direction, 3 none of them fits, −1 no direction model: the class's default);
+            ``froxwarp.gaussians`` exports it as the SH degree. None for the other methods.
     """
 
     method: str
@@ -166,6 +182,7 @@ class Classification:
     ray_counts: dict[str, int]
     warnings: list[str]
     seconds: float = 0.0
+    degree: wp.array | None = None
 
     def numpy(self) -> np.ndarray:
         """Per-froxel classes as an int32 numpy array."""
@@ -251,6 +268,7 @@ def classify(
     z_threshold: float = 4.0,
     max_outlier_fraction: float = 0.25,
     aware: AwareOptions | None = None,
+    model: ModelOptions | None = None,
     assign: bool = False,
 ) -> Classification:
     """Classify every froxel of a (full, unreduced) field; see the module docstring for the rules.
@@ -264,6 +282,8 @@ def classify(
         max_outlier_fraction: "a few" outliers = at most ``max(1, ⌊fraction · n⌋)`` of n rays.
         aware: the options of ``method="aware"`` (:class:`~froxwarp.aware.AwareOptions`; default: noise
             estimated from the field); an error with another method.
+        model: the options of ``method="model"`` (:class:`~froxwarp.model_select.ModelOptions`); an error
+            with another method.
         assign: also store the classes in ``field.classes`` (saved with the field, exported to PLY);
             by default the field is left as it was.
 
@@ -275,6 +295,8 @@ def classify(
         raise ValueError(f"unknown classification method {method!r}; choose from {METHODS}")
     if aware is not None and method != "aware":
         raise ValueError(f"aware options are for method='aware', not {method!r}")
+    if model is not None and method != "model":
+        raise ValueError(f"model options are for method='model', not {method!r}")
     for name, value in (("std_threshold", std_threshold), ("z_threshold", z_threshold)):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)) \
                 or not (np.isfinite(value) and value >= 0):
@@ -288,6 +310,7 @@ def classify(
                                   " (linear colour sRGB-encoded first)" if field.color_encoding == "linear" else "")}
     warnings: list[str] = []
     used_noise = 0.0
+    degree = None
     synchronize_stream(dev)
     start = time.perf_counter()
     if method in ("paper", "robust"):
@@ -299,6 +322,16 @@ def classify(
         elif nf:
             wp.launch(_k.classify_robust, dim=nf, inputs=common + [field.per_ray(wp.float32)], outputs=[out],
                       device=dev)
+    elif method == "model":
+        options_m = model or ModelOptions()
+        profile = estimate_noise_profile(field, options=options_m) if options_m.noise == "auto" else options_m.noise
+        warnings.extend(profile.info.get("warnings", []))
+        params.update(options_m.to_dict(), noise_profile=profile.to_dict())
+        out, extra = run_model(field, options_m, profile, tau_sigma=std_threshold, tau_z=z_threshold,
+                               fraction=max_outlier_fraction)
+        degree = extra.degree
+        used_noise = profile.std_at(128.0)
+        warnings.extend(_model_warnings(extra, nf, params))
     else:
         options = aware or AwareOptions()
         fit = None
@@ -331,11 +364,30 @@ def classify(
         outlier_counts=out.outlier_counts, std_threshold=float(std_threshold), z_threshold=float(z_threshold),
         max_outlier_fraction=float(max_outlier_fraction), noise_sigma=float(used_noise), params=params,
         counts=tally_by_class(tally, _tally_k.FROXELS), ray_counts=tally_by_class(tally, _tally_k.RAYS), warnings=warnings,
-        seconds=seconds,
+        seconds=seconds, degree=degree,
     )
     if assign:
         field.classes = out.classes
     return result
+
+
+def _model_warnings(extra, nf: int, params: dict[str, Any]) -> list[str]:
+    """``model``: the degree histogram into ``params`` and a warning where the direction model fell back."""
+    if not nf:
+        return []
+    out = wp.zeros(7, dtype=wp.int64, device=extra.flags.device)
+    threads = tally_threads(nf, extra.flags.device)
+    wp.launch(_km.flag_tally, dim=threads, inputs=[extra.flags, extra.degree, nf, threads], outputs=[out],
+              device=extra.flags.device)
+    t = out.numpy()
+    params["degree_counts"] = {str(d): int(t[3 + d]) for d in range(-1, 4)}
+    params["rank_deficient_froxels"] = int(t[0])
+    params["no_direction_froxels"] = int(t[1])
+    if not t[0]:
+        return []
+    return [f"{int(t[0])} of {nf} froxels have a rank-deficient direction model (their cameras lie on one line, or "
+            f"the hit positions explain the directions; {int(t[1])} without any direction term): the model "
+            "choice there used the direction terms it could fit (degree -1 where none)"]
 
 
 def _noise_floor_warnings(tally: np.ndarray, sigma: wp.array, counts: wp.array, std_threshold: float) -> list[str]:

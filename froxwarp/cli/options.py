@@ -181,9 +181,10 @@ def add_grid_options(p: argparse.ArgumentParser) -> None:
 def add_classify_options(p: argparse.ArgumentParser) -> None:
     """``--method``, ``--std-threshold``, ``--z-threshold``, ``--noise-sigma`` (8-bit scale)."""
     g = p.add_argument_group("classification (colours on the 8-bit scale 0-255)")
-    g.add_argument("--method", choices=("paper", "robust", "aware"), default="paper",
+    g.add_argument("--method", choices=("paper", "robust", "aware", "model"), default="paper",
                    help="paper: std + z-score rule; robust: median/MAD outliers; aware: noise- and "
-                        "position-aware fit (see froxwarp.classify)")
+                        "position-aware fit; model: per-froxel choice of colour model (texture, then view direction) under "
+                        "the noise measured per intensity and camera (see froxwarp.classify)")
     g.add_argument("--std-threshold", type=non_negative_float, default=2.0, metavar="TAU",
                    help="lambertian if the colour spread sigma <= TAU (8-bit levels; paper: 2.0)")
     g.add_argument("--z-threshold", type=non_negative_float, default=4.0, metavar="TAU",

@@ -27,7 +27,7 @@ def add_parser(subparsers):
     p.add_argument("--port", type=int, default=8080, help="port (taken: the next free one; 0: any free port)")
     g = p.add_argument_group("what is shown at start (all of it can be changed in the browser)")
     g.add_argument("--field", choices=("full", *MODES), default="full", help="the full field or a reduction")
-    g.add_argument("--method", choices=("paper", "robust", "aware"), default=None,
+    g.add_argument("--method", choices=("paper", "robust", "aware", "model"), default=None,
                    help="classification rule (default: paper, or a demo folder's own)")
     g.add_argument("--std-threshold", type=non_negative_float, default=None, metavar="TAU",
                    help="lambertian if sigma <= TAU (8-bit levels; default 2.0)")

@@ -1,0 +1,265 @@
+"""The ``model`` classification rule on the host: its options, the measured noise model and the launch.
+
+Per froxel the kernel (:mod:`froxwarp.kernels.model_select`) compares nested colour models of its rays —
+constant, + hit position inside the froxel (texture: linear, then quadratic), + ray direction (linear, then
+quadratic) — by weighted least squares under a noise model measured from the capture itself:
+
+* **intensity**: path tracing and sensors are Poisson-Gaussian, the variance depends on the signal. Per
+  colour channel and 16-level bin of the channel's value (8-bit display scale; the last bin open for HDR)
+  the noise variance is a low ``quantile`` (default 5 %) of the froxels' position-model residual variances,
+  divided by the same quantile of χ²_ν / ν (a lambertian froxel's residual variance is σ² χ²_ν / ν; view
+  dependence only adds to it). Froxels with fewer than ``min_dof`` residual dof and channels outside
+  [8, 247] on sRGB sources (clipped: no noise left) are left out; bins with fewer than ``min_bin_froxels``
+  samples take their nearest filled neighbour's value.
+* **camera**: each camera's gain is the median of its rays' squared residuals over their expected value,
+  over the χ²₁ median, relative to the median camera; rays are weighted by 1 / gain.
+
+The hit position is a covariate before the direction (texture first): a colour that depends on where a ray
+hits the froxel is texture, and only what the positions cannot explain may be called view-dependent; a
+direction term the positions (or the other direction terms) explain to ``collinear_r2`` is dropped, so a
+froxel seen from one camera row has a direction model of rank ≤ 1 (flagged and counted in the warnings).
+Colours are on the 8-bit sRGB display scale (linear sources sRGB-encoded, continued above 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+from ._launch import display_of, new_outputs, thresholds_of, warp_struct
+from .aware import normal_quantile
+from .field import FroxelField
+from .kernels import model_select as _k
+from .kernels import position_fit as _kp
+
+__all__ = ["ModelOptions", "ModelResult", "NoiseProfile", "estimate_noise_profile", "run_model"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelOptions:
+    """Options of ``classify(method="model")`` (8-bit sRGB display scale). The defaults were chosen on the
+    Cycles lab scene (``benchmarks/cycles_classification.py``, 256 spp; the other scenes there are held out).
+
+    Attributes:
+        tolerance: colour variation (std, levels) the position model may leave beyond the noise and still be
+            lambertian; between it and the paper's τσ only a significant direction term makes the froxel
+            view-dependent.
+        alpha: false-alarm rate of the fit test per lambertian froxel (over the three channels).
+        alpha_direction: false-alarm rate of the χ² test of the direction terms.
+        fit_min_rays: rays needed for the linear position terms (≥ 4).
+        quadratic_min_rays: rays needed for the quadratic position terms (≥ 7).
+        min_dof: residual dof a direction model must leave (≥ 1).
+        collinear_r2: a regressor whose variance the earlier ones explain to this share is dropped.
+        noise: ``"auto"`` (measured from the field) or a :class:`NoiseProfile` (e.g. of another capture).
+        quantile: the noise estimator's quantile of the residual variances.
+        min_bin_froxels: samples an intensity bin needs to be estimated on its own.
+    """
+
+    tolerance: float = 1.0
+    alpha: float = 1e-2
+    alpha_direction: float = 1e-3
+    fit_min_rays: int = 6
+    quadratic_min_rays: int = 12
+    min_dof: int = 2
+    collinear_r2: float = 0.999
+    noise: Any = "auto"
+    quantile: float = 0.05
+    min_bin_froxels: int = 30
+
+    def __post_init__(self):
+        if not (np.isfinite(self.tolerance) and self.tolerance >= 0):
+            raise ValueError(f"tolerance must be a finite number >= 0 (8-bit levels), got {self.tolerance!r}")
+        for name in ("alpha", "alpha_direction", "quantile"):
+            value = getattr(self, name)
+            if not 0.0 < value < 1.0:
+                raise ValueError(f"{name} must be in (0, 1), got {value!r}")
+        if int(self.fit_min_rays) < 4:
+            raise ValueError(f"fit_min_rays must be >= 4 (3 parameters and 1 residual dof), got {self.fit_min_rays}")
+        if int(self.quadratic_min_rays) < 7:
+            raise ValueError(f"quadratic_min_rays must be >= 7 (6 parameters and 1 residual dof), got "
+                             f"{self.quadratic_min_rays}")
+        if int(self.min_dof) < 1:
+            raise ValueError(f"min_dof must be >= 1, got {self.min_dof}")
+        if not 0.0 < self.collinear_r2 < 1.0:
+            raise ValueError(f"collinear_r2 must be in (0, 1), got {self.collinear_r2!r}")
+        if not (self.noise == "auto" or isinstance(self.noise, NoiseProfile)):
+            raise ValueError(f"noise must be 'auto' or a NoiseProfile, got {self.noise!r}")
+        if int(self.min_bin_froxels) < 1:
+            raise ValueError(f"min_bin_froxels must be >= 1, got {self.min_bin_froxels}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["noise"] = "auto" if self.noise == "auto" else "given"
+        return d
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseProfile:
+    """A measured noise model: per-ray variance ``gain[camera] · table[channel](value)`` (8-bit levels²).
+
+    Attributes:
+        table: float64 (3, 16): variance per channel at the centres of 16-level bins of the channel's value
+            (8-bit display scale; the last bin also holds HDR values above it).
+        gain: float64 (cameras,): each camera's variance relative to the median camera.
+        info: how it was measured (froxels used, bins filled from neighbours, warnings).
+    """
+
+    table: np.ndarray
+    gain: np.ndarray
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        table = np.asarray(self.table, dtype=np.float64)
+        gain = np.asarray(self.gain, dtype=np.float64)
+        if table.shape != (3, _k.NOISE_BINS) or not np.all(np.isfinite(table)) or np.any(table < 0):
+            raise ValueError(f"noise table must be finite, >= 0, of shape (3, {_k.NOISE_BINS}); got {table.shape}")
+        if gain.ndim != 1 or not np.all(np.isfinite(gain)) or np.any(gain <= 0):
+            raise ValueError("noise gains must be a finite 1-D array > 0 (one per camera)")
+        object.__setattr__(self, "table", table)
+        object.__setattr__(self, "gain", gain)
+
+    def std_at(self, value: float, channel: int = 1) -> float:
+        """Noise std (8-bit levels, gain 1) of ``channel`` at display ``value``."""
+        centres = (np.arange(_k.NOISE_BINS) + 0.5) * float(_k.NOISE_BIN_WIDTH)
+        return float(np.sqrt(np.interp(value, centres, self.table[channel])))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"table": self.table.round(4).tolist(), "gain": self.gain.round(4).tolist(), **self.info}
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelResult:
+    """What :func:`run_model` returns besides the class outputs: per froxel ``degree`` (int32, the colour model
+    chosen: 0 constant, 1/2 direction linear/quadratic, 3 none fits, −1 no direction model), ``flags`` (int32
+    bits ``kernels.model_select.FLAG_*``) and ``noise_std`` (float32, 8-bit levels), on the field's device."""
+
+    degree: wp.array
+    flags: wp.array
+    noise_std: wp.array
+
+
+def _geometry(field: FroxelField) -> Any:
+    dev = field.device
+    cu, cv = field.grid.camera_coefficients(field.cameras)
+    cams = field.cameras
+    cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
+                      dtype=wp.vec2d, device=dev)
+    return warp_struct(_kp.RayGeometry, coef_u=wp.array(cu, dtype=wp.vec3d, device=dev),
+                       coef_v=wp.array(cv, dtype=wp.vec3d, device=dev), cam_xy=cam_xy, ray_camera=field.ray_camera,
+                       ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
+
+
+def _params(options: ModelOptions) -> Any:
+    return warp_struct(_k.ModelParams, fit_min_rays=int(options.fit_min_rays),
+                       quadratic_min_rays=int(options.quadratic_min_rays), min_dof=int(options.min_dof),
+                       collinear_r2=float(options.collinear_r2), tolerance=float(options.tolerance),
+                       z_fit=normal_quantile(1.0 - options.alpha / 3.0),
+                       z_direction=normal_quantile(1.0 - options.alpha_direction))
+
+
+def _noise_struct(profile: NoiseProfile, device) -> Any:
+    return warp_struct(_k.NoiseModel, table=wp.array(profile.table, dtype=wp.float64, device=device),
+                       gain=wp.array(profile.gain, dtype=wp.float64, device=device))
+
+
+def _log_bin_value(b: float) -> float:
+    return float(2.0 ** ((b + 0.5) / float(_k.LOG_PER_OCTAVE) + float(_k.LOG_LOWEST)))
+
+
+def _histogram_quantile(counts: np.ndarray, q: float) -> float:
+    """The ``q`` quantile of a log2-binned sample (bin centre), from its counts."""
+    cum = np.cumsum(counts)
+    return _log_bin_value(int(np.searchsorted(cum, q * cum[-1], side="left")))
+
+
+def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelOptions()) -> NoiseProfile:
+    """Measure the per-channel, per-intensity noise table and the per-camera gains of ``field`` (see the module
+    docstring). A field with too few usable froxels gets a flat table from whatever is there (or zeros), and
+    says so in ``info["warnings"]``."""
+    dev = field.device
+    nf = field.num_froxels
+    ncam = field.cameras.num_cameras
+    geom = _geometry(field)
+    params = _params(options)
+    unit = NoiseProfile(np.ones((3, _k.NOISE_BINS)), np.ones(ncam))
+    noise = _noise_struct(unit, dev)
+    no_flags = field.per_ray(wp.uint8, zeros=True)
+    s2 = field.per_froxel(wp.vec3f)
+    dof = field.per_froxel(wp.float32)
+    mean = field.per_froxel(wp.vec3f)
+    warnings: list[str] = []
+    srgb = field.color_encoding != "linear"
+    lo, hi = (8.0, 247.0) if srgb else (0.0, float("inf"))
+    hist = wp.zeros((3, _k.NOISE_BINS, _k.LOG_BINS), dtype=wp.int32, device=dev)
+    if nf:
+        wp.launch(_k.model_residuals, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom, noise,
+                                                       params, no_flags], outputs=[s2, dof, mean], device=dev)
+        wp.launch(_k.noise_histogram, dim=nf, inputs=[s2, dof, mean, float(3), lo, hi,
+                                                       normal_quantile(options.quantile)], outputs=[hist], device=dev)
+    counts = hist.numpy()
+    relaxed = False
+    if counts.sum() < 3 * options.min_bin_froxels and nf:  # no well-observed froxel: any froxel with a fit
+        relaxed = True
+        hist.zero_()
+        wp.launch(_k.noise_histogram, dim=nf, inputs=[s2, dof, mean, float(1), -1.0, float("inf"),
+                                                       normal_quantile(options.quantile)], outputs=[hist], device=dev)
+        counts = hist.numpy()
+    table = np.zeros((3, _k.NOISE_BINS))
+    filled = 0
+    for c in range(3):
+        per_bin = counts[c].sum(axis=1)
+        idx = np.flatnonzero(per_bin >= options.min_bin_froxels)
+        if not idx.size:  # no bin on its own: the channel's pooled samples for every bin
+            table[c] = _histogram_quantile(counts[c].sum(axis=0), options.quantile) if per_bin.sum() else 0.0
+            filled += _k.NOISE_BINS if per_bin.sum() else 0
+            continue
+        for b in range(_k.NOISE_BINS):
+            source = b if per_bin[b] >= options.min_bin_froxels else int(idx[np.argmin(np.abs(idx - b))])
+            table[c, b] = _histogram_quantile(counts[c, source], options.quantile)
+            filled += int(source != b)
+    used = int(counts.sum())
+    if used == 0:
+        warnings.append("no froxel had residual degrees of freedom to measure the noise: noise taken as 0 "
+                        "(every variation beyond the tolerance counts)")
+    elif relaxed:
+        warnings.append(f"noise measured from only {used} channel samples of froxels with few rays (none had "
+                        ">= 3 residual dof within [8, 247]): the estimate is rough")
+    gain = np.ones(ncam)
+    if used and nf:
+        profile = NoiseProfile(np.maximum(table, 1e-6), np.ones(ncam))
+        cam_hist = wp.zeros((ncam, _k.LOG_BINS), dtype=wp.int32, device=dev)
+        wp.launch(_k.camera_histogram, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom,
+                                                        _noise_struct(profile, dev), params, no_flags, 3],
+                  outputs=[cam_hist], device=dev)
+        ch = cam_hist.numpy()
+        med = np.array([_histogram_quantile(ch[k], 0.5) if ch[k].sum() >= options.min_bin_froxels else np.nan
+                        for k in range(ncam)])
+        if np.isfinite(med).any():
+            ref = float(np.nanmedian(med))
+            gain = np.where(np.isfinite(med), med / ref, 1.0)
+    info = {"froxel_channel_samples": used, "bins_from_neighbours": filled, "relaxed": relaxed,
+            "quantile": options.quantile, "warnings": warnings}
+    return NoiseProfile(table, gain, info)
+
+
+def run_model(field: FroxelField, options: ModelOptions, noise: NoiseProfile, *, tau_sigma: float, tau_z: float,
+              fraction: float) -> tuple[Any, ModelResult]:
+    """Launch :func:`froxwarp.kernels.model_select.classify_model`: (class outputs, :class:`ModelResult`)."""
+    dev = field.device
+    if noise.gain.shape[0] != field.cameras.num_cameras:
+        raise ValueError(f"noise profile has {noise.gain.shape[0]} camera gains for {field.cameras.num_cameras} "
+                         "cameras")
+    out = new_outputs(field)
+    result = ModelResult(field.per_froxel(wp.int32), field.per_froxel(wp.int32), field.per_froxel(wp.float32))
+    if field.num_froxels:
+        table = np.maximum(noise.table, 1e-6)  # a zero variance would make every χ² infinite
+        wp.launch(_k.classify_model, dim=field.num_froxels,
+                  inputs=[field.offsets, field.ray_color, display_of(field), _geometry(field),
+                          _noise_struct(NoiseProfile(table, noise.gain), dev),
+                          thresholds_of(tau_sigma, tau_z, fraction), _params(options), field.per_ray(wp.float32)],
+                  outputs=[out, result.degree, result.flags, result.noise_std], device=dev)
+    return out, result
+

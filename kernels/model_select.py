@@ -1,0 +1,496 @@
+"""Per-froxel model choice (``classify(method="model")``): constant colour, texture (the ray's hit position
+inside the froxel) and view dependence (the ray's direction, linear then quadratic), under a measured noise
+model. Host side: :mod:`froxwarp.model_select`.
+
+Colours are on the 8-bit sRGB display scale (:mod:`froxwarp.kernels.display`). Per froxel (one thread) the
+regressors are, in this order, the hit position p = (u, v) in reference-camera pixels (linear, then its
+quadratic terms u², u·v, v²) and the ray direction, represented by its camera's position d = (x, y) in the
+array plane in baselines (a froxel's ray directions are ``(X − d) / Z``: linear in d; the tests below do not
+depend on the regressors' scale), linear then quadratic. One weighted Gram matrix of the centred regressors
+and the three colour channels (13 × 13, float64) is factored by an ordered Cholesky that **drops** a
+regressor whose variance the earlier ones explain to at least ``collinear_r2`` (or that the ray count does
+not allow): the direction terms keep only what the hit positions cannot explain (texture first), and the
+number of direction terms kept is the direction model's rank (cameras on one line: at most 1). The
+residual sums of squares of every nested model — constant, position, position + direction (linear),
+position + direction (quadratic) — fall out of the same factor (sequential sums of squares).
+
+Noise (:class:`NoiseModel`): per-ray variance ``gain[camera] · table[channel](intensity)`` (8-bit levels²),
+measured from the capture by :mod:`froxwarp.model_select`; rays are weighted by 1 / gain.
+"""
+
+from typing import Any
+
+import warp as wp
+
+from .classify import LAMBERTIAN, Outputs, Thresholds, chi2_ratio, few_outliers, settle_outliers
+from .classify import undetermined, vmax
+from .display import Display, ray_value
+from .position_fit import RayGeometry, ray_camera_xy, ray_position
+from .segment import included, segment
+from .select import segment_median
+
+wp.set_module_options({"enable_backward": False})
+
+#: regressors: u, v (0, 1), u², u·v, v² (2–4), x, y (5, 6), x², x·y, y² (7–9); colour channels 10–12.
+NREG = 10
+NAUG = 13
+vec13d = wp.types.vector(length=13, dtype=wp.float64)
+mat13d = wp.types.matrix(shape=(13, 13), dtype=wp.float64)
+vec7l = wp.types.vector(length=7, dtype=wp.int64)
+#: last regressor (exclusive) of each nested model.
+END_POSITION = wp.constant(5)
+END_DIRECTION1 = wp.constant(7)
+END_DIRECTION2 = wp.constant(10)
+
+#: ``degree`` output: the colour model chosen (SH degree ``froxwarp.gaussians`` exports): 0 constant
+#: (lambertian), 1 linear and 2 quadratic in the direction, 3 none of them fits; -1 direction model not
+#: available (too few rays or rank 0): the class's default degree.
+DEGREE_NONE = wp.constant(-1)
+#: ``flags`` output bits.
+FLAG_RANK_DEFICIENT = wp.constant(1)  # the linear direction model had rank < 2 though the ray count allowed 2
+FLAG_NO_DIRECTION = wp.constant(2)  # no direction term at all (one camera, or directions = hit positions)
+#: median of max(|z1|, |z2|, |z3|) for three standard normals: (2Φ(t) − 1)³ = 1/2.
+MAX3_MEDIAN = wp.constant(wp.float64(1.2646))
+#: intensity bins of the noise table: width in 8-bit levels (the last bin is open above: HDR).
+NOISE_BIN_WIDTH = wp.constant(wp.float64(16.0))
+NOISE_BINS = 16
+#: log2 histogram of noise samples: bins per octave and the log2 of the lowest bin.
+LOG_BINS = 256
+LOG_PER_OCTAVE = wp.constant(wp.float64(8.0))
+LOG_LOWEST = wp.constant(wp.float64(-20.0))
+
+
+@wp.struct
+class NoiseModel:
+    """Per-ray noise variance (8-bit levels²): ``gain[camera] · table[channel, bin](intensity)``, the table
+    interpolated linearly between bin centres (bins of ``NOISE_BIN_WIDTH`` levels of the channel's value)."""
+
+    table: wp.array2d(dtype=wp.float64)
+    gain: wp.array(dtype=wp.float64)
+
+
+@wp.struct
+class ModelParams:
+    """Settings of the model choice (8-bit scale; z values are normal quantiles for ``chi2_ratio``)."""
+
+    fit_min_rays: wp.int32
+    quadratic_min_rays: wp.int32
+    min_dof: wp.int32
+    collinear_r2: wp.float64
+    tolerance: wp.float64
+    z_fit: wp.float64
+    z_direction: wp.float64
+
+
+@wp.struct
+class ModelFit:
+    """One froxel's nested fits: residual sums of squares per channel (weighted by 1 / gain) of the constant,
+    position, +linear direction and +quadratic direction models, their parameter counts (with the
+    constant), the direction ranks, the noise variance per channel at the froxel's colour, and what the
+    position model's residuals need (origin, means, coefficients)."""
+
+    m: wp.int32
+    rss_c: wp.vec3d
+    rss_p: wp.vec3d
+    rss_d1: wp.vec3d
+    rss_d2: wp.vec3d
+    k_p: wp.int32
+    k_d1: wp.int32
+    k_d2: wp.int32
+    allowed_d: wp.int32
+    var: wp.vec3d
+    p0: wp.vec2d
+    c0: wp.vec2d
+    mean: vec13d
+    beta0: vec13d
+    beta1: vec13d
+    beta2: vec13d
+
+
+@wp.func
+def features(geom: RayGeometry, q: wp.int32, p0: wp.vec2d, c0: wp.vec2d, x: wp.vec3d) -> vec13d:
+    p = ray_position(geom, q) - p0
+    c = ray_camera_xy(geom, q) - c0
+    return vec13d(p[0], p[1], p[0] * p[0], p[0] * p[1], p[1] * p[1], c[0], c[1], c[0] * c[0], c[0] * c[1],
+                  c[1] * c[1], x[0], x[1], x[2])
+
+
+@wp.func
+def noise_at(noise: NoiseModel, ch: wp.int32, value: wp.float64) -> wp.float64:
+    """Table variance of channel ``ch`` at ``value`` (8-bit levels), linear between bin centres."""
+    t = value / NOISE_BIN_WIDTH - wp.float64(0.5)
+    t = wp.min(wp.max(t, wp.float64(0.0)), wp.float64(NOISE_BINS - 1))
+    b = wp.min(wp.int32(wp.floor(t)), NOISE_BINS - 2)
+    w = t - wp.float64(b)
+    return noise.table[ch, b] * (wp.float64(1.0) - w) + noise.table[ch, b + 1] * w
+
+
+@wp.func
+def ray_gain(noise: NoiseModel, geom: RayGeometry, q: wp.int32) -> wp.float64:
+    return noise.gain[geom.ray_camera[q]]
+
+
+@wp.func
+def allowed_regressors(m: wp.int32, params: ModelParams) -> wp.int32:
+    """How many regressors (in order) the ray count allows: position (linear from ``fit_min_rays``, quadratic
+    from ``quadratic_min_rays``), then direction terms while ``min_dof`` residual dof remain."""
+    k = 0
+    if m >= params.fit_min_rays:
+        k = 2
+    if m >= params.quadratic_min_rays:
+        k = 5
+    if m >= 1 + k + 2 + params.min_dof:
+        k = k + 2
+        if k == 7 and m >= 1 + 10 + params.min_dof:
+            k = 10
+    return k
+
+
+@wp.func
+def fit_models(
+    ray_color: wp.array2d(dtype=Any),
+    begin: wp.int32,
+    end: wp.int32,
+    display: Display,
+    geom: RayGeometry,
+    noise: NoiseModel,
+    params: ModelParams,
+    ray_outlier: wp.array(dtype=wp.uint8),
+    skip_flagged: wp.bool,
+) -> ModelFit:
+    """Weighted nested least squares over the (unflagged) rays; see the module docstring."""
+    fit = ModelFit()
+    zero = wp.float64(0.0)
+    sp = wp.vec2d()
+    sc = wp.vec2d()
+    m = wp.int32(0)
+    for q in range(begin, end):
+        if included(ray_outlier, q, skip_flagged):
+            sp += ray_position(geom, q)
+            sc += ray_camera_xy(geom, q)
+            m += 1
+    fit.m = m
+    inv_m = wp.float64(1.0) / wp.float64(wp.max(m, 1))
+    fit.p0 = sp * inv_m
+    fit.c0 = sc * inv_m
+    sw = zero
+    sz = vec13d()
+    for q in range(begin, end):
+        if included(ray_outlier, q, skip_flagged):
+            w = wp.float64(1.0) / ray_gain(noise, geom, q)
+            sz += w * features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display))
+            sw += w
+    fit.mean = sz / wp.max(sw, wp.float64(1e-300))
+    g = mat13d()
+    for q in range(begin, end):
+        if included(ray_outlier, q, skip_flagged):
+            w = wp.float64(1.0) / ray_gain(noise, geom, q)
+            z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
+            g += w * wp.outer(z, z)
+    for ch in range(3):
+        fit.var[ch] = noise_at(noise, ch, fit.mean[10 + ch])
+    allowed = allowed_regressors(m, params)
+    fit.allowed_d = wp.max(allowed - END_POSITION, 0)
+    # ordered Cholesky of the regressor block with dropping; rows 10-12 (colours) carried along
+    lo = mat13d()
+    kept = vec13d()
+    tiny = wp.float64(1e-12) * wp.max(sw, wp.float64(1e-300))
+    for j in range(NREG):
+        d = g[j, j]
+        for k in range(j):
+            d -= lo[j, k] * lo[j, k]
+        if j < allowed and g[j, j] > tiny and d > (wp.float64(1.0) - params.collinear_r2) * g[j, j]:
+            r = wp.sqrt(d)
+            lo[j, j] = r
+            kept[j] = wp.float64(1.0)
+            for i in range(j + 1, NAUG):
+                t = g[i, j]
+                for k in range(j):
+                    t -= lo[i, k] * lo[j, k]
+                lo[i, j] = t / r
+    rss = wp.vec3d(g[10, 10], g[11, 11], g[12, 12])
+    fit.rss_c = rss
+    k_count = wp.int32(1)
+    for j in range(NREG):
+        if kept[j] != zero:
+            rss -= wp.vec3d(lo[10, j] * lo[10, j], lo[11, j] * lo[11, j], lo[12, j] * lo[12, j])
+            k_count += 1
+        if j == END_POSITION - 1:
+            fit.rss_p = rss
+            fit.k_p = k_count
+        if j == END_DIRECTION1 - 1:
+            fit.rss_d1 = rss
+            fit.k_d1 = k_count
+    fit.rss_d2 = rss
+    fit.k_d2 = k_count
+    # position-model coefficients: L_PPᵀ β = L_yPᵀ (back substitution over the kept position columns)
+    b0 = vec13d()
+    b1 = vec13d()
+    b2 = vec13d()
+    for r in range(END_POSITION):
+        j = END_POSITION - 1 - r
+        if kept[j] != zero:
+            t0 = lo[10, j]
+            t1 = lo[11, j]
+            t2 = lo[12, j]
+            for i in range(j + 1, END_POSITION):
+                t0 -= lo[i, j] * b0[i]
+                t1 -= lo[i, j] * b1[i]
+                t2 -= lo[i, j] * b2[i]
+            b0[j] = t0 / lo[j, j]
+            b1[j] = t1 / lo[j, j]
+            b2[j] = t2 / lo[j, j]
+    fit.beta0 = b0
+    fit.beta1 = b1
+    fit.beta2 = b2
+    return fit
+
+
+@wp.func
+def position_residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, display: Display, geom: RayGeometry,
+                      fit: ModelFit) -> wp.vec3d:
+    """A ray's colour minus the position model at its hit position (8-bit levels)."""
+    z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
+    r = wp.vec3d(z[10], z[11], z[12])
+    for j in range(END_POSITION):
+        r -= wp.vec3d(fit.beta0[j], fit.beta1[j], fit.beta2[j]) * z[j]
+    return r
+
+
+@wp.func
+def fits_within(rss: wp.vec3d, m: wp.int32, k: wp.int32, var: wp.vec3d, tol: wp.float64, z: wp.float64) -> wp.bool:
+    """Every channel's unbiased residual variance ≤ tol² + var_c · χ²_dof(z) / dof (dof = m − k ≥ 1)."""
+    dof = wp.float64(m - k)
+    if dof < wp.float64(1.0):
+        return False
+    ratio = chi2_ratio(dof, z)
+    ok = True
+    for ch in range(3):
+        if rss[ch] / dof > tol * tol + var[ch] * ratio:
+            ok = False
+    return ok
+
+
+@wp.func
+def direction_significant(rss_a: wp.vec3d, rss_b: wp.vec3d, terms: wp.int32, var: wp.vec3d,
+                          z: wp.float64) -> wp.bool:
+    """The χ² test of ``terms`` added direction terms: Σ_c (RSS_a − RSS_b)_c / var_c > χ²_{3·terms}(z)."""
+    if terms < 1:
+        return False
+    delta = wp.float64(0.0)
+    for ch in range(3):
+        delta += (rss_a[ch] - rss_b[ch]) / wp.max(var[ch], wp.float64(1e-12))
+    nu = wp.float64(3 * terms)
+    return delta > nu * chi2_ratio(nu, z)
+
+
+@wp.func
+def model_sigma(fit: ModelFit) -> wp.float64:
+    dof = wp.float64(wp.max(fit.m - fit.k_p, 1))
+    return wp.sqrt(wp.max(vmax(fit.rss_p) / dof, wp.float64(0.0)))
+
+
+@wp.kernel
+def model_residuals(
+    offsets: wp.array(dtype=wp.int32),
+    ray_color: wp.array2d(dtype=Any),
+    display: Display,
+    geom: RayGeometry,
+    noise: NoiseModel,
+    params: ModelParams,
+    no_flags: wp.array(dtype=wp.uint8),
+    s2: wp.array(dtype=wp.vec3f),
+    dof: wp.array(dtype=wp.float32),
+    mean: wp.array(dtype=wp.vec3f),
+):
+    """The noise estimator's input per froxel: the position model's unbiased residual variance per channel,
+    its dof (m − k_p; 0 below 2 rays) and the froxel's weighted mean colour (8-bit levels)."""
+    f = wp.tid()
+    begin, end = segment(offsets, f)
+    if end - begin < 2:
+        dof[f] = wp.float32(0.0)
+        s2[f] = wp.vec3f()
+        mean[f] = wp.vec3f()
+        return
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
+    nu = wp.float64(fit.m - fit.k_p)
+    dof[f] = wp.float32(nu)
+    s2[f] = wp.vec3f(wp.float32(fit.rss_p[0] / wp.max(nu, wp.float64(1.0))),
+                     wp.float32(fit.rss_p[1] / wp.max(nu, wp.float64(1.0))),
+                     wp.float32(fit.rss_p[2] / wp.max(nu, wp.float64(1.0))))
+    mean[f] = wp.vec3f(wp.float32(fit.mean[10]), wp.float32(fit.mean[11]), wp.float32(fit.mean[12]))
+
+
+@wp.kernel
+def noise_histogram(
+    s2: wp.array(dtype=wp.vec3f),
+    dof: wp.array(dtype=wp.float32),
+    mean: wp.array(dtype=wp.vec3f),
+    min_dof: wp.float32,
+    lo: wp.float32,
+    hi: wp.float32,
+    z_quantile: wp.float64,
+    hist: wp.array3d(dtype=wp.int32),
+):
+    """Histogram (channel, intensity bin, log2 bin) of the noise samples s²_c / q_ν (q_ν: the estimator's
+    quantile of χ²_ν / ν, Wilson–Hilferty), of froxels with ``dof >= min_dof`` whose channel mean lies in
+    [lo, hi] (8-bit levels: clipped channels carry no noise)."""
+    f = wp.tid()
+    nu = dof[f]
+    if nu < min_dof:
+        return
+    a = wp.float64(2.0) / (wp.float64(9.0) * wp.float64(nu))
+    q = wp.max(wp.float64(1.0) - a + z_quantile * wp.sqrt(a), wp.float64(1e-3))
+    q = q * q * q
+    for ch in range(3):
+        c = mean[f][ch]
+        if c >= lo and c <= hi:
+            value = wp.max(wp.float64(s2[f][ch]) / q, wp.float64(1e-30))
+            b = wp.min(wp.max(wp.int32(wp.floor(wp.float64(c) / NOISE_BIN_WIDTH)), 0), NOISE_BINS - 1)
+            lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
+            lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
+            wp.atomic_add(hist, ch, b, lb, 1)
+
+
+@wp.kernel
+def camera_histogram(
+    offsets: wp.array(dtype=wp.int32),
+    ray_color: wp.array2d(dtype=Any),
+    display: Display,
+    geom: RayGeometry,
+    noise: NoiseModel,
+    params: ModelParams,
+    no_flags: wp.array(dtype=wp.uint8),
+    min_dof: wp.int32,
+    hist: wp.array2d(dtype=wp.int32),
+):
+    """Histogram (camera, log2 bin) of each ray's squared position-model residual over its expected value
+    (Σ_c r_c² / var_c / 3 over (m − k_p) / m), for froxels with at least ``min_dof`` residual dof: the
+    per-camera gain is its median over the χ²₁ median."""
+    f = wp.tid()
+    begin, end = segment(offsets, f)
+    if end - begin < 2:
+        return
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
+    nu = fit.m - fit.k_p
+    if nu < min_dof:
+        return
+    expected = wp.float64(nu) / wp.float64(fit.m)
+    for q in range(begin, end):
+        r = position_residual(ray_color, q, display, geom, fit)
+        ratio = wp.float64(0.0)
+        for ch in range(3):
+            ratio += r[ch] * r[ch] / wp.max(fit.var[ch], wp.float64(1e-12))
+        value = wp.max(ratio / (wp.float64(3.0) * expected), wp.float64(1e-30))
+        lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
+        lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
+        wp.atomic_add(hist, geom.ray_camera[q], lb, 1)
+
+
+@wp.func
+def standardized(ray_color: wp.array2d(dtype=Any), q: wp.int32, display: Display, geom: RayGeometry,
+                 noise: NoiseModel, fit: ModelFit) -> wp.float64:
+    """max_c |position residual_c| / noise std of the ray (gain · table)."""
+    r = position_residual(ray_color, q, display, geom, fit)
+    g = ray_gain(noise, geom, q)
+    out = wp.float64(0.0)
+    for ch in range(3):
+        out = wp.max(out, wp.abs(r[ch]) / wp.sqrt(wp.max(g * fit.var[ch], wp.float64(1e-12))))
+    return out
+
+
+@wp.kernel
+def classify_model(
+    offsets: wp.array(dtype=wp.int32),
+    ray_color: wp.array2d(dtype=Any),
+    display: Display,
+    geom: RayGeometry,
+    noise: NoiseModel,
+    th: Thresholds,
+    params: ModelParams,
+    scratch: wp.array(dtype=wp.float32),
+    out: Outputs,
+    degree: wp.array(dtype=wp.int32),
+    flags: wp.array(dtype=wp.int32),
+    noise_std: wp.array(dtype=wp.float32),
+):
+    """Class, colour-model degree and flags per froxel.
+
+    LAMBERTIAN when the position model (constant + hit position) fits within ``tolerance`` plus the noise
+    (χ² at ``z_fit``), or when its misfit stays within the paper's τσ and no direction term is significant
+    (χ² test of the direction terms at ``z_direction``). Otherwise the froxel is view-dependent: OUTLIER when a
+    few rays' standardized position residuals exceed τz times their robust scale and the other rays pass the
+    lambertian test, else NON_LAMBERTIAN. ``degree``: 0 lambertian / outlier, else 1 or 2 for the lowest
+    significant direction model that fits, 3 if none fits, −1 if no direction model was available.
+    ``sigma``: max-channel residual std of the position model (8-bit levels); ``noise_std``: the froxel's
+    max-channel noise std at gain 1.
+    """
+    f = wp.tid()
+    begin, end = segment(offsets, f)
+    n = end - begin
+    flags[f] = 0
+    degree[f] = 0
+    noise_std[f] = wp.float32(0.0)
+    if undetermined(f, n, out):
+        return
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, False)
+    out.sigma[f] = wp.float32(model_sigma(fit))
+    noise_std[f] = wp.float32(wp.sqrt(vmax(fit.var)))
+    r1 = fit.k_d1 - fit.k_p
+    r2 = fit.k_d2 - fit.k_d1
+    flag = wp.int32(0)
+    if fit.allowed_d >= 2 and r1 < 2:
+        flag = FLAG_RANK_DEFICIENT
+    if fit.allowed_d > 0 and r1 + r2 == 0:
+        flag = flag | FLAG_NO_DIRECTION
+    flags[f] = flag
+    if fits_within(fit.rss_p, fit.m, fit.k_p, fit.var, params.tolerance, params.z_fit):
+        out.classes[f] = LAMBERTIAN
+        return
+    sig1 = direction_significant(fit.rss_p, fit.rss_d1, r1, fit.var, params.z_direction)
+    sig2 = direction_significant(fit.rss_d1, fit.rss_d2, r2, fit.var, params.z_direction)
+    if not (sig1 or sig2) and fits_within(fit.rss_p, fit.m, fit.k_p, fit.var, th.tau_sigma, params.z_fit):
+        out.classes[f] = LAMBERTIAN
+        return
+    deg = wp.int32(3)
+    if r1 + r2 == 0:
+        deg = DEGREE_NONE
+    elif sig1 and fits_within(fit.rss_d1, fit.m, fit.k_d1, fit.var, params.tolerance, params.z_fit):
+        deg = 1
+    elif (sig1 or sig2) and fits_within(fit.rss_d2, fit.m, fit.k_d2, fit.var, params.tolerance, params.z_fit):
+        deg = 2
+    # outliers on robust standardized residuals of the position model
+    for q in range(begin, end):
+        scratch[q] = wp.float32(standardized(ray_color, q, display, geom, noise, fit))
+    scale = wp.max(segment_median(scratch, begin, n) / MAX3_MEDIAN, wp.float64(1.0))
+    k = wp.int32(0)
+    for q in range(begin, end):
+        if standardized(ray_color, q, display, geom, noise, fit) > th.tau_z * scale:
+            out.ray_outlier[q] = wp.uint8(1)
+            k += 1
+    accepted = False
+    if few_outliers(k, n, th.max_outlier_fraction):
+        inner = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, True)
+        accepted = fits_within(inner.rss_p, inner.m, inner.k_p, inner.var, params.tolerance, params.z_fit)
+    settle_outliers(f, begin, end, k, accepted, out)
+    if not accepted:
+        degree[f] = deg
+
+
+@wp.kernel
+def flag_tally(flags: wp.array(dtype=wp.int32), degree: wp.array(dtype=wp.int32), num_froxels: wp.int32,
+               threads: wp.int32, out: wp.array(dtype=wp.int64)):
+    """Grid-stride tally: ``out[0]`` rank-deficient froxels, ``out[1]`` without a direction term,
+    ``out[3 + d]`` froxels of degree d (−1 … 3)."""
+    t = wp.tid()
+    acc = vec7l()
+    for f in range(t, num_froxels, threads):
+        if (flags[f] & FLAG_RANK_DEFICIENT) != 0:
+            acc[0] += wp.int64(1)
+        if (flags[f] & FLAG_NO_DIRECTION) != 0:
+            acc[1] += wp.int64(1)
+        d = wp.min(wp.max(degree[f], -1), 3)
+        acc[3 + d] += wp.int64(1)
+    for i in range(7):
+        if acc[i] != wp.int64(0):
+            wp.atomic_add(out, i, acc[i])
