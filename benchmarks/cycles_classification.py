@@ -18,9 +18,18 @@ render saved as 8-bit sRGB (as a PNG would hold it); for the first render also t
 prevents — linear values × 255 read as if they were display values. Every render has the same depth and
 labels (checked), so all fields have the same froxels.
 
-Run: ``python -m benchmarks.cycles_classification [--variants noisy,noisy256,denoised64,clean]`` (renders
-what ``benchmarks/blender_lab.py`` has not cached yet: needs ``bpy``). Writes
-``results/cycles_classification_cpu.{json,md}``.
+Beside each method: the ROC of σ (the paper's population std, and the aware residual std) over the same
+froxels, its area and the best single threshold chosen with hindsight (the highest balanced accuracy any
+one σ cut reaches), and each method's cost per million froxels (second, warm call: the first compiles).
+
+Scenes (``--scene``): ``lab`` (above), ``room`` and ``texture`` (:mod:`froxwarp.capture.cycles_scenes`: a
+textured diffuse room with glossy, metal and glass objects; fine texture with every material diffuse — no
+positives there, so the score is the share of froxels called view-dependent, which should be ~0).
+
+Run: ``python -m benchmarks.cycles_classification [--scene lab|room|texture] [--variants noisy256,...]
+[--device cuda]`` (renders what ``benchmarks/blender_lab.py`` has not cached yet: needs ``bpy``). Writes
+``results/cycles_classification_<scene>_<cpu|cuda>.{json,md}`` (the older 4-variant lab run without the
+``model`` method is ``results/cycles_classification_cpu.md``).
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ from froxwarp.aware import AwareOptions
 from froxwarp.classification import FroxelClass, classify
 from froxwarp.color import srgb_encode
 from froxwarp.io import read_capture
+from froxwarp.model_select import ModelOptions
 
 from .common import machine, write_result
 from .harness import fmt, md_table
@@ -54,9 +64,14 @@ METHODS = [
     ("aware, texture first (camera_r2 > 1)", {"method": "aware", "aware": AwareOptions(camera_r2=1.01)}),
     ("aware, linear position fit only", {"method": "aware", "aware": AwareOptions(quadratic_min_rays=1 << 30)}),
     ("aware, no noise model", {"method": "aware", "aware": AwareOptions(noise_sigma=None)}),
+    ("model", {"method": "model"}),
+    ("model, no position covariate", {"method": "model", "model": ModelOptions(fit_min_rays=1 << 30,
+                                                                               quadratic_min_rays=1 << 30)}),
 ]
+#: methods whose σ the ROC is drawn for (their classes' σ output).
+ROC_SIGMAS = ("paper", "aware")
 #: The noisy renders scored (benchmarks/blender_lab.py variants) and the clean reference.
-VARIANTS = ("noisy", "noisy256", "denoised64", "clean")
+VARIANTS = ("noisy256",)
 REFERENCE = "reference"
 #: Encodings of one render: (label, how the light field is made from the linear EXR capture).
 ENCODINGS = ("linear EXR", "8-bit sRGB", "linear x 255 as display (mistake)")
@@ -82,11 +97,44 @@ def encoded(lf: fw.LightField, encoding: str) -> fw.LightField:
     return fw.LightField(lf.cameras, lf.color, lf.depth, labels=lf.labels, color_encoding="srgb", name=lf.name)
 
 
+def scored_masks(field, truth, materials, min_purity) -> tuple[np.ndarray, np.ndarray]:
+    """(positives, negatives) per froxel as :func:`froxwarp.accuracy.material_confusion` scores them."""
+    major = field.numpy("majority_label")
+    pure = (field.numpy("label_purity") >= min_purity) & (field.numpy("counts") >= 2)
+    kind = np.array([materials.get(int(m), {}).get("kind", "") for m in range(int(major.max(initial=0)) + 2)])
+    k = kind[np.maximum(major, 0)]
+    k[major < 0] = ""
+    return pure & np.isin(k, VIEW_DEPENDENT) & truth, pure & np.isin(k, VIEW_INDEPENDENT)
+
+
+def roc(sigma: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> dict:
+    """ROC of "view-dependent if σ > t" over the scored froxels: area, best balanced accuracy and its t, and
+    20 points (FPR, TPR) for the table."""
+    if not pos.any() or not neg.any():
+        return {"auc": float("nan"), "best_balanced_accuracy": float("nan"), "best_threshold": float("nan"),
+                "points": []}
+    s = np.concatenate([sigma[pos], sigma[neg]]).astype(np.float64)
+    y = np.concatenate([np.ones(pos.sum()), np.zeros(neg.sum())])
+    order = np.argsort(-s, kind="stable")
+    s, y = s[order], y[order]
+    last = np.r_[np.flatnonzero(np.diff(s)), s.size - 1]  # "σ >= s[i]" for each distinct value
+    tpr = np.r_[0.0, np.cumsum(y)[last] / y.sum()]
+    fpr = np.r_[0.0, np.cumsum(1 - y)[last] / (1 - y).sum()]
+    ba = 0.5 * (tpr + 1.0 - fpr)
+    i = int(np.argmax(ba))
+    threshold = float(s[last[i - 1]]) if i > 0 else float("inf")
+    pick = np.unique(np.searchsorted(fpr, np.linspace(0, 1, 21)).clip(0, fpr.size - 1))
+    return {"auc": float(np.trapezoid(tpr, fpr)), "best_balanced_accuracy": float(ba[i]),
+            "best_threshold": threshold, "points": [[float(fpr[j]), float(tpr[j])] for j in pick]}
+
+
 def score(field, truth, materials, min_purity, methods) -> list[dict]:
     rows = []
     major = field.numpy("majority_label")
     purity = field.numpy("label_purity")
+    pos, neg = scored_masks(field, truth, materials, min_purity)
     for label, kwargs in methods:
+        classify(field, assign=False, **kwargs)  # warm: the first call of a kernel compiles it
         t0 = time.perf_counter()
         c = classify(field, assign=False, **kwargs)
         seconds = time.perf_counter() - t0
@@ -109,26 +157,31 @@ def score(field, truth, materials, min_purity, methods) -> list[dict]:
                          sum(v["view_dependent_share"] * v["froxels"] for v in diffuse)
                          / max(1, sum(v["froxels"] for v in diffuse))),
                      "per_object": per_object, "noise_sigma": c.noise_sigma, "seconds": seconds,
-                     "warnings": c.warnings})
+                     "seconds_per_million_froxels": seconds * 1e6 / max(1, field.num_froxels),
+                     "warnings": c.warnings, "degree_counts": c.params.get("degree_counts"),
+                     "roc_sigma": roc(c.sigma.numpy(), pos, neg) if label in ROC_SIGMAS else None})
     return rows
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="lab", choices=("lab", "room", "texture"),
+                    help="Cycles scene (benchmarks/blender_lab.py --scene)")
     ap.add_argument("--variants", default=",".join(VARIANTS),
-                    help="lab render variants to score (benchmarks/blender_lab.py; rendered if missing)")
+                    help="render variants to score (benchmarks/blender_lab.py; rendered if missing)")
     ap.add_argument("--min-purity", type=float, default=0.9, help="score froxels whose majority object holds at "
                     "least this share of their rays")
     ap.add_argument("--reference-threshold", type=float, default=2.0,
                     help="τσ (8-bit display) above which a reference froxel is really view-dependent")
     ap.add_argument("--device", default="cpu", help="Warp device of the transform and the classifiers")
-    ap.add_argument("--name", default=None, help="result file name (default: cycles_classification_<cpu|cuda>)")
+    ap.add_argument("--name", default=None,
+                    help="result file name (default: cycles_classification_<scene>_<cpu|cuda>)")
     args = ap.parse_args(argv)
-    name = args.name or f"cycles_classification_{'cuda' if args.device.startswith('cuda') else 'cpu'}"
+    name = args.name or f"cycles_classification_{args.scene}_{'cuda' if args.device.startswith('cuda') else 'cpu'}"
     from .blender_lab import lab_variant_folders
 
     variants = [v for v in args.variants.split(",") if v]
-    folders = lab_variant_folders((*variants, REFERENCE))
+    folders = lab_variant_folders((*variants, REFERENCE), scene=args.scene)
     reference = folders[REFERENCE]
     materials = sidecar_materials(reference)
     ref_capture = read_capture(reference)
@@ -169,7 +222,7 @@ def main(argv=None) -> int:
 
     ref_render = json.loads((reference / "cameras.json").read_text())["generator"]
     cams = ref_capture.cameras
-    payload = {"machine": machine(args.device), "folders": {k: str(v) for k, v in folders.items()},
+    payload = {"machine": machine(args.device), "scene": args.scene, "folders": {k: str(v) for k, v in folders.items()},
                "renders": renders, "reference_render": ref_render, "cameras": cams.to_dict(),
                "froxels": ref_field.num_froxels, "rays": ref_field.num_rays, "min_purity": args.min_purity,
                "reference_threshold": args.reference_threshold, "truth": truth_stats, "results": results}
@@ -177,9 +230,20 @@ def main(argv=None) -> int:
     return 0
 
 
+SCENE_TEXT = {
+    "lab": "froxwarp's lab scene (`froxwarp/capture/lab_scene.py`: brick wall, checker floor, noise-textured box — "
+           "diffuse; glossy, metal and glass spheres)",
+    "room": "the room scene (`froxwarp/capture/cycles_scenes.py`: noise-textured back wall, brick side walls, checker "
+            "floor, noise-textured ball — diffuse; glossy cube, metal torus, glass cylinder)",
+    "texture": "the fine-texture scene (`froxwarp/capture/cycles_scenes.py`: 2.5 cm checker wall, fine noise floor, "
+               "small-brick box, checkered ball — every material diffuse: every froxel should be lambertian)",
+}
+
+
 def markdown(payload: dict, variants: list[str]) -> str:
     renders, results = payload["renders"], payload["results"]
     cams = payload["cameras"]
+    scene = payload.get("scene", "lab")
 
     def render_name(v: str) -> str:
         g = renders[v]
@@ -188,56 +252,63 @@ def markdown(payload: dict, variants: list[str]) -> str:
     m = payload["machine"]
     where = (f"{m.get('gpu') or m['device_name']} (Warp CUDA backend)" if m["device"].startswith("cuda")
              else f"{m['cpu']} (Warp CPU backend, one core per launch)")
-    lines = ["# Classification accuracy on a path-traced light field (Cycles)", "",
-             f"`python -m benchmarks.cycles_classification --device {m['device']}` — {where}, commit "
-             f"{m['commit']}.", "",
-             f"Scene: froxwarp's lab scene (`froxwarp/capture/lab_scene.py`: brick wall, checker floor, noise-textured "
-             f"box — diffuse; glossy, metal and glass spheres), {cams['rows']}x{cams['cols']} cameras x "
-             f"{cams['width']}x{cams['height']} px, Cycles via `benchmarks/blender_lab.py` (Blender "
+    lines = [f"# Classification accuracy on a path-traced light field (Cycles, scene `{scene}`)", "",
+             f"`python -m benchmarks.cycles_classification --scene {scene} --variants {','.join(variants)} --device "
+             f"{m['device']}` — {where}, commit {m['commit']}.", "",
+             f"Scene: {SCENE_TEXT.get(scene, scene)}, {cams['rows']}x{cams['cols']} cameras x "
+             f"{cams['width']}x{cams['height']} px, Cycles via `benchmarks/blender_lab.py --scene {scene}` (Blender "
              f"{payload['reference_render'].get('blender')}). {payload['froxels']:,} froxels, {payload['rays']:,} rays. "
              "Renders: " + "; ".join(f"`{v}` {render_name(v)} ({renders[v].get('seconds')} s for 16 views)"
                                      for v in variants)
              + f"; reference: flat textures, {payload['reference_render'].get('samples')} spp, denoised "
-             f"({payload['reference_render'].get('seconds')} s). Render times are the capture sidecars' own "
-             "(some were taken while other work shared the 2 cores: docs/BLENDER.md has them re-timed).", "",
+             f"({payload['reference_render'].get('seconds')} s; render times are the sidecars' own, taken while "
+             "other work shared the 2 cores).", "",
              "**Truth.** Positives: froxels of glossy, metal and glass objects whose clean-reference rays differ "
              f"(paper rule at τσ = {payload['reference_threshold']} on the reference's sRGB display values). "
              "Negatives: diffuse froxels (*strict*: only those the reference also calls view-independent, i.e. "
              f"without shadow edges and occlusion boundaries). Froxels whose majority object holds < "
              f"{payload['min_purity']:.0%} of their rays are not scored. Balanced accuracy = (TPR + TNR) / 2 "
-             "(0.5 = a constant answer). Objects: " + ", ".join(
+             "(0.5 = a constant answer; – where a scene has no positives). `model` defaults were chosen on the lab "
+             "scene; room and texture are held out. Objects: " + ", ".join(
                  f"{k} ({v['kind']}, {v['view_dependent']:,} of {v['froxels']:,} view-dependent)"
-                 for k, v in payload["truth"].items() if v["froxels"]), "",
-             "## Balanced accuracy (strict in brackets), linear EXR and 8-bit sRGB input", ""]
-    methods = [r["method"] for r in results[variants[0]]["linear EXR"]]
-    header = ["method"] + [f"{render_name(v)}, {e}" for v in variants for e in ENCODINGS[:2]]
-    rows = []
-    for i, name in enumerate(methods):
-        row = [name]
-        for v in variants:
-            for e in ENCODINGS[:2]:
-                r = results[v][e][i]
-                row.append(f"{fmt(r['balanced_accuracy'])} ({fmt(r['balanced_accuracy_strict'])})")
-        rows.append(row)
-    lines += md_table(header, rows) + [""]
-    v0 = variants[0]
-    lines += [f"## The colour encoding matters ({render_name(v0)})", "",
-              "Share of froxels called view-dependent (outlier or non-lambertian) per object:", ""]
-    objects = list(results[v0]["linear EXR"][0]["per_object"])
-    enc_rows = []
-    for e in ENCODINGS:
-        for r in results[v0][e][:3]:
-            enc_rows.append([e, r["method"]] + [fmt(r["per_object"][o]["view_dependent_share"]) for o in objects]
-                            + [fmt(r["balanced_accuracy"])])
-    lines += md_table(["input", "method"] + objects + ["balanced accuracy"], enc_rows) + [""]
-    lines += [f"## Details per render (linear EXR)", ""]
+                 for k, v in payload["truth"].items() if v["froxels"]), ""]
     for v in variants:
-        lines += [f"### {v}: {render_name(v)}", ""]
-        lines += md_table(["method", "BA", "BA strict", "TPR", "TNR", "TNR strict", "diffuse called view-dep.",
-                           "σ_n", "s"],
-                          [[r["method"], fmt(r["balanced_accuracy"]), fmt(r["balanced_accuracy_strict"]), fmt(r["tpr"]),
-                            fmt(r["tnr"]), fmt(r["tnr_strict"]), fmt(r["diffuse_called_view_dependent"]),
-                            fmt(r["noise_sigma"], 2), fmt(r["seconds"], 2)] for r in results[v]["linear EXR"]])
+        lines += [f"## {render_name(v)}: balanced accuracy (strict), rates and cost", ""]
+        rows = []
+        for e in ENCODINGS[:2]:
+            for r in results[v][e]:
+                rows.append([e, r["method"], f"{fmt(r['balanced_accuracy'])} ({fmt(r['balanced_accuracy_strict'])})",
+                             fmt(r["tpr"]), fmt(r["tnr"]), fmt(r["diffuse_called_view_dependent"]),
+                             fmt(r["noise_sigma"], 2), fmt(r["seconds_per_million_froxels"], 2)])
+        lines += md_table(["input", "method", "BA (strict)", "TPR", "TNR", "diffuse called view-dep.",
+                           "σ_n (model: at 128)", "s per M froxels"], rows) + [""]
+        lines += ["Best single σ threshold with hindsight (ROC of σ over the same froxels):", ""]
+        rows = []
+        for e in ENCODINGS[:2]:
+            for r in results[v][e]:
+                if r.get("roc_sigma"):
+                    q = r["roc_sigma"]
+                    rows.append([e, f"σ of {r['method']}", fmt(q["auc"]), fmt(q["best_balanced_accuracy"]),
+                                 fmt(q["best_threshold"], 2)])
+        lines += md_table(["input", "σ", "ROC area", "best BA", "at σ >"], rows) + [""]
+        lines += ["Share of froxels called view-dependent (outlier or non-lambertian) per object:", ""]
+        objects = list(results[v]["linear EXR"][0]["per_object"])
+        rows = []
+        for e in ENCODINGS[:2]:
+            for r in results[v][e]:
+                rows.append([e, r["method"]] + [fmt(r["per_object"][o]["view_dependent_share"]) for o in objects])
+        kinds = [results[v]["linear EXR"][0]["per_object"][o]["kind"] for o in objects]
+        lines += md_table(["input", "method"] + [f"{o} ({k})" for o, k in zip(objects, kinds)], rows) + [""]
+        if ENCODINGS[2] in results[v]:
+            rows = [[r["method"], fmt(r["balanced_accuracy"]), fmt(r["diffuse_called_view_dependent"])]
+                    for r in results[v][ENCODINGS[2]]]
+            lines += ["The mistake the encoding prevents (linear values x 255 read as display values):", ""]
+            lines += md_table(["method", "BA", "diffuse called view-dep."], rows) + [""]
+        for e in ENCODINGS[:2]:
+            for r in results[v][e]:
+                if r.get("degree_counts"):
+                    lines.append(f"`{r['method']}` on {e}: froxels per chosen colour model (degree; -1 = no "
+                                 f"direction model) {r['degree_counts']}.")
         lines.append("")
     return "\n".join(lines)
 
