@@ -113,8 +113,8 @@ def test_soft_sums_start_at_zero_on_every_render():
     for options in ({}, {"soft_depth": None}, {"mode": "froxels"}, {}):  # soft after hard after soft
         r.render(cams[3], **options)
     assert_same_image(r.render(target), first)
-    r._accum.fill_(7)  # a soft pass whose resolve never ran (an error in between)
-    r._accum_dirty = True
+    r.buffers.accum.fill_(7)  # a soft pass whose resolve never ran (an error in between)
+    r.buffers.accum_dirty = True
     assert_same_image(r.render(target), first)
     # without a margin ring (and with a wider tent) the blend reaches pixels no footprint covers: never summed
     for raster in (RasterOptions(footprint_margin=0.0), RasterOptions(footprint_margin=0.0, filter_scale=3.0)):
@@ -151,8 +151,8 @@ def test_grouped_kernels_with_more_than_64_cameras():
     for options in (*OPTIONS, {"mode": "froxels", "blend": 1}, {"mode": "froxels", "soft_depth": None, "blend": 3}):
         for camera in targets:
             assert_same_image(fast.render(camera, **options), slow.render(camera, **options))
-    assert isinstance(fast._groups, tuple)  # the grouped kernels drew these views
-    counts = np.diff(fast._groups[0].numpy())
+    assert isinstance(fast.tables.camera_groups(), tuple)  # the grouped kernels drew these views
+    counts = np.diff(fast.tables.camera_groups()[0].numpy())
     assert counts.max() > 64 and counts.min() < 9  # masks' upper half; both ranking branches (n² ≤ 5 · 81 or not)
     adaptive = reduce(full, "adaptive", classification=fw.classify(full))
     r = Renderer(adaptive)
@@ -165,7 +165,7 @@ def test_lean_one_ray_kernels_carry_ray_ids_only_without_multi_ray_froxels():
     froxel is drawn; a field of both kinds keeps render slots. Both give the plain path's images."""
     cams = planes_scene()[0]
     full, one = planes_field(), fields()["mean-all"]
-    assert Renderer(one)._froxel_lists[0][0].size == 0 and Renderer(full)._froxel_lists[1][0].size > 0
+    assert Renderer(one).tables.froxel_lists[0][0].size == 0 and Renderer(full).tables.froxel_lists[1][0].size > 0
     target = novel_targets(cams)["between two cameras"]
     for field in (one, full):
         for options in ({"mode": "froxels", "soft_depth": None}, {"mode": "froxels"}):
