@@ -1,12 +1,13 @@
 """Plant realistic one-line bugs in ``kernels/splat.py``, ``kernels/ulr.py``, ``kernels/project.py``,
 ``kernels/tally.py``, ``kernels/splat_fast.py``, ``kernels/splat_groups.py``, ``kernels/splat_resolve.py``,
-``kernels/splat_points.py`` and ``froxwarp/rendering.py``, one at a time, and record which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
+``kernels/splat_points.py`` and ``froxwarp/rendering/``, one at a time, and record which render tests fail (docs/ROBUSTNESS.md has the table this wrote).
 
     python tests/planted_bugs.py [--out results.json] [BUG_ID ...]
 
 Each bug is (id, file, line, original text, planted text, what it is); the line must still hold the original
-text (the script says which one moved). The kernel file is restored with ``git checkout`` after each run, so
-the script refuses to start while ``kernels/`` has uncommitted changes. Not collected by pytest (no ``test_``
+text (a line that moved is found by its text where that is unique; otherwise the script says which one moved). The
+file is restored with ``git checkout`` after each run, so the script refuses to start while a file of the chosen bugs
+has uncommitted changes. Not collected by pytest (no ``test_``
 prefix): a run takes 15–40 s per bug on the 2-core machine.
 """
 
@@ -25,8 +26,10 @@ __all__ = ["BUGS", "DEPTH_BUGS", "DEPTH_TESTS", "TEMPORAL_BUGS", "TEMPORAL_TESTS
 ROOT = Path(__file__).resolve().parents[1]
 #: The render tests each planted bug runs against.
 TESTS = ["tests/test_render.py", "tests/test_render_floors.py", "tests/test_evaluate.py", "tests/test_render_fast_paths.py",
-         "tests/test_render_points.py"]
-S, U, P, T, R = "kernels/splat.py", "kernels/ulr.py", "kernels/project.py", "kernels/tally.py", "froxwarp/rendering.py"
+         "tests/test_render_points.py", "tests/test_render_paths.py"]
+S, U, P, T, R = "kernels/splat.py", "kernels/ulr.py", "kernels/project.py", "kernels/tally.py", "froxwarp/rendering/renderer.py"
+RT, RB, RP, RQ = ("froxwarp/rendering/tables.py", "froxwarp/rendering/buffers.py", "froxwarp/rendering/paths.py",
+                  "froxwarp/rendering/points.py")
 F, G, V = "kernels/splat_fast.py", "kernels/splat_groups.py", "kernels/splat_resolve.py"
 Q = "kernels/splat_points.py"
 BUGS = [
@@ -35,27 +38,27 @@ BUGS = [
     ("S3", S, 174, "if inv > view.raster.max_inv_depth:", "if inv < view.raster.max_inv_depth:", "flipped near-plane comparison"),
     ("S4", S, 190, "wp.float32(0.5) * cu[0], wp.float32(0.5) * cv[0]", "cu[0], cv[0]", "pixel footprint doubled (missing 1/2)"),
     ("S5", S, 215, "need = splat_flag | (key_flags & fallback_flag)", "need = splat_flag", "soft pass ignores the fallback flag"),
-    ("S6", S, 318, "                break", "                pass", "missing break: synthetic score = farthest camera without rays"),
-    ("S7", S, 327, "wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))", "wp.max(real_weight, wp.float32(0.0))", "inverted synthetic weight (real instead of 1 - real)"),
-    ("S8", S, 460, "if score[j - 1] > d:", "if score[j - 1] < d:", "flipped comparison in the candidate ranking"),
-    ("S9", S, 339, "threshold = score[k]", "threshold = score[k - 1]", "off-by-one ULR threshold (K-th instead of (K+1)-th)"),
-    ("S10", S, 342, "if score[0] <= view.exact_eps:", "if score[0] >= view.exact_eps:", "flipped exact-camera test"),
-    ("S11", S, 347, "wp.float32(0.0)) / score[i]", "wp.float32(0.0)) * score[i]", "inverted candidate weight (x d instead of / d)"),
-    ("S12", S, 349, "total += wi", "total = wi", "dropped accumulation of the weight total"),
-    ("S13", S, 493, "real_weight += gw", "real_weight = gw", "dropped accumulation of the real weight (ray mode)"),
-    ("S14", S, 494, "if gw > wp.float32(0.0):", "if gw >= wp.float32(0.0):", "zero-weight rays splatted (> became >=)"),
-    ("S15", S, 508, "wi = view.fallback_weight * weights[i] / total", "wi = weights[i] / total", "fallback layer at full weight"),
-    ("S16", S, 517, "if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):", "if camera_weight(view, field, cam, s, g) > wp.float32(0.0):", "fallback drawn for the weighted cameras instead"),
-    ("S17", S, 384, "color += c_sum * scale", "color = c_sum * scale", "dropped accumulation of the froxel colour"),
-    ("S18", S, 385, "point += p_sum * scale", "point = p_sum * scale", "dropped accumulation of the froxel position"),
-    ("S19", S, 372, "color += synth * (wi / wp.float32(num_synth))", "color += synth * wi", "synthetic colour not divided by their count"),
-    ("S20", S, 585, "if weight <= wp.float32(0.0):", "if weight < wp.float32(0.0):", "one-ray froxels: zero weight drawn as a weighted splat"),
+    ("S6", S, 340, "                break", "                pass", "missing break: synthetic score = farthest camera without rays"),
+    ("S7", S, 349, "wp.max(wp.float32(1.0) - real_weight, wp.float32(0.0))", "wp.max(real_weight, wp.float32(0.0))", "inverted synthetic weight (real instead of 1 - real)"),
+    ("S8", S, 520, "if score[j - 1] > d:", "if score[j - 1] < d:", "flipped comparison in the candidate ranking"),
+    ("S9", S, 361, "threshold = score[k]", "threshold = score[k - 1]", "off-by-one ULR threshold (K-th instead of (K+1)-th)"),
+    ("S10", S, 364, "if score[0] <= view.exact_eps:", "if score[0] >= view.exact_eps:", "flipped exact-camera test"),
+    ("S11", S, 369, "wp.float32(0.0)) / score[i]", "wp.float32(0.0)) * score[i]", "inverted candidate weight (x d instead of / d)"),
+    ("S12", S, 371, "total += wi", "total = wi", "dropped accumulation of the weight total"),
+    ("S13", S, 553, "real_weight += gw", "real_weight = gw", "dropped accumulation of the real weight (ray mode)"),
+    ("S14", S, 554, "if gw > wp.float32(0.0):", "if gw >= wp.float32(0.0):", "zero-weight rays splatted (> became >=)"),
+    ("S15", S, 437, "wi = view.fallback_weight * weights[i] / total", "wi = weights[i] / total", "fallback layer at full weight"),
+    ("S16", S, 446, "if camera_weight(view, field, cam, s, g) <= wp.float32(0.0):", "if camera_weight(view, field, cam, s, g) > wp.float32(0.0):", "fallback drawn for the weighted cameras instead"),
+    ("S17", S, 406, "color += c_sum * scale", "color = c_sum * scale", "dropped accumulation of the froxel colour"),
+    ("S18", S, 407, "point += p_sum * scale", "point = p_sum * scale", "dropped accumulation of the froxel position"),
+    ("S19", S, 394, "color += synth * (wi / wp.float32(num_synth))", "color += synth * wi", "synthetic colour not divided by their count"),
+    ("S20", S, 630, "if weight <= wp.float32(0.0):", "if weight < wp.float32(0.0):", "one-ray froxels: zero weight drawn as a weighted splat"),
     ("S21", S, 142, "if view.anchor == 0:", "if view.anchor == 1:", "cell and centroid anchors swapped"),
-    ("S22", S, 414, "s = array_plane_crossing(view, anchor)", "s = view.target_xy", "array-plane crossing ignored (target centre for every froxel)"),
-    ("S23", S, 416, "if view.mode == 1 and view.target_z != wp.float32(0.0):", "if view.mode == 1 and view.target_z == wp.float32(0.0):", "per-froxel ULR threshold only for in-plane targets"),
-    ("S24", S, 539, "weights[i] = sw_total(num_synth, real_weight)", "weights[i] = wp.float32(1.0)", "froxel mode: synthetic candidate at full weight"),
-    ("S25", S, 447, "num_real += 1", "num_real += 0", "dropped count of real groups"),
-    ("S26", S, 567, "cam = field.ray_camera[q]", "cam = field.ray_camera[q] - 1", "off-by-one camera of one-ray froxels"),
+    ("S22", S, 474, "s = array_plane_crossing(view, anchor)", "s = view.target_xy", "array-plane crossing ignored (target centre for every froxel)"),
+    ("S23", S, 476, "if view.mode == 1 and view.target_z != wp.float32(0.0):", "if view.mode == 1 and view.target_z == wp.float32(0.0):", "per-froxel ULR threshold only for in-plane targets"),
+    ("S24", S, 584, "weights[i] = sw_total(num_synth, real_weight)", "weights[i] = wp.float32(1.0)", "froxel mode: synthetic candidate at full weight"),
+    ("S25", S, 507, "num_real += 1", "num_real += 0", "dropped count of real groups"),
+    ("S26", S, 612, "cam = field.ray_camera[q]", "cam = field.ray_camera[q] - 1", "off-by-one camera of one-ray froxels"),
     ("U1", U, 36, "if dc < d[4]:", "if dc > d[4]:", "flipped comparison: nearest-five insert"),
     ("U2", U, 39, "if d[j - 1] > dc:", "if d[j - 1] < dc:", "flipped comparison: insertion order"),
     ("U3", U, 53, "thr = d[k]", "thr = d[k - 1]", "off-by-one ULR threshold"),
@@ -71,47 +74,58 @@ BUGS = [
     # z-buffer and soft-blend paths, the early out, the sums the resolve clears, own rays first, froxel lists
     ("P1", P, 136, "u = wp.dot(m0, h)", "u = wp.dot(m1, h)", "affine projection: v's row for u"),
     ("P2", P, 138, "wp.abs(m0[0] * half_u) + wp.abs(m0[1] * half_v)", "wp.abs(m0[0] * half_u) + wp.abs(m0[0] * half_v)", "affine footprint: typo m0[0] for m0[1] (doubles it)"),
-    ("P3", P, 207, "u + (ru + margin) <= wp.float32(0.0)", "u - (ru + margin) <= wp.float32(0.0)", "early out drops splats at the left border"),
-    ("P4", P, 231, "min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)", "min_key(zbuffer, y1, x1, cx1 and cy0, key, ring)", "unrolled z-buffer: wrong core test of the fourth pixel"),
-    ("P5", P, 339, "blend_pixel(raster, zbuffer, y1, x1, wy1, wx1,", "blend_pixel(raster, zbuffer, y1, x1, wy0, wx1,", "unrolled soft blend: wrong tent factor of the fourth pixel"),
-    ("P6", P, 457, "accum[i, 3] = wp.int64(0)", "pass", "resolve leaves the weight sums of a render for the next"),
-    ("P7", P, 301, "if (front & need) == need and front != EMPTY:", "if (front & need) == need:", "soft blend adds to uncovered pixels (never cleared)"),
+    ("P3", P, 285, "u + (ru + margin) <= wp.float32(0.0)", "u - (ru + margin) <= wp.float32(0.0)", "early out drops splats at the left border"),
+    ("P4", P, 302, "min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)", "min_key(zbuffer, y1, x1, cx1 and cy0, key, ring)", "unrolled z-buffer: wrong core test of the fourth pixel"),
+    ("P5", P, 394, "blend_pixel(raster, zbuffer, y1, x1, wy1, wx1,", "blend_pixel(raster, zbuffer, y1, x1, wy0, wx1,", "unrolled soft blend: wrong tent factor of the fourth pixel"),
+    ("P6", P, 501, "accum[i, 3] = wp.int64(0)", "pass", "resolve leaves the weight sums of a render for the next"),
+    ("P7", P, 248, "if (front & need) == need and front != EMPTY:", "if (front & need) == need:", "soft blend adds to uncovered pixels (never cleared)"),
     ("P8", P, 149, "return wp.int32(wp.ceil(x))", "return wp.int32(x)", "ceil as truncation"),
     ("S27", S, 165, "if view.affine != 0:", "if view.affine == 0:", "affine shortcut for projective targets"),
-    ("S28", S, 273, "if ray_camera[q] == camera:", "if ray_camera[q] == camera - 1:", "own-ray list of the neighbouring camera"),
-    ("S29", S, 289, "if q >= ray_begin and q < ray_end:", "if q >= ray_begin:", "own rays of other time windows drawn"),
+    ("S28", S, 295, "if ray_camera[q] == camera:", "if ray_camera[q] == camera - 1:", "own-ray list of the neighbouring camera"),
+    ("S29", S, 311, "if q >= ray_begin and q < ray_end:", "if q >= ray_begin:", "own rays of other time windows drawn"),
     ("S31", S, 166, "if point[2] > view.raster.max_inv_depth:", "if point[2] < view.raster.max_inv_depth:", "flipped near-plane comparison of the affine path"),
-    ("S30", S, 563, "slot = f - froxel_begin", "slot = f", "one-ray froxels: render slot ignores the range start"),
+    ("S30", S, 608, "slot = f - froxel_begin", "slot = f", "one-ray froxels: render slot ignores the range start"),
     ("T1", T, 141, "== wp.uint64(0):", "!= wp.uint64(0):", "own-ray coverage counts the splats instead"),
-    ("R1", R, 304, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
-    ("R2", R, 480, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
-    ("R3", R, 488, "_reference_counts(entry[1]) == entry[3]:", "_reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),
-    ("R4", R, 651, "if self._ulr_key != (target_xy, blend):", "if self._ulr_key is None:", "ULR weights of the first target kept for all"),
+    ("R1", RT, 28, "np.flatnonzero(counts == 1)", "np.flatnonzero(counts <= 2)", "two-ray froxels drawn as one-ray froxels too"),
+    ("R2", R, 359, "return int(self._count.numpy()[0]) == n", "return int(self._count.numpy()[0]) >= n - 1", "one uncovered pixel still counts as covered"),
+    ("R3", RB, 69, "reference_counts(entry[1]) == entry[3]:", "reference_counts(entry[1]) >= entry[3]:", "reuses images a caller still holds"),
+    ("R4", R, 327, "if self._ulr_key != (target_xy, blend):", "if self._ulr_key is None:", "ULR weights of the first target kept for all"),
     # the lean one-ray kernels, the camera-group kernels and the bare-array resolves (fastrender branch)
     ("F1", F, 57, "splat_id = q", "splat_id = f", "lean one-ray kernel: froxel index as the ray id"),
-    ("F2", P, 271, "cx1 = in_span(fx0 + wp.float32(1.0), u - sp[2], u + sp[2])", "cx1 = in_span(fx0, u - sp[2], u + sp[2])", "2x2-first z-buffer: the second column's core test on the first"),
-    ("F3", P, 414, "wx1 = tent_weight(fx0 + wp.float32(1.0), sp[0], big_u)", "wx1 = tent_weight(fx0, sp[0], big_u)", "2x2-first soft blend: the second column's tent weight of the first"),
-    ("G1", G, 157, "if rank[j - 1] > r:", "if rank[j - 1] < r:", "grouped ranking: insertion order flipped"),
-    ("G2", G, 172, "chosen[found] = g0 + bits_below(mask, c)", "chosen[found] = g0 + bits_below(mask, c) + 1", "camera-mask walk: off-by-one group of a camera"),
-    ("G3", G, 111, "return wp.int32(wp.bit_count(mask[0])) + ", "return ", "group index of cameras >= 64 ignores the mask's lower half"),
+    ("F2", P, 186, "in_span(x0 + wp.float32(1.0), u_lo, u_hi)", "in_span(x0, u_lo, u_hi)", "shared footprint piece (quad_core): off-by-one column, the second column's core test on the first"),
+    ("F3", P, 193, "tent_weight(x0 + wp.float32(1.0), sp[0], big_u)", "tent_weight(x0, sp[0], big_u)", "shared weight piece (quad_tent): the second column's tent weight of the first"),
+    ("G1", G, 154, "if rank[j - 1] > r:", "if rank[j - 1] < r:", "grouped ranking: insertion order flipped"),
+    ("G2", G, 169, "chosen[found] = g0 + bits_below(mask, c)", "chosen[found] = g0 + bits_below(mask, c) + 1", "camera-mask walk: off-by-one group of a camera"),
+    ("G3", G, 108, "return wp.int32(wp.bit_count(mask[0])) + ", "return ", "group index of cameras >= 64 ignores the mask's lower half"),
     ("G4", G, 253, "while q < group_first[gi + 1]:", "while q < group_first[gi + 1] - 1:", "grouped ray mode: the last own ray of each group not drawn"),
-    ("V1", V, 127, "rows[i] = vec4l(wp.int64(0), wp.int64(0), wp.int64(0), wp.int64(0))", "pass", "soft resolve leaves the sums for the next render"),
-    ("R5", R, 679, 'ray_ids = mode == "rays" or (lean is not None and all(', 'ray_ids = mode == "rays" or (lean is not None or all(', "froxel mode: ray ids although multi-ray froxels are drawn"),
-    ("R6", R, 690, "self._camera_weights.numpy() > 0.0", "self._camera_weights.numpy() > 0.5", "grouped ray mode: the weighted-camera list drops small weights"),
+    ("V1", V, 77, "rows[i] = vec4l(wp.int64(0), wp.int64(0), wp.int64(0), wp.int64(0))", "pass", "soft resolve leaves the sums for the next render"),
+    ("R5", RP, 101, "and one_ray.chunked and not multi_drawn)", "and one_ray.chunked)", "froxel mode: ray ids although multi-ray froxels are drawn"),
+    ("R6", R, 271, "self._camera_weights.numpy() > 0.0", "self._camera_weights.numpy() > 0.5", "grouped ray mode: the weighted-camera list drops small weights"),
     # mode="points" (points branch): one pixel per froxel, the branch-free resolve and its 3 x 3 crack fill
-    ("Q1", Q, 104, "x = wp.floor(wp.dot(m0, h) + wp.float32(0.5))", "x = wp.floor(wp.dot(m0, h))", "points: truncation instead of the nearest pixel"),
-    ("Q2", Q, 106, "wp.min(wp.min(x, x_max - x), wp.min(y, y_max - y))", "wp.min(x, wp.min(y, y_max - y))", "points: no right-edge test (a point wraps into the next row)"),
-    ("Q3", Q, 72, "inv = p[2] * inv_p2", "inv = p[2]", "points off the plane: source inverse depth in the key"),
-    ("Q4", Q, 116, "y1 = wp.min(y + 1, height - 1)", "y1 = wp.min(y, height - 1)", "crack fill never reads the row below"),
-    ("Q5", Q, 148, "depth[i] = wp.float32(1.0) / key_inverse_depth(key)", "depth[i] = key_inverse_depth(key)", "points: inverse depth written as depth"),
-    ("R7", R, 773, "if not self._has_multi and self.field.num_froxels:", "if self.field.num_froxels:", "points: ray colours read as froxel colours in a field of multi-ray froxels"),
+    ("Q1", Q, 78, "x = wp.floor(wp.dot(m0, h) + wp.float32(0.5))", "x = wp.floor(wp.dot(m0, h))", "points: truncation instead of the nearest pixel"),
+    ("Q2", Q, 80, "wp.min(wp.min(x, x_max - x), wp.min(y, y_max - y))", "wp.min(x, wp.min(y, y_max - y))", "points: no right-edge test (a point wraps into the next row)"),
+    ("Q3", Q, 85, "inv = p[2] * inv_p2", "inv = p[2]", "points off the plane: source inverse depth in the key"),
+    ("Q4", Q, 112, "y1 = wp.min(y + 1, height - 1)", "y1 = wp.min(y, height - 1)", "crack fill never reads the row below"),
+    ("Q5", Q, 143, "depth[i] = wp.float32(1.0) / key_inverse_depth(key)", "depth[i] = key_inverse_depth(key)", "points: inverse depth written as depth"),
+    ("R7", RQ, 30, "if not self.has_multi and field.num_froxels:", "if field.num_froxels:", "points: ray colours read as froxel colours in a field of multi-ray froxels"),
     # the anchor render (anchor branch): lean kernels of synthetic one-ray froxels for affine views, the grouped
     # ray-mode shortcut past the ranking and fallback layer, the 2 x 2 paths' non-negative indices
     ("F4", F, 38, "if point[2] > view.raster.max_inv_depth:", "if point[2] < view.raster.max_inv_depth:", "synthetic affine lean kernels: flipped near-plane test"),
-    ("G5", G, 271, "if holds(mask, c0):", "if not holds(mask, c0):", "grouped shortcut taken where the froxel lacks the target camera (its fallback dropped)"),
-    ("G6", G, 272, "s)) <= view.exact_eps:", "s)) >= view.exact_eps:", "grouped shortcut taken off the target ray (fallback layer dropped in novel views)"),
-    ("R8", R, 716, "special = lean == 2 and view.affine == 1", "special = lean == 2", "affine-only lean kernels used for projective targets"),
-    ("P9", P, 267, "width = wp.max(zbuffer.shape[1], 0)", "width = wp.max(zbuffer.shape[0], 0)", "2x2-first z-buffer: image height as its row stride"),
+    ("G5", G, 268, "if holds(mask, c0):", "if not holds(mask, c0):", "grouped shortcut taken where the froxel lacks the target camera (its fallback dropped)"),
+    ("G6", G, 269, "s)) <= view.exact_eps:", "s)) >= view.exact_eps:", "grouped shortcut taken off the target ray (fallback layer dropped in novel views)"),
+    ("R8", RP, 77, '("fast", "affine"), "one_ray_synthetic_affine"', '("fast",), "one_ray_synthetic_affine"', "path table: affine-only lean kernels used for projective targets"),
+    ("P9", P, 333, "width = wp.max(zbuffer.shape[1], 0)", "width = wp.max(zbuffer.shape[0], 0)", "2x2-first z-buffer: image height as its row stride"),
+    # the shared pieces of the splat kernel family (issue 28: each must fail a test on every path that uses it):
+    # z-test, weight, footprint, accumulate, coverage, a group's rays
+    ("Z1", P, 249, "return inv_depth >= raster.inv_factor", "return inv_depth <= raster.inv_factor", "shared z-test piece (soft_z_test): flipped"),
+    ("W1", P, 256, "return weight * wy * wx * raster.fixed_scale", "return weight * wy * raster.fixed_scale", "shared weight piece (blend_weight): the column's tent term dropped"),
+    ("W2", P, 256, "return weight * wy * wx * raster.fixed_scale", "return wy * wx * raster.fixed_scale", "shared weight piece (blend_weight): the splat's own weight dropped"),
+    ("FP2", P, 187, "in_span(y0 + wp.float32(1.0), v_lo, v_hi)", "in_span(y0 + wp.float32(2.0), v_lo, v_hi)", "shared footprint piece (quad_core): off-by-one row"),
+    ("FP3", P, 156, "return wp.max(ceil_int(x), 0)", "return wp.max(ceil_int(x) - 1, 0)", "shared footprint piece (span_first): one pixel too many on the left"),
+    ("A1", P, 264, "wp.atomic_add(accum, y, x, 2, wp.int64(color[2] * wgt))", "wp.atomic_add(accum, y, x, 2, wp.int64(color[1] * wgt))", "shared accumulate piece: blue sums green"),
+    ("A2", P, 271, "wp.int64(color[2] * wgt),", "wp.int64(color[1] * wgt),", "shared accumulate piece (flat sums): blue sums green"),
+    ("M1", P, 474, "    mask[i] = wp.uint8(1)", "    mask[i] = wp.uint8(2)", "shared coverage piece (mark_coverage): covered pixels marked filled"),
+    ("DR1", S, 272, "    while q < end:  # a while loop", "    while q < end - 1:  # a while loop", "shared ray-run piece (draw_ray_run): a group's last ray not drawn"),
 ]
 
 #: Bugs in the depth estimator's sweep, cost and slice selection, run against its own tests.
@@ -190,8 +204,11 @@ def plant(bug: tuple, tests: list[str] = TESTS) -> dict:
     bid, file, line, old, new, what = bug
     path = ROOT / file
     text = path.read_text().splitlines(keepends=True)
-    if text[line - 1].count(old) != 1:
-        raise SystemExit(f"{bid}: {file}:{line} no longer holds {old!r}; update BUGS")
+    if line > len(text) or text[line - 1].count(old) != 1:
+        hits = [i + 1 for i, t in enumerate(text) if t.count(old) == 1]
+        if len(hits) != 1:
+            raise SystemExit(f"{bid}: {file}:{line} no longer holds {old!r} (found at {hits or 'no line'}); update BUGS")
+        line = hits[0]
     text[line - 1] = text[line - 1].replace(old, new)
     path.write_text("".join(text))
     try:
@@ -206,13 +223,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("ids", nargs="*", help="bug ids (default: all)")
     ap.add_argument("--out", default="planted_bugs.json", help="results JSON")
     args = ap.parse_args(argv)
-    if subprocess.run(["git", "diff", "--quiet", "--", "kernels", R], cwd=ROOT).returncode:
-        raise SystemExit(f"kernels/ or {R} has uncommitted changes: commit or stash them first (each bug is undone "
+    chosen = [bug for bug in BUGS + DEPTH_BUGS + TEMPORAL_BUGS if not args.ids or bug[0] in args.ids]
+    files = sorted({bug[1] for bug in chosen})
+    if files and subprocess.run(["git", "diff", "--quiet", "--", *files], cwd=ROOT).returncode:
+        raise SystemExit(f"one of {', '.join(files)} has uncommitted changes: commit them first (each bug is undone "
                          "with git checkout)")
     results = {}
-    for bug in BUGS + DEPTH_BUGS + TEMPORAL_BUGS:
-        if args.ids and bug[0] not in args.ids:
-            continue
+    for bug in chosen:
         tests = DEPTH_TESTS if bug in DEPTH_BUGS else TEMPORAL_TESTS if bug in TEMPORAL_BUGS else TESTS
         results[bug[0]] = r = plant(bug, tests)
         print(f"{bug[0]:4s} {file_line(bug)}: {bug[5]} -> {r['summary']}", flush=True)
