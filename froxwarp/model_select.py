@@ -12,7 +12,7 @@ quadratic) — by weighted least squares under a noise model measured from the c
   [8, 247] on sRGB sources (clipped: no noise left) are left out; bins with fewer than ``min_bin_froxels``
   samples take their nearest filled neighbour's value.
 * **camera**: each camera's gain is the median of its rays' squared residuals over their expected value,
-  over the χ²₁ median, relative to the median camera; rays are weighted by 1 / gain.
+  relative to the median camera (rays the fit follows, leverage > 0.8, left out); rays are weighted by 1 / gain.
 
 The hit position is a covariate before the direction (texture first): a colour that depends on where a ray
 hits the froxel is texture, and only what the positions cannot explain may be called view-dependent; a
@@ -228,8 +228,8 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
         warnings.append(f"noise measured from only {used} channel samples of froxels with few rays (none had "
                         ">= 3 residual dof within [8, 247]): the estimate is rough")
     gain = np.ones(ncam)
-    if used and nf:
-        profile = NoiseProfile(np.maximum(table, 1e-6), np.ones(ncam))
+    for _ in range(2 if used and nf else 0):  # the second pass weights the fit by the first pass's gains
+        profile = NoiseProfile(np.maximum(table, 1e-6), gain)
         cam_hist = wp.zeros((ncam, _k.LOG_BINS), dtype=wp.int32, device=dev)
         wp.launch(_k.camera_histogram, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom,
                                                         _noise_struct(profile, dev), params, no_flags, 3],
@@ -237,9 +237,10 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
         ch = cam_hist.numpy()
         med = np.array([_histogram_quantile(ch[k], 0.5) if ch[k].sum() >= options.min_bin_froxels else np.nan
                         for k in range(ncam)])
-        if np.isfinite(med).any():
-            ref = float(np.nanmedian(med))
-            gain = np.where(np.isfinite(med), med / ref, 1.0)
+        if not np.isfinite(med).any():
+            break
+        ratio = np.where(np.isfinite(med), med, np.nanmedian(med))  # measures the gain itself (not relative)
+        gain = ratio / float(np.median(ratio))
     info = {"froxel_channel_samples": used, "bins_from_neighbours": filled, "relaxed": relaxed,
             "quantile": options.quantile, "warnings": warnings}
     return NoiseProfile(table, gain, info)

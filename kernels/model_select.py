@@ -105,6 +105,8 @@ class ModelFit:
     beta0: vec13d
     beta1: vec13d
     beta2: vec13d
+    lo: mat13d
+    kept: vec13d
 
 
 @wp.func
@@ -131,19 +133,21 @@ def ray_gain(noise: NoiseModel, geom: RayGeometry, q: wp.int32) -> wp.float64:
 
 
 @wp.func
-def allowed_regressors(m: wp.int32, params: ModelParams) -> wp.int32:
-    """How many regressors (in order) the ray count allows: position (linear from ``fit_min_rays``, quadratic
-    from ``quadratic_min_rays``), then direction terms while ``min_dof`` residual dof remain."""
+def allowed_regressors(m: wp.int32, params: ModelParams) -> wp.vec2i:
+    """(end of the position columns, end of the direction columns) the ray count allows: position linear from
+    ``fit_min_rays``, quadratic from ``quadratic_min_rays`` (end 0, 2 or 5); direction terms while ``min_dof``
+    residual dof remain (end 5 = none, 7 = linear, 10 = quadratic)."""
     k = 0
     if m >= params.fit_min_rays:
         k = 2
     if m >= params.quadratic_min_rays:
         k = 5
+    d = 5
     if m >= 1 + k + 2 + params.min_dof:
-        k = k + 2
-        if k == 7 and m >= 1 + 10 + params.min_dof:
-            k = 10
-    return k
+        d = 7
+        if m >= 1 + k + 5 + params.min_dof:
+            d = 10
+    return wp.vec2i(k, d)
 
 
 @wp.func
@@ -190,16 +194,17 @@ def fit_models(
     for ch in range(3):
         fit.var[ch] = noise_at(noise, ch, fit.mean[10 + ch])
     allowed = allowed_regressors(m, params)
-    fit.allowed_d = wp.max(allowed - END_POSITION, 0)
+    fit.allowed_d = allowed[1] - END_POSITION
     # ordered Cholesky of the regressor block with dropping; rows 10-12 (colours) carried along
     lo = mat13d()
     kept = vec13d()
-    tiny = wp.float64(1e-12) * wp.max(sw, wp.float64(1e-300))
+    # a regressor must keep a spread of its own: (0.01 px)² of position, 0.01² baselines² of direction
+    min_spread = wp.float64(1e-4) * wp.max(sw, wp.float64(1e-300))
     for j in range(NREG):
         d = g[j, j]
         for k in range(j):
             d -= lo[j, k] * lo[j, k]
-        if j < allowed and g[j, j] > tiny and d > (wp.float64(1.0) - params.collinear_r2) * g[j, j]:
+        if (j < allowed[0] or (j >= END_POSITION and j < allowed[1])) and d > wp.max((wp.float64(1.0) - params.collinear_r2) * g[j, j], min_spread):
             r = wp.sqrt(d)
             lo[j, j] = r
             kept[j] = wp.float64(1.0)
@@ -243,7 +248,24 @@ def fit_models(
     fit.beta0 = b0
     fit.beta1 = b1
     fit.beta2 = b2
+    fit.lo = lo
+    fit.kept = kept
     return fit
+
+
+@wp.func
+def position_leverage(geom: RayGeometry, q: wp.int32, w: wp.float64, z: vec13d, fit: ModelFit) -> wp.float64:
+    """The ray's leverage in the position model, w · ‖L_PP⁻¹ z_P‖² (1 − leverage: its residual's share)."""
+    y = vec13d()
+    h = wp.float64(0.0)
+    for j in range(END_POSITION):
+        if fit.kept[j] != wp.float64(0.0):
+            t = z[j]
+            for k in range(j):
+                t -= fit.lo[j, k] * y[k]
+            y[j] = t / fit.lo[j, j]
+            h += y[j] * y[j]
+    return w * h
 
 
 @wp.func
@@ -344,8 +366,8 @@ def noise_histogram(
     q = q * q * q
     for ch in range(3):
         c = mean[f][ch]
-        if c >= lo and c <= hi:
-            value = wp.max(wp.float64(s2[f][ch]) / q, wp.float64(1e-30))
+        if c >= lo and c <= hi and s2[f][ch] > wp.float32(0.0):  # an exact fit (quantised flat) says nothing
+            value = wp.float64(s2[f][ch]) / q
             b = wp.min(wp.max(wp.int32(wp.floor(wp.float64(c) / NOISE_BIN_WIDTH)), 0), NOISE_BINS - 1)
             lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
             lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
@@ -365,23 +387,28 @@ def camera_histogram(
     hist: wp.array2d(dtype=wp.int32),
 ):
     """Histogram (camera, log2 bin) of each ray's squared position-model residual over its expected value
-    (Σ_c r_c² / var_c / 3 over (m − k_p) / m), for froxels with at least ``min_dof`` residual dof: the
-    per-camera gain is its median over the χ²₁ median."""
+    (Σ_c r_c² / var_c / 3 over 1 − leverage; rays of leverage > 0.8 left out), for froxels with at least
+    ``min_dof`` residual dof whose residuals 4x the table's noise explains: the per-camera gain is its median over the χ²₃/3 median."""
     f = wp.tid()
     begin, end = segment(offsets, f)
     if end - begin < 2:
         return
     fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
     nu = fit.m - fit.k_p
-    if nu < min_dof:
-        return
-    expected = wp.float64(nu) / wp.float64(fit.m)
+    if nu < min_dof or not fits_within(fit.rss_p, fit.m, fit.k_p, fit.var * wp.float64(4.0), wp.float64(0.0),
+                                       params.z_fit):
+        return  # too few dof, or far more than noise at the table's level: not a sample of the cameras' noise
     for q in range(begin, end):
+        w = wp.float64(1.0) / ray_gain(noise, geom, q)
+        z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
+        share = wp.float64(1.0) - position_leverage(geom, q, w, z, fit)
+        if share < wp.float64(0.2):  # the fit follows this ray: its residual says little about its noise
+            continue
         r = position_residual(ray_color, q, display, geom, fit)
         ratio = wp.float64(0.0)
         for ch in range(3):
             ratio += r[ch] * r[ch] / wp.max(fit.var[ch], wp.float64(1e-12))
-        value = wp.max(ratio / (wp.float64(3.0) * expected), wp.float64(1e-30))
+        value = wp.max(ratio / (wp.float64(3.0) * share), wp.float64(1e-30))
         lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
         lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
         wp.atomic_add(hist, geom.ray_camera[q], lb, 1)
