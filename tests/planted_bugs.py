@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["BUGS", "DEPTH_BUGS", "DEPTH_TESTS", "TEMPORAL_BUGS", "TEMPORAL_TESTS", "TESTS", "main", "plant"]
+__all__ = ["BUGS", "DEPTH_BUGS", "DEPTH_TESTS", "MODEL_BUGS", "MODEL_TESTS", "TEMPORAL_BUGS", "TEMPORAL_TESTS", "TESTS", "main", "plant"]
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The render tests each planted bug runs against.
@@ -152,6 +152,15 @@ DEPTH_BUGS = [
 #: numpy oracles and the fig. 9 known answers.
 TEMPORAL_TESTS = ["tests/test_temporal_oracle.py"]
 TK, TR = "kernels/temporal.py", "kernels/temporal_reduce.py"
+#: The model-choice classifier (issue 29): a bug in its fit or its test statistics must fail tests/test_model_select.py.
+MODEL_TESTS = ["tests/test_model_select.py"]
+MS = "kernels/model_select.py"
+MODEL_BUGS = [
+    ("MS1", MS, 306, "return delta > nu * chi2_ratio(nu, z)", "return delta < nu * chi2_ratio(nu, z)", "flipped direction test"),
+    ("MS2", MS, 193, "g += w * wp.outer(z, z)", "g += wp.outer(z, z)", "camera weights dropped from the Gram matrix"),
+    ("MS3", MS, 291, "if rss[ch] / dof > tol * tol", "if rss[ch] / wp.float64(m) > tol * tol", "fit test divides by rays, not dof"),
+    ("MS4", MS, 221, "rss -= wp.vec3d(lo[10, j]", "rss += wp.vec3d(lo[10, j]", "sequential sums of squares added, not removed"),
+]
 TEMPORAL_BUGS = [
     ("TC1", TK, 176, "for p in range(first, last):", "for p in range(first, last - 1):", "off-by-one slice grouping: each point's last time slice left out"),
     ("TC2", TK, 89, "if p > 0 and", "if p > 1 and", "off-by-one point marks: the second sorted froxel always starts a new point"),
@@ -230,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
                          "with git checkout)")
     results = {}
     for bug in chosen:
-        tests = DEPTH_TESTS if bug in DEPTH_BUGS else TEMPORAL_TESTS if bug in TEMPORAL_BUGS else TESTS
+        tests = (DEPTH_TESTS if bug in DEPTH_BUGS else TEMPORAL_TESTS if bug in TEMPORAL_BUGS
+                 else MODEL_TESTS if bug in MODEL_BUGS else TESTS)
         results[bug[0]] = r = plant(bug, tests)
         print(f"{bug[0]:4s} {file_line(bug)}: {bug[5]} -> {r['summary']}", flush=True)
         Path(args.out).write_text(json.dumps(results, indent=1))
