@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("ids", nargs="*", help="bug ids (default: all)")
     ap.add_argument("--out", default="planted_bugs.json", help="results JSON")
     args = ap.parse_args(argv)
-    chosen = [bug for bug in BUGS + DEPTH_BUGS + TEMPORAL_BUGS if not args.ids or bug[0] in args.ids]
+    chosen = [bug for bug in BUGS + DEPTH_BUGS + TEMPORAL_BUGS + MODEL_BUGS if not args.ids or bug[0] in args.ids]
     files = sorted({bug[1] for bug in chosen})
     if files and subprocess.run(["git", "diff", "--quiet", "--", *files], cwd=ROOT).returncode:
         raise SystemExit(f"one of {', '.join(files)} has uncommitted changes: commit them first (each bug is undone "
