@@ -53,10 +53,13 @@ def results(device):
     for noise in (0.0, 2.0):
         lf, _ = plane_lightfield(noise=noise, width=96, height=32, seed=1)
         field = fw.froxelize(lf, device=device)
-        for method in ("paper", "robust", "aware"):
+        for method in ("paper", "robust", "aware", "model"):
             c = classify(field, method=method, assign=False)
             tag = f"{noise:g}_{method}"
             out[f"{tag}_classes"] = c.numpy()
+            if c.degree is not None:  # model: the colour model chosen per froxel and the measured noise table
+                out[f"{tag}_degree"] = c.degree.numpy()
+                out[f"{tag}_noise_table_float"] = np.asarray(c.params["noise_profile"]["table"])
             out[f"{tag}_flags"] = c.ray_outlier.numpy()
             out[f"{tag}_sigma"] = c.sigma.numpy()
             out[f"{tag}_noise"] = np.array([c.noise_sigma])
@@ -71,7 +74,7 @@ def results(device):
     out["labels_majority"] = field.numpy("majority_label")
     out["labels_purity_float"] = field.numpy("label_purity")
     hdr = fw.froxelize(transforms["random_hdr"], device=device)
-    for method in ("paper", "aware"):
+    for method in ("paper", "aware", "model"):
         c = classify(hdr, method=method, **({"aware": AwareOptions(noise_sigma=1.0)} if method == "aware" else {}))
         out[f"linear_{method}_classes"] = c.numpy()
         out[f"linear_{method}_sigma"] = c.sigma.numpy()
