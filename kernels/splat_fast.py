@@ -11,7 +11,8 @@ from typing import Any
 import warp as wp
 
 from .project import SPLAT_FLAG, affine_splat_box, culled, blend_splat_fast, depth_bits, vec5, zbuffer_splat_fast
-from .splat import FieldArrays, SplatBuffers, SplatView, draw_own_ray, froxel_anchor, project_splat, ray_ref_point, ray_rgb
+from .splat_pieces import (FieldArrays, SplatBuffers, SplatView, draw_own_ray, froxel_anchor, project_splat, ray_ref_point,
+                           ray_rgb)
 
 wp.set_module_options({"enable_backward": False})
 

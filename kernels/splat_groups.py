@@ -16,7 +16,7 @@ from typing import Any
 
 import warp as wp
 
-from .splat import (
+from .splat_pieces import (
     FieldArrays,
     SplatBuffers,
     SplatView,

@@ -10,7 +10,7 @@ from typing import Any
 import warp as wp
 
 from .project import SPLAT_FLAG, inverse_to_depth, key_id, key_inverse_depth, mark_coverage, vec4l
-from .splat import ray_rgb
+from .splat_pieces import ray_rgb
 
 wp.set_module_options({"enable_backward": False})
 

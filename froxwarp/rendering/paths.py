@@ -13,7 +13,8 @@ the one-ray froxels of a synthetic and of a real ray). For every list :func:`spl
              camera): the lean kernels compiled without the projective path.
 
 The kernels are one family (``kernels/splat.py``, ``splat_fast.py``, ``splat_groups.py``) built from the shared
-pieces of ``kernels/project.py`` (footprint, z-test, weight, blend, accumulate); the lean variants are compile-time
+pieces of ``kernels/splat_pieces.py`` (a ray's point and colour, a splat's projection, the draw of a splat, a froxel, a
+group's rays, the fallback layer) and ``kernels/project.py`` (footprint, z-test, weight, blend, accumulate); the lean variants are compile-time
 specialisations of one factory (``splat_fast.one_ray_kernel``, keys per variant). Before the table's splats, a target
 that is a capture camera with rays enough to cover it draws them first (``own rays``, fast only); after them the resolve
 (``splat_resolve.resolve_kernel``, specialised for the soft pass). ``mode="points"`` has its own two kernels
