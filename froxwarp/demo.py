@@ -248,14 +248,15 @@ def _analyse(field, cls, sr, options: dict[str, Any], stages: StageTimer) -> dic
             "dist": class_distribution(field, cls, label=sr.lightfield.name), "examples": example_froxels(field, cls),
             "confusion": {}, "confusion_objects": [],
         }
-        for method in ("paper", "robust", "aware"):
-            others = {k: v for k, v in options.items() if k != "aware" or method == "aware"}
+        for method in ("paper", "robust", "aware", "model"):
+            others = {k: v for k, v in options.items() if k not in ("aware", "model") or k == method}
             c = cls if method == options["method"] else classify(field, **{**others, "method": method})
             mc = material_confusion(field, c, sr)
             out["confusion_objects"].append(mc)
             out["confusion"][method] = {"counts": c.counts, "balanced_accuracy": mc.balanced_accuracy, "tpr": mc.tpr,
                                         "tnr": mc.tnr, "balanced_accuracy_rays": mc.balanced_accuracy_rays,
-                                        "kinds": mc.kinds, "warnings": c.warnings}
+                                        "kinds": mc.kinds, "warnings": c.warnings,
+                                        **({"degree_counts": c.params["degree_counts"]} if c.degree is not None else {})}
         field.classes = cls.classes
     return out
 

@@ -3,7 +3,9 @@
 :func:`froxels_to_gaussians` turns a field into a :class:`GaussianScene` — "model only what a scene requires":
 lambertian, outlier and undetermined froxels get SH degree 0 (one colour), non-lambertian froxels the highest
 degree ``≤ max_degree`` their distinct camera directions can determine ((d + 1)² ≤ cameras), fitted by
-least squares over the rays' directions (:mod:`froxwarp.kernels.sh`, the 3DGS basis and order). Colours are on
+least squares over the rays' directions (:mod:`froxwarp.kernels.sh`, the 3DGS basis and order); with a
+``classify(method="model")`` result each froxel gets the degree that classification chose (its ``degree``:
+0 constant, 1 / 2 linear / quadratic in the direction, 3 none fits; −1 falls back to the class rule). Colours are on
 the 0–1 display scale (sRGB; linear sources are encoded), as 3DGS trains on images.
 
 Geometry, in froxwarp's world frame (metres; x right, y down, z forward, the array in the plane z = 0):
@@ -120,6 +122,9 @@ def froxels_to_gaussians(
     feasible = np.floor(np.sqrt(np.maximum(cams, 1))).astype(np.int32) - 1  # (d + 1)² ≤ distinct cameras
     if degree is None:
         wanted = np.where(classes == int(FroxelClass.NON_LAMBERTIAN), int(max_degree), 0)
+        if classification is not None and classification.degree is not None:  # method="model" chose the model
+            chosen = classification.degree.numpy()
+            wanted = np.where(chosen >= 0, np.minimum(chosen, int(max_degree)), wanted)
     else:
         wanted = np.full(field.num_froxels, int(degree))
     if field.reduction is not None:  # summarised froxels hold a synthetic ray first: no direction to fit

@@ -351,6 +351,13 @@ def _section_classes(r: dict) -> str:
                       "their rays.</p>"
                       + _table(["method", "lambertian", "outlier", "non-lambertian", "TPR", "TNR", "balanced acc.",
                                 "balanced acc. (rays)"], conf_rows))
+        degrees = conf.get("model", {}).get("degree_counts")
+        if degrees:
+            names = {"-1": "no direction model", "0": "constant", "1": "linear in the direction",
+                     "2": "quadratic in the direction", "3": "none of them fits"}
+            conf_table += ('<p class="note">Method <code>model</code> chose per froxel the colour model its rays '
+                           "support (the SH degree the Gaussian export uses): "
+                           + ", ".join(f"{_e(names.get(k, k))} {_num(v)}" for k, v in degrees.items()) + ".</p>")
     text = (f"Method <code>{_e(c.get('method'))}</code>, τσ = {_num(c.get('std_threshold'), 1)}, "
             f"τz = {_num(c.get('z_threshold'), 1)} (8-bit scale): lambertian if the colour spread σ ≤ τσ, "
             "outlier "

@@ -479,12 +479,13 @@ def demo_dir(work) -> Path:
 
 
 def test_demo_with_the_aware_method(work):
-    """The demo scores all three methods; with --method aware the aware options go to aware alone."""
+    """The demo scores all four methods; with --method aware the aware options go to aware alone."""
     data = run_json("demo", "-o", work / "demo_aware", *SCENE_ARGS, "--device", "cpu", "--method", "aware",
                     "--noise-sigma", "1.5")
     report = json.loads((work / "demo_aware" / "report.json").read_text())
     assert Path(data["index"]).is_file()
-    assert set(report["material_confusion"]) == {"paper", "robust", "aware"}
+    assert set(report["material_confusion"]) == {"paper", "robust", "aware", "model"}
+    assert sum(report["material_confusion"]["model"]["degree_counts"].values()) == report["field"]["froxels"]
     assert report["classification"]["method"] == "aware" and report["classification"]["noise_sigma"] == 1.5
 
 

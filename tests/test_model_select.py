@@ -125,6 +125,40 @@ def test_position_fit_matches_float64_oracle(device):
     np.testing.assert_allclose(c.sigma.numpy(), want, rtol=1e-4)
 
 
+def wilson_hilferty_ratio(dof, z):
+    a = 2.0 / (9.0 * dof)
+    return np.maximum(1.0 - a + z * np.sqrt(a), 0.0) ** 3
+
+
+def test_fit_test_matches_its_definition():
+    """LAMBERTIAN exactly where every channel's RSS / (m − k) of the position model ≤ tol² + var · χ²_dof(z) / dof
+    (Wilson–Hilferty, z = Φ⁻¹(1 − α/3)), on froxels whose noise straddles the limit (τσ = tol: one path)."""
+    from froxwarp.aware import normal_quantile
+
+    rng = np.random.default_rng(21)
+    cams = small_cameras()
+    n, nf, var, tol = 16, 300, 1.0, 0.5
+    pixels, depths = scattered(nf, cams, rng, n)
+    colors = [(100.0 + rng.normal(0, 1, (n, 3)) * s) / 255.0 for s in np.linspace(0.6, 2.2, nf)]
+    field = field_from_rays(colors, cameras=cams, pixels=pixels, depth=depths, color_dtype=np.float32)
+    options = ModelOptions(noise=NoiseProfile(np.full((3, 16), var), np.ones(16)), tolerance=tol)
+    c = classify(field, method="model", model=options, std_threshold=tol)
+    u, v = positions(field)
+    x = field.numpy("ray_color").astype(np.float64) * 255.0
+    z = normal_quantile(1.0 - options.alpha / 3.0)
+    want = []
+    for f in range(nf):
+        s = slice(f * n, (f + 1) * n)
+        uu, vv = u[s] - u[s].mean(), v[s] - v[s].mean()
+        a = np.stack([np.ones(n), uu, vv, uu * uu, uu * vv, vv * vv], 1)
+        coef, *_ = np.linalg.lstsq(a, x[s], rcond=None)
+        rss = ((x[s] - a @ coef) ** 2).sum(0)
+        want.append(bool(np.all(rss / (n - 6) <= tol * tol + var * wilson_hilferty_ratio(n - 6, z))))
+    got = c.numpy() == L
+    assert 0.2 < np.mean(want) < 0.8  # the froxels straddle the limit
+    np.testing.assert_array_equal(got, want)
+
+
 def test_noise_profile_measures_intensity_and_camera():
     """Poisson-Gaussian noise (variance 0.5 + 0.03 · value levels²) and one camera 4x noisier are measured back."""
     rng = np.random.default_rng(3)
@@ -257,3 +291,19 @@ def test_bad_input():
         NoiseProfile(np.ones((3, 16)), np.zeros(16))
     with pytest.raises(ValueError, match="camera gains"):
         classify(field, method="model", model=ModelOptions(noise=NoiseProfile(np.ones((3, 16)), np.ones(4))))
+
+
+def test_gaussians_export_the_chosen_model():
+    """``froxels_to_gaussians`` fits each froxel at the degree ``method="model"`` chose (capped by its cameras)."""
+    from froxwarp.gaussians import froxels_to_gaussians
+
+    lf, _ = plane_lightfield(noise=1.0, width=72, height=24)
+    field = fw.froxelize(lf, device="cpu")
+    c = classify(field, method="model")
+    scene = froxels_to_gaussians(field, classification=c)
+    chosen = c.degree.numpy()[scene.froxel]
+    feasible = np.floor(np.sqrt(field.numpy("camera_counts")[scene.froxel])).astype(int) - 1
+    cls = c.numpy()[scene.froxel]
+    want = np.where(chosen >= 0, chosen, np.where(cls == N, 3, 0))
+    np.testing.assert_array_equal(scene.froxel_degree, np.minimum(want, np.minimum(feasible, 3)))
+    assert (scene.froxel_degree == 1).sum() > 0 and (scene.froxel_degree == 0).sum() > 0
