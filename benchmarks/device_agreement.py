@@ -1,4 +1,4 @@
-"""CPU ↔ CUDA agreement of the froxel transform, classification and reduction, across machines.
+"""CPU ↔ CUDA agreement of the froxel transform, classification, reduction and every render path, across machines.
 
 Inputs are made by numpy, identical on every machine (a pyrender scene is not: NVIDIA's and Mesa's
 rasterisers give slightly different depth, hence different froxels).
@@ -32,6 +32,8 @@ from froxwarp.field import FIELD_ARRAYS  # noqa: E402
 from froxwarp.reduction import MODES, reduce  # noqa: E402
 from handbuilt import plane_lightfield  # noqa: E402
 from test_froxelize import random_lightfield  # noqa: E402
+from test_render_paths import CASES as RENDER_PATHS  # noqa: E402
+from test_render_paths import path_renders  # noqa: E402
 
 from benchmarks.common import machine, slanted_plane_lightfield, write_result  # noqa: E402
 
@@ -88,7 +90,18 @@ def results(device):
         check = fw.check_depth(noisy, mode=mode, device=device)
         out[f"depth_{mode}_status"] = check.status
         out[f"depth_{mode}_depth"] = check.lightfield.depth
+    # every path of the render's path table (tests/test_render_paths.py: the layered planes, ray-cast by numpy)
+    for path in RENDER_PATHS:
+        for i, res in enumerate(path_renders(path, device)):
+            tag = "render_" + path.replace(": ", "_").replace(" ", "_") + f"_{i}"
+            for name in ("color", "depth", "mask"):
+                out[f"{tag}_{name}_image"] = getattr(res, name)
     return out
+
+
+#: Share of an image's values that may differ between CPU and CUDA (FMA contraction moves a splat edge that falls
+#: within an ulp of a pixel centre; tests/test_render.py's assert_images_agree).
+IMAGE_FRACTION = 1e-3
 
 
 def _is_float(a: np.ndarray) -> bool:
@@ -116,6 +129,8 @@ def compare_arrays(name: str, mine: np.ndarray, other: np.ndarray | None) -> dic
     tolerance, reported as ``nan_mismatch`` (the number of such positions). Arrays named ``*_sigma``,
     ``*_noise`` or ``*_float`` may differ within rtol/atol 1e-5; every other array must be bit-identical.
     """
+    if name.endswith("_image"):
+        return compare_images(name, mine, other)
     tolerant = name.endswith("_sigma") or name.endswith("_noise") or name.endswith("_float")
     row = {"array": name, "shape": list(mine.shape), "identical": False, "max_abs_diff": 0.0, "nan_mismatch": 0,
            "tolerance": "rtol/atol 1e-5" if tolerant else "bit-identical", "ok": False}
@@ -137,6 +152,30 @@ def compare_arrays(name: str, mine: np.ndarray, other: np.ndarray | None) -> dic
     row["max_abs_diff"] = _max_abs_diff(mine, other) if mine.size else 0.0
     row["ok"] = identical or (tolerant and nan_mismatch == 0
                               and bool(np.allclose(mine, other, rtol=1e-5, atol=1e-5, equal_nan=True)))
+    return row
+
+
+def compare_images(name: str, mine: np.ndarray, other: np.ndarray | None) -> dict:
+    """A rendered image (``*_image``): identical, or all but :data:`IMAGE_FRACTION` of its values equal within
+    1e-4 (colour absolute, depth relative; inf = inf; the mask equal)."""
+    row = {"array": name, "shape": list(mine.shape), "identical": False, "max_abs_diff": 0.0, "nan_mismatch": 0,
+           "tolerance": f"all but {IMAGE_FRACTION:g} of the values within 1e-4", "ok": False}
+    if other is None or mine.shape != other.shape:
+        row["problem"] = "missing from the dump" if other is None else f"shape {list(other.shape)} in the dump"
+        return row
+    a, b = mine.astype(np.float64), other.astype(np.float64)
+    same = (a == b) | (np.isnan(a) & np.isnan(b))
+    with np.errstate(invalid="ignore"):  # inf − inf
+        if name.endswith("_depth_image"):
+            close = same | (np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) <= 1e-4 * np.abs(b)))
+        elif name.endswith("_color_image"):
+            close = same | (np.abs(a - b) <= 1e-4)
+        else:
+            close = same
+    row["identical"] = bool(same.all())
+    row["max_abs_diff"] = _max_abs_diff(mine, other) if mine.size else 0.0
+    row["differing_fraction"] = float(1.0 - close.mean()) if close.size else 0.0
+    row["ok"] = row["differing_fraction"] <= IMAGE_FRACTION
     return row
 
 
@@ -168,12 +207,13 @@ def main(argv: list[str] | None = None):
                               for r in nan_rows[:20]))
     print(summary)
     worst = max((r for r in rows if not r["identical"]), key=lambda r: r["max_abs_diff"], default=None)
-    md = ["# CPU ↔ CUDA agreement (transform, classification, reduction)", "",
+    md = ["# CPU ↔ CUDA agreement (transform, classification, reduction, render paths)", "",
           f"CUDA results: {other_machine.get('gpu') or 'unknown GPU'} (`--dump`); recomputed here on "
           f"{here.get('gpu') or here['cpu']} ({a.device}), Warp {here['warp']}. Inputs made by numpy "
           "(slanted plane 4×4×320×200, random 5D video with labels, random HDR float32 (linear, classified "
           "on the sRGB scale), noisy planes for the three classifiers and every reduction mode, the "
-          "depth-consistency check on noisy, spiky depth).", "",
+          "depth-consistency check on noisy, spiky depth; every render path of tests/test_render_paths.py on the layered "
+          "planes: images (`*_image`) agree where all but 0.1 % of their values are within 1e-4, mask values equal).", "",
           f"**{summary}.** Integer arrays, classes, outlier flags and every reduced field must be bit-identical; "
           "float statistics (mean, spread, centroid, depth range, σ) within rtol/atol 1e-5. NaN equals NaN at the "
           "same position (invalid depth stays NaN); NaN on one device only is a difference at any tolerance."]

@@ -59,8 +59,8 @@ CASES = {
 
 
 @functools.lru_cache(maxsize=None)
-def _fields() -> dict[str, fw.FroxelField]:
-    full = planes_field()
+def _fields(device: str = "cpu") -> dict[str, fw.FroxelField]:
+    full = planes_field(device)
     cls = fw.classify(full)
     return {"full": full, "mean-all": reduce(full, "mean-all"),
             "median-lambertian": reduce(full, "median-lambertian", classification=cls),
@@ -72,14 +72,21 @@ def _target(name):
     return cams[name] if isinstance(name, int) else novel_targets(cams)[name]
 
 
+def path_renders(path: str, device: str = "cpu") -> list:
+    """``path``'s renders on ``device`` (``benchmarks/device_agreement.py`` compares CUDA's with the CPU's)."""
+    out = []
+    for field_name, fast, target, options in CASES[path]:
+        r = Renderer(_fields(device)[field_name])
+        r.fast_paths = fast
+        out.append(r.render(_target(target), **options))
+    return out
+
+
 def render_path(path: str) -> tuple[str, set[str]]:
     """The digest of ``path``'s renders (colour, depth and mask bytes of each, in order) and the paths they took."""
     h = hashlib.sha256()
     taken: set[str] = set()
-    for field_name, fast, target, options in CASES[path]:
-        r = Renderer(_fields()[field_name])
-        r.fast_paths = fast
-        res = r.render(_target(target), **options)
+    for res in path_renders(path):
         taken.update(res.info.get("paths", ()))
         for a in (res.color, res.depth, res.mask):
             h.update(np.ascontiguousarray(a).tobytes())
