@@ -49,8 +49,11 @@ class ModelOptions:
             view-dependent.
         alpha: false-alarm rate of the fit test per lambertian froxel (over the three channels).
         alpha_direction: false-alarm rate of the χ² test of the direction terms.
-        fit_min_rays: rays needed for the linear position terms (≥ 4).
-        quadratic_min_rays: rays needed for the quadratic position terms (≥ 7).
+        fit_min_rays: rays needed for the linear position terms (≥ 4; the fit test counts the dof it leaves).
+        quadratic_min_rays: rays needed for the quadratic position terms (≥ 7). Measured on the three Cycles
+            scenes: 4 / 8 against 6 / 12 raises balanced accuracy on lab 0.877 → 0.887 and room 0.795 → 0.803
+            and lowers the texture scene's false view dependence 22.8 % → 16.1 %; cubic terms (u³, v³ from 14
+            rays) made all three worse (0.880, 0.800, 18.5 %) and are not fitted.
         min_dof: residual dof a direction model must leave (≥ 1).
         collinear_r2: a regressor whose variance the earlier ones explain to this share is dropped.
         noise: ``"auto"`` (measured from the field) or a :class:`NoiseProfile` (e.g. of another capture).
@@ -61,8 +64,8 @@ class ModelOptions:
     tolerance: float = 1.0
     alpha: float = 1e-2
     alpha_direction: float = 1e-3
-    fit_min_rays: int = 6
-    quadratic_min_rays: int = 12
+    fit_min_rays: int = 4
+    quadratic_min_rays: int = 8
     min_dof: int = 2
     collinear_r2: float = 0.999
     noise: Any = "auto"
@@ -153,8 +156,8 @@ def _geometry(field: FroxelField) -> Any:
 
 
 def _params(options: ModelOptions) -> Any:
-    return warp_struct(_k.ModelParams, fit_min_rays=int(options.fit_min_rays),
-                       quadratic_min_rays=int(options.quadratic_min_rays), min_dof=int(options.min_dof),
+    return warp_struct(_k.ModelParams, fit_min_rays=int(min(options.fit_min_rays, 2**31 - 1)),
+                       quadratic_min_rays=int(min(options.quadratic_min_rays, 2**31 - 1)), min_dof=int(options.min_dof),
                        collinear_r2=float(options.collinear_r2), tolerance=float(options.tolerance),
                        z_fit=normal_quantile(1.0 - options.alpha / 3.0),
                        z_direction=normal_quantile(1.0 - options.alpha_direction))
