@@ -65,8 +65,9 @@ METHODS = [
     ("aware, linear position fit only", {"method": "aware", "aware": AwareOptions(quadratic_min_rays=1 << 30)}),
     ("aware, no noise model", {"method": "aware", "aware": AwareOptions(noise_sigma=None)}),
     ("model", {"method": "model"}),
-    ("model, no position covariate", {"method": "model", "model": ModelOptions(fit_min_rays=1 << 30,
-                                                                               quadratic_min_rays=1 << 30)}),
+    ("model, no position covariate", {"method": "model", "model": ModelOptions(
+        fit_min_rays=1 << 30, quadratic_min_rays=1 << 30, biquadratic_min_rays=1 << 30)}),
+    ("model, position up to quadratic", {"method": "model", "model": ModelOptions(biquadratic_min_rays=1 << 30)}),
 ]
 #: methods whose σ the ROC is drawn for (their classes' σ output).
 ROC_SIGMAS = ("paper", "aware")

@@ -1,8 +1,8 @@
 """The ``model`` classification rule on the host: its options, the measured noise model and the launch.
 
 Per froxel the kernel (:mod:`froxwarp.kernels.model_select`) compares nested colour models of its rays —
-constant, + hit position inside the froxel (texture: linear, then quadratic), + ray direction (linear, then
-quadratic) — by weighted least squares under a noise model measured from the capture itself:
+constant, + hit position inside the froxel (texture: linear, quadratic, tensor-product quadratic), + ray direction
+(linear, then quadratic) — by weighted least squares under a noise model measured from the capture itself:
 
 * **intensity**: path tracing and sensors are Poisson-Gaussian, the variance depends on the signal. Per
   colour channel and 16-level bin of the channel's value (8-bit display scale; the last bin open for HDR)
@@ -54,6 +54,9 @@ class ModelOptions:
             scenes: 4 / 8 against 6 / 12 raises balanced accuracy on lab 0.877 → 0.887 and room 0.795 → 0.803
             and lowers the texture scene's false view dependence 22.8 % → 16.1 %; cubic terms (u³, v³ from 14
             rays) made all three worse (0.880, 0.800, 18.5 %) and are not fitted.
+        biquadratic_min_rays: rays needed for the tensor-product terms u²·v, u·v², u²·v² (≥ 10): a texture edge
+            crossing the footprint diagonally; measured (12 against never): texture scene 16.1 % → 8.6 % called
+            view-dependent, lab 0.887 → 0.884, room 0.803 → 0.797.
         min_dof: residual dof a direction model must leave (≥ 1).
         collinear_r2: a regressor whose variance the earlier ones explain to this share is dropped.
         noise: ``"auto"`` (measured from the field) or a :class:`NoiseProfile` (e.g. of another capture).
@@ -66,6 +69,7 @@ class ModelOptions:
     alpha_direction: float = 1e-3
     fit_min_rays: int = 4
     quadratic_min_rays: int = 8
+    biquadratic_min_rays: int = 12
     min_dof: int = 2
     collinear_r2: float = 0.999
     noise: Any = "auto"
@@ -84,6 +88,9 @@ class ModelOptions:
         if int(self.quadratic_min_rays) < 7:
             raise ValueError(f"quadratic_min_rays must be >= 7 (6 parameters and 1 residual dof), got "
                              f"{self.quadratic_min_rays}")
+        if int(self.biquadratic_min_rays) < 10:
+            raise ValueError(f"biquadratic_min_rays must be >= 10 (9 parameters and 1 residual dof), got "
+                             f"{self.biquadratic_min_rays}")
         if int(self.min_dof) < 1:
             raise ValueError(f"min_dof must be >= 1, got {self.min_dof}")
         if not 0.0 < self.collinear_r2 < 1.0:
@@ -157,7 +164,9 @@ def _geometry(field: FroxelField) -> Any:
 
 def _params(options: ModelOptions) -> Any:
     return warp_struct(_k.ModelParams, fit_min_rays=int(min(options.fit_min_rays, 2**31 - 1)),
-                       quadratic_min_rays=int(min(options.quadratic_min_rays, 2**31 - 1)), min_dof=int(options.min_dof),
+                       quadratic_min_rays=int(min(options.quadratic_min_rays, 2**31 - 1)),
+                       biquadratic_min_rays=int(min(options.biquadratic_min_rays, 2**31 - 1)),
+                       min_dof=int(options.min_dof),
                        collinear_r2=float(options.collinear_r2), tolerance=float(options.tolerance),
                        z_fit=normal_quantile(1.0 - options.alpha / 3.0),
                        z_direction=normal_quantile(1.0 - options.alpha_direction))

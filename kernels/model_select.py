@@ -4,11 +4,11 @@ model. Host side: :mod:`froxwarp.model_select`.
 
 Colours are on the 8-bit sRGB display scale (:mod:`froxwarp.kernels.display`). Per froxel (one thread) the
 regressors are, in this order, the hit position p = (u, v) in reference-camera pixels (linear, then its
-quadratic terms u², u·v, v²) and the ray direction, represented by its camera's position d = (x, y) in the
-array plane in baselines (a froxel's ray directions are ``(X − d) / Z``: linear in d; the tests below do not
-depend on the regressors' scale), linear then quadratic. One weighted Gram matrix of the centred regressors
-and the three colour channels (13 × 13, float64) is factored by an ordered Cholesky that **drops** a
-regressor whose variance the earlier ones explain to at least ``collinear_r2`` (or that the ray count does
+quadratic terms u², u·v, v², then u²·v, u·v², u²·v²) and the ray direction, represented by its camera's
+position d = (x, y) in the array plane in baselines (a froxel's ray directions are ``(X − d) / Z``: linear
+in d; the tests below do not depend on the regressors' scale), linear then quadratic. One weighted Gram matrix
+of the centred regressors and the three colour channels (16 × 16, float64) is factored by an ordered Cholesky
+that **drops** a regressor whose variance the earlier ones explain to ``collinear_r2`` (or that the ray count does
 not allow): the direction terms keep only what the hit positions cannot explain (texture first), and the
 number of direction terms kept is the direction model's rank (cameras on one line: at most 1). The
 residual sums of squares of every nested model — constant, position, position + direction (linear),
@@ -31,16 +31,19 @@ from .select import segment_median
 
 wp.set_module_options({"enable_backward": False})
 
-#: regressors: u, v (0, 1), u², u·v, v² (2–4), x, y (5, 6), x², x·y, y² (7–9); colour channels 10–12.
-NREG = 10
-NAUG = 13
-vec13d = wp.types.vector(length=13, dtype=wp.float64)
-mat13d = wp.types.matrix(shape=(13, 13), dtype=wp.float64)
+#: regressors: u, v (0, 1), u², u·v, v² (2–4), u²·v, u·v², u²·v² (5–7: the tensor-product quadratic, fine
+#: texture across the footprint), x, y (8, 9), x², x·y, y² (10–12); colour channels 13–15.
+NREG = 13
+NAUG = 16
+Y0 = wp.constant(13)
+vec16d = wp.types.vector(length=16, dtype=wp.float64)
+mat16d = wp.types.matrix(shape=(16, 16), dtype=wp.float64)
 vec7l = wp.types.vector(length=7, dtype=wp.int64)
 #: last regressor (exclusive) of each nested model.
-END_POSITION = wp.constant(5)
-END_DIRECTION1 = wp.constant(7)
-END_DIRECTION2 = wp.constant(10)
+END_LINEAR = wp.constant(2)
+END_POSITION = wp.constant(8)
+END_DIRECTION1 = wp.constant(10)
+END_DIRECTION2 = wp.constant(13)
 
 #: ``degree`` output: the colour model chosen (SH degree ``froxwarp.gaussians`` exports): 0 constant
 #: (lambertian), 1 linear and 2 quadratic in the direction, 3 none of them fits; -1 direction model not
@@ -75,11 +78,44 @@ class ModelParams:
 
     fit_min_rays: wp.int32
     quadratic_min_rays: wp.int32
+    biquadratic_min_rays: wp.int32
     min_dof: wp.int32
     collinear_r2: wp.float64
     tolerance: wp.float64
     z_fit: wp.float64
     z_direction: wp.float64
+
+
+@wp.struct
+class Coefficients:
+    """Per-channel regression coefficients of a nested model (zero beyond its columns and where dropped)."""
+
+    b0: vec16d
+    b1: vec16d
+    b2: vec16d
+
+
+@wp.func
+def nested_coefficients(lo: mat16d, kept: vec16d, end: wp.int32) -> Coefficients:
+    """The coefficients of the model of the first ``end`` regressors: L_PPᵀ β = L_yPᵀ over its kept columns (the
+    leading block of the ordered Cholesky factor is the nested model's own factor)."""
+    b0 = vec16d()
+    b1 = vec16d()
+    b2 = vec16d()
+    for r in range(end):
+        j = end - 1 - r
+        if kept[j] != wp.float64(0.0):
+            t0 = lo[Y0, j]
+            t1 = lo[Y0 + 1, j]
+            t2 = lo[Y0 + 2, j]
+            for i in range(j + 1, end):
+                t0 -= lo[i, j] * b0[i]
+                t1 -= lo[i, j] * b1[i]
+                t2 -= lo[i, j] * b2[i]
+            b0[j] = t0 / lo[j, j]
+            b1[j] = t1 / lo[j, j]
+            b2[j] = t2 / lo[j, j]
+    return Coefficients(b0=b0, b1=b1, b2=b2)
 
 
 @wp.struct
@@ -101,20 +137,19 @@ class ModelFit:
     var: wp.vec3d
     p0: wp.vec2d
     c0: wp.vec2d
-    mean: vec13d
-    beta0: vec13d
-    beta1: vec13d
-    beta2: vec13d
-    lo: mat13d
-    kept: vec13d
+    mean: vec16d
+    beta: Coefficients
+    beta_linear: Coefficients
+    lo: mat16d
+    kept: vec16d
 
 
 @wp.func
-def features(geom: RayGeometry, q: wp.int32, p0: wp.vec2d, c0: wp.vec2d, x: wp.vec3d) -> vec13d:
+def features(geom: RayGeometry, q: wp.int32, p0: wp.vec2d, c0: wp.vec2d, x: wp.vec3d) -> vec16d:
     p = ray_position(geom, q) - p0
     c = ray_camera_xy(geom, q) - c0
-    return vec13d(p[0], p[1], p[0] * p[0], p[0] * p[1], p[1] * p[1], c[0], c[1], c[0] * c[0], c[0] * c[1],
-                  c[1] * c[1], x[0], x[1], x[2])
+    return vec16d(p[0], p[1], p[0] * p[0], p[0] * p[1], p[1] * p[1], p[0] * p[0] * p[1], p[0] * p[1] * p[1],
+                  p[0] * p[0] * p[1] * p[1], c[0], c[1], c[0] * c[0], c[0] * c[1], c[1] * c[1], x[0], x[1], x[2])
 
 
 @wp.func
@@ -135,18 +170,21 @@ def ray_gain(noise: NoiseModel, geom: RayGeometry, q: wp.int32) -> wp.float64:
 @wp.func
 def allowed_regressors(m: wp.int32, params: ModelParams) -> wp.vec2i:
     """(end of the position columns, end of the direction columns) the ray count allows: position linear from
-    ``fit_min_rays``, quadratic from ``quadratic_min_rays`` (end 0, 2 or 5); direction terms while ``min_dof``
-    residual dof remain (end 5 = none, 7 = linear, 10 = quadratic)."""
+    ``fit_min_rays``, quadratic from ``quadratic_min_rays``, tensor-product quadratic from ``biquadratic_min_rays``
+    (end 0, 2, 5 or 8); direction terms while ``min_dof`` residual dof remain (end 8 = none, 10 = linear,
+    13 = quadratic)."""
     k = 0
     if m >= params.fit_min_rays:
         k = 2
     if m >= params.quadratic_min_rays:
         k = 5
-    d = 5
+    if m >= params.biquadratic_min_rays:
+        k = 8
+    d = END_POSITION
     if m >= 1 + k + 2 + params.min_dof:
-        d = 7
+        d = END_DIRECTION1
         if m >= 1 + k + 5 + params.min_dof:
-            d = 10
+            d = END_DIRECTION2
     return wp.vec2i(k, d)
 
 
@@ -178,33 +216,34 @@ def fit_models(
     fit.p0 = sp * inv_m
     fit.c0 = sc * inv_m
     sw = zero
-    sz = vec13d()
+    sz = vec16d()
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
             w = wp.float64(1.0) / ray_gain(noise, geom, q)
             sz += w * features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display))
             sw += w
     fit.mean = sz / wp.max(sw, wp.float64(1e-300))
-    g = mat13d()
+    g = mat16d()
     for q in range(begin, end):
         if included(ray_outlier, q, skip_flagged):
             w = wp.float64(1.0) / ray_gain(noise, geom, q)
             z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
             g += w * wp.outer(z, z)
     for ch in range(3):
-        fit.var[ch] = noise_at(noise, ch, fit.mean[10 + ch])
+        fit.var[ch] = noise_at(noise, ch, fit.mean[Y0 + ch])
     allowed = allowed_regressors(m, params)
     fit.allowed_d = allowed[1] - END_POSITION
     # ordered Cholesky of the regressor block with dropping; rows 10-12 (colours) carried along
-    lo = mat13d()
-    kept = vec13d()
-    # a regressor must keep a spread of its own: (0.01 px)² of position, 0.01² baselines² of direction
+    lo = mat16d()
+    kept = vec16d()
+    # a regressor must keep a spread of its own (1e-4 in its units: px², px⁴ …, baselines², baselines⁴)
     min_spread = wp.float64(1e-4) * wp.max(sw, wp.float64(1e-300))
     for j in range(NREG):
         d = g[j, j]
         for k in range(j):
             d -= lo[j, k] * lo[j, k]
-        if (j < allowed[0] or (j >= END_POSITION and j < allowed[1])) and d > wp.max((wp.float64(1.0) - params.collinear_r2) * g[j, j], min_spread):
+        allowed_j = j < allowed[0] or (j >= END_POSITION and j < allowed[1])
+        if allowed_j and d > wp.max((wp.float64(1.0) - params.collinear_r2) * g[j, j], min_spread):
             r = wp.sqrt(d)
             lo[j, j] = r
             kept[j] = wp.float64(1.0)
@@ -213,12 +252,12 @@ def fit_models(
                 for k in range(j):
                     t -= lo[i, k] * lo[j, k]
                 lo[i, j] = t / r
-    rss = wp.vec3d(g[10, 10], g[11, 11], g[12, 12])
+    rss = wp.vec3d(g[Y0, Y0], g[Y0 + 1, Y0 + 1], g[Y0 + 2, Y0 + 2])
     fit.rss_c = rss
     k_count = wp.int32(1)
     for j in range(NREG):
         if kept[j] != zero:
-            rss -= wp.vec3d(lo[10, j] * lo[10, j], lo[11, j] * lo[11, j], lo[12, j] * lo[12, j])
+            rss -= wp.vec3d(lo[Y0, j] * lo[Y0, j], lo[Y0 + 1, j] * lo[Y0 + 1, j], lo[Y0 + 2, j] * lo[Y0 + 2, j])
             k_count += 1
         if j == END_POSITION - 1:
             fit.rss_p = rss
@@ -228,35 +267,17 @@ def fit_models(
             fit.k_d1 = k_count
     fit.rss_d2 = rss
     fit.k_d2 = k_count
-    # position-model coefficients: L_PPᵀ β = L_yPᵀ (back substitution over the kept position columns)
-    b0 = vec13d()
-    b1 = vec13d()
-    b2 = vec13d()
-    for r in range(END_POSITION):
-        j = END_POSITION - 1 - r
-        if kept[j] != zero:
-            t0 = lo[10, j]
-            t1 = lo[11, j]
-            t2 = lo[12, j]
-            for i in range(j + 1, END_POSITION):
-                t0 -= lo[i, j] * b0[i]
-                t1 -= lo[i, j] * b1[i]
-                t2 -= lo[i, j] * b2[i]
-            b0[j] = t0 / lo[j, j]
-            b1[j] = t1 / lo[j, j]
-            b2[j] = t2 / lo[j, j]
-    fit.beta0 = b0
-    fit.beta1 = b1
-    fit.beta2 = b2
+    fit.beta = nested_coefficients(lo, kept, END_POSITION)
+    fit.beta_linear = nested_coefficients(lo, kept, END_LINEAR)
     fit.lo = lo
     fit.kept = kept
     return fit
 
 
 @wp.func
-def position_leverage(geom: RayGeometry, q: wp.int32, w: wp.float64, z: vec13d, fit: ModelFit) -> wp.float64:
+def position_leverage(geom: RayGeometry, q: wp.int32, w: wp.float64, z: vec16d, fit: ModelFit) -> wp.float64:
     """The ray's leverage in the position model, w · ‖L_PP⁻¹ z_P‖² (1 − leverage: its residual's share)."""
-    y = vec13d()
+    y = vec16d()
     h = wp.float64(0.0)
     for j in range(END_POSITION):
         if fit.kept[j] != wp.float64(0.0):
@@ -270,12 +291,13 @@ def position_leverage(geom: RayGeometry, q: wp.int32, w: wp.float64, z: vec13d, 
 
 @wp.func
 def position_residual(ray_color: wp.array2d(dtype=Any), q: wp.int32, display: Display, geom: RayGeometry,
-                      fit: ModelFit) -> wp.vec3d:
-    """A ray's colour minus the position model at its hit position (8-bit levels)."""
+                      fit: ModelFit, beta: Coefficients) -> wp.vec3d:
+    """A ray's colour minus a position model (``fit.beta`` or ``fit.beta_linear``) at its hit position (8-bit
+    levels)."""
     z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
-    r = wp.vec3d(z[10], z[11], z[12])
+    r = wp.vec3d(z[Y0], z[Y0 + 1], z[Y0 + 2])
     for j in range(END_POSITION):
-        r -= wp.vec3d(fit.beta0[j], fit.beta1[j], fit.beta2[j]) * z[j]
+        r -= wp.vec3d(beta.b0[j], beta.b1[j], beta.b2[j]) * z[j]
     return r
 
 
@@ -340,7 +362,7 @@ def model_residuals(
     s2[f] = wp.vec3f(wp.float32(fit.rss_p[0] / wp.max(nu, wp.float64(1.0))),
                      wp.float32(fit.rss_p[1] / wp.max(nu, wp.float64(1.0))),
                      wp.float32(fit.rss_p[2] / wp.max(nu, wp.float64(1.0))))
-    mean[f] = wp.vec3f(wp.float32(fit.mean[10]), wp.float32(fit.mean[11]), wp.float32(fit.mean[12]))
+    mean[f] = wp.vec3f(wp.float32(fit.mean[Y0]), wp.float32(fit.mean[Y0 + 1]), wp.float32(fit.mean[Y0 + 2]))
 
 
 @wp.kernel
@@ -388,7 +410,8 @@ def camera_histogram(
 ):
     """Histogram (camera, log2 bin) of each ray's squared position-model residual over its expected value
     (Σ_c r_c² / var_c / 3 over 1 − leverage; rays of leverage > 0.8 left out), for froxels with at least
-    ``min_dof`` residual dof whose residuals 4x the table's noise explains: the per-camera gain is its median over the χ²₃/3 median."""
+    ``min_dof`` residual dof whose residuals 4x the table's noise explains: the per-camera gain is its median
+    relative to the median camera's."""
     f = wp.tid()
     begin, end = segment(offsets, f)
     if end - begin < 2:
@@ -404,7 +427,7 @@ def camera_histogram(
         share = wp.float64(1.0) - position_leverage(geom, q, w, z, fit)
         if share < wp.float64(0.2):  # the fit follows this ray: its residual says little about its noise
             continue
-        r = position_residual(ray_color, q, display, geom, fit)
+        r = position_residual(ray_color, q, display, geom, fit, fit.beta)
         ratio = wp.float64(0.0)
         for ch in range(3):
             ratio += r[ch] * r[ch] / wp.max(fit.var[ch], wp.float64(1e-12))
@@ -417,8 +440,9 @@ def camera_histogram(
 @wp.func
 def standardized(ray_color: wp.array2d(dtype=Any), q: wp.int32, display: Display, geom: RayGeometry,
                  noise: NoiseModel, fit: ModelFit) -> wp.float64:
-    """max_c |position residual_c| / noise std of the ray (gain · table)."""
-    r = position_residual(ray_color, q, display, geom, fit)
+    """max_c |residual_c| / noise std of the ray (gain · table), of the linear position model: the curvature terms
+    could bend towards a lone bright ray where the positions take few distinct values."""
+    r = position_residual(ray_color, q, display, geom, fit, fit.beta_linear)
     g = ray_gain(noise, geom, q)
     out = wp.float64(0.0)
     for ch in range(3):
@@ -486,7 +510,7 @@ def classify_model(
         deg = 1
     elif (sig1 or sig2) and fits_within(fit.rss_d2, fit.m, fit.k_d2, fit.var, params.tolerance, params.z_fit):
         deg = 2
-    # outliers on robust standardized residuals of the position model
+    # outliers on robust standardized residuals of the linear position model
     for q in range(begin, end):
         scratch[q] = wp.float32(standardized(ray_color, q, display, geom, noise, fit))
     scale = wp.max(segment_median(scratch, begin, n) / MAX3_MEDIAN, wp.float64(1.0))

@@ -15,7 +15,7 @@ from froxwarp.classification import METHODS, FroxelClass, classify
 from froxwarp.model_select import ModelOptions, NoiseProfile, estimate_noise_profile
 
 U, L, O, N = (int(c) for c in FroxelClass)
-NO_POSITION = ModelOptions(fit_min_rays=1 << 30, quadratic_min_rays=1 << 30)
+NO_POSITION = ModelOptions(fit_min_rays=1 << 30, quadratic_min_rays=1 << 30, biquadratic_min_rays=1 << 30)
 
 
 def rays_at(cams, targets_u, cam_ids, v0=5, w0=0.5):
@@ -34,6 +34,11 @@ def scattered(n_froxels, cams, rng, n=16):
     cam_ids = np.arange(n) % cams.num_cameras
     out = [rays_at(cams, 10 + f + rng.uniform(-0.45, 0.45, n), cam_ids) for f in range(n_froxels)]
     return [p for p, _ in out], [z for _, z in out]
+
+
+def biquadratic(u, v):
+    """The position model of a 16-ray froxel: 1, u, v, u², u·v, v², u²·v, u·v², u²·v²."""
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v, u * u * v, u * v * v, u * u * v * v], 1)
 
 
 def positions(field):
@@ -117,11 +122,11 @@ def test_position_fit_matches_float64_oracle(device):
     for f in range(field.num_froxels):
         s = slice(off[f], off[f + 1])
         uu, vv = u[s] - u[s].mean(), v[s] - v[s].mean()
-        a = np.stack([np.ones_like(uu), uu, vv, uu * uu, uu * vv, vv * vv], 1)
+        a = biquadratic(uu, vv)
         sw = np.sqrt(w[s])[:, None]
         coef, *_ = np.linalg.lstsq(a * sw, x[s] * sw, rcond=None)
         rss = (((x[s] - a @ coef) ** 2) * w[s][:, None]).sum(0)
-        want.append(np.sqrt(rss.max() / (a.shape[0] - 6)))
+        want.append(np.sqrt(rss.max() / (a.shape[0] - a.shape[1])))
     np.testing.assert_allclose(c.sigma.numpy(), want, rtol=1e-4)
 
 
@@ -150,10 +155,11 @@ def test_fit_test_matches_its_definition():
     for f in range(nf):
         s = slice(f * n, (f + 1) * n)
         uu, vv = u[s] - u[s].mean(), v[s] - v[s].mean()
-        a = np.stack([np.ones(n), uu, vv, uu * uu, uu * vv, vv * vv], 1)
+        a = biquadratic(uu, vv)
         coef, *_ = np.linalg.lstsq(a, x[s], rcond=None)
         rss = ((x[s] - a @ coef) ** 2).sum(0)
-        want.append(bool(np.all(rss / (n - 6) <= tol * tol + var * wilson_hilferty_ratio(n - 6, z))))
+        dof = n - a.shape[1]
+        want.append(bool(np.all(rss / dof <= tol * tol + var * wilson_hilferty_ratio(dof, z))))
     got = c.numpy() == L
     assert 0.2 < np.mean(want) < 0.8  # the froxels straddle the limit
     np.testing.assert_array_equal(got, want)
@@ -271,6 +277,7 @@ def test_no_residual_dof_anywhere_is_said():
     ({"alpha_direction": 1.0}, "alpha_direction"),
     ({"fit_min_rays": 3}, "fit_min_rays"),
     ({"quadratic_min_rays": 6}, "quadratic_min_rays"),
+    ({"biquadratic_min_rays": 9}, "biquadratic_min_rays"),
     ({"min_dof": 0}, "min_dof"),
     ({"collinear_r2": 1.0}, "collinear_r2"),
     ({"noise": 2.0}, "noise"),
