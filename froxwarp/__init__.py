@@ -50,6 +50,7 @@ from ._version import __version__
 from .analysis import Fristogram, fristogram
 from .cameras import Camera, CameraArray
 from .aware import AwareOptions
+from .model_select import ModelOptions
 from .classification import Classification, FroxelClass, classify
 from .field import FroxelField, InvariantError
 from .grid import FroxelGrid, KeyRangeError
@@ -97,6 +98,7 @@ __all__ = [
     "InvariantError",
     "KeyRangeError",
     "LightField",
+    "ModelOptions",
     "RenderResult",
     "Renderer",
     "__version__",
