@@ -3,9 +3,10 @@ machine, in one table (issue 28's check that a refactor costs no speed).
 
     python -m benchmarks.side_by_side --old DIR_A1,DIR_A2 --new DIR_B1,DIR_B2 --out benchmarks/results/NAME
 
-Each DIR is one run's ``--out`` folder (``seed_comparison_cpu.json``, ``paper_cpu.json``). A row's time is the mean
-over the runs of each side of the run's median (seed: 5 interleaved repeats; paper: 3); ``new / old`` is their
-ratio, with the spread of the per-run ratios (run i of new against run i of old).
+Each DIR is one run's ``--out`` folder (``seed_comparison_cpu.json``, ``paper_cpu.json``), or the JSON of a
+``benchmarks/render_cpu_time.py`` run (thread CPU time, the minimum of its repeats). A row's time is the mean over
+the runs of each side of the run's median (seed: 5 interleaved repeats; paper: 3); ``new / old`` is their ratio, with
+the spread of the per-run ratios (run i of new against run i of old).
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ def rows_of(folder: Path) -> tuple[dict[str, float], dict]:
     """{row name: seconds} of one run folder, and the machine it names."""
     out: dict[str, float] = {}
     machine = {}
+    if folder.suffix == ".json":  # benchmarks/render_cpu_time.py: thread CPU time, the minimum of its repeats
+        d = json.loads(folder.read_text())
+        return {f"cpu time {k}": v["min_s"] for k, v in d["rows"].items()}, d.get("machine", {})
     seed = folder / "seed_comparison_cpu.json"
     if seed.exists():
         d = json.loads(seed.read_text())
@@ -71,7 +75,7 @@ def markdown(result: dict) -> str:
     for r in result["rows"]:
         lines.append(f"| {r['row']} | {np.mean(r['old_s']) * 1e3:.1f} | {np.mean(r['new_s']) * 1e3:.1f} | "
                      f"{r['ratio']:.3f} ({r['ratio_min']:.3f}–{r['ratio_max']:.3f}) |")
-    render = [r["ratio"] for r in result["rows"] if "render" in r["row"]]
+    render = [r["ratio"] for r in result["rows"] if "render" in r["row"] or r["row"].startswith("cpu time")]
     lines += ["", f"Render rows: {len(render)}, geometric mean of new / old {float(np.exp(np.mean(np.log(render)))):.3f}, "
               f"largest {max(render):.3f}, smallest {min(render):.3f}."]
     return "\n".join(lines) + "\n"
