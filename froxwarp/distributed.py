@@ -19,9 +19,9 @@ there), and a run interrupted and started again runs only the windows the store 
 
 Clusters: ``scheduler=ADDRESS`` joins a running one (its workers must see the store's folder and the
 source's path); otherwise froxwarp starts and stops a ``LocalCluster`` of ``workers`` processes, one thread
-each (CPU: one per core by default), or — with CUDA devices and ``dask-cuda`` installed — a
-``LocalCUDACluster``, one worker per GPU (without ``dask-cuda``: a LocalCluster whose worker ``i`` uses
-``cuda:i``). Measured throughput and scheduler overhead: ``benchmarks/results/distributed_cpu.md``.
+each (CPU: one per core by default), or on CUDA one worker per GPU, each started with ``CUDA_VISIBLE_DEVICES`` set
+to its GPU alone (dask-cuda's ``LocalCUDACluster`` when installed, else :func:`visible_device_cluster`;
+``device="cuda:N"``: every worker on GPU N). Measured throughput and scheduler overhead: ``benchmarks/results/distributed_cpu.md``.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from .lightfield import LightField
 from .summary import jsonable
 from .video import VideoSource, open_video, stream, window_ranges
 
-__all__ = ["RunResult", "WindowDone", "cluster_client", "cluster_kind", "run_video"]
+__all__ = ["RunResult", "WindowDone", "cluster_client", "cluster_kind", "run_video", "visible_device_cluster"]
 
 
 @dataclasses.dataclass
@@ -142,16 +142,16 @@ def cluster_client(scheduler: str | None = None, *, workers: int | None = None, 
         gpus = wp.get_cuda_device_count()
         if gpus == 0:
             raise ValueError(f"device={device}: this machine has no CUDA device")
-        pinned = device is not None and ":" in str(device)  # cuda:N: every worker on that GPU
+        ids = _physical_gpus(device, gpus)
         try:
             from dask_cuda import LocalCUDACluster
-        except ImportError:  # one process per GPU all the same: worker i takes cuda:i (see _worker_device)
-            cluster = LocalCluster(n_workers=int(workers or (1 if pinned else gpus)), threads_per_worker=1,
-                                   processes=True, **options)
-            worker_device = str(device) if pinned else None
+        except ImportError:
+            cluster = visible_device_cluster(ids, workers=int(workers or len(ids)), **options)
         else:
-            cluster = LocalCUDACluster(n_workers=int(workers or gpus), threads_per_worker=1, **options)
-            kind, worker_device = "cuda (dask-cuda)", None  # each worker sees its GPU as cuda:0
+            cluster = LocalCUDACluster(n_workers=int(workers or len(ids)), threads_per_worker=1,
+                                       CUDA_VISIBLE_DEVICES=",".join(ids), **options)
+            kind = "cuda (dask-cuda)"
+        worker_device = None  # each worker sees its own GPU alone, as cuda:0
     try:
         client = Client(cluster)
         try:
@@ -160,6 +160,38 @@ def cluster_client(scheduler: str | None = None, *, workers: int | None = None, 
             client.close()
     finally:
         cluster.close()
+
+
+def _physical_gpus(device: str | None, gpus: int) -> list[str]:
+    """The ``CUDA_VISIBLE_DEVICES`` entries of the GPUs the workers use: every GPU this process sees, or the one
+    ``cuda:N`` names (entries of this process's own ``CUDA_VISIBLE_DEVICES`` when it has one)."""
+    visible = [x.strip() for x in os.environ.get("CUDA_VISIBLE_DEVICES", "").split(",") if x.strip()]
+    mapping = visible if visible else [str(i) for i in range(gpus)]
+    if device is not None and ":" in str(device):
+        index = int(str(device).split(":", 1)[1])
+        if not 0 <= index < gpus:
+            raise ValueError(f"device={device}: this machine has {gpus} CUDA device(s)")
+        return [mapping[index]]
+    return mapping[:gpus]
+
+
+def visible_device_cluster(gpus: list[str], *, workers: int | None = None, dashboard_address: str = ":0",
+                           silence_logs: int = logging.ERROR, **worker_options: Any):
+    """A local Dask cluster of ``workers`` processes (default one per GPU), one thread each, worker ``i`` started
+    with ``CUDA_VISIBLE_DEVICES=gpus[i % len(gpus)]`` so that it sees its GPU alone (as ``cuda:0``) and creates
+    no context on the others: what dask-cuda's ``LocalCUDACluster`` does, for machines without dask-cuda.
+    ``worker_options``: more keywords of each worker's ``Nanny`` (e.g. ``memory_limit``)."""
+    from dask.distributed import Nanny, Scheduler, SpecCluster
+
+    if not gpus:
+        raise ValueError("visible_device_cluster: no GPU given")
+    n = int(workers or len(gpus))
+    specs = {i: {"cls": Nanny, "options": {"nthreads": 1, **worker_options,
+                                           "env": {**worker_options.get("env", {}),
+                                                   "CUDA_VISIBLE_DEVICES": str(gpus[i % len(gpus)])}}}
+             for i in range(n)}
+    return SpecCluster(workers=specs, scheduler={"cls": Scheduler, "options": {"dashboard_address": dashboard_address}},
+                       silence_logs=silence_logs)
 
 
 def run_video(
@@ -324,25 +356,6 @@ def _window_done(result: dict[str, Any]) -> WindowDone:
 
 
 # -- on the worker -------------------------------------------------------------------------------------------
-def _worker_device(device: str | None) -> str | None:
-    """The Warp device of this worker: ``device`` when it names one (``cpu``, ``cuda:N``); for None or ``cuda``
-    with several GPUs visible, ``cuda:i`` for the worker named ``i`` (a LocalCluster's workers 0, 1, ...:
-    one per GPU), else Warp's default (a dask-cuda worker sees only its GPU)."""
-    if device is not None and str(device).lower() not in ("cuda", "auto"):
-        return device
-    gpus = wp.get_cuda_device_count()
-    if gpus > 1:
-        from dask.distributed import get_worker
-
-        try:
-            name = get_worker().name
-        except ValueError:  # not on a worker
-            return device
-        if isinstance(name, int) or str(name).isdigit():
-            return f"cuda:{int(name) % gpus}"
-    return device
-
-
 def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightField | None) -> dict[str, Any]:
     """One window on a worker: read, the stream pipeline, the idempotent write; returns what the driver records."""
     from .cameras import CameraArray
@@ -369,7 +382,7 @@ def _window_task(task: dict[str, Any], start: int, stop: int, lightfield: LightF
             return lightfield.frames(slice(rng.start - lightfield.first_frame, rng.stop - lightfield.first_frame))
 
     source = VideoSource(read, cameras=CameraArray.from_dict(task["cameras"]), num_frames=stop)
-    results = stream(source, window=len(frames), frames=frames, device=_worker_device(task["device"]),
+    results = stream(source, window=len(frames), frames=frames, device=task["device"],
                      grid=task["grid"], classify_options=task["classify_options"],
                      temporal_options=task["temporal_options"], mode=task["mode"])
     result = next(results)

@@ -246,9 +246,6 @@ def test_cluster_kind_follows_the_device():
 
     assert fd.cluster_kind("cpu") == "cpu" and fd.cluster_kind("cuda:1") == fd.cluster_kind("CUDA") == "cuda"
     assert fd.cluster_kind(None) == ("cuda" if wp.get_cuda_device_count() else "cpu")
-    assert fd._worker_device("cpu") == "cpu" and fd._worker_device("cuda:1") == "cuda:1"
-    if wp.get_cuda_device_count() < 2:  # one GPU or none: Warp's default device
-        assert fd._worker_device(None) is None and fd._worker_device("cuda") == "cuda"
     with pytest.raises(ValueError, match="workers=0: must be >= 1"):
         with fd.cluster_client(workers=0):
             pass
@@ -290,3 +287,23 @@ def test_the_benchmark_finds_a_store_that_differs_from_the_stream(video, cluster
     assert not bad["bit_identical"] and bad["differing"] == [f"{window}/{name}"]
     extra = {**reference, "frames-999": reference[window]}
     assert not bench._store_matches(tmp_path / "a.zarr", extra)["bit_identical"]
+
+
+def test_gpu_workers_each_see_their_own_gpu_alone(monkeypatch):
+    """Without dask-cuda, worker i of a GPU cluster starts with CUDA_VISIBLE_DEVICES set to its GPU (checked in
+    the worker processes; no GPU needed), and cuda:N / this process's own CUDA_VISIBLE_DEVICES map to the
+    physical GPUs."""
+    monkeypatch.delenv("CUDA_VISIBLE_DEVICES", raising=False)
+    assert fd._physical_gpus(None, 2) == ["0", "1"] and fd._physical_gpus("cuda", 2) == ["0", "1"]
+    assert fd._physical_gpus("cuda:1", 2) == ["1"]
+    with pytest.raises(ValueError, match="device=cuda:2: this machine has 2 CUDA device"):
+        fd._physical_gpus("cuda:2", 2)
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "3, 5")
+    assert fd._physical_gpus(None, 2) == ["3", "5"] and fd._physical_gpus("cuda:1", 2) == ["5"]
+    monkeypatch.delenv("CUDA_VISIBLE_DEVICES")
+    with pytest.raises(ValueError, match="no GPU given"):
+        fd.visible_device_cluster([])
+    with fd.visible_device_cluster(["0", "1"], workers=3) as cluster, distributed.Client(cluster) as client:
+        seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
+        assert sorted(seen.values()) == ["0", "0", "1"] and os.environ.get("CUDA_VISIBLE_DEVICES") is None
+        assert client.submit(abs, -3).result() == 3
