@@ -228,7 +228,10 @@ def fit_models(
         if included(ray_outlier, q, skip_flagged):
             w = wp.float64(1.0) / ray_gain(noise, geom, q)
             z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
-            g += w * wp.outer(z, z)
+            for i in range(NAUG):  # the lower triangle only: all the factorisation reads
+                wz = w * z[i]
+                for j in range(i + 1):
+                    g[i, j] += wz * z[j]
     for ch in range(3):
         fit.var[ch] = noise_at(noise, ch, fit.mean[Y0 + ch])
     allowed = allowed_regressors(m, params)

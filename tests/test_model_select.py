@@ -314,3 +314,23 @@ def test_gaussians_export_the_chosen_model():
     want = np.where(chosen >= 0, chosen, np.where(cls == N, 3, 0))
     np.testing.assert_array_equal(scene.froxel_degree, np.minimum(want, np.minimum(feasible, 3)))
     assert (scene.froxel_degree == 1).sum() > 0 and (scene.froxel_degree == 0).sum() > 0
+
+
+def test_cli_method_model(tmp_path):
+    """``froxwarp stats --method model`` classifies with the model method (one JSON line, the classification's
+    method and degree histogram)."""
+    import io
+    import json
+
+    from froxwarp import cli
+    from froxwarp.io.store import save_field
+
+    lf, _ = plane_lightfield(noise=1.0, width=48, height=24)
+    save_field(tmp_path / "plane.froxel", fw.froxelize(lf, device="cpu"))
+    out, err = io.StringIO(), io.StringIO()
+    code = cli.main(["stats", str(tmp_path / "plane.froxel"), "--out-dir", str(tmp_path / "stats"), "--method", "model",
+                     "--no-figures", "--device", "cpu", "--json"], stdout=out, stderr=err)
+    assert code == 0, err.getvalue()
+    data = json.loads(out.getvalue().strip().splitlines()[-1])
+    assert data["classification"]["method"] == "model"
+    assert sum(data["classification"]["params"]["degree_counts"].values()) == data["classification"]["froxels"]
