@@ -68,6 +68,8 @@ METHODS = [
     ("model, no position covariate", {"method": "model", "model": ModelOptions(
         fit_min_rays=1 << 30, quadratic_min_rays=1 << 30, biquadratic_min_rays=1 << 30)}),
     ("model, position up to quadratic", {"method": "model", "model": ModelOptions(biquadratic_min_rays=1 << 30)}),
+    ("model, one noise level per channel", {"method": "model", "model": ModelOptions(per_intensity=False)}),
+    ("model, no camera gains", {"method": "model", "model": ModelOptions(per_camera=False)}),
 ]
 #: methods whose σ the ROC is drawn for (their classes' σ output).
 ROC_SIGMAS = ("paper", "aware")

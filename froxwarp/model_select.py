@@ -62,6 +62,8 @@ class ModelOptions:
         noise: ``"auto"`` (measured from the field) or a :class:`NoiseProfile` (e.g. of another capture).
         quantile: the noise estimator's quantile of the residual variances.
         min_bin_froxels: samples an intensity bin needs to be estimated on its own.
+        per_intensity: measure the noise per intensity bin (False: one level per channel, pooled).
+        per_camera: measure a gain per camera (False: every camera alike).
     """
 
     tolerance: float = 1.0
@@ -75,6 +77,8 @@ class ModelOptions:
     noise: Any = "auto"
     quantile: float = 0.05
     min_bin_froxels: int = 30
+    per_intensity: bool = True
+    per_camera: bool = True
 
     def __post_init__(self):
         if not (np.isfinite(self.tolerance) and self.tolerance >= 0):
@@ -224,7 +228,7 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
     for c in range(3):
         per_bin = counts[c].sum(axis=1)
         idx = np.flatnonzero(per_bin >= options.min_bin_froxels)
-        if not idx.size:  # no bin on its own: the channel's pooled samples for every bin
+        if not idx.size or not options.per_intensity:  # the channel's pooled samples for every bin
             table[c] = _histogram_quantile(counts[c].sum(axis=0), options.quantile) if per_bin.sum() else 0.0
             filled += _k.NOISE_BINS if per_bin.sum() else 0
             continue
@@ -240,7 +244,7 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
         warnings.append(f"noise measured from only {used} channel samples of froxels with few rays (none had "
                         ">= 3 residual dof within [8, 247]): the estimate is rough")
     gain = np.ones(ncam)
-    for _ in range(2 if used and nf else 0):  # the second pass weights the fit by the first pass's gains
+    for _ in range(2 if used and nf and options.per_camera else 0):  # pass 2 weights the fit by pass 1's gains
         profile = NoiseProfile(np.maximum(table, 1e-6), gain)
         cam_hist = wp.zeros((ncam, _k.LOG_BINS), dtype=wp.int32, device=dev)
         wp.launch(_k.camera_histogram, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom,

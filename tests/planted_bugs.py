@@ -157,10 +157,10 @@ TK, TR = "kernels/temporal.py", "kernels/temporal_reduce.py"
 MODEL_TESTS = ["tests/test_model_select.py"]
 MS = "kernels/model_select.py"
 MODEL_BUGS = [
-    ("MS1", MS, 328, "return delta > nu * chi2_ratio(nu, z)", "return delta < nu * chi2_ratio(nu, z)", "flipped direction test"),
-    ("MS2", MS, 231, "g += w * wp.outer(z, z)", "g += wp.outer(z, z)", "camera weights dropped from the Gram matrix"),
-    ("MS3", MS, 313, "if rss[ch] / dof > tol * tol", "if rss[ch] / wp.float64(m) > tol * tol", "fit test divides by rays, not dof"),
-    ("MS4", MS, 260, "rss -= wp.vec3d(lo[Y0, j]", "rss += wp.vec3d(lo[Y0, j]", "sequential sums of squares added, not removed"),
+    ("MS1", MS, 331, "return delta > nu * chi2_ratio(nu, z)", "return delta < nu * chi2_ratio(nu, z)", "flipped direction test"),
+    ("MS2", MS, 232, "wz = w * z[i]", "wz = z[i]", "camera weights dropped from the Gram matrix"),
+    ("MS3", MS, 316, "if rss[ch] / dof > tol * tol", "if rss[ch] / wp.float64(m) > tol * tol", "fit test divides by rays, not dof"),
+    ("MS4", MS, 263, "rss -= wp.vec3d(lo[Y0, j]", "rss += wp.vec3d(lo[Y0, j]", "sequential sums of squares added, not removed"),
 ]
 TEMPORAL_BUGS = [
     ("TC1", TK, 176, "for p in range(first, last):", "for p in range(first, last - 1):", "off-by-one slice grouping: each point's last time slice left out"),

@@ -182,6 +182,8 @@ def test_noise_profile_measures_intensity_and_camera():
         want = np.sqrt(0.5 + 0.03 * level)
         assert abs(profile.std_at(level) / want - 1) < 0.2, (level, profile.std_at(level), want)
     assert abs(profile.gain[3] / 4.0 - 1) < 0.3 and np.all(np.abs(np.delete(profile.gain, 3) - 1) < 0.2)
+    flat = estimate_noise_profile(field, options=ModelOptions(per_intensity=False, per_camera=False))
+    assert np.ptp(flat.table, axis=1).max() == 0 and np.all(flat.gain == 1)
     # ... and the classification uses them: the noisy camera does not make its rays outliers
     c = classify(field, method="model")
     assert (c.numpy() == L).mean() > 0.97
