@@ -12,7 +12,10 @@ constant, + hit position inside the froxel (texture: linear, quadratic, tensor-p
   [8, 247] on sRGB sources (clipped: no noise left) are left out; bins with fewer than ``min_bin_froxels``
   samples take their nearest filled neighbour's value.
 * **camera**: each camera's gain is the median of its rays' squared residuals over their expected value,
-  relative to the median camera (rays the fit follows, leverage > 0.8, left out); rays are weighted by 1 / gain.
+  relative to the median camera (rays the fit follows, leverage > 0.8, left out; froxels whose residuals exceed
+  4x the table's noise left out; two passes, the second weighted by the first's gains); rays are weighted by
+  1 / gain. The estimate is biased low for a camera far noisier than the rest (4x the variance is measured as
+  3.1x in ``tests/test_model_select.py``: its noisiest froxels fail the 4x selection; one pass gives 2.0x).
 
 The hit position is a covariate before the direction (texture first): a colour that depends on where a ray
 hits the froxel is texture, and only what the positions cannot explain may be called view-dependent; a
