@@ -336,3 +336,23 @@ def test_cli_method_model(tmp_path):
     data = json.loads(out.getvalue().strip().splitlines()[-1])
     assert data["classification"]["method"] == "model"
     assert sum(data["classification"]["params"]["degree_counts"].values()) == data["classification"]["froxels"]
+
+
+def test_cli_3dgs_export_uses_the_model_degrees(tmp_path):
+    """``froxwarp ply --format 3dgs --method model`` writes what the library exports for that classification."""
+    import io
+
+    from froxwarp import cli
+    from froxwarp.gaussians import froxels_to_gaussians, read_3dgs_ply
+    from froxwarp.io.store import save_field
+
+    lf, _ = plane_lightfield(noise=1.0, width=48, height=24)
+    field = fw.froxelize(lf, device="cpu")
+    save_field(tmp_path / "plane.froxel", field)
+    code = cli.main(["ply", str(tmp_path / "plane.froxel"), "-o", str(tmp_path / "plane.ply"), "--format", "3dgs",
+                     "--method", "model", "--device", "cpu"], stdout=io.StringIO(), stderr=io.StringIO())
+    assert code == 0
+    want = froxels_to_gaussians(field, classification=classify(field, method="model"))
+    got = read_3dgs_ply(tmp_path / "plane.ply")
+    assert len(got) == len(want) and got.degree == want.degree
+    np.testing.assert_allclose(got.sh, want.sh, atol=1e-6)

@@ -60,14 +60,15 @@ def run(ctx: Context, args) -> dict[str, Any]:
         output_option(args.output), args.output or Path(args.input).with_suffix(".ply"), (".ply",))
     field, _ = load_field_input(ctx, args.input)
     classify_now = args.classify or (gaussians and args.sh_degree == "auto" and field.classes is None)
+    result = None
     if classify_now:
         if field.reduction is not None and field.classes is None:
             raise CLIError(f"{args.input}: a reduced field without classes cannot be classified")
         if field.reduction is None:
             with ctx.stage("classify", f"classifying ({args.method})"):
-                classify(field, assign=True, **classify_kwargs(args))
+                result = classify(field, assign=True, **classify_kwargs(args))
     if gaussians:
-        return _write_3dgs(ctx, args, field, out)
+        return _write_3dgs(ctx, args, field, out, result)
     with ctx.stage("ply", f"writing {out}"):
         vertices = export_ply(out, field, binary=not args.ascii, include_background=args.include_background,
                               background_depth=args.background_depth)
@@ -75,7 +76,7 @@ def run(ctx: Context, args) -> dict[str, Any]:
             "classes": field.classes is not None}
 
 
-def _write_3dgs(ctx: Context, args, field, out: Path) -> dict[str, Any]:
+def _write_3dgs(ctx: Context, args, field, out: Path, classification=None) -> dict[str, Any]:
     import numpy as np
 
     from ..gaussians import froxels_to_gaussians, write_3dgs_ply
@@ -83,7 +84,9 @@ def _write_3dgs(ctx: Context, args, field, out: Path) -> dict[str, Any]:
     degree = None if args.sh_degree == "auto" else int(args.sh_degree)
     with ctx.stage("gaussians", f"fitting SH ({'by class' if degree is None else f'degree {degree}'}) to "
                                 f"{field.num_froxels:,} froxels"):
-        scene = froxels_to_gaussians(field, degree=degree, include_background=args.include_background)
+        # classification: this run's, so that --method model's chosen degree per froxel is the one exported
+        scene = froxels_to_gaussians(field, classification=classification if degree is None else None,
+                                     degree=degree, include_background=args.include_background)
     if not len(scene):
         raise CLIError(f"{args.input}: no froxel at a finite depth to export (try --include-background)")
     with ctx.stage("ply", f"writing {out}"):
