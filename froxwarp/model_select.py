@@ -67,6 +67,8 @@ class ModelOptions:
         min_bin_froxels: samples an intensity bin needs to be estimated on its own.
         per_intensity: measure the noise per intensity bin (False: one level per channel, pooled).
         per_camera: measure a gain per camera (False: every camera alike).
+        noise_froxels: the noise is measured on at most this many froxels (every ⌈n / noise_froxels⌉-th of a
+            larger field: the profile is a global statistic, and its fits are 3 of the method's 4 per froxel).
     """
 
     tolerance: float = 1.0
@@ -82,6 +84,7 @@ class ModelOptions:
     min_bin_froxels: int = 30
     per_intensity: bool = True
     per_camera: bool = True
+    noise_froxels: int = 1 << 18
 
     def __post_init__(self):
         if not (np.isfinite(self.tolerance) and self.tolerance >= 0):
@@ -104,6 +107,8 @@ class ModelOptions:
             raise ValueError(f"collinear_r2 must be in (0, 1), got {self.collinear_r2!r}")
         if not (self.noise == "auto" or isinstance(self.noise, NoiseProfile)):
             raise ValueError(f"noise must be 'auto' or a NoiseProfile, got {self.noise!r}")
+        if int(self.noise_froxels) < 1:
+            raise ValueError(f"noise_froxels must be >= 1, got {self.noise_froxels}")
         if int(self.min_bin_froxels) < 1:
             raise ValueError(f"min_bin_froxels must be >= 1, got {self.min_bin_froxels}")
 
@@ -206,24 +211,26 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
     unit = NoiseProfile(np.ones((3, _k.NOISE_BINS)), np.ones(ncam))
     noise = _noise_struct(unit, dev)
     no_flags = field.per_ray(wp.uint8, zeros=True)
-    s2 = field.per_froxel(wp.vec3f)
-    dof = field.per_froxel(wp.float32)
-    mean = field.per_froxel(wp.vec3f)
+    stride = max(1, -(-nf // int(options.noise_froxels)))  # every stride-th froxel: at most noise_froxels
+    ns = -(-nf // stride) if nf else 0
+    s2 = wp.empty(ns, dtype=wp.vec3f, device=dev)
+    dof = wp.empty(ns, dtype=wp.float32, device=dev)
+    mean = wp.empty(ns, dtype=wp.vec3f, device=dev)
     warnings: list[str] = []
     srgb = field.color_encoding != "linear"
     lo, hi = (8.0, 247.0) if srgb else (0.0, float("inf"))
     hist = wp.zeros((3, _k.NOISE_BINS, _k.LOG_BINS), dtype=wp.int32, device=dev)
     if nf:
-        wp.launch(_k.model_residuals, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom, noise,
-                                                       params, no_flags], outputs=[s2, dof, mean], device=dev)
-        wp.launch(_k.noise_histogram, dim=nf, inputs=[s2, dof, mean, float(3), lo, hi,
+        wp.launch(_k.model_residuals, dim=ns, inputs=[field.offsets, field.ray_color, display_of(field), geom, noise,
+                                                       params, no_flags, stride], outputs=[s2, dof, mean], device=dev)
+        wp.launch(_k.noise_histogram, dim=ns, inputs=[s2, dof, mean, float(3), lo, hi,
                                                        normal_quantile(options.quantile)], outputs=[hist], device=dev)
     counts = hist.numpy()
     relaxed = False
     if counts.sum() < 3 * options.min_bin_froxels and nf:  # no well-observed froxel: any froxel with a fit
         relaxed = True
         hist.zero_()
-        wp.launch(_k.noise_histogram, dim=nf, inputs=[s2, dof, mean, float(1), -1.0, float("inf"),
+        wp.launch(_k.noise_histogram, dim=ns, inputs=[s2, dof, mean, float(1), -1.0, float("inf"),
                                                        normal_quantile(options.quantile)], outputs=[hist], device=dev)
         counts = hist.numpy()
     table = np.zeros((3, _k.NOISE_BINS))
@@ -250,8 +257,8 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
     for _ in range(2 if used and nf and options.per_camera else 0):  # pass 2 weights the fit by pass 1's gains
         profile = NoiseProfile(np.maximum(table, 1e-6), gain)
         cam_hist = wp.zeros((ncam, _k.LOG_BINS), dtype=wp.int32, device=dev)
-        wp.launch(_k.camera_histogram, dim=nf, inputs=[field.offsets, field.ray_color, display_of(field), geom,
-                                                        _noise_struct(profile, dev), params, no_flags, 3],
+        wp.launch(_k.camera_histogram, dim=ns, inputs=[field.offsets, field.ray_color, display_of(field), geom,
+                                                        _noise_struct(profile, dev), params, no_flags, 3, stride],
                   outputs=[cam_hist], device=dev)
         ch = cam_hist.numpy()
         med = np.array([_histogram_quantile(ch[k], 0.5) if ch[k].sum() >= options.min_bin_froxels else np.nan
@@ -260,7 +267,7 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
             break
         ratio = np.where(np.isfinite(med), med, np.nanmedian(med))  # measures the gain itself (not relative)
         gain = ratio / float(np.median(ratio))
-    info = {"froxel_channel_samples": used, "bins_from_neighbours": filled, "relaxed": relaxed,
+    info = {"froxel_channel_samples": used, "froxels_sampled": ns, "bins_from_neighbours": filled, "relaxed": relaxed,
             "quantile": options.quantile, "warnings": warnings}
     return NoiseProfile(table, gain, info)
 

@@ -346,26 +346,28 @@ def model_residuals(
     noise: NoiseModel,
     params: ModelParams,
     no_flags: wp.array(dtype=wp.uint8),
+    stride: wp.int32,
     s2: wp.array(dtype=wp.vec3f),
     dof: wp.array(dtype=wp.float32),
     mean: wp.array(dtype=wp.vec3f),
 ):
-    """The noise estimator's input per froxel: the position model's unbiased residual variance per channel,
-    its dof (m − k_p; 0 below 2 rays) and the froxel's weighted mean colour (8-bit levels)."""
-    f = wp.tid()
-    begin, end = segment(offsets, f)
+    """The noise estimator's input for froxel ``tid · stride`` (a regular sample of the field), at ``tid``: the
+    position model's unbiased residual variance per channel, its dof (m − k_p; 0 below 2 rays) and the
+    froxel's weighted mean colour (8-bit levels)."""
+    t = wp.tid()
+    begin, end = segment(offsets, t * stride)
     if end - begin < 2:
-        dof[f] = wp.float32(0.0)
-        s2[f] = wp.vec3f()
-        mean[f] = wp.vec3f()
+        dof[t] = wp.float32(0.0)
+        s2[t] = wp.vec3f()
+        mean[t] = wp.vec3f()
         return
     fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
     nu = wp.float64(fit.m - fit.k_p)
-    dof[f] = wp.float32(nu)
-    s2[f] = wp.vec3f(wp.float32(fit.rss_p[0] / wp.max(nu, wp.float64(1.0))),
+    dof[t] = wp.float32(nu)
+    s2[t] = wp.vec3f(wp.float32(fit.rss_p[0] / wp.max(nu, wp.float64(1.0))),
                      wp.float32(fit.rss_p[1] / wp.max(nu, wp.float64(1.0))),
                      wp.float32(fit.rss_p[2] / wp.max(nu, wp.float64(1.0))))
-    mean[f] = wp.vec3f(wp.float32(fit.mean[Y0]), wp.float32(fit.mean[Y0 + 1]), wp.float32(fit.mean[Y0 + 2]))
+    mean[t] = wp.vec3f(wp.float32(fit.mean[Y0]), wp.float32(fit.mean[Y0 + 1]), wp.float32(fit.mean[Y0 + 2]))
 
 
 @wp.kernel
@@ -409,14 +411,14 @@ def camera_histogram(
     params: ModelParams,
     no_flags: wp.array(dtype=wp.uint8),
     min_dof: wp.int32,
+    stride: wp.int32,
     hist: wp.array2d(dtype=wp.int32),
 ):
     """Histogram (camera, log2 bin) of each ray's squared position-model residual over its expected value
     (Σ_c r_c² / var_c / 3 over 1 − leverage; rays of leverage > 0.8 left out), for froxels with at least
     ``min_dof`` residual dof whose residuals 4x the table's noise explains: the per-camera gain is its median
-    relative to the median camera's."""
-    f = wp.tid()
-    begin, end = segment(offsets, f)
+    relative to the median camera's. Froxel ``tid · stride`` (the sample ``model_residuals`` measured)."""
+    begin, end = segment(offsets, wp.tid() * stride)
     if end - begin < 2:
         return
     fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)

@@ -189,6 +189,16 @@ def test_noise_profile_measures_intensity_and_camera():
     assert (c.numpy() == L).mean() > 0.97
 
 
+def test_noise_measured_on_a_sample_of_a_large_field():
+    """``noise_froxels`` below the field's froxels: every k-th froxel is measured, and the profile stays close."""
+    rng = np.random.default_rng(13)
+    field = textured_field(400, rng, noise=2.0)
+    full = estimate_noise_profile(field)
+    part = estimate_noise_profile(field, options=ModelOptions(noise_froxels=150))
+    assert full.info["froxels_sampled"] == 400 and part.info["froxels_sampled"] == 134  # every 3rd
+    assert abs(part.std_at(120.0) / full.std_at(120.0) - 1) < 0.15
+
+
 def test_noise_from_a_capture_without_flat_regions():
     """Every froxel textured (no flat region anywhere): the position model absorbs the texture and the noise
     (σ = 2 levels) is measured within 20 %."""
@@ -284,6 +294,7 @@ def test_no_residual_dof_anywhere_is_said():
     ({"collinear_r2": 1.0}, "collinear_r2"),
     ({"noise": 2.0}, "noise"),
     ({"quantile": 1.5}, "quantile"),
+    ({"noise_froxels": 0}, "noise_froxels"),
 ])
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
