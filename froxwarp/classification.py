@@ -385,9 +385,10 @@ def _model_warnings(extra, nf: int, params: dict[str, Any]) -> list[str]:
     params["no_direction_froxels"] = int(t[1])
     if not t[0]:
         return []
-    return [f"{int(t[0])} of {nf} froxels have a rank-deficient direction model (their cameras lie on one line, or "
-            f"the hit positions explain the directions; {int(t[1])} without any direction term): the model "
-            "choice there used the direction terms it could fit (degree -1 where none)"]
+    return [f"{int(t[0])} of the {nf} froxels have rays the position model does not explain and a rank-deficient "
+            f"direction model (their cameras lie on one line, or the hit positions explain the directions; {int(t[1])} "
+            "without any direction term): the model choice there used the direction terms it could fit (degree -1 "
+            "where none)"]
 
 
 def _noise_floor_warnings(tally: np.ndarray, sigma: wp.array, counts: wp.array, std_threshold: float) -> list[str]:

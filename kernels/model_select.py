@@ -50,7 +50,8 @@ END_DIRECTION2 = wp.constant(13)
 #: available (too few rays or rank 0): the class's default degree.
 DEGREE_NONE = wp.constant(-1)
 #: ``flags`` output bits.
-FLAG_RANK_DEFICIENT = wp.constant(1)  # the linear direction model had rank < 2 though the ray count allowed 2
+FLAG_RANK_DEFICIENT = wp.constant(1)  # (froxels the position model does not explain) the linear direction model had
+# rank < 2 though the ray count allowed 2
 FLAG_NO_DIRECTION = wp.constant(2)  # no direction term at all (one camera, or directions = hit positions)
 #: median of max(|z1|, |z2|, |z3|) for three standard normals: (2Φ(t) − 1)³ = 1/2.
 MAX3_MEDIAN = wp.constant(wp.float64(1.2646))
@@ -199,8 +200,11 @@ def fit_models(
     params: ModelParams,
     ray_outlier: wp.array(dtype=wp.uint8),
     skip_flagged: wp.bool,
+    directions: wp.bool,
 ) -> ModelFit:
-    """Weighted nested least squares over the (unflagged) rays; see the module docstring."""
+    """Weighted nested least squares over the (unflagged) rays; see the module docstring. Without
+    ``directions`` only the position models are fitted (their sums of squares and coefficients are the same:
+    the models are nested, position first) and the direction fields hold the position model's."""
     fit = ModelFit()
     zero = wp.float64(0.0)
     sp = wp.vec2d()
@@ -229,12 +233,16 @@ def fit_models(
             w = wp.float64(1.0) / ray_gain(noise, geom, q)
             z = features(geom, q, fit.p0, fit.c0, ray_value(ray_color, q, display)) - fit.mean
             for i in range(NAUG):  # the lower triangle only: all the factorisation reads
-                wz = w * z[i]
-                for j in range(i + 1):
-                    g[i, j] += wz * z[j]
+                if directions or i < END_POSITION or i >= Y0:
+                    wz = w * z[i]
+                    for j in range(i + 1):
+                        if directions or j < END_POSITION or j >= Y0:
+                            g[i, j] += wz * z[j]
     for ch in range(3):
         fit.var[ch] = noise_at(noise, ch, fit.mean[Y0 + ch])
     allowed = allowed_regressors(m, params)
+    if not directions:
+        allowed = wp.vec2i(allowed[0], END_POSITION)
     fit.allowed_d = allowed[1] - END_POSITION
     # ordered Cholesky of the regressor block with dropping; rows 10-12 (colours) carried along
     lo = mat16d()
@@ -361,7 +369,7 @@ def model_residuals(
         s2[t] = wp.vec3f()
         mean[t] = wp.vec3f()
         return
-    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False, False)
     nu = wp.float64(fit.m - fit.k_p)
     dof[t] = wp.float32(nu)
     s2[t] = wp.vec3f(wp.float32(fit.rss_p[0] / wp.max(nu, wp.float64(1.0))),
@@ -421,7 +429,7 @@ def camera_histogram(
     begin, end = segment(offsets, wp.tid() * stride)
     if end - begin < 2:
         return
-    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False)
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, no_flags, False, False)
     nu = fit.m - fit.k_p
     if nu < min_dof or not fits_within(fit.rss_p, fit.m, fit.k_p, fit.var * wp.float64(4.0), wp.float64(0.0),
                                        params.z_fit):
@@ -489,9 +497,13 @@ def classify_model(
     noise_std[f] = wp.float32(0.0)
     if undetermined(f, n, out):
         return
-    fit = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, False)
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, False, False)
     out.sigma[f] = wp.float32(model_sigma(fit))
     noise_std[f] = wp.float32(wp.sqrt(vmax(fit.var)))
+    if fits_within(fit.rss_p, fit.m, fit.k_p, fit.var, params.tolerance, params.z_fit):
+        out.classes[f] = LAMBERTIAN  # the position model fits: no direction model needed
+        return
+    fit = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, False, True)
     r1 = fit.k_d1 - fit.k_p
     r2 = fit.k_d2 - fit.k_d1
     flag = wp.int32(0)
@@ -500,9 +512,6 @@ def classify_model(
     if fit.allowed_d > 0 and r1 + r2 == 0:
         flag = flag | FLAG_NO_DIRECTION
     flags[f] = flag
-    if fits_within(fit.rss_p, fit.m, fit.k_p, fit.var, params.tolerance, params.z_fit):
-        out.classes[f] = LAMBERTIAN
-        return
     sig1 = direction_significant(fit.rss_p, fit.rss_d1, r1, fit.var, params.z_direction)
     sig2 = direction_significant(fit.rss_d1, fit.rss_d2, r2, fit.var, params.z_direction)
     if not (sig1 or sig2) and fits_within(fit.rss_p, fit.m, fit.k_p, fit.var, th.tau_sigma, params.z_fit):
@@ -526,7 +535,7 @@ def classify_model(
             k += 1
     accepted = False
     if few_outliers(k, n, th.max_outlier_fraction):
-        inner = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, True)
+        inner = fit_models(ray_color, begin, end, display, geom, noise, params, out.ray_outlier, True, False)
         accepted = fits_within(inner.rss_p, inner.m, inner.k_p, inner.var, params.tolerance, params.z_fit)
     settle_outliers(f, begin, end, k, accepted, out)
     if not accepted:

@@ -78,7 +78,7 @@ BUGS = [
     ("P3", P, 285, "u + (ru + margin) <= wp.float32(0.0)", "u - (ru + margin) <= wp.float32(0.0)", "early out drops splats at the left border"),
     ("P4", P, 302, "min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)", "min_key(zbuffer, y1, x1, cx1 and cy0, key, ring)", "unrolled z-buffer: wrong core test of the fourth pixel"),
     ("P5", P, 394, "blend_pixel(raster, zbuffer, y1, x1, wy1, wx1,", "blend_pixel(raster, zbuffer, y1, x1, wy0, wx1,", "unrolled soft blend: wrong tent factor of the fourth pixel"),
-    ("P6", P, 501, "accum[i, 3] = wp.int64(0)", "pass", "resolve leaves the weight sums of a render for the next"),
+    # (P6, the resolve leaving its sums for the next render, went with the clearing: the renderer's resolve is V1's, DIBR zeroes its sums)
     ("P7", P, 248, "if (front & need) == need and front != EMPTY:", "if (front & need) == need:", "soft blend adds to uncovered pixels (never cleared)"),
     ("P8", P, 149, "return wp.int32(wp.ceil(x))", "return wp.int32(x)", "ceil as truncation"),
     ("S27", SP, 136, "if view.affine != 0:", "if view.affine == 0:", "affine shortcut for projective targets"),
@@ -157,10 +157,10 @@ TK, TR = "kernels/temporal.py", "kernels/temporal_reduce.py"
 MODEL_TESTS = ["tests/test_model_select.py"]
 MS = "kernels/model_select.py"
 MODEL_BUGS = [
-    ("MS1", MS, 331, "return delta > nu * chi2_ratio(nu, z)", "return delta < nu * chi2_ratio(nu, z)", "flipped direction test"),
-    ("MS2", MS, 232, "wz = w * z[i]", "wz = z[i]", "camera weights dropped from the Gram matrix"),
-    ("MS3", MS, 316, "if rss[ch] / dof > tol * tol", "if rss[ch] / wp.float64(m) > tol * tol", "fit test divides by rays, not dof"),
-    ("MS4", MS, 263, "rss -= wp.vec3d(lo[Y0, j]", "rss += wp.vec3d(lo[Y0, j]", "sequential sums of squares added, not removed"),
+    ("MS1", MS, 339, "return delta > nu * chi2_ratio(nu, z)", "return delta < nu * chi2_ratio(nu, z)", "flipped direction test"),
+    ("MS2", MS, 237, "wz = w * z[i]", "wz = z[i]", "camera weights dropped from the Gram matrix"),
+    ("MS3", MS, 324, "if rss[ch] / dof > tol * tol", "if rss[ch] / wp.float64(m) > tol * tol", "fit test divides by rays, not dof"),
+    ("MS4", MS, 271, "rss -= wp.vec3d(lo[Y0, j]", "rss += wp.vec3d(lo[Y0, j]", "sequential sums of squares added, not removed"),
 ]
 TEMPORAL_BUGS = [
     ("TC1", TK, 176, "for p in range(first, last):", "for p in range(first, last - 1):", "off-by-one slice grouping: each point's last time slice left out"),
