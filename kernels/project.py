@@ -484,23 +484,15 @@ def resolve_coverage(key: wp.uint64, i: wp.int32, out: FlatImage) -> wp.int32:
 @wp.func
 def resolve_front(key: wp.uint64, blend: wp.int32, accum: wp.array2d(dtype=wp.int64), i: wp.int32, out: FlatImage
                   ) -> wp.int32:
-    """A covered pixel ``i`` (flat index; ``accum`` is (pixels, 4)) with front splat key ``key``: depth = the
-    front's depth in the target; with ``blend``, colour = accumulated colour / weight of the soft blend, and the
-    pixel's accumulator is left zeroed (the next render needs no clearing pass: a blend only adds where the front
-    is a splat, which this reads). Returns 1 when the colour is still the caller's to write (no blend, or no
-    splat reached the pixel)."""
+    """DIBR's covered pixel ``i`` (flat index; ``accum`` is (pixels, 4), zeroed for each render) with front splat key
+    ``key``: depth = the front's depth in the target; with ``blend``, colour = accumulated colour / weight of the
+    soft blend. Returns 1 when the colour is still the caller's to write (no blend, or no splat reached the pixel)."""
     out.depth[i] = inverse_to_depth(key_inverse_depth(key))
     if blend != 0:
-        c0 = accum[i, 0]
-        c1 = accum[i, 1]
-        c2 = accum[i, 2]
         wsum = accum[i, 3]
-        accum[i, 0] = wp.int64(0)
-        accum[i, 1] = wp.int64(0)
-        accum[i, 2] = wp.int64(0)
-        accum[i, 3] = wp.int64(0)
         if wsum > wp.int64(0):
             inv_w = wp.float32(1.0) / wp.float32(wsum)
-            out.color[i] = wp.vec3(wp.float32(c0) * inv_w, wp.float32(c1) * inv_w, wp.float32(c2) * inv_w)
+            out.color[i] = wp.vec3(wp.float32(accum[i, 0]) * inv_w, wp.float32(accum[i, 1]) * inv_w,
+                                   wp.float32(accum[i, 2]) * inv_w)
             return 0
     return 1

@@ -93,7 +93,7 @@ def render_path(path: str) -> tuple[str, set[str]]:
     return h.hexdigest(), taken
 
 
-@pytest.mark.parametrize("path", list(CASES))
+@pytest.mark.parametrize("path", list(CASES), ids=[p.replace(": ", "-").replace(" ", "_") for p in CASES])
 def test_each_render_path_gives_its_recorded_images(path):
     digest, taken = render_path(path)
     assert path in taken, f"the cases of {path!r} took {sorted(taken)}"
