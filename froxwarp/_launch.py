@@ -10,9 +10,10 @@ import warp as wp
 
 from .field import FroxelField
 from .kernels import classify as _k
+from .kernels import position_fit as _kp
 from .kernels import tally as _tally_k
 
-__all__ = ["display_of", "new_outputs", "tally_threads", "thresholds_of", "warp_struct"]
+__all__ = ["display_of", "new_outputs", "ray_geometry", "tally_threads", "thresholds_of", "warp_struct"]
 
 
 def warp_struct(cls, **fields):
@@ -28,6 +29,19 @@ def display_of(field: FroxelField) -> _k.Display:
     scale = float(field.color_scale)
     return warp_struct(_k.Display, to8=255.0 / scale, to_unit=1.0 / scale,
                        linear=int(field.color_encoding == "linear"))
+
+
+def ray_geometry(field: FroxelField) -> _kp.RayGeometry:
+    """Where each ray of ``field`` sits (camera, pixel, depth, the per-camera reference-pixel coefficients and the
+    camera positions in the array plane, centred, in baselines), as the position-fitting kernels read it."""
+    dev = field.device
+    cu, cv = field.grid.camera_coefficients(field.cameras)
+    cams = field.cameras
+    cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
+                      dtype=wp.vec2d, device=dev)
+    return warp_struct(_kp.RayGeometry, coef_u=wp.array(cu, dtype=wp.vec3d, device=dev),
+                       coef_v=wp.array(cv, dtype=wp.vec3d, device=dev), cam_xy=cam_xy, ray_camera=field.ray_camera,
+                       ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
 
 
 def new_outputs(field: FroxelField) -> _k.Outputs:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._launch import display_of, new_outputs, tally_threads, thresholds_of, warp_struct
+from ._launch import display_of, new_outputs, ray_geometry, tally_threads, thresholds_of, warp_struct
 from .field import FroxelField
 from .kernels import classify as _k
 
@@ -102,13 +102,7 @@ def run_aware(field: FroxelField, options: AwareOptions, *, tau_sigma: float = 0
     """Launch the ``aware`` kernel: (outputs, FitResiduals), per froxel on the device. ``estimate_only``: fit
     only; ``fit``: the FitResiduals of an earlier ``estimate_only`` run on this field (skips the first fit)."""
     dev = field.device
-    cu, cv = field.grid.camera_coefficients(field.cameras)
-    cams = field.cameras
-    cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
-                      dtype=wp.vec2d, device=dev)
-    geom = warp_struct(_k.RayGeometry, coef_u=wp.array(cu, dtype=wp.vec3d, device=dev),
-                       coef_v=wp.array(cv, dtype=wp.vec3d, device=dev), cam_xy=cam_xy, ray_camera=field.ray_camera,
-                       ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
+    geom = ray_geometry(field)
     params = warp_struct(_k.AwareParams, noise_var=float(noise_var),
                          z_alpha=0.0 if estimate_only else normal_quantile(1.0 - options.alpha / 3.0),
                          fit_min_rays=int(min(options.fit_min_rays, 2**31 - 1)),

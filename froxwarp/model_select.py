@@ -32,11 +32,10 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from ._launch import display_of, new_outputs, thresholds_of, warp_struct
+from ._launch import display_of, new_outputs, ray_geometry, thresholds_of, warp_struct
 from .aware import normal_quantile
 from .field import FroxelField
 from .kernels import model_select as _k
-from .kernels import position_fit as _kp
 
 __all__ = ["ModelOptions", "ModelResult", "NoiseProfile", "estimate_noise_profile", "run_model"]
 
@@ -163,17 +162,6 @@ class ModelResult:
     noise_std: wp.array
 
 
-def _geometry(field: FroxelField) -> Any:
-    dev = field.device
-    cu, cv = field.grid.camera_coefficients(field.cameras)
-    cams = field.cameras
-    cam_xy = wp.array((cams.positions[:, :2] - cams.positions[:, :2].mean(axis=0)) / max(cams.baseline, 1e-12),
-                      dtype=wp.vec2d, device=dev)
-    return warp_struct(_kp.RayGeometry, coef_u=wp.array(cu, dtype=wp.vec3d, device=dev),
-                       coef_v=wp.array(cv, dtype=wp.vec3d, device=dev), cam_xy=cam_xy, ray_camera=field.ray_camera,
-                       ray_pixel=field.ray_pixel, ray_depth=field.ray_depth)
-
-
 def _params(options: ModelOptions) -> Any:
     return warp_struct(_k.ModelParams, fit_min_rays=int(min(options.fit_min_rays, 2**31 - 1)),
                        quadratic_min_rays=int(min(options.quadratic_min_rays, 2**31 - 1)),
@@ -206,7 +194,7 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
     dev = field.device
     nf = field.num_froxels
     ncam = field.cameras.num_cameras
-    geom = _geometry(field)
+    geom = ray_geometry(field)
     params = _params(options)
     unit = NoiseProfile(np.ones((3, _k.NOISE_BINS)), np.ones(ncam))
     noise = _noise_struct(unit, dev)
@@ -284,7 +272,7 @@ def run_model(field: FroxelField, options: ModelOptions, noise: NoiseProfile, *,
     if field.num_froxels:
         table = np.maximum(noise.table, 1e-6)  # a zero variance would make every χ² infinite
         wp.launch(_k.classify_model, dim=field.num_froxels,
-                  inputs=[field.offsets, field.ray_color, display_of(field), _geometry(field),
+                  inputs=[field.offsets, field.ray_color, display_of(field), ray_geometry(field),
                           _noise_struct(NoiseProfile(table, noise.gain), dev),
                           thresholds_of(tau_sigma, tau_z, fraction), _params(options), field.per_ray(wp.float32)],
                   outputs=[out, result.degree, result.flags, result.noise_std], device=dev)
