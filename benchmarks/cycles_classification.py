@@ -271,8 +271,8 @@ def markdown(payload: dict, variants: list[str]) -> str:
              "Negatives: diffuse froxels (*strict*: only those the reference also calls view-independent, i.e. "
              f"without shadow edges and occlusion boundaries). Froxels whose majority object holds < "
              f"{payload['min_purity']:.0%} of their rays are not scored. Balanced accuracy = (TPR + TNR) / 2 "
-             "(0.5 = a constant answer; – where a scene has no positives). `model` defaults were chosen on the lab "
-             "scene; room and texture are held out. Objects: " + ", ".join(
+             "(0.5 = a constant answer; – where a scene has no positives). `model`'s thresholds were chosen on the lab "
+             "scene, its position terms with all three scenes in view (none is held out). Objects: " + ", ".join(
                  f"{k} ({v['kind']}, {v['view_dependent']:,} of {v['froxels']:,} view-dependent)"
                  for k, v in payload["truth"].items() if v["froxels"]), ""]
     for v in variants:

@@ -42,8 +42,10 @@ __all__ = ["ModelOptions", "ModelResult", "NoiseProfile", "estimate_noise_profil
 
 @dataclasses.dataclass(frozen=True)
 class ModelOptions:
-    """Options of ``classify(method="model")`` (8-bit sRGB display scale). The defaults were chosen on the
-    Cycles lab scene (``benchmarks/cycles_classification.py``, 256 spp; the other scenes there are held out).
+    """Options of ``classify(method="model")`` (8-bit sRGB display scale). ``tolerance``, ``alpha``,
+    ``alpha_direction``, ``collinear_r2`` and ``quantile`` were chosen on the Cycles lab scene
+    (``benchmarks/cycles_classification.py``, 256 spp); the ray counts of the position terms and the
+    tensor-product terms with all three of its scenes in view (none of them is held out).
 
     Attributes:
         tolerance: colour variation (std, levels) the position model may leave beyond the noise and still be
