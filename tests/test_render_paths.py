@@ -48,7 +48,7 @@ CASES = {
                         ("median-lambertian", False, 5, {"own_rays": False, **HARD})],
     "one-ray synthetic: one_ray_synthetic_affine": [("median-lambertian", True, 5, {"own_rays": False}),
                                                     ("median-lambertian", True, "between two cameras", HARD),
-                                                    ("median-lambertian", True, "higher resolution", {})],
+                                                    ("mean-all", True, "higher resolution", {})],
     "one-ray synthetic: one_ray": [("median-lambertian", True, "rotated", {}),
                                    ("median-lambertian", True, "in front of the array", HARD)],
     "one-ray real: single": [("median-lambertian", True, "between four cameras", {}),
