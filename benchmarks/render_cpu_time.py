@@ -11,11 +11,11 @@ sys.path.insert(0, os.getcwd())
 import numpy as np
 import froxwarp as fw
 from froxwarp.rendering import Renderer
-from benchmarks.seed_comparison import _scene
+from benchmarks.seed_comparison import render_configs, scene_of
 label, out_path, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 rows = {}
 for name, size in (("hci", "9x9x512x512"), ("classroom", "4x4x1920x1200")):
-    lf, _, _ = _scene(name, size)
+    lf, _, _ = scene_of(name, size)
     view = (lf.cameras.rows // 4) * lf.cameras.cols + lf.cameras.cols // 4
     camera = lf.cameras[view]
     novel = camera.with_(position=(lf.cameras[view].position + lf.cameras[view + 1].position) / 2)
@@ -23,18 +23,7 @@ for name, size in (("hci", "9x9x512x512"), ("classroom", "4x4x1920x1200")):
     one = fw.reduce(field, "mean-all")
     r_one, r_full, r_bare = Renderer(one), Renderer(field), Renderer(one)
     r_bare.point_fill = False
-    cfg = {
-        'one ray per froxel, mode="points"': (r_one, camera, dict(mode="points")),
-        'one ray per froxel, mode="points", no crack fill': (r_bare, camera, dict(mode="points")),
-        'one ray per froxel, mode="froxels"': (r_one, camera, dict(mode="froxels", soft_depth=None)),
-        'full field, mode="points"': (r_full, camera, dict(mode="points")),
-        'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
-        "full field, default render": (r_full, camera, {}),
-        'novel view: one ray per froxel, mode="points"': (r_one, novel, dict(mode="points")),
-        'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
-        'novel view: full field, mode="froxels"': (r_full, novel, dict(mode="froxels", soft_depth=None)),
-        "novel view: full field, default render": (r_full, novel, {}),
-    }
+    cfg = render_configs(r_one, r_full, r_bare, camera, novel)
     if name == "classroom":  # the paper suite's fields: default render of camera 5 and of the reference camera
         cls = fw.classify(field)
         for mode in ("median-lambertian", "adaptive"):

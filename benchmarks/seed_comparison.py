@@ -78,7 +78,7 @@ def _interleaved(fns: dict[str, Callable[[], Any]], repeats: int) -> tuple[dict[
             last)
 
 
-def _scene(name: str, size: str):
+def scene_of(name: str, size: str):
     from benchmarks.common import hci_like_lightfield
     from benchmarks.harness import load_scene, parse_size
 
@@ -98,13 +98,31 @@ def _scene(name: str, size: str):
     return lf, how, time.perf_counter() - t0
 
 
+def render_configs(r_one, r_full, r_bare, camera, novel) -> dict[str, tuple]:
+    """froxwarp's render rows: name → (renderer, camera, options) for the one-ray field's renderer ``r_one`` (and
+    ``r_bare``, the same without the points' crack fill), the full field's ``r_full``, the capture view ``camera`` and
+    the ``novel`` view (``benchmarks/render_cpu_time.py`` times the same rows by CPU time)."""
+    return {
+        'one ray per froxel, mode="points"': (r_one, camera, dict(mode="points")),
+        'one ray per froxel, mode="points", no crack fill': (r_bare, camera, dict(mode="points")),
+        'one ray per froxel, mode="froxels"': (r_one, camera, dict(mode="froxels", soft_depth=None)),
+        'full field, mode="points"': (r_full, camera, dict(mode="points")),
+        'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
+        "full field, default render": (r_full, camera, {}),
+        'novel view: one ray per froxel, mode="points"': (r_one, novel, dict(mode="points")),
+        'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
+        'novel view: full field, mode="froxels"': (r_full, novel, dict(mode="froxels", soft_depth=None)),
+        "novel view: full field, default render": (r_full, novel, {}),
+    }
+
+
 def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
     """The comparison on one scene (module docstring)."""
     import froxwarp as fw
     from benchmarks import seed_design as sd
     from froxwarp.rendering import Renderer
 
-    lf, how, scene_s = _scene(name, size)
+    lf, how, scene_s = scene_of(name, size)
     rows, cols = lf.cameras.rows, lf.cameras.cols
     view = (rows // 4) * cols + cols // 4
     camera = lf.cameras[view]
@@ -135,18 +153,7 @@ def run_scene(name: str, size: str, *, repeats: int = 5) -> dict[str, Any]:
     novel = camera.with_(position=(lf.cameras[view].position + lf.cameras[view + 1].position) / 2)
     r_bare = Renderer(one_ray)
     r_bare.point_fill = False  # the points render without its crack fill (SSIM with and without)
-    configs = {
-        'one ray per froxel, mode="points"': (r_one, camera, dict(mode="points")),
-        'one ray per froxel, mode="points", no crack fill': (r_bare, camera, dict(mode="points")),
-        'one ray per froxel, mode="froxels"': (r_one, camera, dict(mode="froxels", soft_depth=None)),
-        'full field, mode="points"': (r_full, camera, dict(mode="points")),
-        'full field, mode="froxels"': (r_full, camera, dict(mode="froxels", soft_depth=None)),
-        "full field, default render": (r_full, camera, {}),
-        'novel view: one ray per froxel, mode="points"': (r_one, novel, dict(mode="points")),
-        'novel view: one ray per froxel, mode="froxels"': (r_one, novel, dict(mode="froxels", soft_depth=None)),
-        'novel view: full field, mode="froxels"': (r_full, novel, dict(mode="froxels", soft_depth=None)),
-        "novel view: full field, default render": (r_full, novel, {}),
-    }
+    configs = render_configs(r_one, r_full, r_bare, camera, novel)
     fns = {"seed design": lambda: sd.seed_render(seed_field, camera),
            "seed design, novel view": lambda: sd.seed_render(seed_field, novel)}
     for k, (ren, cam, opts) in configs.items():
