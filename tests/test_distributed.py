@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from devices import each_device
 from test_cli import assert_png, run, run_json
 
 pytest.importorskip("zarr")
@@ -41,9 +42,9 @@ def cluster():
         yield c, client
 
 
-def _reference(source, **windows):
-    """The single-process pipeline: froxwarp.video.stream's reduced windows and reports, on the CPU."""
-    return list(fv.stream(fv.open_video(source), device="cpu", **windows))
+def _reference(source, *, device="cpu", **windows):
+    """The single-process pipeline: froxwarp.video.stream's reduced windows and reports (on the CPU by default)."""
+    return list(fv.stream(fv.open_video(source), device=device, **windows))
 
 
 def _assert_store_equals(store_path, reference):
@@ -82,9 +83,11 @@ def test_store_equals_the_single_process_stream(video, cluster, tmp_path):
     _assert_store_equals(tmp_path / "b.zarr", _reference(lf, window=3, step=2))
 
 
-def test_a_killed_worker_loses_no_window_and_duplicates_none(video, tmp_path):
+@each_device
+def test_a_killed_worker_loses_no_window_and_duplicates_none(video, tmp_path, device):
     """A worker process is killed while it writes a window (its copy in incoming/ is seen half-written): Dask runs
-    the window again elsewhere; the store ends with every window once, equal to the single-process pipeline."""
+    the window again elsewhere; the store ends with every window once, equal to the single-process pipeline.
+    On CUDA the two workers are froxwarp's GPU cluster (one GPU each where there are two, else both on one)."""
     _, path = video
     store = tmp_path / "k.zarr"
     killed: dict = {}
@@ -102,13 +105,14 @@ def test_a_killed_worker_loses_no_window_and_duplicates_none(video, tmp_path):
                     return
             time.sleep(0.001)
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=logging.CRITICAL) as c, distributed.Client(c) as client:
+    cluster_device = "cpu" if device == "cpu" else "cuda"
+    with fd.cluster_client(workers=2, device=cluster_device,
+                           cluster_options={"silence_logs": logging.CRITICAL}) as (client, _, worker_device):
         stop = threading.Event()
         watcher = threading.Thread(target=kill_a_writer, args=(client, stop))
         watcher.start()
         try:
-            result = fd.run_video(path, store, window=1, scheduler=c.scheduler_address, device="cpu")
+            result = fd.run_video(path, store, window=1, scheduler=client.scheduler.address, device=worker_device)
         finally:
             stop.set()
             watcher.join()
@@ -116,14 +120,15 @@ def test_a_killed_worker_loses_no_window_and_duplicates_none(video, tmp_path):
     assert sorted(w.frames.start for w in result.ran) == list(range(FRAMES))  # each window reported once
     windows = sorted(os.listdir(store / "windows"))
     assert windows == [f"{f:06d}-{f:06d}" for f in range(FRAMES)] + ["zarr.json"] and killed["window"] in windows
-    _assert_store_equals(store, _reference(path, window=1))
+    _assert_store_equals(store, _reference(path, device=device, window=1))
 
 
 class _Stop(Exception):
     pass
 
 
-def test_an_interrupted_run_resumes_from_the_manifest(video, tmp_path):
+@each_device
+def test_an_interrupted_run_resumes_from_the_manifest(video, tmp_path, device):
     _, path = video
     store = tmp_path / "r.zarr"
 
@@ -131,15 +136,15 @@ def test_an_interrupted_run_resumes_from_the_manifest(video, tmp_path):
         raise _Stop
 
     with pytest.raises(_Stop):  # froxwarp's own LocalCluster, stopped on the way out
-        fd.run_video(path, store, window=1, workers=1, device="cpu", on_window=stop)
+        fd.run_video(path, store, window=1, workers=1, device=device, on_window=stop)
     first = open_store(store).done()
     assert 1 <= len(first) < FRAMES and open_store(store).manifest["done"] == [window_name(r) for r in first]
     plans = []
-    result = fd.run_video(path, store, window=1, workers=1, device="cpu", on_plan=lambda p, todo: plans.append(todo))
+    result = fd.run_video(path, store, window=1, workers=1, device=device, on_plan=lambda p, todo: plans.append(todo))
     assert plans[0] == [r for r in open_store(store).planned if r not in first]  # only the missing windows
     assert [w.frames for w in result.ran] == plans[0] and result.skipped == first
-    _assert_store_equals(store, _reference(path, window=1))
-    again = fd.run_video(path, store, window=1, device="cpu")  # nothing left: no cluster started
+    _assert_store_equals(store, _reference(path, device=device, window=1))
+    again = fd.run_video(path, store, window=1, device=device)  # nothing left: no cluster started
     assert again.ran == [] and again.cluster == "none" and len(again.skipped) == FRAMES
 
 
