@@ -210,18 +210,21 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
     srgb = field.color_encoding != "linear"
     lo, hi = (8.0, 247.0) if srgb else (0.0, float("inf"))
     hist = wp.zeros((3, _k.NOISE_BINS, _k.LOG_BINS), dtype=wp.int32, device=dev)
+    log_edges = wp.array(_k.log_bin_edges(), dtype=wp.float64, device=dev)
     if nf:
         wp.launch(_k.model_residuals, dim=ns, inputs=[field.offsets, field.ray_color, display_of(field), geom, noise,
                                                        params, no_flags, stride], outputs=[s2, dof, mean], device=dev)
         wp.launch(_k.noise_histogram, dim=ns, inputs=[s2, dof, mean, float(3), lo, hi,
-                                                       normal_quantile(options.quantile)], outputs=[hist], device=dev)
+                                                       normal_quantile(options.quantile), log_edges],
+                  outputs=[hist], device=dev)
     counts = hist.numpy()
     relaxed = False
     if counts.sum() < 3 * options.min_bin_froxels and nf:  # no well-observed froxel: any froxel with a fit
         relaxed = True
         hist.zero_()
         wp.launch(_k.noise_histogram, dim=ns, inputs=[s2, dof, mean, float(1), -1.0, float("inf"),
-                                                       normal_quantile(options.quantile)], outputs=[hist], device=dev)
+                                                       normal_quantile(options.quantile), log_edges],
+                  outputs=[hist], device=dev)
         counts = hist.numpy()
     table = np.zeros((3, _k.NOISE_BINS))
     filled = 0
@@ -248,7 +251,8 @@ def estimate_noise_profile(field: FroxelField, *, options: ModelOptions = ModelO
         profile = NoiseProfile(np.maximum(table, 1e-6), gain)
         cam_hist = wp.zeros((ncam, _k.LOG_BINS), dtype=wp.int32, device=dev)
         wp.launch(_k.camera_histogram, dim=ns, inputs=[field.offsets, field.ray_color, display_of(field), geom,
-                                                        _noise_struct(profile, dev), params, no_flags, 3, stride],
+                                                        _noise_struct(profile, dev), params, no_flags, 3, stride,
+                                                        log_edges],
                   outputs=[cam_hist], device=dev)
         ch = cam_hist.numpy()
         med = np.array([_histogram_quantile(ch[k], 0.5) if ch[k].sum() >= options.min_bin_froxels else np.nan

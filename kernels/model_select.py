@@ -29,7 +29,14 @@ from .position_fit import RayGeometry, ray_camera_xy, ray_position
 from .segment import included, segment
 from .select import segment_median
 
-wp.set_module_options({"enable_backward": False})
+# No FMA contraction (CUDA's NVRTC fuses a·b + c by default, Warp's CPU build only within a header expression): every
+# product and sum is rounded on its own, and + − × ÷ √ are correctly rounded IEEE float64 on both backends, so the
+# fits below give the same bits on every device. They must: the noise profile is a discrete function of them
+# (the exact-fit test, histogram bins, quantiles, χ² and leverage thresholds), and one sample that moves across
+# an edge moves a table entry a whole log bin (9 %), hence every camera gain and σ (issue 29: the noisy planes
+# field, an exact fit whose residual cancelled to 0 on the CPU and to rounding noise > 0 under CUDA's FMA).
+# The functions these kernels call from other modules are compiled into this module, with this option.
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 #: regressors: u, v (0, 1), u², u·v, v² (2–4), u²·v, u·v², u²·v² (5–7: the tensor-product quadratic, fine
 #: texture across the footprint), x, y (8, 9), x², x·y, y² (10–12); colour channels 13–15.
@@ -62,6 +69,16 @@ NOISE_BINS = 16
 LOG_BINS = 256
 LOG_PER_OCTAVE = wp.constant(wp.float64(8.0))
 LOG_LOWEST = wp.constant(wp.float64(-20.0))
+
+
+def log_bin_edges():
+    """Lower edges of the noise samples' log2 bins, 2^(LOG_LOWEST + k / LOG_PER_OCTAVE) (float64, host): the
+    kernels bin a sample by comparing it with these (:func:`log_bin`), not through ``log2`` — a transcendental
+    whose last bit differs between the CPU's and CUDA's maths libraries."""
+    import numpy as np
+
+    k = np.arange(LOG_BINS, dtype=np.float64)
+    return np.exp2(float(LOG_LOWEST) + k / float(LOG_PER_OCTAVE))
 
 
 @wp.struct
@@ -151,6 +168,21 @@ def features(geom: RayGeometry, q: wp.int32, p0: wp.vec2d, c0: wp.vec2d, x: wp.v
     c = ray_camera_xy(geom, q) - c0
     return vec16d(p[0], p[1], p[0] * p[0], p[0] * p[1], p[1] * p[1], p[0] * p[0] * p[1], p[0] * p[1] * p[1],
                   p[0] * p[0] * p[1] * p[1], c[0], c[1], c[0] * c[0], c[0] * c[1], c[1] * c[1], x[0], x[1], x[2])
+
+
+@wp.func
+def log_bin(value: wp.float64, edges: wp.array(dtype=wp.float64)) -> wp.int32:
+    """The log2 bin of ``value`` > 0: the last k with ``edges[k] <= value`` (0 below ``edges[0]``, the last bin
+    open above): comparisons only, so the same bin on every device (:func:`log_bin_edges`)."""
+    lo = wp.int32(0)
+    hi = wp.int32(LOG_BINS)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if value >= edges[mid]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 @wp.func
@@ -387,6 +419,7 @@ def noise_histogram(
     lo: wp.float32,
     hi: wp.float32,
     z_quantile: wp.float64,
+    log_edges: wp.array(dtype=wp.float64),
     hist: wp.array3d(dtype=wp.int32),
 ):
     """Histogram (channel, intensity bin, log2 bin) of the noise samples s²_c / q_ν (q_ν: the estimator's
@@ -401,12 +434,13 @@ def noise_histogram(
     q = q * q * q
     for ch in range(3):
         c = mean[f][ch]
-        if c >= lo and c <= hi and s2[f][ch] > wp.float32(0.0):  # an exact fit (quantised flat) says nothing
+        # an exact fit (quantised flat) says nothing; a non-flat exact fit (rays at as many distinct hit positions
+        # as the position model has terms) leaves g_yy − Σ L_yj² cancelled to 0 or to rounding noise: which one
+        # is the same bits on every device only because this module's arithmetic is (fuse_fp off, above)
+        if c >= lo and c <= hi and s2[f][ch] > wp.float32(0.0):
             value = wp.float64(s2[f][ch]) / q
             b = wp.min(wp.max(wp.int32(wp.floor(wp.float64(c) / NOISE_BIN_WIDTH)), 0), NOISE_BINS - 1)
-            lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
-            lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
-            wp.atomic_add(hist, ch, b, lb, 1)
+            wp.atomic_add(hist, ch, b, log_bin(value, log_edges), 1)  # integer counts: any order, same sums
 
 
 @wp.kernel
@@ -420,6 +454,7 @@ def camera_histogram(
     no_flags: wp.array(dtype=wp.uint8),
     min_dof: wp.int32,
     stride: wp.int32,
+    log_edges: wp.array(dtype=wp.float64),
     hist: wp.array2d(dtype=wp.int32),
 ):
     """Histogram (camera, log2 bin) of each ray's squared position-model residual over its expected value
@@ -445,9 +480,7 @@ def camera_histogram(
         for ch in range(3):
             ratio += r[ch] * r[ch] / wp.max(fit.var[ch], wp.float64(1e-12))
         value = wp.max(ratio / (wp.float64(3.0) * share), wp.float64(1e-30))
-        lb = wp.int32(wp.floor((wp.log2(value) - LOG_LOWEST) * LOG_PER_OCTAVE))
-        lb = wp.min(wp.max(lb, 0), LOG_BINS - 1)
-        wp.atomic_add(hist, geom.ray_camera[q], lb, 1)
+        wp.atomic_add(hist, geom.ray_camera[q], log_bin(value, log_edges), 1)
 
 
 @wp.func

@@ -367,3 +367,87 @@ def test_cli_3dgs_export_uses_the_model_degrees(tmp_path):
     got = read_3dgs_ply(tmp_path / "plane.ply")
     assert len(got) == len(want) and got.degree == want.degree
     np.testing.assert_allclose(got.sh, want.sh, atol=1e-6)
+
+
+def _has_fma() -> bool:
+    """Whether this CPU has fused multiply-add instructions (x86 "fma" flag; every arm64 CPU has them)."""
+    import platform
+
+    if platform.machine().lower() in ("aarch64", "arm64"):
+        return True
+    try:
+        with open("/proc/cpuinfo") as f:
+            return " fma" in f.read()
+    except OSError:
+        return False
+
+
+def _profile_built_with(field, **module_options):
+    """The noise profile and model classification of ``field`` with the model kernels compiled with
+    ``module_options`` (restored afterwards)."""
+    from froxwarp.kernels import model_select as km
+
+    saved = {k: wp.get_module_options(km)[k] for k in module_options}
+    wp.set_module_options(module_options, module=km)
+    try:
+        profile = estimate_noise_profile(field)
+        c = classify(field, method="model", assign=False, model=ModelOptions(noise=profile))
+        return profile, c.numpy(), c.sigma.numpy(), c.ray_outlier.numpy()
+    finally:
+        wp.set_module_options(saved, module=km)
+
+
+def test_noise_profile_does_not_depend_on_fma_contraction():
+    """CPU ↔ CUDA agreement of the model method (issue 29): its noise profile is a discrete function of float64 fits
+    (the exact-fit test, log2 histogram bins, quantiles), so the arithmetic must be the same on every device. CUDA's
+    NVRTC contracts a·b + c into an FMA unless told not to; the model kernels are compiled with ``fuse_fp`` off.
+
+    The noisy planes field of ``benchmarks/device_agreement.py`` (input "2") has an exact fit (froxel 2681: 8 rays
+    at 6 distinct hit positions, blue equal at the repeated ones) whose residual g_yy − Σ L_yj² cancels to 0
+    without FMA and to rounding noise > 0 with it: one extra sample in the lowest log bin moved the blue table's
+    5 % quantile down a bin (5.907 → 5.417 levels² in bins 0-2), and with it the camera gains and σ of 3978 of
+    4017 froxels. Here the CPU emulates CUDA's default: the kernels built with FMA contraction
+    (``-ffp-contract=fast``) must give that different profile (so this field exercises the bug), and built with
+    contraction off explicitly the same bits as the shipped build."""
+    from froxwarp.kernels import model_select as km
+
+    assert wp.get_module_options(km)["fuse_fp"] is False
+    lf, _ = plane_lightfield(noise=2.0, width=96, height=32, seed=1)
+    field = fw.froxelize(lf, device="cpu")
+    shipped = _profile_built_with(field)
+    flags = wp.config.cpu_compiler_flags or ""
+    strict = _profile_built_with(field, fuse_fp=False, cpu_compiler_flags=flags + " -ffp-contract=off")
+    assert np.array_equal(strict[0].table, shipped[0].table) and np.array_equal(strict[0].gain, shipped[0].gain)
+    for a, b in zip(strict[1:], shipped[1:]):
+        assert np.array_equal(a, b)
+    if not _has_fma() or "-march=native" not in flags:
+        pytest.skip("no FMA instructions in this CPU build: CUDA's contraction cannot be emulated")
+    fused = _profile_built_with(field, fuse_fp=True, cpu_compiler_flags=flags + " -ffp-contract=fast")
+    assert fused[0].info["froxel_channel_samples"] == shipped[0].info["froxel_channel_samples"] + 1
+    assert not np.array_equal(fused[0].table, shipped[0].table)
+    assert np.allclose(shipped[0].table[2, :3], 2.0 ** ((180.5) / 8 - 20))  # log bin 180 without FMA (the CPU's)
+
+
+def test_log_bins_are_decided_by_comparisons():
+    """The noise samples' log2 bins come from comparisons with host-made float64 edges (``log_bin``), not from
+    ``log2`` (whose last bit differs between the CPU's and CUDA's maths libraries): a value exactly at an edge is
+    in that bin, one ulp below it in the bin before, on either side of the clamped ends too."""
+    from froxwarp.kernels import model_select as km
+
+    @wp.kernel
+    def bins(values: wp.array(dtype=wp.float64), edges: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        out[i] = km.log_bin(values[i], edges)
+
+    edges = km.log_bin_edges()
+    assert edges.shape == (km.LOG_BINS,) and np.all(np.diff(edges) > 0) and edges[160] == 1.0
+    values = np.concatenate([edges, np.nextafter(edges, 0.0), np.nextafter(edges, np.inf), [1e-300, 1e300]])
+    out = wp.empty(values.size, dtype=wp.int32, device="cpu")
+    wp.launch(bins, dim=values.size, inputs=[wp.array(values, dtype=wp.float64, device="cpu"),
+                                             wp.array(edges, dtype=wp.float64, device="cpu")], outputs=[out],
+              device="cpu")
+    want = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, km.LOG_BINS - 1)
+    np.testing.assert_array_equal(out.numpy(), want)
+    k = np.arange(km.LOG_BINS)
+    np.testing.assert_array_equal(out.numpy()[: km.LOG_BINS], k)
+    np.testing.assert_array_equal(out.numpy()[km.LOG_BINS : 2 * km.LOG_BINS], np.maximum(k - 1, 0))
