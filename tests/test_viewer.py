@@ -265,7 +265,10 @@ def test_cli_view_prints_only_the_url(field, tmp_path):
 
 # The command line run as a user runs it, with Python's fault handler armed: on a hang the test reports every
 # thread's stack (SIGUSR1) instead of a bare timeout. ``{prelude}`` runs first (a test's own setup).
+# SIGINT handled as at a terminal even where the test runs in a background job (a non-interactive shell starts
+# those with SIGINT ignored, and the child would inherit that and never see the Ctrl-C)
 _CLI_WITH_STACKS = ("import faulthandler, runpy, signal, sys; faulthandler.register(signal.SIGUSR1, all_threads=True); "
+                    "signal.signal(signal.SIGINT, signal.default_int_handler); "
                     "{prelude}sys.argv[0] = 'froxwarp'; runpy.run_module('froxwarp.cli', run_name='__main__')")
 
 
