@@ -143,24 +143,17 @@ def affine_splat_box(
 
 
 @wp.func
-def ceil_int(x: wp.float32) -> wp.int32:
-    """ceil(x) as an integer (the CPU backend inlines ``ceil`` as one rounding instruction: measured faster than a
-    truncation and a compare, which mispredicted on every other splat)."""
-    return wp.int32(wp.ceil(x))
+def span_first(f0: wp.float32, n: wp.float32) -> wp.int32:
+    """First pixel index of a span whose :func:`ceil_box` lower bound is ``f0``, on an axis of ``n`` pixels (clamped to
+    0; a NaN bound gives 0). Nothing out of range becomes an integer."""
+    return wp.int32(wp.min(wp.max(f0, wp.float32(0.0)), n))
 
 
 @wp.func
-def span_first(c: wp.float32, r: wp.float32, n: wp.int32) -> wp.int32:
-    """First pixel index covered by [c − r, c + r) on an axis of n pixels (clamped to 0)."""
-    x = wp.min(wp.max(c - r, wp.float32(-1.0)), wp.float32(n))
-    return wp.max(ceil_int(x), 0)
-
-
-@wp.func
-def span_last(c: wp.float32, r: wp.float32, n: wp.int32) -> wp.int32:
-    """Last pixel index covered by [c − r, c + r) (clamped to n − 1; < first when nothing is covered)."""
-    x = wp.min(wp.max(c + r, wp.float32(-1.0)), wp.float32(n + 1))
-    return wp.min(ceil_int(x) - 1, n - 1)
+def span_last(f1: wp.float32, n: wp.float32) -> wp.int32:
+    """Last pixel index of a span whose :func:`ceil_box` upper bound is ``f1`` (clamped to n − 1; < first when nothing
+    is covered, a NaN bound included)."""
+    return wp.int32(wp.min(wp.max(f1, wp.float32(0.0)), n)) - 1
 
 
 @wp.func
@@ -171,7 +164,7 @@ def tent_weight(px: wp.float32, c: wp.float32, support: wp.float32) -> wp.float3
 
 @wp.func
 def in_span(p: wp.float32, lo: wp.float32, hi: wp.float32) -> wp.bool:
-    """``lo ≤ p < hi``: pixel ``p`` lies in a footprint (the same test as span_first / span_last, in floats)."""
+    """``lo ≤ p < hi``: pixel ``p`` lies in a footprint (the test of :func:`ceil_box`'s spans, in floats)."""
     return p >= lo and p < hi
 
 
@@ -196,8 +189,9 @@ def quad_tent(x0: wp.float32, y0: wp.float32, sp: vec5, big_u: wp.float32, big_v
 
 @wp.func
 def ceil_box(u: wp.float32, v: wp.float32, r_u: wp.float32, r_v: wp.float32):
-    """Footprint piece of the 2 × 2-first paths: ``ceil`` of the box ``[u ± r_u) × [v ± r_v)``'s bounds in floats
-    (= span_first / span_last + 1 where they are not clamped; nothing out of range becomes an integer)."""
+    """Footprint piece: ``ceil`` of the box ``[u ± r_u) × [v ± r_v)``'s bounds in floats (the first pixel and one past
+    the last of each span before :func:`span_first` / :func:`span_last` clamp them; the CPU backend inlines ``ceil``
+    as one rounding instruction)."""
     return wp.ceil(u - r_u), wp.ceil(u + r_u), wp.ceil(v - r_v), wp.ceil(v + r_v)
 
 
@@ -273,34 +267,24 @@ def accumulate_row(rows: wp.array(dtype=vec4l), i: wp.int32, color: wp.vec3, wgt
 
 
 @wp.func
-def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
-    """``atomic_min(key)`` over the footprint ``[u ± r_u) × [v ± r_v)`` of the splat ``sp`` and
-    ``key | RING_FLAG`` over the margin ring around it. Returns 1 when any pixel was touched."""
+def zbuffer_span(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """The rare case of :func:`zbuffer_splat_of`: its footprint ``[u ± r_u) × [v ± r_v)`` (and margin ring) of any size,
+    clamped to the image, pixel by pixel (its :func:`ceil_box` the same expressions as the caller's: inlined, one
+    computation). Returns 1 when any pixel was touched."""
     u = sp[0]
     v = sp[1]
     ru = sp[2]
     rv = sp[3]
-    height = zbuffer.shape[0]
-    width = zbuffer.shape[1]
-    if u + (ru + margin) <= wp.float32(0.0) or u - (ru + margin) > wp.float32(width - 1):
-        return 0  # the spans below would be empty: outside the image (a third of an original view's froxels)
-    if v + (rv + margin) <= wp.float32(0.0) or v - (rv + margin) > wp.float32(height - 1):
-        return 0
-    x0 = span_first(u, ru + margin, width)
-    x1 = span_last(u, ru + margin, width)
-    y0 = span_first(v, rv + margin, height)
-    y1 = span_last(v, rv + margin, height)
+    fx0, fx1, fy0, fy1 = ceil_box(u, v, ru + margin, rv + margin)
+    w = wp.float32(zbuffer.shape[1])
+    h = wp.float32(zbuffer.shape[0])
+    x0 = span_first(fx0, w)
+    x1 = span_last(fx1, w)
+    y0 = span_first(fy0, h)
+    y1 = span_last(fy1, h)
     if x0 > x1 or y0 > y1:
         return 0
     ring = key | RING_FLAG
-    if x1 - x0 == 1 and y1 - y0 == 1:
-        # 2 × 2 pixels (a one-pixel splat and its ring, the common case): unrolled, no loops, no branches
-        cx0, cx1, cy0, cy1 = quad_core(wp.float32(x0), wp.float32(y0), sp)
-        min_key(zbuffer, y0, x0, cx0 and cy0, key, ring)
-        min_key(zbuffer, y0, x1, cx1 and cy0, key, ring)
-        min_key(zbuffer, y1, x0, cx0 and cy1, key, ring)
-        min_key(zbuffer, y1, x1, cx1 and cy1, key, ring)
-        return 1
     u_lo = u - ru
     u_hi = u + ru
     v_lo = v - rv
@@ -313,35 +297,73 @@ def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.flo
 
 
 @wp.func(inline=False)
-def zbuffer_splat_call(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
-    """:func:`zbuffer_splat` as a call, not inlined: the rare case of :func:`zbuffer_splat_fast` stays out of its
-    hot path (on the CPU the inlined general case cost the common one its registers)."""
-    return zbuffer_splat(zbuffer, sp, margin, key)
+def zbuffer_span_call(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """:func:`zbuffer_span` as a call, not inlined: the rare case stays out of the 2 × 2 hot path (on the CPU the
+    inlined general case, or a call keeping the box's bounds live, cost the common one its registers)."""
+    return zbuffer_span(zbuffer, sp, margin, key)
 
 
 @wp.func(inline=True)
-def zbuffer_splat_fast(zbuffer: wp.array2d(dtype=wp.uint64), flat: wp.array(dtype=wp.uint64), sp: vec5, margin: wp.float32,
-                       key: wp.uint64) -> wp.int32:
-    """:func:`zbuffer_splat`, bit for bit, with its common case first: a footprint of 2 × 2 pixels inside the image
-    (a one-pixel splat and its ring; :func:`ceil_box`), then its early out (a splat off the image); anything else
-    calls :func:`zbuffer_splat`. On the CPU every test counts: tests/test_render_fast_paths.py compares the images
-    with the general path's. ``flat``: the same z-buffer, pixel y · W + x (one index per pixel)."""
-    fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], sp[2] + margin, sp[3] + margin)
-    w = wp.float32(zbuffer.shape[1])
-    h = wp.float32(zbuffer.shape[0])
-    if box_is_quad(fx0, fx1, fy0, fy1, w, h):
-        width = wp.max(zbuffer.shape[1], 0)
-        i = quad_base(fx0, fy0, width)
-        ring = key | RING_FLAG
-        cx0, cx1, cy0, cy1 = quad_core(fx0, fy0, sp)
-        min_key_flat(flat, i, cx0 and cy0, key, ring)
-        min_key_flat(flat, i + 1, cx1 and cy0, key, ring)
-        min_key_flat(flat, i + width, cx0 and cy1, key, ring)
-        min_key_flat(flat, i + width + 1, cx1 and cy1, key, ring)
-        return 1
-    if box_is_off(fx0, fx1, fy0, fy1, w, h):
-        return 0  # zbuffer_splat's early out: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
-    return zbuffer_splat_call(zbuffer, sp, margin, key)
+def min_key_pixel(zbuffer: wp.array2d(dtype=wp.uint64), index: wp.array2d(dtype=wp.uint64), i: wp.int32, y: wp.int32,
+                  x: wp.int32, core: wp.bool, key: wp.uint64, ring: wp.uint64):
+    """Indexing piece of :func:`zbuffer_splat_of` (2-D): :func:`min_key` at pixel (x, y) (``index`` and ``i`` unused)."""
+    min_key(zbuffer, y, x, core, key, ring)
+
+
+@wp.func(inline=True)
+def min_key_index(zbuffer: wp.array2d(dtype=wp.uint64), index: wp.array(dtype=wp.uint64), i: wp.int32, y: wp.int32,
+                  x: wp.int32, core: wp.bool, key: wp.uint64, ring: wp.uint64):
+    """Indexing piece of :func:`zbuffer_splat_of` (flat): :func:`min_key_flat` at pixel ``i = y · W + x`` of the flat
+    view ``index`` (``x``, ``y`` unused)."""
+    min_key_flat(index, i, core, key, ring)
+
+
+def zbuffer_splat_of(flat: int):
+    """The z-buffer pass of one splat, one body specialised at compile time by its indexing: ``flat`` 0 writes the
+    2 × 2 case through the 2-D z-buffer (``index`` is the same array), 1 through its flat view ``index`` (one index per
+    pixel, y · W + x). ``atomic_min(key)`` over the footprint ``[u ± r_u) × [v ± r_v)`` of the splat ``sp`` and
+    ``key | RING_FLAG`` over the margin ring around it, its common case first: a footprint of 2 × 2 pixels inside the
+    image (a one-pixel splat and its ring; :func:`ceil_box`), then its early out (a splat off the image); anything else
+    calls :func:`zbuffer_span`. Returns 1 when any pixel was touched. On the CPU every test counts:
+    tests/test_render_fast_paths.py compares the two variants' images."""
+    index_type = wp.array(dtype=wp.uint64) if flat else wp.array2d(dtype=wp.uint64)
+    min_key_at = min_key_index if flat else min_key_pixel
+    rest = zbuffer_span_call if flat else zbuffer_span  # the rare case: a call from the lean kernels, inlined in the others
+
+    @wp.func(name=f"zbuffer_splat_flat{flat}", inline=True if flat else None)
+    def zbuffer_splat_variant(zbuffer: wp.array2d(dtype=wp.uint64), index: index_type, sp: vec5, margin: wp.float32,
+                              key: wp.uint64) -> wp.int32:
+        fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], sp[2] + margin, sp[3] + margin)
+        w = wp.float32(zbuffer.shape[1])
+        h = wp.float32(zbuffer.shape[0])
+        if box_is_quad(fx0, fx1, fy0, fy1, w, h):
+            width = wp.max(zbuffer.shape[1], 0)
+            i = quad_base(fx0, fy0, width)
+            x = wp.int32(fx0)
+            y = wp.int32(fy0)
+            ring = key | RING_FLAG
+            cx0, cx1, cy0, cy1 = quad_core(fx0, fy0, sp)
+            wp.static(min_key_at)(zbuffer, index, i, y, x, cx0 and cy0, key, ring)
+            wp.static(min_key_at)(zbuffer, index, i + 1, y, x + 1, cx1 and cy0, key, ring)
+            wp.static(min_key_at)(zbuffer, index, i + width, y + 1, x, cx0 and cy1, key, ring)
+            wp.static(min_key_at)(zbuffer, index, i + width + 1, y + 1, x + 1, cx1 and cy1, key, ring)
+            return 1
+        if box_is_off(fx0, fx1, fy0, fy1, w, h):
+            return 0  # every span would be empty: u + r_u <= 0 or u - r_u > width - 1 (or the same in v)
+        return wp.static(rest)(zbuffer, sp, margin, key)
+
+    return zbuffer_splat_variant
+
+
+zbuffer_splat_grid = zbuffer_splat_of(0)
+#: :func:`zbuffer_splat` through the flat view ``flat`` of the same z-buffer: ``(zbuffer, flat, sp, margin, key)``.
+zbuffer_splat_fast = zbuffer_splat_of(1)
+
+
+@wp.func
+def zbuffer_splat(zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, margin: wp.float32, key: wp.uint64) -> wp.int32:
+    """:func:`zbuffer_splat_of`'s 2-D variant (the general kernels, DIBR)."""
+    return zbuffer_splat_grid(zbuffer, zbuffer, sp, margin, key)
 
 
 @wp.func
@@ -365,43 +387,6 @@ def blend_pixel(
 
 
 @wp.func
-def blend_splat(
-    raster: Raster,
-    zbuffer: wp.array2d(dtype=wp.uint64),
-    sp: vec5,
-    need: wp.uint64,
-    color: wp.vec3,
-    weight: wp.float32,
-    accum: wp.array3d(dtype=wp.int64),
-):
-    """Soft depth test: add ``weight`` × tent × colour (int64 fixed point; channel 3: the weight) wherever the
-    splat ``sp`` lies within the raster's band of the front surface and the front key has every bit of
-    ``need`` (never an uncovered pixel: the resolve reads, and clears, only covered pixels' sums). The tent's support
-    is ``filter_scale`` footprints (2: neighbouring samples one footprint apart interpolate linearly, and a sample on
-    a pixel centre owns it)."""
-    big_u = raster.filter_scale * sp[2]
-    big_v = raster.filter_scale * sp[3]
-    x0 = span_first(sp[0], big_u, raster.width)
-    x1 = span_last(sp[0], big_u, raster.width)
-    y0 = span_first(sp[1], big_v, raster.height)
-    y1 = span_last(sp[1], big_v, raster.height)
-    if x1 - x0 == 1 and y1 - y0 == 1:
-        # 2 × 2 pixels (a one-pixel splat's tent, the common case): each tent factor computed once, no loops
-        wx0, wx1, wy0, wy1 = quad_tent(wp.float32(x0), wp.float32(y0), sp, big_u, big_v)
-        blend_pixel(raster, zbuffer, y0, x0, wy0, wx0, sp[4], need, color, weight, accum)
-        blend_pixel(raster, zbuffer, y0, x1, wy0, wx1, sp[4], need, color, weight, accum)
-        blend_pixel(raster, zbuffer, y1, x0, wy1, wx0, sp[4], need, color, weight, accum)
-        blend_pixel(raster, zbuffer, y1, x1, wy1, wx1, sp[4], need, color, weight, accum)
-        return
-    for y in range(y0, y1 + 1):
-        wy = tent_weight(wp.float32(y), sp[1], big_v)
-        if wy > wp.float32(0.0):
-            for x in range(x0, x1 + 1):
-                blend_pixel(raster, zbuffer, y, x, wy, tent_weight(wp.float32(x), sp[0], big_u), sp[4], need, color,
-                            weight, accum)
-
-
-@wp.func
 def blend_pixel_flat(
     raster: Raster,
     flat: wp.array(dtype=wp.uint64),
@@ -420,15 +405,8 @@ def blend_pixel_flat(
             accumulate_row(rows, i, color, blend_weight(raster, weight, wy, wx))
 
 
-@wp.func(inline=False)
-def blend_splat_call(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, need: wp.uint64, color: wp.vec3,
-                     weight: wp.float32, accum: wp.array3d(dtype=wp.int64)):
-    """:func:`blend_splat` as a call, not inlined (the rare case of :func:`blend_splat_fast`)."""
-    blend_splat(raster, zbuffer, sp, need, color, weight, accum)
-
-
-@wp.func(inline=True)
-def blend_splat_fast(
+@wp.func
+def blend_span(
     raster: Raster,
     zbuffer: wp.array2d(dtype=wp.uint64),
     sp: vec5,
@@ -436,29 +414,112 @@ def blend_splat_fast(
     color: wp.vec3,
     weight: wp.float32,
     accum: wp.array3d(dtype=wp.int64),
-    flat: wp.array(dtype=wp.uint64),
-    rows: wp.array(dtype=vec4l),
 ):
-    """:func:`blend_splat`, bit for bit, with its common case first: a tent of 2 × 2 pixels inside the image
-    (:func:`ceil_box`), then a splat off the image (nothing to add); anything else calls :func:`blend_splat`.
-    ``flat``, ``rows``: the same z-buffer and sums, one index per pixel (y · W + x)."""
+    """The rare case of :func:`blend_splat_of`: a tent of any size, clamped to the image, pixel by pixel (its
+    :func:`ceil_box` the same expressions as the caller's)."""
     big_u = raster.filter_scale * sp[2]
     big_v = raster.filter_scale * sp[3]
     fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], big_u, big_v)
     w = wp.float32(raster.width)
     h = wp.float32(raster.height)
-    if box_is_quad(fx0, fx1, fy0, fy1, w, h):
-        width = wp.max(raster.width, 0)
-        i = quad_base(fx0, fy0, width)
-        wx0, wx1, wy0, wy1 = quad_tent(fx0, fy0, sp, big_u, big_v)
-        blend_pixel_flat(raster, flat, i, wy0, wx0, sp[4], need, color, weight, rows)
-        blend_pixel_flat(raster, flat, i + 1, wy0, wx1, sp[4], need, color, weight, rows)
-        blend_pixel_flat(raster, flat, i + width, wy1, wx0, sp[4], need, color, weight, rows)
-        blend_pixel_flat(raster, flat, i + width + 1, wy1, wx1, sp[4], need, color, weight, rows)
-        return
-    if box_is_off(fx0, fx1, fy0, fy1, w, h):
-        return  # every span of blend_splat would be empty
-    blend_splat_call(raster, zbuffer, sp, need, color, weight, accum)
+    x0 = span_first(fx0, w)
+    x1 = span_last(fx1, w)
+    y0 = span_first(fy0, h)
+    y1 = span_last(fy1, h)
+    for y in range(y0, y1 + 1):
+        wy = tent_weight(wp.float32(y), sp[1], big_v)
+        if wy > wp.float32(0.0):
+            for x in range(x0, x1 + 1):
+                blend_pixel(raster, zbuffer, y, x, wy, tent_weight(wp.float32(x), sp[0], big_u), sp[4], need, color,
+                            weight, accum)
+
+
+@wp.func(inline=False)
+def blend_span_call(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, need: wp.uint64, color: wp.vec3,
+                    weight: wp.float32, accum: wp.array3d(dtype=wp.int64)):
+    """:func:`blend_span` as a call, not inlined (the rare case of :func:`blend_splat_of`'s flat variant)."""
+    blend_span(raster, zbuffer, sp, need, color, weight, accum)
+
+
+@wp.func(inline=True)
+def blend_pixel_at(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), index: wp.array2d(dtype=wp.uint64),
+                   sums: wp.array3d(dtype=wp.int64), i: wp.int32, y: wp.int32, x: wp.int32, wy: wp.float32,
+                   wx: wp.float32, inv_depth: wp.float32, need: wp.uint64, color: wp.vec3, weight: wp.float32):
+    """Indexing piece of :func:`blend_splat_of` (2-D): :func:`blend_pixel` at pixel (x, y) of ``index`` (the z-buffer)
+    and ``sums`` (``i`` unused)."""
+    blend_pixel(raster, index, y, x, wy, wx, inv_depth, need, color, weight, sums)
+
+
+@wp.func(inline=True)
+def blend_index_at(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), index: wp.array(dtype=wp.uint64),
+                   sums: wp.array(dtype=vec4l), i: wp.int32, y: wp.int32, x: wp.int32, wy: wp.float32, wx: wp.float32,
+                   inv_depth: wp.float32, need: wp.uint64, color: wp.vec3, weight: wp.float32):
+    """Indexing piece of :func:`blend_splat_of` (flat): :func:`blend_pixel_flat` at pixel ``i = y · W + x`` of the
+    flat z-buffer ``index`` and sums ``sums`` (``x``, ``y`` unused)."""
+    blend_pixel_flat(raster, index, i, wy, wx, inv_depth, need, color, weight, sums)
+
+
+def blend_splat_of(flat: int):
+    """The soft pass of one splat, one body specialised at compile time by its indexing: ``flat`` 0 adds the 2 × 2 case
+    through the 2-D z-buffer and (H, W, 4) sums (``index``, ``sums``: the same arrays), 1 through their flat views
+    (``index``: pixel y · W + x, ``sums``: one int64 4-vector per pixel). Soft depth test: add ``weight`` × tent ×
+    colour (int64 fixed point; channel 3: the weight) wherever the splat ``sp`` lies within the raster's band of the
+    front surface and the front key has every bit of ``need`` (never an uncovered pixel: the resolve reads only
+    covered pixels' sums). The tent's support is ``filter_scale`` footprints (2: neighbouring samples one footprint
+    apart interpolate linearly, and a sample on a pixel centre owns it). Its common case first: a tent of 2 × 2 pixels
+    inside the image (:func:`ceil_box`), then a splat off the image (nothing to add); anything else calls
+    :func:`blend_span`."""
+    index_type = wp.array(dtype=wp.uint64) if flat else wp.array2d(dtype=wp.uint64)
+    sums_type = wp.array(dtype=vec4l) if flat else wp.array3d(dtype=wp.int64)
+    blend_at = blend_index_at if flat else blend_pixel_at
+    rest = blend_span_call if flat else blend_span  # the rare case: a call from the lean kernels, inlined in the others
+
+    @wp.func(name=f"blend_splat_flat{flat}", inline=True if flat else None)
+    def blend_splat_variant(raster: Raster, zbuffer: wp.array2d(dtype=wp.uint64), sp: vec5, need: wp.uint64,
+                            color: wp.vec3, weight: wp.float32, accum: wp.array3d(dtype=wp.int64), index: index_type,
+                            sums: sums_type):
+        big_u = raster.filter_scale * sp[2]
+        big_v = raster.filter_scale * sp[3]
+        fx0, fx1, fy0, fy1 = ceil_box(sp[0], sp[1], big_u, big_v)
+        w = wp.float32(raster.width)
+        h = wp.float32(raster.height)
+        if box_is_quad(fx0, fx1, fy0, fy1, w, h):
+            width = wp.max(raster.width, 0)
+            i = quad_base(fx0, fy0, width)
+            x = wp.int32(fx0)
+            y = wp.int32(fy0)
+            wx0, wx1, wy0, wy1 = quad_tent(fx0, fy0, sp, big_u, big_v)
+            wp.static(blend_at)(raster, zbuffer, index, sums, i, y, x, wy0, wx0, sp[4], need, color, weight)
+            wp.static(blend_at)(raster, zbuffer, index, sums, i + 1, y, x + 1, wy0, wx1, sp[4], need, color, weight)
+            wp.static(blend_at)(raster, zbuffer, index, sums, i + width, y + 1, x, wy1, wx0, sp[4], need, color, weight)
+            wp.static(blend_at)(raster, zbuffer, index, sums, i + width + 1, y + 1, x + 1, wy1, wx1, sp[4], need, color,
+                                weight)
+            return
+        if box_is_off(fx0, fx1, fy0, fy1, w, h):
+            return  # every span would be empty
+        wp.static(rest)(raster, zbuffer, sp, need, color, weight, accum)
+
+    return blend_splat_variant
+
+
+blend_splat_grid = blend_splat_of(0)
+#: :func:`blend_splat` through the flat views of the same z-buffer and sums:
+#: ``(raster, zbuffer, sp, need, color, weight, accum, flat, rows)``.
+blend_splat_fast = blend_splat_of(1)
+
+
+@wp.func
+def blend_splat(
+    raster: Raster,
+    zbuffer: wp.array2d(dtype=wp.uint64),
+    sp: vec5,
+    need: wp.uint64,
+    color: wp.vec3,
+    weight: wp.float32,
+    accum: wp.array3d(dtype=wp.int64),
+):
+    """:func:`blend_splat_of`'s 2-D variant (the general kernels, DIBR)."""
+    blend_splat_grid(raster, zbuffer, sp, need, color, weight, accum, zbuffer, accum)
 
 
 @wp.func
