@@ -24,34 +24,37 @@ import statistics
 import time
 from typing import Any
 
-import numpy as np
 
 #: Goals of issue 25 (frames per second, steady state, upload included).
 GOAL_FPS = {"4x4x1920x1200": 30.0, "8x8x1920x1200": 15.0}
 
 
-def _replay(video, frames: int, pace: float | None):
+def _replay(video, frames: int, pace: float | None, *, unpaced: int = 0):
     """One-frame light fields for recording frames 0 … frames − 1, cycling through ``video``'s frames (views of
-    its arrays, no copies); with ``pace``, frame f is handed out no earlier than f / pace seconds after the
-    first."""
-    t0 = time.perf_counter()
+    its arrays, no copies); with ``pace``, the first ``unpaced`` frames (the windows that compile kernels) are
+    handed out at once and frame f ≥ ``unpaced`` no earlier than (f − unpaced) / pace seconds after frame
+    ``unpaced`` was asked for, so the steady state is not a catch-up of frames queued while kernels compiled."""
+    t0 = None
     for f in range(frames):
-        if pace:
-            delay = t0 + f / pace - time.perf_counter()
+        if pace and f >= unpaced:
+            if t0 is None:
+                t0 = time.perf_counter()
+            delay = t0 + (f - unpaced) / pace - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
         src = f % video.num_frames
         yield video.restaged(video.color[src:src + 1], video.depth[src:src + 1], labels=None, first_frame=f)
 
 
-def _windows(video, dev, *, frames, window, pace, staging, graphs=True, profile_window=None) -> dict[str, Any]:
+def _windows(video, dev, *, frames, window, pace, staging, graphs=True, profile_window=None,
+             unpaced: int = 0) -> dict[str, Any]:
     """Stream the replayed video; per window: wall time since the previous window (or the start), the
     report's seconds, rays and the device memory in use."""
     import warp as wp
 
     from froxwarp import video as fv
 
-    source = fv.open_video(_replay(video, frames, pace), num_frames=frames)
+    source = fv.open_video(_replay(video, frames, pace, unpaced=unpaced), num_frames=frames)
     rows, profile = [], None
     t_prev = time.perf_counter()
     it = fv.stream(source, window=window, device=dev, staging=staging, graphs=graphs)
@@ -163,11 +166,13 @@ def run(device: str = "cpu", *, size: str = "4x4x640x400", frames: int = 64, win
     video = render_classroom_video(frames=distinct, frame_rate=frame_rate, rows=rows, cols=cols, width=width,
                                    height=height, trigger_offsets=pattern, progress=False).lightfield
     render_seconds = time.perf_counter() - t0
+    unpaced = warm * window  # the compiling windows' frames come at once (see _replay)
     staged = _windows(video, dev, frames=frames, window=window, pace=pace, staging=True,
-                      profile_window=min(warm, max(0, frames // window - 1)))
+                      profile_window=min(warm, max(0, frames // window - 1)), unpaced=unpaced)
     baseline_frames = baseline_frames or min(frames, (warm + 2) * window)
-    unstaged = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=False)
-    no_graphs = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=True, graphs=False) \
+    unstaged = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=False, unpaced=unpaced)
+    no_graphs = _windows(video, dev, frames=baseline_frames, window=window, pace=pace, staging=True, graphs=False,
+                         unpaced=unpaced) \
         if dev.is_cuda else None
     res = {
         "size": size, "frames": frames, "window": window, "distinct_frames": distinct, "warm_windows": warm,
@@ -197,7 +202,7 @@ def markdown(res: dict[str, Any], info: dict[str, Any]) -> str:
              f"Commit {info.get('commit')}, Warp {info.get('warp')}. The animated classroom {res['size']} "
              f"({res['rays_per_frame']:,} rays a frame), {res['distinct_frames']} rendered frames replayed as "
              f"{res['frames']} recording frames, windows of {res['window']} (abutting), classify `aware`, 5D reduction "
-             f"over `median-lambertian`; {'frames paced at ' + str(res['pace_fps']) + ' fps' if res['pace_fps'] else 'frames as fast as the pipeline takes them'}. "
+             f"over `median-lambertian`; {'frames paced at ' + str(res['pace_fps']) + ' fps after the first ' + str(res['warm_windows']) + ' windows (theirs at once)' if res['pace_fps'] else 'frames as fast as the pipeline takes them'}. "
              f"Steady state = windows after the first {res['warm_windows']} (those compile kernels and allocate: listed apart). "
              f"Command: `python -m benchmarks.live_bench --device {info.get('device')} --size {res['size']} "
              f"--frames {res['frames']}`.", ""]

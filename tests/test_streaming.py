@@ -286,3 +286,19 @@ def test_cuda_a_slot_is_refilled_only_after_its_transform_read_it():
         want = fw.froxelize(lf.frames(slice(frames.start, frames.stop)), device=dev)
         for name, array in want.arrays().items():
             assert np.array_equal(array.numpy(), getattr(field, name).numpy()), (frames, name)
+
+
+def test_the_live_benchmark_paces_from_the_first_steady_frame():
+    """With --pace the compiling windows' frames come at once and pacing starts at the first steady frame, so the
+    steady state cannot be a catch-up of frames queued while the first windows compiled."""
+    import time
+
+    from benchmarks import live_bench
+
+    video = type("V", (), {"num_frames": 1, "color": [0], "depth": [0],
+                           "restaged": lambda self, c, d, labels, first_frame: (first_frame, time.perf_counter())})()
+    got = list(live_bench._replay(video, 6, 20.0, unpaced=2))
+    assert [f for f, _ in got] == list(range(6))
+    assert got[1][1] - got[0][1] < 0.02  # the unpaced frames at once
+    gaps = [got[i][1] - got[2][1] for i in range(2, 6)]  # frame 2 + k no earlier than k / 20 s after frame 2
+    assert all(g >= k / 20.0 - 1e-3 for k, g in enumerate(gaps)) and gaps[-1] < 3 / 20.0 + 0.05
