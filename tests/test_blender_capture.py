@@ -30,11 +30,13 @@ needs_bpy = pytest.mark.skipif(not HAVE_BPY, reason="bpy (Blender as a Python mo
 # ------------------------------------------------------------------------------------------------
 # pure Python, no bpy
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("path", [SCRIPT, SCRIPT.with_name("plan.py"), SCRIPT.with_name("lab_scene.py")])
+@pytest.mark.parametrize("path", [SCRIPT.with_name(n) for n in ("blender.py", "plan.py", "lab_scene.py",
+                                                                  "cycles_scenes.py", "scene_pieces.py")])
 def test_scripts_import_only_stdlib_and_blender(path):
-    """The capture files run in Blender's own Python: standard library, Blender's modules, and the sibling
-    plan.py (a relative import with a by-file fallback, for `blender -P blender.py`)."""
-    allowed = set(sys.stdlib_module_names) | {"bpy", "mathutils", "addon_utils", "__future__", "plan"}
+    """The capture files run in Blender's own Python: standard library, Blender's modules, and the siblings
+    plan.py and scene_pieces.py (a relative import with a by-file fallback, for `blender -P blender.py`)."""
+    siblings = {"plan", "scene_pieces"}
+    allowed = set(sys.stdlib_module_names) | {"bpy", "mathutils", "addon_utils", "__future__"} | siblings
     tree = ast.parse(path.read_text())
     names = set()
     for node in ast.walk(tree):
@@ -42,7 +44,7 @@ def test_scripts_import_only_stdlib_and_blender(path):
             names |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                assert node.module == "plan", f"{path.name}: relative import of {node.module} breaks `blender -P`"
+                assert node.module in siblings, f"{path.name}: relative import of {node.module} breaks `blender -P`"
                 continue
             names.add(node.module.split(".")[0])
     assert names <= allowed, f"{path.name} imports {sorted(names - allowed)}"
